@@ -1,0 +1,23 @@
+"""aca-gym: automatic collision avoidance for tele-operated quadrotors, as Gymnasium research software.
+
+Importing this package registers ``ACARoom-v0`` (a string entry point: PyBullet is imported only when the
+env is made).  See README.md and design.md for the model, the shield and the public API.
+"""
+
+from __future__ import annotations
+
+from gymnasium.envs.registration import register, registry
+
+__version__ = "0.1.0"
+
+#: Control cycle of the env (s): the paper's 50 Hz.
+CONTROL_DT = 0.02
+#: Episode length (s of flight) before truncation.
+EPISODE_SECONDS = 30.0
+
+if "ACARoom-v0" not in registry:
+    register(
+        id="ACARoom-v0",
+        entry_point="aca_gym.envs.room_env:ACARoomEnv",
+        max_episode_steps=int(round(EPISODE_SECONDS / CONTROL_DT)),
+    )

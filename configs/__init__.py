@@ -1,0 +1,1 @@
+"""Bundled YAML configs (data): vehicles/, scenarios/, models/, shields/, train/. Keys equal dataclass fields."""
