@@ -1,0 +1,12 @@
+"""The PyBullet room environment ``ACARoom-v0`` (:class:`aca_gym.envs.room_env.ACARoomEnv`).
+
+Modules, one responsibility each: ``room_env`` (the Gymnasium env: spaces, reset, step pipeline, reward),
+``vehicle`` (the quadrotor body and its onboard controller), ``room_builder`` (static PyBullet bodies of
+a :class:`aca_gym.room.RoomConfig`), ``collision`` (exact sphere clearance at the physics rate),
+``sensors`` (range rays), ``spawn`` (start and goal sampling), ``render`` (TinyRenderer frames).
+PyBullet is imported only when this package is (``import aca_gym`` stays light).
+"""
+
+from .room_env import ACARoomEnv
+
+__all__ = ["ACARoomEnv"]

@@ -1,0 +1,132 @@
+"""Scenarios: the room, where episodes start and end, random obstacles, sensing range and reward weights.
+
+Loaded from ``configs/scenarios/<name>.yaml`` (keys equal the fields of :class:`ScenarioConfig`)::
+
+    ScenarioConfig.load("default")           # bundled name
+    ScenarioConfig.load("my_room.yaml")      # or a path
+
+Start positions and goals are drawn uniformly from ``start_region`` / ``goal_region`` (the whole room when
+omitted), rejecting points whose bounding sphere would lie within ``spawn_margin`` of any surface.  With
+``random_obstacles`` set (the ``cluttered`` scenario) the obstacles are redrawn on every reset and added to
+the ``room``'s fixed obstacles.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from aca_gym.config import Config, config_file, param
+from aca_gym.room import ObstacleConfig, RoomConfig
+
+__all__ = ["RegionConfig", "RandomObstaclesConfig", "ScenarioConfig"]
+
+
+@dataclass(frozen=True)
+class RegionConfig(Config):
+    """An axis-aligned box of points ``low <= p <= high`` (m) in the room frame."""
+
+    low: tuple[float, ...] = param(unit="m", length=3, doc="lower corner (x, y, z)")
+    high: tuple[float, ...] = param(unit="m", length=3, doc="upper corner (x, y, z)")
+
+    def _validate(self) -> None:
+        for axis, lo, hi in zip("xyz", self.low, self.high):
+            if lo > hi:
+                raise ValueError(f"RegionConfig.low[{axis}] = {lo:g} m must be <= high[{axis}] = {hi:g} m")
+
+    def check_inside(self, size: tuple[float, ...], label: str) -> None:
+        """Raise ValueError naming ``label`` unless the region lies inside a room of ``size`` (m)."""
+        for axis, lo, hi, length in zip("xyz", self.low, self.high, size):
+            if lo < 0.0 or hi > length:
+                raise ValueError(
+                    f"{label} = [{lo:g}, {hi:g}] m along {axis} must lie inside the room's [0, {length:g}] m"
+                )
+
+
+@dataclass(frozen=True)
+class RandomObstaclesConfig(Config):
+    """Boxes drawn afresh on every reset: count, sizes and yaws uniform in the given ranges."""
+
+    count_min: int = param(3, unit="-", low=0, high=64, doc="fewest obstacles")
+    count_max: int = param(8, unit="-", low=0, high=64, doc="most obstacles")
+    half_extent_low: tuple[float, ...] = param((0.15, 0.15, 0.3), unit="m", low=0.01, length=3,
+                                               doc="smallest half extents (hx, hy, hz)")
+    half_extent_high: tuple[float, ...] = param((0.5, 0.5, 1.5), unit="m", low=0.01, length=3,
+                                                doc="largest half extents (hx, hy, hz)")
+    yaw_max: float = param(math.pi / 2, unit="rad", low=0.0, high=math.pi, doc="yaw drawn from [-yaw_max, yaw_max]")
+    on_floor: bool = param(True, doc="boxes stand on the floor (else they float at a random height)")
+
+    def _validate(self) -> None:
+        if self.count_min > self.count_max:
+            raise ValueError(f"RandomObstaclesConfig.count_min = {self.count_min} must be <= "
+                             f"count_max = {self.count_max}")
+        for axis, lo, hi in zip("xyz", self.half_extent_low, self.half_extent_high):
+            if lo > hi:
+                raise ValueError(f"RandomObstaclesConfig.half_extent_low[{axis}] = {lo:g} m must be <= "
+                                 f"half_extent_high[{axis}] = {hi:g} m")
+
+    def check_fits(self, size: tuple[float, ...]) -> None:
+        """Raise ValueError unless the largest box (at any yaw) fits inside a room of ``size`` (m)."""
+        hx, hy, hz = self.half_extent_high
+        reach = math.hypot(hx, hy)
+        if 2.0 * reach >= min(size[0], size[1]) or 2.0 * hz > size[2]:
+            raise ValueError(
+                f"RandomObstaclesConfig.half_extent_high = {list(self.half_extent_high)} m is too large for a "
+                f"room of size {list(size)} m: need 2*hypot(hx, hy) < min(Lx, Ly) and 2*hz <= Lz"
+            )
+
+    def draw(self, size: tuple[float, ...], rng: np.random.Generator) -> tuple[ObstacleConfig, ...]:
+        """Draw the obstacles for one episode with ``rng`` (every box lies inside a room of ``size``)."""
+        count = int(rng.integers(self.count_min, self.count_max + 1))
+        low, high = np.array(self.half_extent_low), np.array(self.half_extent_high)
+        obstacles = []
+        for _ in range(count):
+            half = rng.uniform(low, high)
+            yaw = float(rng.uniform(-self.yaw_max, self.yaw_max))
+            c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
+            # Half widths of the yawed box's footprint along x and y.
+            ex, ey = c * half[0] + s * half[1], s * half[0] + c * half[1]
+            x = rng.uniform(ex, size[0] - ex)
+            y = rng.uniform(ey, size[1] - ey)
+            z = half[2] if self.on_floor else rng.uniform(half[2], size[2] - half[2])
+            obstacles.append(ObstacleConfig(center=(float(x), float(y), float(z)),
+                                            half_extents=tuple(float(h) for h in half), yaw=yaw))
+        return tuple(obstacles)
+
+
+@dataclass(frozen=True)
+class ScenarioConfig(Config):
+    """A goal-reaching task in a room: geometry, start and goal distributions, sensing and reward."""
+
+    description: str = param("", doc="one line: what the scenario is for")
+    room: RoomConfig = param(default_factory=RoomConfig, doc="room size and fixed obstacles")
+    vehicle: str = param("ardrone2", doc="bundled vehicle name or YAML path")
+    start_region: RegionConfig | None = param(None, doc="where starts are drawn (null: the whole room)")
+    goal_region: RegionConfig | None = param(None, doc="where goals are drawn (null: the whole room)")
+    min_goal_distance: float = param(1.0, unit="m", low=0.0, doc="least start-to-goal distance")
+    spawn_margin: float = param(0.1, unit="m", low=0.0, low_open=True, high=2.0,
+                                doc="starts and goals are clear of every surface by more than r + this")
+    random_obstacles: RandomObstaclesConfig | None = param(None, doc="obstacles redrawn every reset")
+    ray_range: float = param(5.0, unit="m", low=0.0, low_open=True, high=100.0, doc="cap of the ray readings")
+    goal_tolerance: float = param(0.3, unit="m", low=0.0, low_open=True, doc="success radius around the goal")
+    progress_weight: float = param(1.0, unit="1/m", low=0.0, doc="reward per m of approach to the goal")
+    success_bonus: float = param(10.0, unit="-", low=0.0, doc="reward on reaching the goal")
+    collision_penalty: float = param(10.0, unit="-", low=0.0, doc="reward subtracted on a collision step")
+    control_cost_weight: float = param(0.01, unit="-", low=0.0,
+                                       doc="per-step cost times |action|^2 (normalised action)")
+
+    def _validate(self) -> None:
+        for label, region in (("ScenarioConfig.start_region", self.start_region),
+                              ("ScenarioConfig.goal_region", self.goal_region)):
+            if region is not None:
+                region.check_inside(self.room.size, label)
+        if self.random_obstacles is not None:
+            self.random_obstacles.check_fits(self.room.size)
+
+    @classmethod
+    def load(cls, name: "str | Path") -> "ScenarioConfig":
+        """Load a bundled scenario (``default``, ``paper_boundary``, ...) or a YAML file."""
+        return cls.from_yaml(config_file("scenarios", name))

@@ -1,0 +1,112 @@
+"""Builds a :class:`aca_gym.room.RoomConfig` as static PyBullet bodies and keeps them in step with it.
+
+Walls, floor and ceiling are six static boxes just outside ``[0, L]^3`` (so their inner faces are the
+room's boundary); each obstacle is a static box with its yaw.  :meth:`RoomBuilder.build` only touches
+what changed: the shell when the room's size changes, the obstacle bodies when the obstacles change, and
+nothing when the room is the same (the common reset).
+"""
+
+from __future__ import annotations
+
+import math
+
+import pybullet as p
+
+from aca_gym.room import ObstacleConfig, RoomConfig
+
+__all__ = ["RoomBuilder", "WALL_THICKNESS"]
+
+#: Thickness (m) of the wall, floor and ceiling boxes.
+WALL_THICKNESS = 0.5
+ROOM_GROUP = 1
+_ALL = 0xFFFF
+_WALL_RGBA = (0.82, 0.82, 0.78, 1.0)
+_FLOOR_RGBA = (0.55, 0.55, 0.52, 1.0)
+_OBSTACLE_RGBA = (0.9, 0.5, 0.15, 1.0)
+
+
+def _yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
+    return (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
+
+
+class RoomBuilder:
+    """Owns the room's static bodies in one PyBullet client.
+
+    Parameters
+    ----------
+    client : int
+        PyBullet physics client id.
+    """
+
+    def __init__(self, client: int) -> None:
+        self.client = client
+        self.room: RoomConfig | None = None
+        self.shell_ids: list[int] = []
+        self.obstacle_ids: list[int] = []
+        self._obstacle_shapes: list[tuple[int, int]] = []
+
+    def build(self, room: RoomConfig) -> bool:
+        """Make the world match ``room``; return True if any body was created or removed."""
+        if room == self.room:
+            return False
+        changed_size = self.room is None or room.size != self.room.size
+        changed_obstacles = self.room is None or room.obstacles != self.room.obstacles
+        if changed_size:
+            self._remove(self.shell_ids, [])
+            self.shell_ids = self._build_shell(room.size)
+        if changed_obstacles:
+            self._remove(self.obstacle_ids, self._obstacle_shapes)
+            self.obstacle_ids = [self._box_body(ob) for ob in room.obstacles]
+        self.room = room
+        return True
+
+    def body_ids(self) -> list[int]:
+        """Every static body of the room (shell first)."""
+        return self.shell_ids + self.obstacle_ids
+
+    # ------------------------------------------------------------------ internals
+    def _static_box(self, center, half_extents, orientation, rgba, visual: bool = True) -> tuple[int, int, int]:
+        cid = self.client
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=list(half_extents), physicsClientId=cid)
+        vis = -1
+        if visual:
+            vis = p.createVisualShape(p.GEOM_BOX, halfExtents=list(half_extents), rgbaColor=list(rgba),
+                                      physicsClientId=cid)
+        body = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
+                                 basePosition=list(center), baseOrientation=list(orientation),
+                                 physicsClientId=cid)
+        p.setCollisionFilterGroupMask(body, -1, ROOM_GROUP, _ALL, physicsClientId=cid)
+        return body, col, vis
+
+    def _build_shell(self, size: tuple[float, ...]) -> list[int]:
+        lx, ly, lz = size
+        t = WALL_THICKNESS
+        h = t / 2.0
+        # (centre, half extents, colour, visible): boxes overlap at the edges so that no gap remains.
+        boxes = [
+            ((-h, ly / 2, lz / 2), (h, ly / 2 + t, lz / 2 + t), _WALL_RGBA, True),
+            ((lx + h, ly / 2, lz / 2), (h, ly / 2 + t, lz / 2 + t), _WALL_RGBA, True),
+            ((lx / 2, -h, lz / 2), (lx / 2 + t, h, lz / 2 + t), _WALL_RGBA, True),
+            ((lx / 2, ly + h, lz / 2), (lx / 2 + t, h, lz / 2 + t), _WALL_RGBA, True),
+            ((lx / 2, ly / 2, -h), (lx / 2 + t, ly / 2 + t, h), _FLOOR_RGBA, True),
+            # The ceiling has no visual shape, so that a camera can look in from above.
+            ((lx / 2, ly / 2, lz + h), (lx / 2 + t, ly / 2 + t, h), _WALL_RGBA, False),
+        ]
+        ids = []
+        for center, half, rgba, visible in boxes:
+            body, _, _ = self._static_box(center, half, (0.0, 0.0, 0.0, 1.0), rgba, visual=visible)
+            ids.append(body)
+        return ids
+
+    def _box_body(self, ob: ObstacleConfig) -> int:
+        body, col, vis = self._static_box(ob.center, ob.half_extents, _yaw_quaternion(ob.yaw), _OBSTACLE_RGBA)
+        self._obstacle_shapes.append((col, vis))
+        return body
+
+    def _remove(self, bodies: list[int], shapes: list[tuple[int, int]]) -> None:
+        for body in bodies:
+            p.removeBody(body, physicsClientId=self.client)
+        for col, _ in shapes:
+            p.removeCollisionShape(col, physicsClientId=self.client)
+        bodies.clear()
+        shapes.clear()

@@ -1,0 +1,441 @@
+"""``ACARoom-v0``: fly a quadrotor to a goal in a room with box obstacles (PyBullet)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Mapping
+
+import gymnasium as gym
+import numpy as np
+import pybullet as p
+from gymnasium import spaces
+from gymnasium.utils import EzPickle
+
+from aca_gym import CONTROL_DT
+from aca_gym.config import check_finite_vector
+from aca_gym.room import RoomConfig
+from aca_gym.scenario import ScenarioConfig
+from aca_gym.vehicle import GRAVITY, VehicleConfig
+
+from .collision import RoomGeometry, signed_distance
+from .render import Camera, add_goal_marker
+from .room_builder import ROOM_GROUP, RoomBuilder
+from .sensors import RaySensor, cube_ray_directions
+from .spawn import draw_free_point, region_has_free_point, spawn_box
+from .vehicle import Quadrotor, controller_wrench, write_state
+
+__all__ = ["ACARoomEnv"]
+
+#: Largest amount (in normalised units) by which an action may exceed [-1, 1]: float32 rounding only.
+ACTION_TOLERANCE = 1e-6
+_OPTION_KEYS = ("position", "velocity", "goal")
+_SPAWN_TRIES = 500
+_ROOM_DRAWS = 50
+
+
+class ACARoomEnv(gym.Env, EzPickle):
+    """Fly a quadrotor through a room with box obstacles to a goal, without touching any surface.
+
+    ## Description
+    A quadrotor (by default an AR.Drone 2.0-like vehicle, as in Gillula et al.'s "Automatic Collision
+    Avoidance for Manually Tele-operated UAVs") flies in a box-shaped room ``[0, Lx] x [0, Ly] x [0, Lz]``
+    (m, z up) with solid box obstacles.  Its onboard controller (run at the physics rate, 250 Hz by
+    default) tracks a commanded vertical velocity, roll and pitch, holding yaw at 0.  The vehicle is a
+    sphere of radius ``r`` for collisions: it collides when the sphere touches a wall, the floor, the
+    ceiling or an obstacle, checked exactly against the geometry after every physics substep.
+
+    ## Action Space
+    ``Box(-1, 1, (3,), float32)``: the normalised command; physical = ``action * command_limits``.
+
+    | index | command | physical range |
+    |---|---|---|
+    | 0 | desired vertical velocity u1 | ``[-vz_max, vz_max]`` m/s (1 m/s) |
+    | 1 | desired roll u2 (positive tilts thrust toward -y) | ``[-tilt_max, tilt_max]`` rad (0.4) |
+    | 2 | desired pitch u3 (positive tilts thrust toward +x) | ``[-tilt_max, tilt_max]`` rad (0.4) |
+
+    NaN/inf, a wrong shape or a value outside ``[-1, 1]`` (beyond float32 rounding) raises ValueError:
+    nothing is clipped silently.
+
+    ## Observation Space
+    A flat ``float32`` vector of ``15 + N`` numbers (N = 26 rays):
+
+    | index | observation | unit | bounds |
+    |---|---|---|---|
+    | 0:3 | position p (room frame) | m | ``[-r, L + r]`` |
+    | 3:6 | velocity v (world frame) | m/s | unbounded |
+    | 6:9 | attitude as rotation vector r | rad | ``[-pi, pi]`` |
+    | 9:12 | body rates w | rad/s | unbounded |
+    | 12:15 | goal - p | m | ``[-(L + 2r), L + 2r]`` |
+    | 15:15+N | range along ``ray_directions[i]`` (world frame) from the centre, capped | m | ``[0, ray_range]`` |
+
+    ## Rewards
+    Per step: ``progress_weight * (d_prev - d)`` (d: distance to the goal, m) minus
+    ``control_cost_weight * |action|^2``; plus ``success_bonus`` on reaching the goal; minus
+    ``collision_penalty`` on a collision step (weights from the scenario: 1 /m, 0.01, 10, 10 by default).
+
+    ## Starting State
+    Level, at rest (unless ``options["velocity"]``), at a position drawn uniformly with ``self.np_random``
+    from the scenario's start region (the whole room by default); the goal likewise from the goal region,
+    at least ``min_goal_distance`` away.  Both lie clear of every surface by more than ``r +
+    spawn_margin``.  ``reset(options={"position": [x, y, z], "velocity": [vx, vy, vz], "goal": [x, y, z]})``
+    sets any of them (each must be finite, and the sphere there must not touch any surface).
+
+    ## Episode End
+    Terminated when the vehicle is within ``goal_tolerance`` (0.3 m) of the goal, or on a collision
+    (unless ``terminate_on_collision=False``).  Truncated after 30 s of flight (1500 steps, the registered
+    ``max_episode_steps``).
+
+    ## Information
+    ``info`` of reset and step: ``state`` (float64 (12,), ``[p, v, r, w]``), ``collision`` (bool, this
+    step), ``clearance`` (m: the least distance from the sphere to any surface over the step's physics
+    substeps; <= 0 is a collision), ``is_success`` (bool), ``cost`` (1.0 on a collision step, else 0.0),
+    ``goal_distance`` (m).
+
+    ## Arguments
+    ``gymnasium.make("ACARoom-v0", scenario="default", room=None, render_mode=None, vehicle=None,
+    terminate_on_collision=True, ray_range=None, render_width=480, render_height=360)``
+
+    * ``scenario``: a bundled name (``default``, ``paper_boundary``, ``paper_wall_protrusion``,
+      ``paper_floor_protrusion``, ``paper_edge``, ``cluttered``), a YAML path or a ``ScenarioConfig``.
+    * ``room``: replaces the scenario's room (``{"size": [...], "obstacles": [...]}`` or a
+      ``RoomConfig``); starts and goals are then drawn from that room's whole free space and no random
+      obstacles are added.
+    * ``vehicle``: a bundled name (``ardrone2``, ``crazyflie``), a YAML path or a ``VehicleConfig``;
+      default: the scenario's.
+    * ``terminate_on_collision``: end the episode on a collision step.
+    * ``ray_range``: overrides the scenario's ray range (m).
+    * ``render_mode``: ``"rgb_array"`` (TinyRenderer frames, headless) or ``"human"`` (PyBullet GUI).
+
+    The protocol the shield reads (docs/interfaces.md): ``state``, ``obstacle_facets(inflate)``,
+    ``robot_radius``, ``command_limits``, ``vehicle_name``, ``room``, ``goal``, ``ray_directions``,
+    ``ray_range``, ``control_dt``.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": int(round(1.0 / CONTROL_DT))}
+
+    def __init__(
+        self,
+        scenario: "str | Path | ScenarioConfig" = "default",
+        room: "RoomConfig | Mapping[str, Any] | None" = None,
+        render_mode: str | None = None,
+        vehicle: "str | Path | VehicleConfig | None" = None,
+        terminate_on_collision: bool = True,
+        ray_range: float | None = None,
+        render_width: int = 480,
+        render_height: int = 360,
+    ) -> None:
+        EzPickle.__init__(self, scenario, room, render_mode, vehicle, terminate_on_collision, ray_range,
+                          render_width, render_height)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode = {render_mode!r} is not supported; use None, 'human' or 'rgb_array'")
+        if not isinstance(terminate_on_collision, (bool, np.bool_)):
+            raise TypeError(f"terminate_on_collision must be True or False, got {terminate_on_collision!r}")
+        self.render_mode = render_mode
+        self.terminate_on_collision = bool(terminate_on_collision)
+
+        self.scenario = self._load_scenario(scenario, room, ray_range)
+        self.vehicle = self._load_vehicle(vehicle if vehicle is not None else self.scenario.vehicle)
+        self.vehicle_name = self.vehicle.name
+        self.robot_radius = float(self.vehicle.radius)
+        self.command_limits = np.array([self.vehicle.vz_max, self.vehicle.tilt_max, self.vehicle.tilt_max])
+        self.control_dt = float(CONTROL_DT)
+        self.physics_dt = 1.0 / self.vehicle.physics_hz
+        self.ray_directions = cube_ray_directions()
+        self.ray_range = float(self.scenario.ray_range)
+        self._spawn_clearance = self.robot_radius + self.scenario.spawn_margin
+        self._spawn_boxes = tuple(
+            spawn_box(region, self.scenario.room.size, self._spawn_clearance, label)
+            for region, label in ((self.scenario.start_region, "ScenarioConfig.start_region"),
+                                  (self.scenario.goal_region, "ScenarioConfig.goal_region"))
+        )
+        self._check_spawn_regions()
+
+        self.action_space = spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
+        self.observation_space = self._observation_space()
+
+        self._client = p.connect(p.GUI if render_mode == "human" else p.DIRECT)
+        if self._client < 0:
+            raise RuntimeError("could not connect to a PyBullet physics server")
+        cid = self._client
+        p.resetSimulation(physicsClientId=cid)
+        p.setGravity(0.0, 0.0, -GRAVITY, physicsClientId=cid)
+        p.setPhysicsEngineParameter(fixedTimeStep=self.physics_dt, numSubSteps=1,
+                                    deterministicOverlappingPairs=1, physicsClientId=cid)
+        self._builder = RoomBuilder(cid)
+        self.quadrotor = Quadrotor(self.vehicle, cid)
+        self._sensor = RaySensor(cid, self.ray_directions, self.ray_range, collision_mask=ROOM_GROUP)
+        self._camera: Camera | None = None
+        self._goal_marker = -1
+        if render_mode is not None:
+            self._camera = Camera(cid, self.scenario.room.size, render_width, render_height)
+            self._goal_marker = add_goal_marker(cid, min(0.1, self.scenario.goal_tolerance))
+
+        self._set_room(self.scenario.room)
+        self.goal = np.zeros(3)
+        self._state = np.zeros(12)
+        self._obs64 = np.zeros(15 + len(self.ray_directions))
+        self._kinematics: tuple = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        self._goal_distance = 0.0
+        self._needs_reset = True
+
+    # ------------------------------------------------------------------ construction helpers
+    @staticmethod
+    def _load_scenario(scenario: Any, room: Any, ray_range: float | None) -> ScenarioConfig:
+        if isinstance(scenario, ScenarioConfig):
+            config = scenario
+        elif isinstance(scenario, (str, Path)):
+            config = ScenarioConfig.load(scenario)
+        else:
+            raise TypeError(f"scenario must be a name, a YAML path or a ScenarioConfig, got {scenario!r}")
+        changes: dict[str, Any] = {}
+        if room is not None:
+            changes.update(room=RoomConfig.coerce(room).to_dict(), start_region=None, goal_region=None,
+                           random_obstacles=None)
+        if ray_range is not None:
+            changes["ray_range"] = ray_range
+        return config.replace(**changes) if changes else config
+
+    @staticmethod
+    def _load_vehicle(vehicle: Any) -> VehicleConfig:
+        if isinstance(vehicle, VehicleConfig):
+            return vehicle
+        if isinstance(vehicle, (str, Path)):
+            return VehicleConfig.load(vehicle)
+        raise TypeError(f"vehicle must be a name, a YAML path or a VehicleConfig, got {vehicle!r}")
+
+    def _check_spawn_regions(self) -> None:
+        """With a fixed room, each spawn region must contain free points (checked on a grid)."""
+        if self.scenario.random_obstacles is not None:
+            return
+        geometry = RoomGeometry(self.scenario.room)
+        for (low, high), label in zip(self._spawn_boxes, ("start_region", "goal_region")):
+            if not region_has_free_point(low, high, geometry, self._spawn_clearance):
+                raise ValueError(
+                    f"ScenarioConfig.{label} (searched [{low.tolist()}, {high.tolist()}] m) has no point "
+                    f"clear of every surface by more than r + spawn_margin = {self._spawn_clearance:g} m: "
+                    f"it lies inside or against an obstacle"
+                )
+
+    def _observation_space(self) -> spaces.Box:
+        size = np.array(self.scenario.room.size)
+        r = self.robot_radius
+        n = len(self.ray_directions)
+        inf = np.full(3, np.inf)
+        low = np.concatenate([np.full(3, -r), -inf, np.full(3, -np.pi), -inf, -(size + 2 * r), np.zeros(n)])
+        high = np.concatenate([size + r, inf, np.full(3, np.pi), inf, size + 2 * r, np.full(n, self.ray_range)])
+        return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+
+    def _set_room(self, room: RoomConfig) -> None:
+        self.room = room
+        self._builder.build(room)
+        self._geometry = RoomGeometry(room)
+        self._facets: dict[float, np.ndarray] = {}
+
+    # ------------------------------------------------------------------ protocol
+    @property
+    def state(self) -> np.ndarray:
+        """The 12-D state ``[p (m), v (m/s), rotation vector r (rad), body rates w (rad/s)]`` (a copy)."""
+        return self._state.copy()
+
+    def obstacle_facets(self, inflate: float = 0.0) -> np.ndarray:
+        """Every surface as triangles (F, 3, 3), normals into free space, grown by ``inflate`` (m).
+
+        Walls, floor and ceiling first (12 facets), then 12 per obstacle (``RoomConfig.facets``).  The
+        array is read-only and cached per ``inflate`` until the room changes.
+        """
+        key = float(inflate)
+        if not math.isfinite(key) or key < 0.0:
+            raise ValueError(f"inflate = {inflate!r} m must be finite and >= 0")
+        facets = self._facets.get(key)
+        if facets is None:
+            facets = self.room.facets(key)
+            facets.setflags(write=False)
+            self._facets[key] = facets
+        return facets
+
+    # ------------------------------------------------------------------ gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = self._check_options(options)
+        position, goal = self._draw_episode(options)
+        velocity = options.get("velocity", np.zeros(3))
+        self.goal = goal
+        self.quadrotor.reset(position, velocity)
+        self._read_kinematics()
+        clearance = self._geometry.signed_distance(*self._kinematics[0]) - self.robot_radius
+        self._goal_distance = self._distance_to_goal()
+        self._needs_reset = False
+        if self._goal_marker >= 0:
+            p.resetBasePositionAndOrientation(self._goal_marker, goal.tolist(), (0, 0, 0, 1),
+                                              physicsClientId=self._client)
+        return self._observation(), self._info(False, clearance, False)
+
+    def step(self, action):
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step()")
+        a0, a1, a2 = self._check_action(action)
+        limits = self.command_limits
+        clearance = self._simulate(a0 * limits[0], a1 * limits[1], a2 * limits[2])
+        collision = clearance <= 0.0
+        distance = self._distance_to_goal()
+        success = (not collision) and distance <= self.scenario.goal_tolerance
+        reward = self._reward(distance, collision, success, a0 * a0 + a1 * a1 + a2 * a2)
+        self._goal_distance = distance
+        terminated = success or (collision and self.terminate_on_collision)
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(), reward, terminated, False, self._info(collision, clearance, success)
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            return self._camera.frame()
+        return None
+
+    def close(self) -> None:
+        if getattr(self, "_client", -1) >= 0:
+            try:
+                p.disconnect(physicsClientId=self._client)
+            except p.error:
+                pass
+            self._client = -1
+        super().close()
+
+    # ------------------------------------------------------------------ step pipeline
+    def _check_action(self, action: Any) -> tuple[float, float, float]:
+        arr = np.asarray(action)
+        if arr.shape != (3,):
+            raise ValueError(f"action must have shape (3,) (vz, roll, pitch in [-1, 1]), got shape {arr.shape}")
+        if arr.dtype.kind not in "fiu":
+            raise ValueError(f"action must be numeric, got dtype {arr.dtype}")
+        a0, a1, a2 = float(arr[0]), float(arr[1]), float(arr[2])
+        if not (math.isfinite(a0) and math.isfinite(a1) and math.isfinite(a2)):
+            raise ValueError(f"action must be finite, got {arr.tolist()}")
+        bound = 1.0 + ACTION_TOLERANCE
+        if abs(a0) > bound or abs(a1) > bound or abs(a2) > bound:
+            raise ValueError(
+                f"action = {arr.tolist()} lies outside the action space [-1, 1]^3 (normalised vz, roll, "
+                f"pitch); scale or clip it before calling step()"
+            )
+        return min(max(a0, -1.0), 1.0), min(max(a1, -1.0), 1.0), min(max(a2, -1.0), 1.0)
+
+    def _simulate(self, u1: float, u2: float, u3: float) -> float:
+        """Run the physics substeps of one control cycle; return the least clearance (m) after any substep."""
+        cid, body = self._client, self.quadrotor.body_id
+        quad, geo = self.quadrotor, self._geometry
+        params, mixer, allocation = quad.params, quad.mixer, quad.allocation
+        size, centers, halves, cos_yaw, sin_yaw = geo.size, geo.centers, geo.halves, geo.cos_yaw, geo.sin_yaw
+        apply_force, apply_torque, step = p.applyExternalForce, p.applyExternalTorque, p.stepSimulation
+        get_pose, get_velocity, world = p.getBasePositionAndOrientation, p.getBaseVelocity, p.WORLD_FRAME
+        pos, orn, lin, ang = self._kinematics
+        least = math.inf
+        for _ in range(self.vehicle.substeps):
+            wrench = controller_wrench(*orn, *lin, *ang, u1, u2, u3, params, mixer, allocation)
+            apply_force(body, -1, wrench[:3], pos, world, physicsClientId=cid)
+            apply_torque(body, -1, wrench[3:], world, physicsClientId=cid)
+            step(physicsClientId=cid)
+            pos, orn = get_pose(body, physicsClientId=cid)
+            lin, ang = get_velocity(body, physicsClientId=cid)
+            d = signed_distance(pos[0], pos[1], pos[2], size, centers, halves, cos_yaw, sin_yaw)
+            if d < least:
+                least = d
+        self._kinematics = (pos, orn, lin, ang)
+        write_state(self._state, *pos, *orn, *lin, *ang)
+        return least - self.robot_radius
+
+    def _read_kinematics(self) -> None:
+        cid, body = self._client, self.quadrotor.body_id
+        pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=cid)
+        lin, ang = p.getBaseVelocity(body, physicsClientId=cid)
+        self._kinematics = (pos, orn, lin, ang)
+        write_state(self._state, *pos, *orn, *lin, *ang)
+
+    def _distance_to_goal(self) -> float:
+        s, g = self._state, self.goal
+        return math.sqrt((g[0] - s[0]) ** 2 + (g[1] - s[1]) ** 2 + (g[2] - s[2]) ** 2)
+
+    def _reward(self, distance: float, collision: bool, success: bool, action_sq: float) -> float:
+        sc = self.scenario
+        reward = sc.progress_weight * (self._goal_distance - distance) - sc.control_cost_weight * action_sq
+        if success:
+            reward += sc.success_bonus
+        if collision:
+            reward -= sc.collision_penalty
+        return float(reward)
+
+    def _observation(self) -> np.ndarray:
+        buf = self._obs64
+        buf[:12] = self._state
+        np.subtract(self.goal, self._state[:3], out=buf[12:15])
+        self._sensor.read(self._kinematics[0], buf[15:])
+        return buf.astype(np.float32)
+
+    def _info(self, collision: bool, clearance: float, success: bool) -> dict[str, Any]:
+        return {
+            "state": self._state.copy(),
+            "collision": bool(collision),
+            "clearance": float(clearance),
+            "is_success": bool(success),
+            "cost": 1.0 if collision else 0.0,
+            "goal_distance": float(self._goal_distance),
+        }
+
+    # ------------------------------------------------------------------ reset helpers
+    def _check_options(self, options: dict[str, Any] | None) -> dict[str, np.ndarray]:
+        if options is None:
+            return {}
+        if not isinstance(options, Mapping):
+            raise TypeError(f"options must be a dict with keys {_OPTION_KEYS}, got {type(options).__name__}")
+        unknown = sorted(set(options) - set(_OPTION_KEYS))
+        if unknown:
+            raise ValueError(f"options: unknown key {unknown[0]!r}; known keys: {', '.join(_OPTION_KEYS)}")
+        checked = {k: check_finite_vector(f"options[{k!r}]", v, 3) for k, v in options.items() if v is not None}
+        return checked
+
+    def _is_free(self, point: np.ndarray, geometry: RoomGeometry) -> bool:
+        return geometry.signed_distance(point[0], point[1], point[2]) > self.robot_radius
+
+    def _raise_not_free(self, name: str, point: np.ndarray, geometry: RoomGeometry) -> None:
+        clearance = geometry.signed_distance(point[0], point[1], point[2]) - self.robot_radius
+        raise ValueError(
+            f"options[{name!r}] = {point.tolist()} m: a sphere of radius r = {self.robot_radius:g} m there "
+            f"touches or lies inside {geometry.nearest_surface(point)} (clearance {clearance:.3f} m); it "
+            f"must be clear of every surface (clearance > 0) in a room of size {list(geometry.room.size)} m"
+        )
+
+    def _draw_episode(self, options: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """Choose this episode's room (cluttered: redrawn), start position and goal."""
+        random_obstacles = self.scenario.random_obstacles
+        for attempt in range(_ROOM_DRAWS):
+            if random_obstacles is not None:
+                base = self.scenario.room
+                drawn = random_obstacles.draw(base.size, self.np_random)
+                room = RoomConfig(size=base.size, obstacles=base.obstacles + drawn)
+                geometry = RoomGeometry(room)
+            else:
+                room, geometry = self.room, self._geometry
+            blocked = [name for name in ("position", "goal")
+                       if name in options and not self._is_free(options[name], geometry)]
+            if blocked:
+                if random_obstacles is None or attempt == _ROOM_DRAWS - 1:
+                    self._raise_not_free(blocked[0], options[blocked[0]], geometry)
+                continue  # a random obstacle covers a requested point: draw the obstacles again
+            (start_low, start_high), (goal_low, goal_high) = self._spawn_boxes
+            start = options.get("position")
+            if start is None:
+                start = draw_free_point(self.np_random, start_low, start_high, geometry, self._spawn_clearance,
+                                        _SPAWN_TRIES)
+            goal = options.get("goal")
+            if goal is None and start is not None:
+                goal = draw_free_point(self.np_random, goal_low, goal_high, geometry, self._spawn_clearance,
+                                       _SPAWN_TRIES, away_from=start, min_distance=self.scenario.min_goal_distance)
+            if start is not None and goal is not None:
+                if room is not self.room:
+                    self._set_room(room)
+                return np.array(start, dtype=np.float64), np.array(goal, dtype=np.float64)
+            if random_obstacles is None:
+                break
+        raise RuntimeError(
+            f"could not draw a start and a goal {self.scenario.min_goal_distance:g} m apart in free space "
+            f"(clearance > {self._spawn_clearance:g} m); widen the scenario's regions or lower min_goal_distance"
+        )
