@@ -1,0 +1,290 @@
+"""The ``aca-gym`` command line: argparse and calls into :mod:`aca_gym.agents` (imported lazily).
+
+Subcommands::
+
+    aca-gym policies                       list the policies --policy accepts
+    aca-gym rollout   --policy hover ...   per-episode lines: steps, collision, min clearance, return
+    aca-gym evaluate  --policy NAME ...    the collisions / du table, --json/--csv/--plot/--video
+    aca-gym train     --algo ppo ...       SB3 training under the shield
+    aca-gym identify  --vehicle ...        system identification of the shield's model
+    aca-gym tau-sweep                      Fig. 4: head-on into a virtual wall for several tau
+    aca-gym experiment NAME                Section V-D experiments
+
+Bad input exits with status 2 and one line on stderr (``aca-gym CMD: error: ...``), no traceback
+(set ``ACA_GYM_DEBUG=1`` to see it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shlex
+import sys
+from typing import Any, Callable, Sequence
+
+__all__ = ["main", "build_parser"]
+
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+
+
+class CommandError(Exception):
+    """A user-facing error: printed as one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line on stderr (no usage dump)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        sys.stderr.write(f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def _int_at_least(low: int) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{value} must be >= {low}")
+        return value
+
+    return parse
+
+
+def _float_at_least(low: float, *, strict: bool) -> Callable[[str], float]:
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if not (value > low if strict else value >= low) or value == float("inf"):
+            raise argparse.ArgumentTypeError(f"{text} must be a finite number {'>' if strict else '>='} {low:g}")
+        return value
+
+    return parse
+
+
+_positive_float = _float_at_least(0.0, strict=True)
+_non_negative_float = _float_at_least(0.0, strict=False)
+
+
+# ---------------------------------------------------------------------------------------------- handlers
+def _cmd_policies(args: argparse.Namespace) -> int:
+    from aca_gym.agents.policies import policy_catalog
+
+    for name, summary in policy_catalog():
+        print(f"{name:18s} {summary}")
+    return 0
+
+
+def _cmd_rollout(args: argparse.Namespace) -> int:
+    from aca_gym.agents.runs import evaluate_runs, format_episode_line
+
+    evaluate_runs(args.policy, episodes=args.episodes, seed=args.seed, scenario=args.scenario,
+                  shields=(args.shield,), episode_seconds=args.episode_seconds, algo=args.algo,
+                  on_episode=lambda rec, i: print(format_episode_line(rec, i), flush=True))
+    return 0
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from aca_gym.agents.runs import evaluate_runs, write_runs_csv, write_runs_json
+
+    if args.plot:
+        from aca_gym.agents.plots import check_plot_path
+
+        check_plot_path(args.plot)
+    if args.compare and args.no_shield:
+        raise CommandError("--compare runs with and without the shield; do not combine it with --no-shield")
+    shields = (True, False) if args.compare else (not args.no_shield,)
+    runs, records = evaluate_runs(
+        args.policy, episodes=args.episodes, seed=args.seed, scenario=args.scenario, shields=shields,
+        tau=args.tau, shield_config=args.config, algo=args.algo, episode_seconds=args.episode_seconds,
+        video=args.video, progress=not args.no_progress)
+    from aca_gym.agents.evaluation import format_table
+
+    print(format_table(runs))
+    if args.json:
+        write_runs_json(args.json, runs)
+    if args.csv:
+        write_runs_csv(args.csv, runs)
+    if args.plot:
+        from aca_gym.agents.plots import plot_episodes
+
+        plot_episodes([(f"shield {'on' if r['shield'] else 'off'}", recs) for r, recs in zip(runs, records)],
+                      args.plot, title=f"{args.policy} on {args.scenario}")
+    return 0
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from aca_gym.agents.training import train
+
+    summary = train(algo=args.algo, timesteps=args.timesteps, out=args.out, shield=not args.no_shield,
+                    scenario=args.scenario, seed=args.seed, n_envs=args.n_envs,
+                    intervention_penalty=args.intervention_penalty, config=args.config, tau=args.tau,
+                    shield_config=args.shield_config, progress=not args.no_progress,
+                    command="aca-gym " + " ".join(shlex.quote(a) for a in args.argv))
+    for key in ("timesteps", "episodes", "collision_episodes_during_training", "intervention_rate",
+                "success_rate_last_episodes", "wall_s", "fps", "interrupted"):
+        print(f"{key:36s} {summary[key]}")
+    print(f"wrote {args.out}/model.zip and {args.out}/train_summary.json")
+    if summary["interrupted"]:
+        sys.stderr.write("aca-gym train: interrupted; the model so far is saved\n")
+        return EXIT_INTERRUPTED
+    return 0
+
+
+def _cmd_tau_sweep(args: argparse.Namespace) -> int:
+    from aca_gym.agents.experiments import format_tau_table, tau_sweep
+
+    result = tau_sweep(taus=args.taus, speed=args.speed, distance=args.distance, seconds=args.seconds,
+                       shield_config=args.config, plot=args.plot, json_path=args.json)
+    print(format_tau_table(result))
+    return 0
+
+
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    from aca_gym.agents.experiments import format_experiment, run_experiment
+
+    result = run_experiment(args.name, seed=args.seed, tau=args.tau, shield_config=args.config,
+                            seconds=args.seconds, plot=args.plot, json_path=args.json)
+    print(format_experiment(result))
+    return 0
+
+
+def _cmd_identify(args: argparse.Namespace) -> int:
+    """Build ``aca-gym identify``'s own parser from ``aca_gym.shields.identify`` now (not at --help time)."""
+    try:
+        from aca_gym.shields import identify as identify_module
+
+        add_arguments, run = identify_module.add_arguments, identify_module.run
+    except (ImportError, AttributeError) as exc:
+        raise CommandError(f"aca_gym.shields.identify is not available yet ({exc})") from None
+    parser = _Parser(prog="aca-gym identify", description=IDENTIFY_HELP)
+    add_arguments(parser)
+    return int(run(parser.parse_args(args.rest)))
+
+
+IDENTIFY_HELP = "identify the shield's model coefficients from flight data (writes a model YAML)"
+
+
+# ---------------------------------------------------------------------------------------------- parser
+def _add_policy_args(p: argparse.ArgumentParser, episodes: int) -> None:
+    p.add_argument("--policy", required=True, metavar="NAME|PATH.zip",
+                   help="a scripted policy (aca-gym policies), 'pretrained' or an SB3 model zip")
+    p.add_argument("--algo", choices=("ppo", "sac", "td3"), default=None,
+                   help="algorithm of a model zip (read from the file if omitted)")
+    p.add_argument("--episodes", type=_int_at_least(1), default=episodes, help=f"episodes (default {episodes})")
+    p.add_argument("--seed", type=_int_at_least(0), default=0, help="episode i uses seed S + i (default 0)")
+    p.add_argument("--scenario", default="default", help="bundled scenario name or YAML path (default: default)")
+    p.add_argument("--episode-seconds", type=_positive_float, default=None, metavar="S",
+                   help="flight time before truncation (default: the env's 30 s)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``aca-gym`` argument parser (every subcommand registered; nothing heavy imported)."""
+    parser = _Parser(prog="aca-gym", description="ACA shield for tele-operated quadrotors: PyBullet env, "
+                     "shield, agents and the paper's experiments.")
+    parser.add_argument("--version", action="store_true", help="print the version and exit")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = sub.add_parser("policies", help="list the policies --policy accepts")
+    p.set_defaults(func=_cmd_policies)
+
+    p = sub.add_parser("rollout", help="fly episodes and print steps, collision, min clearance and return per episode")
+    _add_policy_args(p, episodes=3)
+    p.add_argument("--shield", action="store_true", help="fly behind the ACA shield (default: unshielded)")
+    p.set_defaults(func=_cmd_rollout)
+
+    p = sub.add_parser("evaluate", help="evaluate a policy with/without the shield: collisions and du table",
+                       description="Columns: policy, scenario, shield, eps (episodes), coll (collision episodes), "
+                       "rate (collision rate), ucb95 (its one-sided 95%% Clopper-Pearson upper bound), succ "
+                       "(success rate), return (mean), interv (share of steps with du != 0), du_mean/du_p95/"
+                       "du_max (|du| over all steps, physical units), min_clr (minimum clearance, m), fallbk "
+                       "(fallback steps).")
+    _add_policy_args(p, episodes=20)
+    p.add_argument("--no-shield", action="store_true", help="evaluate without the shield")
+    p.add_argument("--compare", action="store_true", help="evaluate with and without the shield on the same seeds")
+    p.add_argument("--tau", type=_positive_float, default=None, help="shield horizon (s), overrides the config")
+    p.add_argument("--config", default=None, metavar="YAML|NAME", help="shield config (default: configs/shields/default.yaml)")
+    p.add_argument("--json", default=None, metavar="PATH", help='write {"runs": [...]} (atomically)')
+    p.add_argument("--csv", default=None, metavar="PATH", help="write one CSV row per run (atomically)")
+    p.add_argument("--plot", default=None, metavar="PATH.png", help="trajectories over the room and du over time")
+    p.add_argument("--video", default=None, metavar="PATH.mp4|gif", help="record the first episode (rgb_array)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_evaluate)
+
+    p = sub.add_parser("train", help="train an SB3 agent (shielded by default)")
+    p.add_argument("--algo", choices=("ppo", "sac", "td3"), required=True)
+    p.add_argument("--timesteps", type=_int_at_least(1), required=True, help="env steps to train for")
+    p.add_argument("--out", required=True, metavar="DIR", help="writes DIR/model.zip, DIR/train_summary.json, DIR/tb/")
+    p.add_argument("--no-shield", action="store_true", help="train without the shield")
+    p.add_argument("--scenario", default="default")
+    p.add_argument("--seed", type=_int_at_least(0), default=0)
+    p.add_argument("--n-envs", type=_int_at_least(1), default=1, help="> 1 uses SubprocVecEnv")
+    p.add_argument("--intervention-penalty", type=_non_negative_float, default=None, metavar="L",
+                   help="lambda: reward -= lambda du^T R du (default: the shield config's)")
+    p.add_argument("--tau", type=_positive_float, default=None, help="shield horizon (s)")
+    p.add_argument("--shield-config", default=None, metavar="YAML|NAME", help="shield config")
+    p.add_argument("--config", default=None, metavar="YAML", help="hyper-parameters (default configs/train/ALGO.yaml)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("identify", help=IDENTIFY_HELP, add_help=False, prefix_chars="\0")
+    p.add_argument("rest", nargs=argparse.REMAINDER, help="the arguments of aca-gym identify --help")
+    p.set_defaults(func=_cmd_identify)
+
+    p = sub.add_parser("tau-sweep", help="Fig. 4: fly head-on at a virtual wall for several tau")
+    p.add_argument("--taus", type=_positive_float, nargs="+", default=[0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.5])
+    p.add_argument("--speed", type=_positive_float, default=None,
+                   help="operator command: full pitch unless given, as a fraction of tilt_max in (0, 1]")
+    p.add_argument("--distance", type=_positive_float, default=3.0, help="start distance to the wall (m)")
+    p.add_argument("--seconds", type=_positive_float, default=8.0, help="flight time per tau (s)")
+    p.add_argument("--config", default="paper", metavar="YAML|NAME",
+                   help="shield config (default: the paper's filter, configs/shields/paper.yaml)")
+    p.add_argument("--plot", default=None, metavar="PATH.png")
+    p.add_argument("--json", default=None, metavar="PATH")
+    p.set_defaults(func=_cmd_tau_sweep)
+
+    p = sub.add_parser("experiment", help="Section V-D experiments (operator vs shielded commands)")
+    p.add_argument("name", choices=("boundary", "oblique", "wall-protrusion", "floor-protrusion", "edge"))
+    p.add_argument("--seed", type=_int_at_least(0), default=0)
+    p.add_argument("--tau", type=_positive_float, default=None)
+    p.add_argument("--config", default=None, metavar="YAML|NAME", help="shield config (default: default)")
+    p.add_argument("--seconds", type=_positive_float, default=10.0, help="flight time (s)")
+    p.add_argument("--plot", default=None, metavar="PATH.png")
+    p.add_argument("--json", default=None, metavar="PATH")
+    p.set_defaults(func=_cmd_experiment)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``aca-gym``; returns the exit status (0 ok, 2 bad input, 130 interrupted)."""
+    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(argv)
+    args.argv = argv
+    if args.version:
+        from aca_gym import __version__
+
+        print(__version__)
+        return 0
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return EXIT_BAD_INPUT
+    try:
+        return int(args.func(args))
+    except KeyboardInterrupt:
+        sys.stderr.write("aca-gym: interrupted\n")
+        return EXIT_INTERRUPTED
+    except (CommandError, ValueError, TypeError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+        if os.environ.get("ACA_GYM_DEBUG"):
+            raise
+        message = " ".join(str(exc).split()) or type(exc).__name__
+        sys.stderr.write(f"aca-gym {args.command}: error: {message}\n")
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,217 @@
+"""One evaluation loop for anything with ``predict`` (scripted operators and SB3 models alike).
+
+As in stable-baselines3's ``common/evaluation.py``, the policy only needs
+``predict(obs, state=None, episode_start=None, deterministic=True) -> (action, state)``.  A scripted
+:class:`~aca_gym.agents.operators.Operator` is additionally told the room and the seed of each episode.
+
+Episode ``i`` of a run with seed ``S`` resets the env with ``seed=S + i`` (and the operator with the same
+seed), so a shielded and an unshielded run with the same ``S`` fly the same episodes (``--compare``).
+
+The summary of a run (:func:`summarize_run`) has the keys of the ``aca-gym evaluate --json`` contract:
+``policy, scenario, shield, episodes, seed, collision_episodes, collision_rate, collision_rate_ucb95,
+success_rate, mean_return, steps, intervention_rate, delta_u_norm {mean, p95, max}, min_clearance,
+fallbacks``.  ``delta_u_norm`` is taken over every step of the run (steps without intervention count as
+0), in physical units (``|du|`` of ``(m/s, rad, rad)``); ``intervention_rate`` is the share of steps with
+``du != 0``; ``fallbacks`` counts steps on which the shield used its fallback command.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Protocol
+
+import numpy as np
+
+from aca_gym.metrics import binomial_upper_bound, summarize
+
+__all__ = ["Policy", "EpisodeRecord", "run_episode", "evaluate", "summarize_run", "format_table",
+           "CSV_COLUMNS", "csv_row"]
+
+
+class Policy(Protocol):
+    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]: ...
+
+
+@dataclass
+class EpisodeRecord:
+    """What happened in one episode; per-step arrays have one row per control step (0.02 s)."""
+
+    seed: int
+    steps: int = 0
+    episode_return: float = 0.0
+    collision: bool = False
+    success: bool = False
+    min_clearance: float = float("inf")
+    intervened_steps: int = 0
+    fallback_steps: int = 0
+    room: Any = None
+    #: positions (steps + 1, 3) m, including the start.
+    positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    #: the policy's normalised command (steps, 3).
+    commands: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    #: the normalised command actually applied (steps, 3): the shield's output, or the command.
+    applied: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    #: |du| per step (steps,), physical units; zeros without a shield.
+    delta_u_norms: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: video frames of the episode (only when recorded).
+    frames: list = field(default_factory=list)
+
+
+def _is_operator(policy: Any) -> bool:
+    from aca_gym.agents.operators import Operator
+
+    return isinstance(policy, Operator)
+
+
+def run_episode(env: Any, policy: Policy, seed: int, *, deterministic: bool = True,
+                record_frames: bool = False) -> EpisodeRecord:
+    """Fly one episode of ``env`` with ``policy`` from ``env.reset(seed=seed)``.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        ``ACARoom-v0``, possibly shielded (then ``info["shield"]`` is read).
+    policy : Policy
+        Anything with SB3's ``predict``.
+    seed : int
+        Seed of the env's reset (and of a scripted operator's choices).
+    record_frames : bool
+        Keep ``env.render()`` frames (the env must have ``render_mode="rgb_array"``).
+    """
+    obs, info = env.reset(seed=seed)
+    if _is_operator(policy):
+        policy.reset(room=env.unwrapped.room, seed=seed)
+    rec = EpisodeRecord(seed=seed, room=env.unwrapped.room)
+    positions = [np.asarray(info["state"][:3], dtype=np.float64)]
+    commands, applied, du_norms = [], [], []
+    rec.min_clearance = float(info["clearance"])
+    state, episode_start = None, np.ones((1,), dtype=bool)
+    if record_frames:
+        rec.frames.append(env.render())
+    done = False
+    while not done:
+        action, state = policy.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
+        action = np.asarray(action, dtype=np.float32).reshape(3)
+        episode_start = np.zeros((1,), dtype=bool)
+        obs, reward, terminated, truncated, info = env.step(action)
+        done = bool(terminated or truncated)
+        rec.steps += 1
+        rec.episode_return += float(reward)
+        rec.collision |= bool(info["collision"])
+        rec.success |= bool(info.get("is_success", False))
+        rec.min_clearance = min(rec.min_clearance, float(info["clearance"]))
+        positions.append(np.asarray(info["state"][:3], dtype=np.float64))
+        commands.append(action)
+        shield = info.get("shield")
+        if shield is None:
+            applied.append(action)
+            du_norms.append(0.0)
+        else:
+            applied.append(np.asarray(shield["action"], dtype=np.float32))
+            du_norms.append(float(shield["delta_u_norm"]))
+            rec.intervened_steps += bool(shield["intervened"])
+            rec.fallback_steps += bool(shield["fallback"])
+        if record_frames:
+            rec.frames.append(env.render())
+    rec.positions = np.asarray(positions)
+    rec.commands = np.asarray(commands, dtype=np.float32).reshape(-1, 3)
+    rec.applied = np.asarray(applied, dtype=np.float32).reshape(-1, 3)
+    rec.delta_u_norms = np.asarray(du_norms, dtype=np.float64)
+    return rec
+
+
+def evaluate(env: Any, policy: Policy, episodes: int, seed: int = 0, *, deterministic: bool = True,
+             video_episodes: int = 0, on_episode: Callable[[EpisodeRecord], None] | None = None
+             ) -> list[EpisodeRecord]:
+    """Fly ``episodes`` episodes with seeds ``seed, seed + 1, ...``; return their records.
+
+    Parameters
+    ----------
+    episodes : int
+        Number of episodes, >= 1.
+    video_episodes : int
+        Record frames for the first this many episodes.
+    on_episode : callable, optional
+        Called with each finished record (a progress bar, a per-episode print).
+    """
+    if not isinstance(episodes, (int, np.integer)) or episodes < 1:
+        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
+    records = []
+    for i in range(int(episodes)):
+        rec = run_episode(env, policy, seed + i, deterministic=deterministic, record_frames=i < video_episodes)
+        records.append(rec)
+        if on_episode is not None:
+            on_episode(rec)
+    return records
+
+
+def summarize_run(records: list[EpisodeRecord], *, policy: str, scenario: str, shield: bool,
+                  seed: int, **extra: Any) -> dict[str, Any]:
+    """The ``--json`` row of a run (keys in the module docstring), plus ``extra`` keys (e.g. ``tau``)."""
+    n = len(records)
+    if n == 0:
+        raise ValueError("summarize_run needs at least one episode record")
+    collisions = sum(r.collision for r in records)
+    steps = sum(r.steps for r in records)
+    du = np.concatenate([r.delta_u_norms for r in records])
+    return {
+        "policy": policy,
+        "scenario": scenario,
+        "shield": bool(shield),
+        "episodes": n,
+        "seed": int(seed),
+        "collision_episodes": int(collisions),
+        "collision_rate": collisions / n,
+        "collision_rate_ucb95": binomial_upper_bound(int(collisions), n),
+        "success_rate": sum(r.success for r in records) / n,
+        "mean_return": float(np.mean([r.episode_return for r in records])),
+        "steps": int(steps),
+        "intervention_rate": sum(r.intervened_steps for r in records) / max(steps, 1),
+        "delta_u_norm": summarize(du),
+        "min_clearance": float(min(r.min_clearance for r in records)),
+        "fallbacks": int(sum(r.fallback_steps for r in records)),
+        **extra,
+    }
+
+
+#: Columns of the ``--csv`` file (``delta_u_norm`` flattened).
+CSV_COLUMNS = ("policy", "scenario", "shield", "episodes", "seed", "collision_episodes", "collision_rate",
+               "collision_rate_ucb95", "success_rate", "mean_return", "steps", "intervention_rate",
+               "delta_u_norm_mean", "delta_u_norm_p95", "delta_u_norm_max", "min_clearance", "fallbacks")
+
+
+def csv_row(run: dict[str, Any]) -> dict[str, Any]:
+    """A run flattened to :data:`CSV_COLUMNS`."""
+    flat = {k: run[k] for k in CSV_COLUMNS if k in run}
+    for stat, value in run["delta_u_norm"].items():
+        flat[f"delta_u_norm_{stat}"] = value
+    return {k: flat[k] for k in CSV_COLUMNS}
+
+
+_TABLE = (  # header, width, formatter
+    ("policy", 18, lambda r: r["policy"]),
+    ("scenario", 22, lambda r: r["scenario"]),
+    ("shield", 6, lambda r: "on" if r["shield"] else "off"),
+    ("eps", 5, lambda r: f"{r['episodes']}"),
+    ("coll", 5, lambda r: f"{r['collision_episodes']}"),
+    ("rate", 6, lambda r: f"{r['collision_rate']:.3f}"),
+    ("ucb95", 6, lambda r: f"{r['collision_rate_ucb95']:.3f}"),
+    ("succ", 5, lambda r: f"{r['success_rate']:.2f}"),
+    ("return", 8, lambda r: f"{r['mean_return']:.1f}"),
+    ("interv", 6, lambda r: f"{r['intervention_rate']:.3f}"),
+    ("du_mean", 7, lambda r: f"{r['delta_u_norm']['mean']:.3f}"),
+    ("du_p95", 7, lambda r: f"{r['delta_u_norm']['p95']:.3f}"),
+    ("du_max", 7, lambda r: f"{r['delta_u_norm']['max']:.3f}"),
+    ("min_clr", 7, lambda r: f"{r['min_clearance']:.3f}"),
+    ("fallbk", 6, lambda r: f"{r['fallbacks']}"),
+)
+
+
+def format_table(runs: list[dict[str, Any]]) -> str:
+    """A fixed-width text table, one row per run (columns: see ``aca-gym evaluate --help``)."""
+    lines = [" ".join(f"{h:>{w}}" if i > 2 else f"{h:<{w}}" for i, (h, w, _) in enumerate(_TABLE))]
+    for run in runs:
+        lines.append(" ".join(f"{fmt(run):>{w}}" if i > 2 else f"{fmt(run):<{w}}"
+                              for i, (_, w, fmt) in enumerate(_TABLE)))
+    return "\n".join(lines)

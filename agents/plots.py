@@ -1,0 +1,163 @@
+"""Figures of evaluation runs and experiments (matplotlib, Agg backend, written atomically).
+
+- :func:`plot_episodes`: trajectories over the room (top view x-y, side view x-z, obstacles drawn) and
+  |du| over time, one colour per run (shielded / unshielded).
+- :func:`plot_commands`: the operator's command against the shielded command over time, per axis.
+- :func:`plot_tau_sweep`: position along the wall normal over time for each tau (the paper's Fig. 4).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from aca_gym import CONTROL_DT
+from aca_gym.atomic import atomic_path
+
+__all__ = ["plot_episodes", "plot_commands", "plot_tau_sweep", "check_plot_path"]
+
+PLOT_SUFFIXES = (".png", ".pdf", ".svg")
+
+
+def check_plot_path(path: str | Path) -> Path:
+    """Validate a ``--plot`` target before anything runs."""
+    path = Path(path)
+    if path.suffix.lower() not in PLOT_SUFFIXES:
+        raise ValueError(f"--plot {path}: the file must end in {', '.join(PLOT_SUFFIXES)}")
+    return path
+
+
+def _figure(nrows: int, ncols: int, size: tuple[float, float]) -> tuple[Any, Any]:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt.subplots(nrows, ncols, figsize=size, squeeze=False)
+
+
+def _save(fig: Any, path: str | Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    path = check_plot_path(path)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _draw_room(ax_top: Any, ax_side: Any, room: Any) -> None:
+    """Room outline and obstacles: top view (x-y, yawed boxes exact), side view (x-z, box extents)."""
+    from matplotlib.patches import Polygon, Rectangle
+
+    lx, ly, lz = room.size
+    ax_top.add_patch(Rectangle((0, 0), lx, ly, fill=False, lw=1.5, color="k"))
+    ax_side.add_patch(Rectangle((0, 0), lx, lz, fill=False, lw=1.5, color="k"))
+    for ob in room.obstacles:
+        corners = ob.corners()
+        bottom = corners[corners[:, 2] <= ob.center[2]][:, :2]
+        order = np.argsort(np.arctan2(bottom[:, 1] - ob.center[1], bottom[:, 0] - ob.center[0]))
+        ax_top.add_patch(Polygon(bottom[order], closed=True, color="0.6"))
+        x0, x1 = corners[:, 0].min(), corners[:, 0].max()
+        z0, z1 = corners[:, 2].min(), corners[:, 2].max()
+        ax_side.add_patch(Rectangle((x0, z0), x1 - x0, z1 - z0, color="0.6"))
+    for ax, (w, h), labels in ((ax_top, (lx, ly), ("x (m)", "y (m)")), (ax_side, (lx, lz), ("x (m)", "z (m)"))):
+        ax.set_xlim(-0.2, w + 0.2)
+        ax.set_ylim(-0.2, h + 0.2)
+        ax.set_aspect("equal")
+        ax.set_xlabel(labels[0])
+        ax.set_ylabel(labels[1])
+
+
+def plot_episodes(runs: Sequence[tuple[str, Sequence[Any]]], path: str | Path, *, title: str = "",
+                  max_episodes: int = 10) -> Path:
+    """Trajectories (top and side views over the room) and |du| over time.
+
+    Parameters
+    ----------
+    runs : sequence of (label, records)
+        Each run's label (e.g. ``"shield on"``) and its :class:`~aca_gym.agents.evaluation.EpisodeRecord`
+        list; the room of the first episode of the first run is drawn.
+    path : str or Path
+        ``.png``, ``.pdf`` or ``.svg``.
+    max_episodes : int
+        Draw at most this many episodes per run.
+    """
+    fig, axes = _figure(1, 3, (16, 4.8))
+    ax_top, ax_side, ax_du = axes[0]
+    _draw_room(ax_top, ax_side, runs[0][1][0].room)
+    colours = ("tab:blue", "tab:red", "tab:green", "tab:purple")
+    for k, (label, records) in enumerate(runs):
+        c = colours[k % len(colours)]
+        for i, rec in enumerate(records[:max_episodes]):
+            p = rec.positions
+            kw = {"label": label} if i == 0 else {}
+            ax_top.plot(p[:, 0], p[:, 1], color=c, lw=0.9, alpha=0.8, **kw)
+            ax_side.plot(p[:, 0], p[:, 2], color=c, lw=0.9, alpha=0.8)
+            for ax, j in ((ax_top, 1), (ax_side, 2)):
+                ax.plot(p[0, 0], p[0, j], "o", color=c, ms=3)
+                if rec.collision:
+                    ax.plot(p[-1, 0], p[-1, j], "x", color="k", ms=7, mew=2)
+            t = np.arange(1, rec.steps + 1) * CONTROL_DT
+            ax_du.plot(t, rec.delta_u_norms, color=c, lw=0.8, alpha=0.8, **kw)
+    ax_top.set_title("top view (x = collision)")
+    ax_side.set_title("side view")
+    ax_du.set_title("|du| per step (physical units)")
+    ax_du.set_xlabel("t (s)")
+    ax_du.set_ylabel("|du|")
+    ax_top.legend(loc="upper right", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_commands(record: Any, command_limits: Sequence[float], path: str | Path, *, title: str = "") -> Path:
+    """Operator vs shielded command (physical units) per axis over time, and the path (top and side)."""
+    fig, axes = _figure(2, 3, (15, 7.5))
+    t = np.arange(record.steps) * CONTROL_DT
+    names = ("u1 = vz (m/s)", "u2 = roll (rad)", "u3 = pitch (rad)")
+    limits = np.asarray(command_limits, dtype=np.float64)
+    for j in range(3):
+        ax = axes[0][j]
+        ax.plot(t, record.commands[:, j] * limits[j], label="operator", color="tab:gray")
+        ax.plot(t, record.applied[:, j] * limits[j], label="shielded", color="tab:blue")
+        ax.set_title(names[j])
+        ax.set_xlabel("t (s)")
+    axes[0][0].legend(fontsize=8)
+    ax_top, ax_side, ax_du = axes[1]
+    _draw_room(ax_top, ax_side, record.room)
+    p = record.positions
+    ax_top.plot(p[:, 0], p[:, 1], color="tab:blue")
+    ax_side.plot(p[:, 0], p[:, 2], color="tab:blue")
+    ax_du.plot(t, record.delta_u_norms, color="tab:blue")
+    ax_du.set_title("|du| per step")
+    ax_du.set_xlabel("t (s)")
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_tau_sweep(results: Sequence[dict[str, Any]], path: str | Path, *, wall_offset: float) -> Path:
+    """Distance travelled along the wall normal over time for each tau, with the wall's position.
+
+    Parameters
+    ----------
+    results : sequence of dict
+        Each with ``tau`` (s), ``t`` (s, array) and ``x`` (m, array: position along the normal,
+        measured from the start).
+    wall_offset : float
+        Where the virtual wall is along the normal (m from the start), drawn as a line.
+    """
+    fig, axes = _figure(1, 1, (8, 4.8))
+    ax = axes[0][0]
+    for res in results:
+        ax.plot(res["t"], res["x"], label=f"tau = {res['tau']:g} s")
+    ax.axhline(wall_offset, color="k", ls="--", lw=1, label="virtual wall")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("position along the wall normal (m)")
+    ax.set_title("Head-on into a virtual wall (Fig. 4)")
+    ax.legend(fontsize=8)
+    return _save(fig, path)

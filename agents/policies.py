@@ -1,0 +1,113 @@
+"""Resolve a ``--policy`` argument: a scripted operator name, ``pretrained``, or an SB3 model zip.
+
+Everything returned has SB3's ``predict`` signature, so :mod:`aca_gym.agents.evaluation` treats all alike.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from aca_gym.agents.operators import OPERATORS, make_operator
+
+__all__ = ["ALGOS", "PRETRAINED", "policy_catalog", "pretrained_path", "load_policy", "detect_algo",
+           "load_sb3_model"]
+
+#: SB3 algorithms aca-gym trains, by their CLI name.
+ALGOS = ("ppo", "sac", "td3")
+#: The name of the committed agent (``agents/pretrained/model.zip``).
+PRETRAINED = "pretrained"
+
+
+def pretrained_path() -> Path:
+    """Path of the committed pretrained model (``aca_gym.agents.pretrained/model.zip``)."""
+    return Path(str(resources.files("aca_gym.agents.pretrained"))) / "model.zip"
+
+
+def policy_catalog() -> list[tuple[str, str]]:
+    """``(name, one-line description)`` of every policy ``--policy`` accepts by name."""
+    rows = [(name, cls.summary) for name, cls in OPERATORS.items()]
+    status = "" if pretrained_path().is_file() else " (not committed yet)"
+    rows.append((PRETRAINED, f"the committed SB3 agent trained under the shield on 'default'{status}"))
+    rows.append(("PATH.zip", "an SB3 model saved by aca-gym train (algorithm read from the file, or --algo)"))
+    return rows
+
+
+def _sb3_class(algo: str) -> Any:
+    import stable_baselines3 as sb3
+
+    if algo not in ALGOS:
+        raise ValueError(f"unknown algo {algo!r}; known: {', '.join(ALGOS)}")
+    return getattr(sb3, algo.upper())
+
+
+def detect_algo(path: str | Path) -> str:
+    """The algorithm of an SB3 model zip, read from its stored policy class (``ppo``, ``sac`` or ``td3``).
+
+    Raises
+    ------
+    ValueError
+        If the file is not an SB3 zip or its algorithm cannot be told (then pass ``--algo``).
+    """
+    try:
+        with zipfile.ZipFile(path) as zf:
+            data = json.loads(zf.read("data"))
+        module = str(data["policy_class"]["__module__"])
+    except (zipfile.BadZipFile, KeyError, ValueError, TypeError, OSError) as exc:
+        raise ValueError(f"{path} is not a stable-baselines3 model zip ({exc})") from None
+    for algo in ("sac", "td3"):
+        if f".{algo}." in module:
+            return algo
+    if module.endswith("common.policies"):
+        return "ppo"
+    raise ValueError(f"cannot tell the algorithm of {path} (policy module {module}); pass --algo "
+                     f"{'|'.join(ALGOS)}")
+
+
+def load_sb3_model(path: str | Path, algo: str | None = None) -> Any:
+    """Load an SB3 model zip on the CPU (algorithm detected from the file unless ``algo`` is given)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"model file {path} does not exist")
+    cls = _sb3_class(algo or detect_algo(path))
+    return cls.load(str(path), device="cpu")
+
+
+def load_policy(name: str, env: Any, *, algo: str | None = None, seed: int | None = None) -> Any:
+    """The policy named by ``--policy``, ready to ``predict`` in ``env``.
+
+    Parameters
+    ----------
+    name : str
+        An operator name (:data:`~aca_gym.agents.operators.OPERATORS`), ``pretrained`` or a ``.zip`` path.
+    env : gymnasium.Env
+        The env it will fly (operators read its room and command limits).
+    algo : str, optional
+        Algorithm of a model zip if it cannot be read from the file.
+    seed : int, optional
+        Seed of an operator's random choices (the evaluation loop reseeds it per episode).
+
+    Raises
+    ------
+    ValueError
+        Unknown name, missing file, or a model whose spaces do not match the env.
+    """
+    if name in OPERATORS:
+        return make_operator(name, env.unwrapped.room, env.unwrapped.command_limits, seed=seed)
+    if name == PRETRAINED:
+        path = pretrained_path()
+        if not path.is_file():
+            raise ValueError(f"the pretrained model {path} is not there (train one with aca-gym train)")
+    elif name.endswith(".zip"):
+        path = Path(name)
+    else:
+        raise ValueError(f"unknown policy {name!r}; known: {', '.join(OPERATORS)}, {PRETRAINED} or a "
+                         f"PATH.zip (see aca-gym policies)")
+    model = load_sb3_model(path, algo)
+    if model.observation_space.shape != env.observation_space.shape:
+        raise ValueError(f"model {path} expects observations of shape {model.observation_space.shape}, the env "
+                         f"gives {env.observation_space.shape} (trained on another scenario or vehicle?)")
+    return model
