@@ -1,7 +1,8 @@
 """Builds a :class:`aca_gym.room.RoomConfig` as static PyBullet bodies and keeps them in step with it.
 
 Walls, floor and ceiling are six static boxes just outside ``[0, L]^3`` (so their inner faces are the
-room's boundary); each obstacle is a static box with its yaw.  :meth:`RoomBuilder.build` only touches
+room's boundary); each obstacle is a static box with its yaw.  Static bodies use maximal coordinates
+(plain rigid bodies): stepping and ray casting are then about three times faster than with multibodies.  :meth:`RoomBuilder.build` only touches
 what changed: the shell when the room's size changes, the obstacle bodies when the obstacles change, and
 nothing when the room is the same (the common reset).
 """
@@ -18,8 +19,10 @@ __all__ = ["RoomBuilder", "WALL_THICKNESS"]
 
 #: Thickness (m) of the wall, floor and ceiling boxes.
 WALL_THICKNESS = 0.5
+#: Collision groups: the room's bodies only collide with the vehicle's group, so that touching static
+#: boxes (an obstacle on the floor) form no contact pairs; rays select the room's group.
 ROOM_GROUP = 1
-_ALL = 0xFFFF
+VEHICLE_GROUP = 2
 _WALL_RGBA = (0.82, 0.82, 0.78, 1.0)
 _FLOOR_RGBA = (0.55, 0.55, 0.52, 1.0)
 _OBSTACLE_RGBA = (0.9, 0.5, 0.15, 1.0)
@@ -74,8 +77,8 @@ class RoomBuilder:
                                       physicsClientId=cid)
         body = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
                                  basePosition=list(center), baseOrientation=list(orientation),
-                                 physicsClientId=cid)
-        p.setCollisionFilterGroupMask(body, -1, ROOM_GROUP, _ALL, physicsClientId=cid)
+                                 useMaximalCoordinates=True, physicsClientId=cid)
+        p.setCollisionFilterGroupMask(body, -1, ROOM_GROUP, VEHICLE_GROUP, physicsClientId=cid)
         return body, col, vis
 
     def _build_shell(self, size: tuple[float, ...]) -> list[int]:

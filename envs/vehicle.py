@@ -29,13 +29,12 @@ import pybullet as p
 
 from aca_gym.vehicle import GRAVITY, VehicleConfig
 
+from .room_builder import ROOM_GROUP, VEHICLE_GROUP
+
 __all__ = ["Quadrotor", "controller_wrench", "controller_thrusts", "write_state", "LEVEL"]
 
 #: Quaternion (x, y, z, w) of the level attitude.
 LEVEL = (0.0, 0.0, 0.0, 1.0)
-#: Collision filter group of the vehicle; the room's bodies are in group 1 (rays only see group 1).
-VEHICLE_GROUP = 2
-ROOM_GROUP = 1
 
 # Indices into the controller parameter vector.
 _MASS, _G, _KP1, _KP2, _KD, _KYAW, _KP3, _IXX, _IYY, _IZZ, _KDRAG, _FMIN, _FMAX = range(13)
