@@ -19,10 +19,13 @@ __all__ = ["RoomBuilder", "WALL_THICKNESS"]
 
 #: Thickness (m) of the wall, floor and ceiling boxes.
 WALL_THICKNESS = 0.5
-#: Collision groups: the room's bodies only collide with the vehicle's group, so that touching static
-#: boxes (an obstacle on the floor) form no contact pairs; rays select the room's group.
-ROOM_GROUP = 1
+#: Collision groups.  A pair (A, B) is tested when ``A.group & B.mask`` and ``B.group & A.mask``; a ray
+#: is in Bullet's default group 1 with the mask it is given.  The room's bodies (group 4) pair with the
+#: vehicle (group 2) and rays (group 1) but not with each other, so that touching static boxes (an
+#: obstacle on the floor) form no contact pairs; rays cast with mask ROOM_GROUP never see the vehicle.
+RAY_GROUP = 1
 VEHICLE_GROUP = 2
+ROOM_GROUP = 4
 _WALL_RGBA = (0.82, 0.82, 0.78, 1.0)
 _FLOOR_RGBA = (0.55, 0.55, 0.52, 1.0)
 _OBSTACLE_RGBA = (0.9, 0.5, 0.15, 1.0)
@@ -78,7 +81,7 @@ class RoomBuilder:
         body = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
                                  basePosition=list(center), baseOrientation=list(orientation),
                                  useMaximalCoordinates=True, physicsClientId=cid)
-        p.setCollisionFilterGroupMask(body, -1, ROOM_GROUP, VEHICLE_GROUP, physicsClientId=cid)
+        p.setCollisionFilterGroupMask(body, -1, ROOM_GROUP, VEHICLE_GROUP | RAY_GROUP, physicsClientId=cid)
         return body, col, vis
 
     def _build_shell(self, size: tuple[float, ...]) -> list[int]:
