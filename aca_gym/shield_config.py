@@ -1,0 +1,129 @@
+"""Configuration of the ACA shield (:class:`ShieldConfig`) and of the model it predicts with (:class:`ModelConfig`).
+
+Both are frozen, range-checked dataclasses (``aca_gym.config.Config``) loaded from YAML:
+``configs/shields/<name>.yaml`` (``default``: the variant that measured safest on the safety battery;
+``paper``: the paper's literal filter) and ``configs/models/<vehicle>.yaml`` (coefficients identified from
+flight data by ``aca-gym identify``, with the fit report and the command that produced them).
+
+The model is design.md section 4 (the paper's Eq. 12-15 with gravity restored)::
+
+    p' = v
+    v' = -k_drag v + R(r) [0, 0, g + k_p1 (u1 - v_z)]^T - [0, 0, g]^T
+    r' = w
+    w' = [k_p2 (u2 - r_x) - k_d w_x,  k_p2 (u3 - r_y) - k_d w_y,  -k_p3 w_z]
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+from aca_gym.config import Config, config_file, param
+
+__all__ = ["FitReport", "ModelConfig", "ShieldConfig", "CONSTRAINT_TIMES", "FALLBACKS",
+           "load_model_config", "load_shield_config"]
+
+#: Where the halfspace constraint is placed along the predicted path.
+CONSTRAINT_TIMES = ("tau", "deepest")
+#: What the shield does when the problem is infeasible or a collision is still predicted at the end.
+FALLBACKS = ("brake", "last")
+
+
+@dataclass(frozen=True)
+class FitReport(Config):
+    """How well an identified model fits the flight data it was identified from (and held-out flights)."""
+
+    r2_vx: float = param(0.0, unit="-", high=1.0, doc="R^2 of the v_x' equation (training data)")
+    r2_vy: float = param(0.0, unit="-", high=1.0, doc="R^2 of the v_y' equation (training data)")
+    r2_vz: float = param(0.0, unit="-", high=1.0, doc="R^2 of the v_z' equation (training data)")
+    r2_wx: float = param(0.0, unit="-", high=1.0, doc="R^2 of the w_x' equation (training data)")
+    r2_wy: float = param(0.0, unit="-", high=1.0, doc="R^2 of the w_y' equation (training data)")
+    r2_wz: float = param(0.0, unit="-", high=1.0, doc="R^2 of the w_z' equation (training data)")
+    samples: int = param(0, unit="-", low=0, doc="training samples (control cycles)")
+    train_flights: int = param(0, unit="-", low=0, doc="flights used for the fit")
+    test_flights: int = param(0, unit="-", low=0, doc="held-out flights used for the prediction error")
+    horizon: float = param(1.25, unit="s", low=0.0, doc="prediction horizon of the error below")
+    p_tau_error_mean: float = param(0.0, unit="m", low=0.0, doc="mean |p(tau) predicted - flown|, held out")
+    p_tau_error_p95: float = param(0.0, unit="m", low=0.0, doc="95th percentile of that error")
+    p_tau_error_max: float = param(0.0, unit="m", low=0.0, doc="largest such error")
+
+
+@dataclass(frozen=True)
+class ModelConfig(Config):
+    """Coefficients of the shield's quadrotor model (design.md section 4)."""
+
+    vehicle: str = param("ardrone2", doc="vehicle config the coefficients were identified on")
+    k_drag: float = param(0.3, unit="1/s", low=0.0, high=50.0, doc="linear drag coefficient")
+    k_p1: float = param(3.0, unit="1/s", low=0.0, high=200.0, doc="vertical velocity loop gain")
+    k_p2: float = param(100.0, unit="1/s^2", low=0.0, high=10000.0, doc="attitude stiffness")
+    k_p3: float = param(10.0, unit="1/s", low=0.0, high=1000.0, doc="yaw rate damping")
+    k_d: float = param(15.0, unit="1/s", low=0.0, high=1000.0, doc="attitude rate damping")
+    gravity: float = param(9.81, unit="m/s^2", low=0.0, high=100.0, doc="gravitational acceleration g")
+    fit: FitReport | None = param(None, doc="fit quality reported by the identification")
+    command: str = param("", doc="the command that produced these coefficients")
+
+    @property
+    def coefficients(self) -> tuple[float, float, float, float, float, float]:
+        """``(k_drag, k_p1, k_p2, k_p3, k_d, gravity)`` in the order the compiled model expects."""
+        return (self.k_drag, self.k_p1, self.k_p2, self.k_p3, self.k_d, self.gravity)
+
+
+@dataclass(frozen=True)
+class ShieldConfig(Config):
+    """Settings of the ACA filter (design.md section 5).
+
+    ``R`` is the diagonal of the weight matrix in physical units (1/(m/s)^2, 1/rad^2, 1/rad^2); ``None``
+    means diag(1/vz_max^2, 1/tilt_max^2, 1/tilt_max^2), so each input's full range weighs the same.
+    """
+
+    tau: float = param(1.25, unit="s", low=0.0, high=10.0, low_open=True,
+                       doc="time horizon of the prediction")
+    step: float = param(0.02, unit="s", low=0.0, high=0.02, low_open=True,
+                        doc="RK4 step of the extrapolation (the path is a segment between steps)")
+    margin: float = param(0.05, unit="m", low=0.0, high=1.0, doc="safety margin added to c = n^T p_col")
+    constraint_time: str = param("deepest", doc="'tau' (the paper's: constrain p(tau)) or 'deepest' "
+                                                "(the deepest point of the path behind the hit facet)")
+    max_constraints: int = param(6, unit="-", low=1, high=12, doc="iterations = constraints per cycle "
+                                                                   "(the paper's d = 3)")
+    fallback: str = param("brake", doc="'brake' (best of braking candidates, see docs/shield.md) or 'last' "
+                                       "(the paper's: apply the last iterate anyway)")
+    fd_step: float = param(1e-3, unit="-", low=1e-7, high=0.1,
+                           doc="central-difference step for G, as a fraction of each command's limit")
+    R: tuple[float, ...] | None = param(None, low=0.0, low_open=True, length=3,
+                                        doc="diagonal of the weight matrix R (physical units)")
+    intervention_penalty: float = param(0.0, unit="-", low=0.0, doc="lambda: reward -= lambda du^T R du")
+    return_paths: bool = param(False, doc="put the predicted path (N, 3) into info['shield']")
+
+    def _validate(self) -> None:
+        if self.constraint_time not in CONSTRAINT_TIMES:
+            raise ValueError(f"ShieldConfig.constraint_time = {self.constraint_time!r} must be one of "
+                             f"{', '.join(CONSTRAINT_TIMES)}")
+        if self.fallback not in FALLBACKS:
+            raise ValueError(f"ShieldConfig.fallback = {self.fallback!r} must be one of {', '.join(FALLBACKS)}")
+        if self.step > self.tau:
+            raise ValueError(f"ShieldConfig.step = {self.step:g} s must not exceed tau = {self.tau:g} s")
+
+
+def load_model_config(model: "ModelConfig | Mapping[str, Any] | str | Path") -> ModelConfig:
+    """A :class:`ModelConfig` from itself, a mapping, a bundled name (``configs/models/<name>.yaml``) or a path."""
+    if isinstance(model, ModelConfig):
+        return model
+    if isinstance(model, Mapping):
+        return ModelConfig.from_dict(model, where="model")
+    if isinstance(model, (str, Path)):
+        return ModelConfig.from_yaml(config_file("models", model))
+    raise TypeError(f"model must be a ModelConfig, a mapping, a bundled model name or a YAML path, got {model!r}")
+
+
+def load_shield_config(config: "ShieldConfig | Mapping[str, Any] | str | Path | None") -> ShieldConfig:
+    """A :class:`ShieldConfig` from itself, a mapping, a bundled name (``configs/shields/``), a path, or the default."""
+    if config is None:
+        config = "default"
+    if isinstance(config, ShieldConfig):
+        return config
+    if isinstance(config, Mapping):
+        return ShieldConfig.from_dict(config, where="shield config")
+    if isinstance(config, (str, Path)):
+        return ShieldConfig.from_yaml(config_file("shields", config))
+    raise TypeError(f"config must be a ShieldConfig, a mapping, a bundled shield name or a YAML path, got {config!r}")

@@ -1,0 +1,12 @@
+# The paper's literal filter (Sections IV-V): constraint on p(tau), at most d = 3 constraints, the last
+# iterate applied even if a collision is still predicted.  Used by the tau sweep (Fig. 4).
+tau: 1.25
+step: 0.02
+margin: 0.05
+constraint_time: tau
+max_constraints: 3
+fallback: last
+fd_step: 0.001
+R: null
+intervention_penalty: 0.0
+return_paths: false

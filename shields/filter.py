@@ -1,0 +1,260 @@
+"""The ACA filter of one control cycle (design.md section 5), independent of Gymnasium.
+
+Given the state x (12,) and the operator's command u (3,) in physical units:
+
+1. extrapolate p̂(t) with the model (RK4, steps <= ``step``, horizon ``tau``) and search the path for the
+   first hit of an inflated facet (:mod:`aca_gym.shields.collision`);
+2. no hit: return u unchanged, du = 0 exactly;
+3. hit on facet with normal n: G(t) = dp/du by central differences, the constraint
+   ``n^T (p̂(t*) + G(t*) (du - du_prev)) >= n^T p_col + margin`` i.e. ``a = G(t*)^T n``,
+   ``b = n^T p_col + margin - n^T p̂(t*) + a^T du_prev``, where t* is ``tau`` (the paper's) or the
+   deepest point of the path behind the hit facet (``constraint_time="deepest"``);
+4. solve min du^T R du subject to every constraint so far and the command bounds (exactly,
+   :mod:`aca_gym.shields.solver`), re-extrapolate under u + du and repeat, at most ``max_constraints`` times;
+5. fallback (``fallback="brake"``) when the problem is infeasible or the last iterate still collides:
+   the best of a small set of braking candidates, see :meth:`ACAFilter._fallback`.  The paper's variant
+   (``fallback="last"``) applies the last iterate instead, and on an infeasible problem solves it without
+   the command bounds and saturates the result (the paper has no bounds; the vehicle clamps commands).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from aca_gym.config import check_finite_vector
+from aca_gym.shield_config import ModelConfig, ShieldConfig
+from aca_gym.shields.collision import FacetSet
+from aca_gym.shields.model import horizon_steps, perturbed_positions, rollout_positions
+from aca_gym.shields.solver import InfeasibleError, solve_min_change_unchecked
+
+__all__ = ["ACAFilter", "Decision", "default_weight", "check_weight"]
+
+_DEEPER_TOLERANCE = 1e-3  # m: a start inside the inflation layer is a hit once the path goes this much deeper
+
+
+@dataclass
+class Decision:
+    """What the filter decided in one cycle (physical units)."""
+
+    command: np.ndarray
+    """u + du applied (m/s, rad, rad), float64 (3,)."""
+    delta_u: np.ndarray
+    """du (3,); exactly zero when nothing is predicted to collide."""
+    delta_u_cost: float
+    """du^T R du."""
+    intervened: bool
+    fallback: bool
+    constraints: int
+    """halfspace constraints built this cycle (0 on pass-through)."""
+    active_constraints: int
+    """rows (halfspaces and bounds) active at the solution."""
+    time_to_collision: float
+    """s, first predicted hit under the operator's own command; inf if none."""
+    path: np.ndarray
+    """predicted positions (N + 1, 3) (m) under the applied command."""
+
+
+def default_weight(command_limits: np.ndarray) -> np.ndarray:
+    """R = diag(1/vz_max^2, 1/tilt_max^2, 1/tilt_max^2): each input's full range weighs the same."""
+    return np.diag(1.0 / np.asarray(command_limits, dtype=np.float64) ** 2)
+
+
+def check_weight(R: object, command_limits: np.ndarray) -> np.ndarray:
+    """Validate a weight: ``None`` (the default), a positive diagonal (3,) or an SPD matrix (3, 3)."""
+    if R is None:
+        return default_weight(command_limits)
+    arr = np.asarray(R, dtype=np.float64)
+    if arr.shape == (3,):
+        if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+            raise ValueError(f"R = {arr.tolist()}: a diagonal weight must be 3 finite numbers in (0, inf)")
+        return np.diag(arr)
+    if arr.shape != (3, 3) or not np.all(np.isfinite(arr)) or not np.allclose(arr, arr.T):
+        raise ValueError(f"R must be a positive diagonal (3,) or a symmetric positive-definite (3, 3) matrix, "
+                         f"got {arr.tolist()}")
+    if np.linalg.eigvalsh(arr).min() <= 0:
+        raise ValueError(f"R must be positive definite (eigenvalues in (0, inf)), got {arr.tolist()}")
+    return arr
+
+
+class ACAFilter:
+    """The per-cycle filter.
+
+    Parameters
+    ----------
+    model : ModelConfig
+        The prediction model's coefficients.
+    config : ShieldConfig
+        tau, step, margin, constraint_time, max_constraints, fallback, fd_step (R from ``weight``).
+    command_limits : array_like, shape (3,)
+        ``(vz_max m/s, tilt_max rad, tilt_max rad)``; commands lie in ``[-limits, limits]``.
+    robot_radius : float
+        Bounding sphere radius r (m); the depth of the inflation layer (see the collision module).
+    weight : array_like, optional
+        R, see :func:`check_weight`.
+    """
+
+    def __init__(self, model: ModelConfig, config: ShieldConfig, command_limits: np.ndarray,
+                 robot_radius: float, weight: object = None) -> None:
+        limits = check_finite_vector("command_limits", command_limits, 3)
+        if np.any(limits <= 0):
+            raise ValueError(f"command_limits = {limits.tolist()} must be positive")
+        if not np.isfinite(robot_radius) or robot_radius <= 0:
+            raise ValueError(f"robot_radius = {robot_radius!r} m must lie in (0, inf)")
+        self.model = model
+        self.config = config
+        self.limits = limits
+        self.robot_radius = float(robot_radius)
+        self.R = check_weight(weight, limits)
+        self.L = np.linalg.cholesky(self.R)
+        self.coef = np.array(model.coefficients, dtype=np.float64)
+        self.n_steps, self.dt = horizon_steps(config.tau, config.step)
+        self.fd = config.fd_step * limits
+        self.facets = FacetSet(np.zeros((0, 3, 3)))
+        self.decisions = 0
+        self.interventions = 0
+        self.fallbacks = 0
+
+    # ------------------------------------------------------------------ setup
+    def set_facets(self, facets: np.ndarray) -> None:
+        """Use these inflated facets (F, 3, 3) (m) from now on."""
+        self.facets = FacetSet(facets)
+
+    # ------------------------------------------------------------------ pieces
+    def predict(self, state: np.ndarray, command: np.ndarray) -> np.ndarray:
+        """Predicted positions (N + 1, 3) (m) at t = 0, dt, ..., tau under a constant command."""
+        return rollout_positions(state, command, self.coef, self.dt, self.n_steps)
+
+    def _hit(self, path: np.ndarray) -> tuple[int, float, int]:
+        return self.facets.first_hit(path, self.robot_radius, _DEEPER_TOLERANCE)
+
+    def _constraint(self, state: np.ndarray, command: np.ndarray, du: np.ndarray, path: np.ndarray,
+                    k: int, s: float, j: int) -> tuple[np.ndarray, float]:
+        """The halfspace (a, b) on du of one hit, linearised at ``command`` (= u + du)."""
+        normal = self.facets.normals[j]
+        if k == 0 and s == 0.0 and float(normal @ path[0]) < self.facets.offsets[j]:
+            c = float(normal @ path[0]) + self.config.margin  # start inside the inflation layer
+        else:
+            c = float(self.facets.offsets[j]) + self.config.margin
+        if self.config.constraint_time == "tau":
+            t_idx = self.n_steps
+        else:
+            depth = path[k + 1:] @ normal
+            t_idx = k + 1 + int(np.argmin(depth))
+        G = perturbed_positions(state, command, self.coef, self.dt, self.n_steps, self.fd)[t_idx]
+        a = G.T @ normal
+        b = c - float(normal @ path[t_idx]) + float(a @ du)
+        return a, b
+
+    # ------------------------------------------------------------------ the cycle
+    def decide(self, state: np.ndarray, command: np.ndarray) -> Decision:
+        """One control cycle: the minimal change of ``command`` (3,) that keeps the predicted path free.
+
+        Parameters
+        ----------
+        state : numpy.ndarray, shape (12,)
+            ``[p, v, r, w]`` (m, m/s, rad, rad/s), float64.
+        command : numpy.ndarray, shape (3,)
+            The operator's command (m/s, rad, rad), float64, within ``[-limits, limits]``.
+        """
+        self.decisions += 1
+        path = self.predict(state, command)
+        k, s, j = self._hit(path)
+        if j < 0:
+            return Decision(command, np.zeros(3), 0.0, False, False, 0, 0, np.inf, path)
+        self.interventions += 1
+        ttc = (k + s) * self.dt
+        cap = self.config.max_constraints
+        A = np.empty((cap, 3))
+        b = np.empty(cap)
+        lower = -self.limits - command
+        upper = self.limits - command
+        du = np.zeros(3)
+        current = command
+        normals = []
+        m = 0
+        active = 0
+        feasible = True
+        while m < cap:
+            a_row, b_row = self._constraint(state, current, du, path, k, s, j)
+            normals.append(self.facets.normals[j])
+            A[m], b[m] = a_row, b_row
+            m += 1
+            try:
+                du, active = solve_min_change_unchecked(A[:m], b[:m], self.L, lower, upper)
+            except InfeasibleError:
+                if self.config.fallback != "last":
+                    feasible = False
+                    break
+                du, active = self._saturated(A[:m], b[:m], du)
+            current = np.clip(command + du, -self.limits, self.limits)
+            path = self.predict(state, current)
+            k, s, j = self._hit(path)
+            if j < 0:
+                return self._decision(command, current, False, m, active, ttc, path)
+        if self.config.fallback == "last" and feasible:
+            return self._decision(command, current, False, m, active, ttc, path)
+        self.fallbacks += 1
+        current, path = self._fallback(state, command, current if feasible else None, normals)
+        return self._decision(command, current, True, m, active, ttc, path)
+
+    def _saturated(self, A: np.ndarray, b: np.ndarray, du: np.ndarray) -> tuple[np.ndarray, int]:
+        """The paper's step without bounds (the command is clipped afterwards); the previous du if even
+        the halfspaces contradict each other."""
+        unbounded = np.full(3, np.inf)
+        try:
+            return solve_min_change_unchecked(A, b, self.L, -unbounded, unbounded)
+        except InfeasibleError:
+            return du, 0
+
+    def _decision(self, command: np.ndarray, applied: np.ndarray, fallback: bool, constraints: int,
+                  active: int, ttc: float, path: np.ndarray) -> Decision:
+        du = applied - command
+        return Decision(applied, du, float(du @ self.R @ du), True, fallback, constraints, active, ttc, path)
+
+    # ------------------------------------------------------------------ fallback
+    def brake_candidates(self, state: np.ndarray, normals: list[np.ndarray]) -> list[np.ndarray]:
+        """Commands that brake: full tilt against the horizontal velocity, away from the hit facets, both.
+
+        A horizontal direction ``d`` maps to pitch = tilt_max d_x / |d|_inf, roll = -tilt_max d_y / |d|_inf
+        (pitch tilts thrust toward +x, roll toward -y; the larger component at full stick).  The vertical command is 0 (hold altitude: brakes
+        vertical motion) or, when the hit facets face mostly up or down, full speed along them.
+        """
+        vz_max, tilt = self.limits[0], self.limits[1]
+
+        def command(direction: np.ndarray, vz: float) -> np.ndarray:
+            norm = float(max(abs(direction[0]), abs(direction[1])))
+            if norm < 1e-9:
+                return np.array([vz, 0.0, 0.0])
+            return np.array([vz, -tilt * direction[1] / norm, tilt * direction[0] / norm])
+
+        v_h = np.array([state[3], state[4]])
+        brake = -v_h if np.hypot(*v_h) > 1e-3 else np.zeros(2)
+        n_sum = np.sum(normals, axis=0) if normals else np.zeros(3)
+        n_len = float(np.linalg.norm(n_sum))
+        away_h = n_sum[:2] / n_len if n_len > 1e-9 else np.zeros(2)
+        vz_away = float(np.sign(n_sum[2]) * vz_max) if n_len > 1e-9 and abs(n_sum[2]) > 0.5 * n_len else 0.0
+        b_len = float(np.hypot(*brake))
+        both = (brake / b_len if b_len > 0 else brake) + (away_h / max(np.hypot(*away_h), 1e-9))
+        return [command(brake, 0.0), command(brake, vz_away), command(both, vz_away),
+                command(away_h, vz_away), np.zeros(3)]
+
+    def _fallback(self, state: np.ndarray, command: np.ndarray, last: np.ndarray | None,
+                  normals: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """The candidate whose predicted path is free and changes the command least; if none is free,
+        the one whose first predicted hit comes latest (ties: the smaller change).  Candidates:
+        :meth:`brake_candidates` and the last iterate u + du (when the problem was feasible)."""
+        candidates = self.brake_candidates(state, normals)
+        if last is not None:
+            candidates.append(last)
+        best = None
+        for cand in candidates:
+            path = self.predict(state, cand)
+            k, s, j = self._hit(path)
+            ttc = np.inf if j < 0 else (k + s) * self.dt
+            du = cand - command
+            key = (-ttc, float(du @ self.R @ du))
+            if best is None or key < best[0]:
+                best = (key, cand, path)
+        return best[1], best[2]

@@ -1,0 +1,169 @@
+"""``ACAShield``: the ACA filter as a Gymnasium action-shielding wrapper.
+
+    env = ACAShield(gymnasium.make("ACARoom-v0"))          # configs/shields/default.yaml
+    env = ACAShield(gymnasium.make("ACARoom-v0"), config="paper")   # the paper's literal filter
+
+The wrapper takes the env's normalised actions in [-1, 1]^3, converts them to physical commands
+(``action * command_limits``), lets :class:`~aca_gym.shields.filter.ACAFilter` change them minimally, and
+steps the env with the result.  When no collision is predicted the very action object it was given is
+passed on.  ``info["shield"]`` of every step holds:
+
+=======================  ==========================================================================
+``delta_u``              float64 (3,): du in physical units (m/s, rad, rad); exactly 0 on pass-through
+``delta_u_norm``         its Euclidean norm
+``delta_u_cost``         du^T R du (-)
+``intervened``           bool: a collision was predicted under the operator's command
+``fallback``             bool: the braking fallback was used (infeasible or still colliding)
+``action``               the normalised action actually applied (float32 (3,))
+``constraints``          halfspace constraints built this step (0 on pass-through)
+``active_constraints``   rows (halfspaces, bounds) active at the solution
+``time_to_collision``    s, first predicted hit under the operator's command (inf if none)
+``episode_interventions``, ``episode_fallbacks``   counts since the last reset
+``predicted_path``       (N + 1, 3) m under the applied command, only with ``return_paths=True``
+=======================  ==========================================================================
+
+It reads the env only through the protocol of :mod:`aca_gym.shields.protocol` (never importing
+``aca_gym.envs``), re-reads the facets on every reset (scenarios may redraw the room), and is picklable
+(SB3 ``SubprocVecEnv``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Mapping, SupportsFloat
+
+import gymnasium
+import numpy as np
+
+from aca_gym.shield_config import ModelConfig, ShieldConfig, load_model_config, load_shield_config
+from aca_gym.shields.filter import ACAFilter
+from aca_gym.shields.protocol import (
+    check_protocol,
+    read_facets,
+    read_limits,
+    read_radius,
+    read_state,
+    read_vehicle_name,
+)
+
+__all__ = ["ACAShield"]
+
+_ACTION_SLACK = 1e-6  # normalised actions may exceed [-1, 1] by this much (float32 rounding)
+
+
+class ACAShield(gymnasium.Wrapper):
+    """Shield an env's actions with the ACA filter.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        An env whose ``unwrapped`` provides the protocol (state, obstacle_facets, robot_radius,
+        command_limits, vehicle_name); any wrappers around it are fine.
+    tau : float, optional
+        Time horizon (s), in (0, 10]; default from ``config`` (1.25 s).
+    margin : float, optional
+        Safety margin added to c = n^T p_col (m), in [0, 1].
+    R : array_like, optional
+        Weight of du^T R du: a positive diagonal (3,) or an SPD (3, 3) matrix in physical units;
+        default diag(1/vz_max^2, 1/tilt_max^2, 1/tilt_max^2).
+    constraint_time : {"deepest", "tau"}, optional
+        Where the halfspace constraint is placed; ``"tau"`` is the paper's.
+    max_constraints : int, optional
+        Iterations (= constraints) per step, in [1, 12]; the paper's is 3.
+    model : ModelConfig, mapping, str or Path, optional
+        The prediction model; default ``configs/models/<vehicle_name>.yaml`` (identified coefficients).
+    return_paths : bool, optional
+        Add ``predicted_path`` to ``info["shield"]``.
+    intervention_penalty : float, optional
+        lambda >= 0: the reward is reduced by lambda du^T R du.
+    config : ShieldConfig, mapping, str or Path, optional
+        Base settings (a bundled name such as ``"default"`` or ``"paper"``, or a YAML path); the keyword
+        arguments above override its fields.
+    **overrides
+        Any other :class:`~aca_gym.shield_config.ShieldConfig` field (``step``, ``fallback``, ``fd_step``).
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter and its allowed range, for any bad setting.
+    TypeError
+        If the env does not provide the protocol.
+    """
+
+    def __init__(self, env: gymnasium.Env, tau: float | None = None, margin: float | None = None,
+                 R: Any = None, constraint_time: str | None = None, max_constraints: int | None = None,
+                 model: ModelConfig | Mapping[str, Any] | str | Path | None = None,
+                 return_paths: bool | None = None, intervention_penalty: float | None = None,
+                 config: ShieldConfig | Mapping[str, Any] | str | Path | None = None, **overrides: Any) -> None:
+        super().__init__(env)
+        check_protocol(env)
+        base = env.unwrapped
+        changes = {key: value for key, value in dict(
+            tau=tau, margin=margin, constraint_time=constraint_time, max_constraints=max_constraints,
+            return_paths=return_paths, intervention_penalty=intervention_penalty, **overrides).items()
+            if value is not None}
+        cfg = load_shield_config(config)
+        self.config = cfg.replace(**changes) if changes else cfg
+        limits = read_limits(base)
+        weight = R if R is not None else self.config.R
+        self.model = load_model_config(model if model is not None else read_vehicle_name(base))
+        self.filter = ACAFilter(self.model, self.config, limits, read_radius(base), weight)
+        self.command_limits = limits
+        self._facets_ready = False
+        self.episode_interventions = 0
+        self.episode_fallbacks = 0
+
+    # ------------------------------------------------------------------ gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
+        """Reset the env (seed and options passed through) and re-read its facets, grown by r."""
+        obs, info = self.env.reset(seed=seed, options=options)
+        base = self.env.unwrapped
+        self.filter.robot_radius = read_radius(base)
+        self.filter.set_facets(read_facets(base, self.filter.robot_radius))
+        self._facets_ready = True
+        self.episode_interventions = 0
+        self.episode_fallbacks = 0
+        return obs, info
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        """Shield ``action`` (normalised, [-1, 1]^3), step the env with the result, report in info["shield"]."""
+        if not self._facets_ready:
+            raise RuntimeError("ACAShield.step() called before reset(): the facets are read on reset")
+        normalised = self._check_action(action)
+        decision = self.filter.decide(read_state(self.env.unwrapped), normalised * self.command_limits)
+        if decision.intervened:
+            applied = np.clip(decision.command / self.command_limits, -1.0, 1.0).astype(np.float32)
+            self.episode_interventions += 1
+            self.episode_fallbacks += int(decision.fallback)
+        else:
+            applied = action
+        obs, reward, terminated, truncated, info = self.env.step(applied)
+        if self.config.intervention_penalty > 0.0:
+            reward = float(reward) - self.config.intervention_penalty * decision.delta_u_cost
+        shield = {
+            "delta_u": decision.delta_u,
+            "delta_u_norm": float(np.linalg.norm(decision.delta_u)),
+            "delta_u_cost": decision.delta_u_cost,
+            "intervened": decision.intervened,
+            "fallback": decision.fallback,
+            "action": applied,
+            "constraints": decision.constraints,
+            "active_constraints": decision.active_constraints,
+            "time_to_collision": decision.time_to_collision,
+            "episode_interventions": self.episode_interventions,
+            "episode_fallbacks": self.episode_fallbacks,
+        }
+        if self.config.return_paths:
+            shield["predicted_path"] = decision.path
+        info = dict(info)
+        info["shield"] = shield
+        return obs, reward, terminated, truncated, info
+
+    # ------------------------------------------------------------------ helpers
+    def _check_action(self, action: Any) -> np.ndarray:
+        arr = np.asarray(action, dtype=np.float64)
+        if arr.shape != (3,):
+            raise ValueError(f"action must have shape (3,) (normalised vz, roll, pitch), got {arr.shape}")
+        if not np.all(np.isfinite(arr)) or np.any(np.abs(arr) > 1.0 + _ACTION_SLACK):
+            raise ValueError(f"action = {arr.tolist()} must be finite and lie in [-1, 1]^3")
+        return np.clip(arr, -1.0, 1.0)

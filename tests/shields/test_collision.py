@@ -1,0 +1,93 @@
+"""First-hit search of a path against inflated facets: exact values, back faces, culling vs brute force."""
+
+import numpy as np
+
+from aca_gym.room import RoomConfig
+from aca_gym.shields.collision import FacetSet
+
+
+def _brute_force_first_hit(path, facets):
+    """Reference without culling: every segment against every facet (Moller-Trumbore, front faces only)."""
+    v0, e1, e2 = facets[:, 0], facets[:, 1] - facets[:, 0], facets[:, 2] - facets[:, 0]
+    n = np.cross(e1, e2)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    for k in range(len(path) - 1):
+        a, d = path[k], path[k + 1] - path[k]
+        ha = np.einsum("ij,ij->i", n, a - v0)
+        hb = np.einsum("ij,ij->i", n, path[k + 1] - v0)
+        pv = np.cross(d, e2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / np.einsum("ij,ij->i", e1, pv)
+            tv = a - v0
+            beta = np.einsum("ij,ij->i", tv, pv) * inv
+            qv = np.cross(tv, e1)
+            gamma = (qv @ d) * inv
+            s = np.einsum("ij,ij->i", e2, qv) * inv
+        ok = (ha >= 0) & (hb < 0) & (beta >= -1e-7) & (gamma >= -1e-7) & (beta + gamma <= 1 + 1e-7)
+        if ok.any():
+            j = int(np.flatnonzero(ok)[np.argmin(s[ok])])
+            return k, float(s[j]), j
+    return -1, 0.0, -1
+
+
+def _room_with_boxes(rng, n_boxes):
+    obstacles = []
+    for _ in range(n_boxes):
+        half = rng.uniform(0.1, 0.6, 3)
+        reach = np.linalg.norm(half[:2]) * np.ones(3)
+        reach[2] = half[2]
+        center = rng.uniform(reach + 0.01, np.array([8, 8, 4]) - reach - 0.01)
+        obstacles.append({"center": center.tolist(), "half_extents": half.tolist(), "yaw": float(rng.uniform(-1, 1))})
+    return RoomConfig.from_dict({"size": [8, 8, 4], "obstacles": obstacles})
+
+
+def test_straight_path_into_a_wall_hits_it_at_the_right_point():
+    room = RoomConfig.from_dict({"size": [6, 5, 3]})
+    facets = FacetSet(room.facets(0.3))
+    path = np.array([[3.0, 2.5, 1.5], [5.0, 2.5, 1.5], [6.5, 2.5, 1.5]])
+    k, s, j = facets.first_hit(path)
+    assert k == 1 and np.isclose(s, (5.7 - 5.0) / 1.5)
+    np.testing.assert_allclose(facets.normals[j], [-1, 0, 0])
+    assert np.isclose(facets.offsets[j], -5.7)
+
+
+def test_back_faces_and_near_misses_are_not_hits():
+    room = RoomConfig.from_dict({"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 1], "half_extents": [0.5, 0.5, 0.5]}]})
+    facets = FacetSet(room.facets(0.3))
+    # Passes just above the inflated box (top at 1.8): no hit.
+    assert facets.first_hit(np.array([[1.0, 2.5, 1.81], [5.0, 2.5, 1.81]]))[2] == -1
+    # Leaves the box through its far side (behind its faces): the exit face is a back face.
+    assert facets.first_hit(np.array([[3.0, 2.5, 1.0], [3.0, 2.5, 1.5]]))[2] == -1
+    # Through the box: hit on the near (-x) face.
+    k, s, j = facets.first_hit(np.array([[1.0, 2.5, 1.0], [5.0, 2.5, 1.0]]))
+    np.testing.assert_allclose(facets.normals[j], [-1, 0, 0])
+    assert np.isclose(1.0 + s * 4.0, 3 - 0.8)
+
+
+def test_start_inside_the_inflation_layer_is_a_hit_only_when_going_deeper():
+    room = RoomConfig.from_dict({"size": [6, 5, 3]})
+    facets = FacetSet(room.facets(0.3))
+    inside = np.array([[5.75, 2.5, 1.5], [5.8, 2.5, 1.5]])  # 5 cm into the layer, moving on toward the wall
+    assert facets.first_hit(inside, inside_depth=0.3)[:2] == (0, 0.0)
+    leaving = np.array([[5.75, 2.5, 1.5], [5.6, 2.5, 1.5]])
+    assert facets.first_hit(leaving, inside_depth=0.3)[2] == -1
+    assert facets.first_hit(inside, inside_depth=0.0)[2] == -1  # the option off: blind
+
+
+def test_culled_search_equals_brute_force_on_random_paths_and_rooms():
+    rng = np.random.default_rng(5)
+    hits = 0
+    for trial in range(150):
+        room = _room_with_boxes(rng, int(rng.integers(0, 8)))
+        tri = room.facets(0.2)
+        facets = FacetSet(tri)
+        start = rng.uniform([0.5, 0.5, 0.5], [7.5, 7.5, 3.5])
+        steps = np.cumsum(rng.normal(size=(30, 3)) * 0.15 + rng.normal(size=3) * 0.1, axis=0)
+        path = np.vstack([start, start + steps])
+        got = facets.first_hit(path)
+        want = _brute_force_first_hit(path, tri)
+        assert got[0] == want[0] and got[2] == want[2], trial
+        if want[2] >= 0:
+            assert np.isclose(got[1], want[1], atol=1e-9)
+            hits += 1
+    assert 30 <= hits <= 140  # both outcomes exercised

@@ -1,0 +1,88 @@
+"""The shield's model (design.md 4) and its RK4 extrapolation."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from aca_gym.shield_config import ModelConfig
+from aca_gym.shields.model import (
+    derivative,
+    horizon_steps,
+    perturbed_positions,
+    rollout_positions,
+    rollout_states,
+)
+
+COEF = np.array(ModelConfig(k_drag=0.3, k_p1=3.0, k_p2=100.0, k_p3=10.0, k_d=15.0).coefficients)
+
+
+def _f(x, u):
+    out = np.empty(12)
+    derivative(np.asarray(x, dtype=np.float64), np.asarray(u, dtype=np.float64), COEF, out)
+    return out
+
+
+def test_hover_is_an_equilibrium_exactly():
+    x = np.zeros(12)
+    x[:3] = [1.0, 2.0, 1.5]
+    states = rollout_states(x, np.zeros(3), COEF, 0.02, 100)
+    assert np.array_equal(states[-1], x)
+
+
+def test_sign_conventions_pitch_to_plus_x_roll_to_minus_y_and_gravity_restored():
+    tilted_pitch = np.zeros(12)
+    tilted_pitch[7] = 0.3  # rotation about +y
+    acc = _f(tilted_pitch, [0.0, 0.0, 0.3])[3:6]
+    assert acc[0] == pytest.approx(9.81 * np.sin(0.3)) and abs(acc[1]) < 1e-15
+    assert acc[2] == pytest.approx(9.81 * (np.cos(0.3) - 1.0))  # gravity term: tilting loses lift
+    tilted_roll = np.zeros(12)
+    tilted_roll[6] = 0.3
+    assert _f(tilted_roll, [0.0, 0.3, 0.0])[4] == pytest.approx(-9.81 * np.sin(0.3))
+    # Attitude loop: k_p2 (u - r) - k_d w.
+    x = np.zeros(12)
+    x[9] = 0.5
+    np.testing.assert_allclose(_f(x, [0.0, 0.2, -0.1])[9:12], [100 * 0.2 - 15 * 0.5, 100 * -0.1, 0.0])
+
+
+def test_rotation_matrix_column_matches_rodrigues_for_large_angles():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        r = rng.normal(size=3)
+        th = np.linalg.norm(r)
+        K = np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]]) / th
+        Rm = np.eye(3) + np.sin(th) * K + (1 - np.cos(th)) * K @ K
+        x = np.zeros(12)
+        x[6:9] = r
+        # With u1 = v_z = 0: v' + g e_z = g R e_z.
+        np.testing.assert_allclose(_f(x, [0, 0, 0])[3:6] + [0, 0, 9.81], 9.81 * Rm[:, 2], atol=1e-12)
+
+
+def test_rk4_matches_a_tight_reference_integration():
+    rng = np.random.default_rng(1)
+    x0 = np.concatenate([[1, 2, 1.5], rng.normal(size=3), rng.normal(size=3) * 0.2, rng.normal(size=3)])
+    u = np.array([0.5, -0.3, 0.4])
+    n, dt = horizon_steps(1.25, 0.02)
+    path = rollout_positions(x0, u, COEF, dt, n)
+    ref = solve_ivp(lambda t, x: _f(x, u), (0, 1.25), x0, rtol=1e-11, atol=1e-12, t_eval=np.arange(n + 1) * dt)
+    np.testing.assert_allclose(path, ref.y[:3].T, atol=2e-5)
+
+
+def test_horizon_steps_end_exactly_at_tau_and_respect_the_step():
+    n, dt = horizon_steps(1.25, 0.02)
+    assert n == 63 and n * dt == pytest.approx(1.25) and dt <= 0.02
+    assert horizon_steps(1.0, 0.02) == (50, 0.02)
+
+
+def test_central_difference_sensitivity_matches_a_direct_perturbation():
+    x0 = np.zeros(12)
+    x0[3] = 2.0
+    u = np.array([0.2, 0.1, 0.3])
+    n, dt = horizon_steps(1.25, 0.02)
+    G = perturbed_positions(x0, u, COEF, dt, n, np.full(3, 1e-4))
+    for j in range(3):
+        e = np.zeros(3)
+        e[j] = 1e-3
+        direct = (rollout_positions(x0, u + e, COEF, dt, n) - rollout_positions(x0, u - e, COEF, dt, n)) / 2e-3
+        np.testing.assert_allclose(G[:, :, j], direct, atol=1e-5)
+    # Pitch moves +x, roll moves -y, u1 moves +z at tau: the signs the filter relies on.
+    assert G[-1, 0, 2] > 0.5 and G[-1, 1, 1] < -0.5 and G[-1, 2, 0] > 0.3

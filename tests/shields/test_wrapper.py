@@ -1,0 +1,142 @@
+"""ACAShield as a Gymnasium wrapper on the stub env (no PyBullet): API, pass-through, errors, vec envs."""
+
+import pickle
+
+import gymnasium
+import numpy as np
+import pytest
+from shield_stub_env import StubRoomEnv, make_stub
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+from aca_gym.shield_config import ModelConfig
+from aca_gym.shields import ACAShield
+
+MODEL = ModelConfig(vehicle="stub", k_drag=0.3, k_p1=3.0, k_p2=100.0, k_p3=10.0, k_d=15.0)
+KEYS = {"delta_u", "delta_u_norm", "delta_u_cost", "intervened", "fallback", "action", "constraints",
+        "active_constraints", "time_to_collision", "episode_interventions", "episode_fallbacks"}
+
+
+def _shielded(**kwargs):
+    return ACAShield(make_stub(), model=MODEL, **kwargs)
+
+
+def test_pass_through_hands_the_same_action_object_to_the_env():
+    env = _shielded()
+    env.reset(seed=0, options={"position": [3, 2.5, 1.5]})
+    action = np.array([0.1, 0.0, -0.1], dtype=np.float32)
+    _, _, _, _, info = env.step(action)
+    assert env.unwrapped.last_action is action and info["shield"]["action"] is action
+    assert set(info["shield"]) == KEYS
+    assert np.array_equal(info["shield"]["delta_u"], np.zeros(3)) and info["shield"]["delta_u_norm"] == 0.0
+    assert info["shield"]["time_to_collision"] == np.inf and info["shield"]["constraints"] == 0
+
+
+def test_intervention_reports_du_in_physical_units_and_applies_it():
+    env = _shielded(return_paths=True)
+    env.reset(seed=0, options={"position": [5.0, 2.5, 1.5], "velocity": [2.0, 0, 0]})
+    action = np.array([0.0, 0.0, 1.0], dtype=np.float32)
+    _, _, _, _, info = env.step(action)
+    sh = info["shield"]
+    assert sh["intervened"] and sh["constraints"] >= 1 and 0 < sh["time_to_collision"] < 1.25
+    applied = env.unwrapped.last_action
+    assert applied.dtype == np.float32 and np.all(np.abs(applied) <= 1)
+    np.testing.assert_allclose(applied * env.unwrapped.command_limits, action * env.unwrapped.command_limits
+                               + sh["delta_u"], atol=1e-6)
+    assert sh["delta_u"][2] < 0 and sh["predicted_path"].shape == (64, 3)
+    assert sh["delta_u_norm"] == pytest.approx(np.linalg.norm(sh["delta_u"]))
+
+
+def test_reset_passes_seed_and_options_and_matches_the_unshielded_env():
+    plain, shielded = make_stub(), _shielded()
+    for kwargs in ({"seed": 3}, {"seed": 4, "options": {"position": [1, 1, 1], "goal": [2, 2, 2]}}):
+        o1, _ = plain.reset(**kwargs)
+        o2, _ = shielded.reset(**kwargs)
+        assert np.array_equal(o1, o2)
+
+
+def test_facets_are_re_read_on_every_reset():
+    env = _shielded()
+    env.reset(seed=0)
+    assert len(env.filter.facets) == 12
+    env.unwrapped.room = env.unwrapped.room.from_dict(
+        {"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 1], "half_extents": [0.5, 0.5, 0.5]}]})
+    env.reset(seed=0)
+    assert len(env.filter.facets) == 24
+    np.testing.assert_allclose(env.filter.facets.triangles, env.unwrapped.room.facets(0.3))
+
+
+def test_intervention_penalty_subtracts_lambda_times_cost():
+    opts = {"position": [5.0, 2.5, 1.5], "velocity": [2.0, 0, 0]}
+    action = np.array([0.0, 0.0, 1.0], dtype=np.float32)
+    rewards = []
+    for lam in (0.0, 2.5):
+        env = _shielded(intervention_penalty=lam)
+        env.reset(seed=0, options=opts)
+        _, r, _, _, info = env.step(action)
+        rewards.append((r, info["shield"]["delta_u_cost"]))
+    assert rewards[0][1] > 0
+    assert rewards[1][0] == pytest.approx(rewards[0][0] - 2.5 * rewards[0][1])
+
+
+def test_same_seed_same_episode_bit_for_bit():
+    def run():
+        env = _shielded()
+        obs, _ = env.reset(seed=11, options={"velocity": [2.0, 1.0, 0.0]})
+        rng = np.random.default_rng(0)
+        out = [obs]
+        for _ in range(100):
+            obs, *_ = env.step(rng.uniform(-1, 1, 3).astype(np.float32))
+            out.append(obs)
+        return np.array(out)
+    assert np.array_equal(run(), run())
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"tau": -1.0}, "tau"), ({"tau": 20.0}, "tau"), ({"margin": -0.1}, "margin"),
+    ({"constraint_time": "end"}, "constraint_time"), ({"max_constraints": 0}, "max_constraints"),
+    ({"R": [1.0, -1.0, 1.0]}, "R"), ({"R": [[1, 2, 3]]}, "R"), ({"intervention_penalty": -1.0}, "intervention_penalty"),
+    ({"step": 0.05}, "step"), ({"fallback": "pray"}, "fallback"), ({"config": "no_such_shield"}, "available"),
+])
+def test_bad_arguments_raise_value_error_naming_the_parameter(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        _shielded(**kwargs)
+
+
+def test_bad_actions_and_missing_protocol():
+    env = _shielded()
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(3, dtype=np.float32))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"\[-1, 1\]"):
+        env.step(np.array([0, 0, 1.5], dtype=np.float32))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(2, dtype=np.float32))
+    with pytest.raises(TypeError, match="obstacle_facets"):
+        ACAShield(gymnasium.make("CartPole-v1"), model=MODEL)
+
+
+def test_default_model_comes_from_the_vehicle_name():
+    with pytest.raises(ValueError, match="unknown model 'stub'"):
+        ACAShield(make_stub())  # the stub has no identified model: the error names it and lists the available
+
+
+def _env_fn():
+    return ACAShield(make_stub(max_steps=50), model=MODEL)
+
+
+def test_picklable_and_works_in_dummy_and_subproc_vec_envs():
+    env = _env_fn()
+    env.reset(seed=0)
+    clone = pickle.loads(pickle.dumps(env))
+    assert clone.config == env.config and len(clone.filter.facets) == 12
+    for vec in (DummyVecEnv([_env_fn, _env_fn]), SubprocVecEnv([_env_fn, _env_fn])):
+        vec.seed(0)
+        vec.reset()
+        actions = np.tile(np.array([[0.0, 0.0, 1.0]], dtype=np.float32), (2, 1))
+        n_int = 0
+        for _ in range(60):
+            _, _, _, infos = vec.step(actions)
+            n_int += sum(i["shield"]["intervened"] for i in infos)
+            assert not any(i["collision"] for i in infos)
+        vec.close()
+        assert n_int > 0
