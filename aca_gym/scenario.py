@@ -58,6 +58,9 @@ class RandomObstaclesConfig(Config):
                                                 doc="largest half extents (hx, hy, hz)")
     yaw_max: float = param(math.pi / 2, unit="rad", low=0.0, high=math.pi, doc="yaw drawn from [-yaw_max, yaw_max]")
     on_floor: bool = param(True, doc="boxes stand on the floor (else they float at a random height)")
+    size_step: float = param(0.05, unit="m", low=0.0, high=1.0,
+                             doc="half extents are rounded to multiples of this (0: not rounded), so that "
+                                 "the env can reuse a bounded set of collision shapes")
 
     def _validate(self) -> None:
         if self.count_min > self.count_max:
@@ -85,6 +88,8 @@ class RandomObstaclesConfig(Config):
         obstacles = []
         for _ in range(count):
             half = rng.uniform(low, high)
+            if self.size_step > 0.0:
+                half = np.clip(np.round(half / self.size_step) * self.size_step, low, high)
             yaw = float(rng.uniform(-self.yaw_max, self.yaw_max))
             c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
             # Half widths of the yawed box's footprint along x and y.

@@ -26,6 +26,10 @@ WALL_THICKNESS = 0.5
 RAY_GROUP = 1
 VEHICLE_GROUP = 2
 ROOM_GROUP = 4
+#: Where unused obstacle bodies wait (m): far below the floor, out of reach of rays and the vehicle.
+PARKING = (0.0, 0.0, -1000.0)
+#: At most this many bodies are parked (PyBullet's per-body calls slow down as the world grows).
+MAX_PARKED = 400
 _WALL_RGBA = (0.82, 0.82, 0.78, 1.0)
 _FLOOR_RGBA = (0.55, 0.55, 0.52, 1.0)
 _OBSTACLE_RGBA = (0.9, 0.5, 0.15, 1.0)
@@ -49,7 +53,14 @@ class RoomBuilder:
         self.room: RoomConfig | None = None
         self.shell_ids: list[int] = []
         self.obstacle_ids: list[int] = []
-        self._obstacle_shapes: list[tuple[int, int]] = []
+        # PyBullet keeps a collision shape alive after its body is removed (removeCollisionShape then
+        # fails), so shapes are cached by half extents and reused: memory stays bounded when the
+        # obstacles are redrawn every reset (the cluttered scenario rounds their sizes to a grid).
+        self._box_shapes: dict[tuple[float, ...], tuple[int, int]] = {}
+        # Removed obstacle bodies are parked far below the floor and reused for a box of the same shape
+        # (creating a body costs about 0.1 ms; moving one costs a few microseconds).
+        self._parked: dict[tuple[float, ...], list[int]] = {}
+        self._obstacle_keys: list[tuple[float, ...]] = []
 
     def build(self, room: RoomConfig) -> bool:
         """Make the world match ``room``; return True if any body was created or removed."""
@@ -58,31 +69,44 @@ class RoomBuilder:
         changed_size = self.room is None or room.size != self.room.size
         changed_obstacles = self.room is None or room.obstacles != self.room.obstacles
         if changed_size:
-            self._remove(self.shell_ids, [])
+            self._remove(self.shell_ids)
             self.shell_ids = self._build_shell(room.size)
         if changed_obstacles:
-            self._remove(self.obstacle_ids, self._obstacle_shapes)
+            self._park_obstacles()
             self.obstacle_ids = [self._box_body(ob) for ob in room.obstacles]
         self.room = room
         return True
+
+    def parked_count(self) -> int:
+        """Number of unused obstacle bodies waiting for reuse."""
+        return sum(len(bodies) for bodies in self._parked.values())
 
     def body_ids(self) -> list[int]:
         """Every static body of the room (shell first)."""
         return self.shell_ids + self.obstacle_ids
 
     # ------------------------------------------------------------------ internals
-    def _static_box(self, center, half_extents, orientation, rgba, visual: bool = True) -> tuple[int, int, int]:
+    def _shapes(self, half_extents: tuple[float, ...], rgba, visual: bool) -> tuple[int, int]:
+        key = (*half_extents, *rgba, visual)
+        shapes = self._box_shapes.get(key)
+        if shapes is None:
+            cid = self.client
+            col = p.createCollisionShape(p.GEOM_BOX, halfExtents=list(half_extents), physicsClientId=cid)
+            vis = -1
+            if visual:
+                vis = p.createVisualShape(p.GEOM_BOX, halfExtents=list(half_extents), rgbaColor=list(rgba),
+                                          physicsClientId=cid)
+            shapes = self._box_shapes[key] = (col, vis)
+        return shapes
+
+    def _static_box(self, center, half_extents, orientation, rgba, visual: bool = True) -> int:
         cid = self.client
-        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=list(half_extents), physicsClientId=cid)
-        vis = -1
-        if visual:
-            vis = p.createVisualShape(p.GEOM_BOX, halfExtents=list(half_extents), rgbaColor=list(rgba),
-                                      physicsClientId=cid)
+        col, vis = self._shapes(tuple(float(h) for h in half_extents), tuple(rgba), visual)
         body = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
                                  basePosition=list(center), baseOrientation=list(orientation),
                                  useMaximalCoordinates=True, physicsClientId=cid)
         p.setCollisionFilterGroupMask(body, -1, ROOM_GROUP, VEHICLE_GROUP | RAY_GROUP, physicsClientId=cid)
-        return body, col, vis
+        return body
 
     def _build_shell(self, size: tuple[float, ...]) -> list[int]:
         lx, ly, lz = size
@@ -98,21 +122,31 @@ class RoomBuilder:
             # The ceiling has no visual shape, so that a camera can look in from above.
             ((lx / 2, ly / 2, lz + h), (lx / 2 + t, ly / 2 + t, h), _WALL_RGBA, False),
         ]
-        ids = []
-        for center, half, rgba, visible in boxes:
-            body, _, _ = self._static_box(center, half, (0.0, 0.0, 0.0, 1.0), rgba, visual=visible)
-            ids.append(body)
-        return ids
+        return [self._static_box(center, half, (0.0, 0.0, 0.0, 1.0), rgba, visual=visible)
+                for center, half, rgba, visible in boxes]
 
     def _box_body(self, ob: ObstacleConfig) -> int:
-        body, col, vis = self._static_box(ob.center, ob.half_extents, _yaw_quaternion(ob.yaw), _OBSTACLE_RGBA)
-        self._obstacle_shapes.append((col, vis))
-        return body
+        key = tuple(float(h) for h in ob.half_extents)
+        self._obstacle_keys.append(key)
+        orientation = _yaw_quaternion(ob.yaw)
+        parked = self._parked.get(key)
+        if parked:
+            body = parked.pop()
+            p.resetBasePositionAndOrientation(body, list(ob.center), orientation, physicsClientId=self.client)
+            return body
+        return self._static_box(ob.center, key, orientation, _OBSTACLE_RGBA)
 
-    def _remove(self, bodies: list[int], shapes: list[tuple[int, int]]) -> None:
+    def _park_obstacles(self) -> None:
+        for body, key in zip(self.obstacle_ids, self._obstacle_keys):
+            if self.parked_count() >= MAX_PARKED:
+                p.removeBody(body, physicsClientId=self.client)
+                continue
+            p.resetBasePositionAndOrientation(body, list(PARKING), (0.0, 0.0, 0.0, 1.0), physicsClientId=self.client)
+            self._parked.setdefault(key, []).append(body)
+        self.obstacle_ids = []
+        self._obstacle_keys = []
+
+    def _remove(self, bodies: list[int]) -> None:
         for body in bodies:
             p.removeBody(body, physicsClientId=self.client)
-        for col, _ in shapes:
-            p.removeCollisionShape(col, physicsClientId=self.client)
         bodies.clear()
-        shapes.clear()

@@ -11,4 +11,5 @@ random_obstacles:
   half_extent_high: [0.5, 0.5, 1.5]
   yaw_max: 1.5707963267948966
   on_floor: true
+  size_step: 0.1              # half extents on a 0.1 m grid: the env reuses a bounded set of box bodies
 min_goal_distance: 2.0
