@@ -14,7 +14,7 @@ from typing import Any
 from aca_gym.agents.operators import OPERATORS, make_operator
 
 __all__ = ["ALGOS", "PRETRAINED", "policy_catalog", "pretrained_path", "load_policy", "detect_algo",
-           "load_sb3_model"]
+           "load_sb3_model", "check_policy"]
 
 #: SB3 algorithms aca-gym trains, by their CLI name.
 ALGOS = ("ppo", "sac", "td3")
@@ -76,6 +76,30 @@ def load_sb3_model(path: str | Path, algo: str | None = None) -> Any:
     return cls.load(str(path), device="cpu")
 
 
+def check_policy(name: str) -> Path | None:
+    """Validate a ``--policy`` value before anything runs: None for an operator, else the model path.
+
+    Raises
+    ------
+    ValueError
+        Unknown name, or a model file that is not there.
+    """
+    if name in OPERATORS:
+        return None
+    if name == PRETRAINED:
+        path = pretrained_path()
+        if not path.is_file():
+            raise ValueError(f"the pretrained model {path} is not there (train one with aca-gym train)")
+        return path
+    if name.endswith(".zip"):
+        path = Path(name)
+        if not path.is_file():
+            raise ValueError(f"model file {path} does not exist")
+        return path
+    raise ValueError(f"unknown policy {name!r}; known: {', '.join(OPERATORS)}, {PRETRAINED} or a "
+                     f"PATH.zip (see aca-gym policies)")
+
+
 def load_policy(name: str, env: Any, *, algo: str | None = None, seed: int | None = None) -> Any:
     """The policy named by ``--policy``, ready to ``predict`` in ``env``.
 
@@ -97,15 +121,7 @@ def load_policy(name: str, env: Any, *, algo: str | None = None, seed: int | Non
     """
     if name in OPERATORS:
         return make_operator(name, env.unwrapped.room, env.unwrapped.command_limits, seed=seed)
-    if name == PRETRAINED:
-        path = pretrained_path()
-        if not path.is_file():
-            raise ValueError(f"the pretrained model {path} is not there (train one with aca-gym train)")
-    elif name.endswith(".zip"):
-        path = Path(name)
-    else:
-        raise ValueError(f"unknown policy {name!r}; known: {', '.join(OPERATORS)}, {PRETRAINED} or a "
-                         f"PATH.zip (see aca-gym policies)")
+    path = check_policy(name)
     model = load_sb3_model(path, algo)
     if model.observation_space.shape != env.observation_space.shape:
         raise ValueError(f"model {path} expects observations of shape {model.observation_space.shape}, the env "

@@ -13,7 +13,8 @@ from typing import Any, Callable, Mapping, Sequence
 
 from aca_gym.agents.evaluation import CSV_COLUMNS, EpisodeRecord, csv_row, evaluate, summarize_run
 from aca_gym.agents.factory import make_env, shield_settings
-from aca_gym.agents.policies import load_policy
+from aca_gym.agents.policies import check_policy, load_policy
+from aca_gym.config import config_file
 from aca_gym.atomic import atomic_path, write_json_atomic, write_text_atomic
 
 __all__ = ["evaluate_runs", "write_runs_json", "write_runs_csv", "write_video", "check_video_path",
@@ -109,20 +110,22 @@ def evaluate_runs(
         raise ValueError(f"--seed must be an integer >= 0, got {seed!r}")
     if video is not None:
         check_video_path(video)
+    check_policy(policy)
+    config_file("scenarios", scenario)
     settings = shield_settings(shield_config, tau=tau) if any(shields) else None
     runs, all_records = [], []
     bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=episodes * len(shields), file=sys.stderr, unit="ep", leave=False,
-                   desc=f"{policy} on {scenario}")
     try:
         for k, shielded in enumerate(shields):
             env = make_env(scenario, shield=shielded, shield_config=settings, episode_seconds=episode_seconds,
                            render_mode="rgb_array" if (video is not None and k == 0) else None)
             try:
                 agent = load_policy(policy, env, algo=algo, seed=seed)
+                if progress and bar is None:  # only once the inputs proved good: errors stay one line
+                    from tqdm import tqdm
+
+                    bar = tqdm(total=episodes * len(shields), file=sys.stderr, unit="ep", leave=False,
+                               desc=f"{policy} on {scenario}")
                 records_so_far: list[EpisodeRecord] = []
 
                 def done(rec: EpisodeRecord) -> None:
@@ -138,7 +141,7 @@ def evaluate_runs(
                                    on_episode=done)
             finally:
                 env.close()
-            extra = {"tau": settings.tau} if shielded else {}
+            extra = {"tau": settings.tau if shielded else None}
             runs.append(summarize_run(records, policy=policy, scenario=scenario, shield=shielded, seed=seed,
                                       **extra))
             all_records.append(records)
