@@ -7,7 +7,7 @@ Loaded from ``configs/vehicles/<name>.yaml`` (keys equal the fields of :class:`V
 
 The onboard controller (run at ``physics_hz``, design.md section 3) is
 
-    a_z      = g + vz_gain * (u1 - v_z)                    collective: T = mass * a_z / cos(tilt)
+    a_z      = g + vz_gain * (u1 - v_z) + k_drag * v_z     collective: T = mass * a_z / cos(tilt)
     alpha_xy = attitude_gain * (u - r_xy) - rate_damping * w_xy      (u = commanded roll, pitch)
     alpha_z  = -yaw_gain * r_z - yaw_rate_damping * w_z             (yaw held at 0)
     torque   = inertia * alpha

@@ -1,7 +1,7 @@
 """Rendering: RGB frames of the room with PyBullet's TinyRenderer (CPU, works headless).
 
-The camera looks into the room from above one long side (the ceiling has no visual shape), so that
-walls, floor, obstacles, the vehicle and the goal marker are all in view.
+The camera looks into the room from above its y = 0 side (that wall and the ceiling are drawn fully
+transparent), so that walls, floor, obstacles, the vehicle and the goal marker are all in view.
 """
 
 from __future__ import annotations

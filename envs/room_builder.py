@@ -92,10 +92,11 @@ class RoomBuilder:
         if shapes is None:
             cid = self.client
             col = p.createCollisionShape(p.GEOM_BOX, halfExtents=list(half_extents), physicsClientId=cid)
-            vis = -1
-            if visual:
-                vis = p.createVisualShape(p.GEOM_BOX, halfExtents=list(half_extents), rgbaColor=list(rgba),
-                                          physicsClientId=cid)
+            # A body without a visual shape would be drawn from its collision shape: hidden boxes get a
+            # fully transparent one instead (TinyRenderer skips alpha 0).
+            colour = list(rgba) if visual else [1.0, 1.0, 1.0, 0.0]
+            vis = p.createVisualShape(p.GEOM_BOX, halfExtents=list(half_extents), rgbaColor=colour,
+                                      physicsClientId=cid)
             shapes = self._box_shapes[key] = (col, vis)
         return shapes
 
@@ -116,10 +117,10 @@ class RoomBuilder:
         boxes = [
             ((-h, ly / 2, lz / 2), (h, ly / 2 + t, lz / 2 + t), _WALL_RGBA, True),
             ((lx + h, ly / 2, lz / 2), (h, ly / 2 + t, lz / 2 + t), _WALL_RGBA, True),
-            ((lx / 2, -h, lz / 2), (lx / 2 + t, h, lz / 2 + t), _WALL_RGBA, True),
+            # The near wall (y = 0) and the ceiling are invisible, so that the camera sees into the room.
+            ((lx / 2, -h, lz / 2), (lx / 2 + t, h, lz / 2 + t), _WALL_RGBA, False),
             ((lx / 2, ly + h, lz / 2), (lx / 2 + t, h, lz / 2 + t), _WALL_RGBA, True),
             ((lx / 2, ly / 2, -h), (lx / 2 + t, ly / 2 + t, h), _FLOOR_RGBA, True),
-            # The ceiling has no visual shape, so that a camera can look in from above.
             ((lx / 2, ly / 2, lz + h), (lx / 2 + t, ly / 2 + t, h), _WALL_RGBA, False),
         ]
         return [self._static_box(center, half, (0.0, 0.0, 0.0, 1.0), rgba, visual=visible)

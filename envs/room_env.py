@@ -63,9 +63,9 @@ class ACARoomEnv(gym.Env, EzPickle):
     | index | observation | unit | bounds |
     |---|---|---|---|
     | 0:3 | position p (room frame) | m | ``[-r, L + r]`` |
-    | 3:6 | velocity v (world frame) | m/s | unbounded |
+    | 3:6 | velocity v (world frame) | m/s | ``+-speed_bound`` (38 m/s) |
     | 6:9 | attitude as rotation vector r | rad | ``[-pi, pi]`` |
-    | 9:12 | body rates w | rad/s | unbounded |
+    | 9:12 | body rates w | rad/s | ``+-rate_bound`` (127 rad/s) |
     | 12:15 | goal - p | m | ``[-(L + 2r), L + 2r]`` |
     | 15:15+N | range along ``ray_directions[i]`` (world frame) from the centre, capped | m | ``[0, ray_range]`` |
 
@@ -221,10 +221,24 @@ class ACARoomEnv(gym.Env, EzPickle):
         size = np.array(self.scenario.room.size)
         r = self.robot_radius
         n = len(self.ray_directions)
-        inf = np.full(3, np.inf)
-        low = np.concatenate([np.full(3, -r), -inf, np.full(3, -np.pi), -inf, -(size + 2 * r), np.zeros(n)])
-        high = np.concatenate([size + r, inf, np.full(3, np.pi), inf, size + 2 * r, np.full(n, self.ray_range)])
+        v, w = np.full(3, self.speed_bound), np.full(3, self.rate_bound)
+        low = np.concatenate([np.full(3, -r), -v, np.full(3, -np.pi), -w, -(size + 2 * r), np.zeros(n)])
+        high = np.concatenate([size + r, v, np.full(3, np.pi), w, size + 2 * r, np.full(n, self.ray_range)])
         return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+
+    @property
+    def speed_bound(self) -> float:
+        """Bound (m/s) of each velocity component: the drag-limited speed under all rotors at full thrust
+        plus gravity, ``(4 f_max / m + g) / k_drag`` (at least 20 m/s)."""
+        cfg = self.vehicle
+        if cfg.drag_coefficient <= 0.0:
+            return 100.0
+        return max(20.0, (4.0 * cfg.max_rotor_thrust / cfg.mass + GRAVITY) / cfg.drag_coefficient)
+
+    @property
+    def rate_bound(self) -> float:
+        """Bound (rad/s) of each body rate: rolling along a surface at ``speed_bound`` (at least 50 rad/s)."""
+        return max(50.0, self.speed_bound / self.robot_radius)
 
     def _set_room(self, room: RoomConfig) -> None:
         self.room = room

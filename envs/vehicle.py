@@ -5,8 +5,10 @@ a collision sphere of radius ``r``, and a visual hull with four rotor discs.  Ev
 onboard controller (design.md section 3) turns the physical command ``u = (u1 vz m/s, u2 roll rad, u3
 pitch rad)`` into four rotor thrusts:
 
-1. vertical velocity loop: ``a_z = g + vz_gain (u1 - v_z)``; collective ``T = m a_z / cos(tilt)`` (the
-   cosine is floored at 0.5);
+1. vertical velocity loop: ``a_z = g + vz_gain (u1 - v_z) + k_drag v_z``; collective ``T = m a_z /
+   cos(tilt)`` (the cosine is floored at 0.5).  The ``k_drag v_z`` term cancels the vehicle's own vertical
+   drag, so that a commanded vertical speed is reached (like the AR.Drone's onboard velocity loop);
+   without it the steady climb rate would be ``vz_gain / (vz_gain + k_drag)`` of the command;
 2. attitude PD on the rotation vector ``r`` and body rates ``w``: ``alpha = (k_p2 (u2 - r_x) - k_d w_x,
    k_p2 (u3 - r_y) - k_d w_y, -yaw_gain r_z - k_p3 w_z)``, body torque ``I alpha``;
 3. motor mixing of ``(T, torque)`` for the X layout, each rotor thrust clipped to its limits.
@@ -70,7 +72,7 @@ def _thrusts(qx, qy, qz, qw, vz, ox, oy, oz, u1, u2, u3, params, mixer):
     wy = R[1] * ox + R[4] * oy + R[7] * oz
     wz = R[2] * ox + R[5] * oy + R[8] * oz
     cos_tilt = max(R[8], 0.5)
-    collective = params[_MASS] * (params[_G] + params[_KP1] * (u1 - vz)) / cos_tilt
+    collective = params[_MASS] * (params[_G] + params[_KP1] * (u1 - vz) + params[_KDRAG] * vz) / cos_tilt
     tx = params[_IXX] * (params[_KP2] * (u2 - rx) - params[_KD] * wx)
     ty = params[_IYY] * (params[_KP2] * (u3 - ry) - params[_KD] * wy)
     tz = params[_IZZ] * (-params[_KYAW] * rz - params[_KP3] * wz)
