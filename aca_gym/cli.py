@@ -239,8 +239,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--taus", type=_positive_float, nargs="+", default=[0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.5])
     p.add_argument("--speed", type=_positive_float, default=None,
                    help="operator command: full pitch unless given, as a fraction of tilt_max in (0, 1]")
-    p.add_argument("--distance", type=_positive_float, default=3.0, help="start distance to the wall (m)")
-    p.add_argument("--seconds", type=_positive_float, default=8.0, help="flight time per tau (s)")
+    p.add_argument("--distance", type=_positive_float, default=8.0,
+                   help="start distance to the wall (m; long enough to reach top speed)")
+    p.add_argument("--seconds", type=_positive_float, default=10.0, help="flight time per tau (s)")
     p.add_argument("--config", default="paper", metavar="YAML|NAME",
                    help="shield config (default: the paper's filter, configs/shields/paper.yaml)")
     p.add_argument("--plot", default=None, metavar="PATH.png")
@@ -252,7 +253,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_int_at_least(0), default=0)
     p.add_argument("--tau", type=_positive_float, default=None)
     p.add_argument("--config", default=None, metavar="YAML|NAME", help="shield config (default: default)")
-    p.add_argument("--seconds", type=_positive_float, default=10.0, help="flight time (s)")
+    p.add_argument("--seconds", type=_positive_float, default=None,
+                   help="flight time (s; default: the length of the experiment's operator script)")
     p.add_argument("--plot", default=None, metavar="PATH.png")
     p.add_argument("--json", default=None, metavar="PATH")
     p.set_defaults(func=_cmd_experiment)

@@ -65,7 +65,7 @@ def _is_operator(policy: Any) -> bool:
 
 
 def run_episode(env: Any, policy: Policy, seed: int, *, deterministic: bool = True,
-                record_frames: bool = False) -> EpisodeRecord:
+                record_frames: bool = False, options: dict[str, Any] | None = None) -> EpisodeRecord:
     """Fly one episode of ``env`` with ``policy`` from ``env.reset(seed=seed)``.
 
     Parameters
@@ -78,8 +78,10 @@ def run_episode(env: Any, policy: Policy, seed: int, *, deterministic: bool = Tr
         Seed of the env's reset (and of a scripted operator's choices).
     record_frames : bool
         Keep ``env.render()`` frames (the env must have ``render_mode="rgb_array"``).
+    options : dict, optional
+        ``reset`` options (``position``, ``velocity``, ``goal``), e.g. for the paper's experiments.
     """
-    obs, info = env.reset(seed=seed)
+    obs, info = env.reset(seed=seed, options=options)
     if _is_operator(policy):
         policy.reset(room=env.unwrapped.room, seed=seed)
     rec = EpisodeRecord(seed=seed, room=env.unwrapped.room)

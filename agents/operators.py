@@ -56,7 +56,7 @@ from aca_gym.config import check_finite_vector
 from aca_gym.geometry import box_corners, yaw_matrix
 from aca_gym.room import RoomConfig
 
-__all__ = ["Operator", "OPERATORS", "make_operator", "operator_names", "tilt_toward"]
+__all__ = ["Operator", "OPERATORS", "ScriptedLegs", "make_operator", "operator_names", "tilt_toward"]
 
 #: Number of leading observation entries the operators read (p, v, r, w, goal - p).
 OBS_STATE_DIM = 15
@@ -377,6 +377,48 @@ class RecklessBeeline(Operator):
         err = v_des[:2] - obs[3:5]
         tilt = np.clip(self.VELOCITY_GAIN * np.array([-err[1], err[0]]), -1.0, 1.0)
         return _as_action(_vz_toward(to_goal[2], self.vz_max), tilt)
+
+
+class ScriptedLegs(Operator):
+    """A fixed script of legs, for the paper's experiments (not in the registry).
+
+    Each leg is a mapping with ``seconds`` (duration, s) and one of ``command`` (normalised
+    ``(vz, roll, pitch)``, held), ``at`` (a point (m): full tilt at it, vertical speed seeking its height)
+    or ``direction`` (horizontal ``(dx, dy)``: full tilt along it, with ``vz`` normalised, default 0).
+    After the last leg its command is held.
+    """
+
+    name = "scripted"
+    summary = "a fixed script of legs (experiments)"
+
+    def __init__(self, room, command_limits, legs, seed=None):
+        super().__init__(room, command_limits, seed=seed)
+        if not legs:
+            raise ValueError("ScriptedLegs needs at least one leg")
+        self.legs = []
+        for i, leg in enumerate(legs):
+            kinds = [k for k in ("command", "at", "direction") if k in leg]
+            if len(kinds) != 1 or not float(leg.get("seconds", 0)) > 0:
+                raise ValueError(f"leg {i} must have seconds > 0 and exactly one of command, at, direction: {leg}")
+            self.legs.append(dict(leg))
+        bounds = np.cumsum([round(float(leg["seconds"]) / CONTROL_DT) for leg in self.legs])
+        self._leg_ends = bounds.astype(int)
+
+    def _make_plan(self, obs):
+        return {"step": 0}
+
+    def leg_index(self, step: int) -> int:
+        """Index of the leg that control step ``step`` (from 0) belongs to (the last one after the end)."""
+        return int(min(np.searchsorted(self._leg_ends, step, side="right"), len(self.legs) - 1))
+
+    def _act(self, obs, plan):
+        leg = self.legs[self.leg_index(plan["step"])]
+        plan["step"] += 1
+        if "command" in leg:
+            return _as_action(leg["command"][0], np.asarray(leg["command"][1:], dtype=np.float64))
+        if "at" in leg:
+            return self._fly_at(obs, np.asarray(leg["at"], dtype=np.float64))
+        return _as_action(float(leg.get("vz", 0.0)), tilt_toward(leg["direction"]))
 
 
 #: Registry: operator name -> class.

@@ -1,0 +1,392 @@
+"""The paper's experiments (Section V): the tau sweep of Fig. 4 and the flights of Section V-D.
+
+Tau sweep (``aca-gym tau-sweep``)
+    The vehicle starts at rest and is commanded straight at a *virtual wall*: the shield sees a single
+    constant plane (two large facets, nothing else), the simulated room is long enough that only the
+    shield stops it.  For each tau we record the position along the wall normal and report
+
+    - ``peak``: the farthest position reached (m from the start), ``contact``: where the sphere would
+      touch the wall (m from the start);
+    - ``overshoot_past_wall``: ``max(0, peak - contact)`` (m): how far the sphere went through the wall;
+    - ``overshoot``: ``peak - final`` (m): how far it went beyond where it came to rest;
+    - ``oscillations``: direction reversals of the motion along the normal with a swing > 2 cm;
+    - ``settling_time``: first time (s) after which the position stays within 5 cm of its final value;
+    - ``final_standoff``: ``contact - final`` (m): the sphere's final distance to the wall.
+
+    A response is *under-damped* if it passes the wall's position (``overshoot_past_wall`` above 5 mm):
+    it swings about the wall, as the paper describes for small tau; the *critically damped* tau is the
+    smallest tau that stops at the wall without passing it; larger tau are *over-damped* (they approach
+    more slowly and settle later, see ``settling_time``).  Run with the paper's literal filter
+    (``configs/shields/paper.yaml``) by default.
+
+Section V-D (``aca-gym experiment NAME``)
+    ``boundary``: at each of the four corners of the empty room in turn; ``oblique``: into a wall at 30 deg;
+    ``wall-protrusion``: along a wall out of which a box protrudes; ``floor-protrusion``: low and descending
+    toward a long low box on the floor; ``edge``: head-on at a vertical edge of a pillar.  Each is flown with
+    and without the shield from the same start with the same operator script; reported: collisions, minimum
+    clearance, du statistics, intervention rate, and a measurement specific to the experiment.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from aca_gym import CONTROL_DT
+from aca_gym.agents.evaluation import EpisodeRecord, run_episode
+from aca_gym.agents.factory import make_env, shield_settings
+from aca_gym.agents.operators import ScriptedLegs
+from aca_gym.atomic import write_json_atomic
+from aca_gym.metrics import summarize
+
+__all__ = ["halfspace_facets", "tau_sweep", "response_metrics", "format_tau_table", "EXPERIMENTS",
+           "run_experiment", "format_experiment"]
+
+#: Band (m) around the final position for the settling time, and the swing (m) that counts as a reversal.
+SETTLING_BAND = 0.05
+REVERSAL_SWING = 0.02
+#: Distance (m) past the wall's position above which a response is called under-damped.
+PASS_TOLERANCE = 0.005
+
+
+def halfspace_facets(point: Sequence[float], normal: Sequence[float], half_size: float = 50.0) -> np.ndarray:
+    """A plane as two triangles (2, 3, 3), normal (right-hand winding) along ``normal``.
+
+    Parameters
+    ----------
+    point : array_like, shape (3,)
+        A point on the plane (m).
+    normal : array_like, shape (3,)
+        The normal, pointing into free space.
+    half_size : float
+        Half side of the square patch (m); large, so that it acts as a halfspace.
+    """
+    n = np.asarray(normal, dtype=np.float64)
+    n = n / np.linalg.norm(n)
+    helper = np.array([0.0, 0.0, 1.0]) if abs(n[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    a = np.cross(n, helper)
+    a /= np.linalg.norm(a)
+    b = np.cross(n, a)  # (a, b, n) right-handed, so a x b = n
+    c = np.asarray(point, dtype=np.float64)
+    h = float(half_size)
+    quad = [c - h * a - h * b, c + h * a - h * b, c + h * a + h * b, c - h * a + h * b]
+    return np.array([[quad[0], quad[1], quad[2]], [quad[0], quad[2], quad[3]]])
+
+
+def _virtual_wall_shield(env: Any, facets: np.ndarray, config: Any) -> Any:
+    """An :class:`~aca_gym.shields.ACAShield` that sees only ``facets`` (already inflated by r)."""
+    from aca_gym.shields import ACAShield
+
+    class VirtualWallShield(ACAShield):
+        def reset(self, **kwargs: Any) -> Any:
+            out = super().reset(**kwargs)
+            self.filter.set_facets(facets)
+            return out
+
+    return VirtualWallShield(env, config=config)
+
+
+# ------------------------------------------------------------------------------------------ tau sweep
+def response_metrics(t: np.ndarray, x: np.ndarray, contact: float) -> dict[str, float]:
+    """Overshoot, oscillations, settling time and standoff of a response ``x(t)`` toward ``contact``.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Times (s).
+    x : numpy.ndarray
+        Position along the wall normal (m from the start).
+    contact : float
+        Where the sphere touches the wall (m from the start).
+    """
+    tail = max(1, int(round(0.5 / CONTROL_DT)))
+    final = float(np.mean(x[-tail:]))
+    peak = float(np.max(x))
+    # Direction reversals with a swing above REVERSAL_SWING: walk the extrema of x.
+    reversals, anchor, direction = 0, float(x[0]), 0
+    for value in x[1:]:
+        if direction >= 0 and value < anchor - REVERSAL_SWING:
+            reversals += direction == 1
+            direction, anchor = -1, float(value)
+        elif direction <= 0 and value > anchor + REVERSAL_SWING:
+            reversals += direction == -1
+            direction, anchor = 1, float(value)
+        elif (direction == 1 and value > anchor) or (direction == -1 and value < anchor):
+            anchor = float(value)
+    outside = np.flatnonzero(np.abs(x - final) > SETTLING_BAND)
+    settling = float(t[outside[-1] + 1]) if outside.size and outside[-1] + 1 < t.size else (
+        float(t[0]) if not outside.size else float("inf"))
+    return {
+        "peak": peak,
+        "contact": float(contact),
+        "final": final,
+        "overshoot_past_wall": max(0.0, peak - contact),
+        "overshoot": peak - final,
+        "oscillations": int(reversals),
+        "settling_time": settling,
+        "final_standoff": float(contact - final),
+        "min_clearance_to_wall": float(contact - peak),
+    }
+
+
+def _classify(results: list[dict[str, Any]]) -> float | None:
+    """Label each tau's response; return the critically damped tau (None if every response is under-damped)."""
+    critical = None
+    for res in sorted(results, key=lambda r: r["tau"]):
+        if res["overshoot_past_wall"] > PASS_TOLERANCE:
+            res["response"] = "under-damped"
+        elif critical is None:
+            res["response"] = "critically damped"
+            critical = res["tau"]
+        else:
+            res["response"] = "over-damped"
+    return critical
+
+
+def tau_sweep(
+    taus: Sequence[float] = (0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.5),
+    *,
+    speed: float | None = None,
+    distance: float = 8.0,
+    seconds: float = 10.0,
+    shield_config: str | Path | Mapping[str, Any] | None = "paper",
+    scenario: str = "paper_boundary",
+    plot: str | Path | None = None,
+    json_path: str | Path | None = None,
+) -> dict[str, Any]:
+    """Fly head-on at a virtual wall once per tau (Fig. 4); return the metrics per tau.
+
+    Parameters
+    ----------
+    taus : sequence of float
+        Horizons (s), each > 0.
+    speed : float, optional
+        The operator's pitch command as a fraction of tilt_max in (0, 1]; full stick if None.
+    distance : float
+        Clearance (m) between the sphere and the wall at the start.
+    seconds : float
+        Flight time per tau (s).
+    shield_config : optional
+        Shield config; the paper's literal filter by default.
+    scenario : str
+        Scenario whose vehicle flies (its room is replaced by a long empty one).
+    plot, json_path : path, optional
+        Write the figure / the JSON result (atomically).
+    """
+    taus = [float(t) for t in taus]
+    if not taus or any(not t > 0 for t in taus):
+        raise ValueError(f"--taus must be positive horizons (s), got {taus}")
+    pitch = 1.0 if speed is None else float(speed)
+    if not 0.0 < pitch <= 1.0:
+        raise ValueError(f"--speed = {speed} must lie in (0, 1] (a fraction of tilt_max)")
+    if not distance > 0 or not seconds > 0:
+        raise ValueError(f"--distance ({distance} m) and --seconds ({seconds} s) must be > 0")
+    if plot is not None:
+        from aca_gym.agents.plots import check_plot_path
+
+        check_plot_path(plot)
+    base = shield_settings(shield_config)
+    results = []
+    for tau in taus:
+        cfg = base.replace(tau=tau)
+        probe = make_env(scenario, shield=False)
+        radius = float(probe.unwrapped.robot_radius)
+        probe.close()
+        start = np.array([1.0, 3.0, 1.5])
+        wall_x = start[0] + radius + distance
+        room = {"size": [wall_x + 12.0, 6.0, 3.0], "obstacles": []}
+        env = make_env(scenario, shield=False, room=room, episode_seconds=seconds, terminate_on_collision=False)
+        shield = _virtual_wall_shield(env, halfspace_facets([wall_x - radius, 0, 0], [-1, 0, 0]), cfg)
+        operator = ScriptedLegs(room, env.unwrapped.command_limits,
+                                [{"seconds": seconds, "command": [0.0, 0.0, pitch]}])
+        rec = run_episode(shield, operator, seed=0,
+                          options={"position": start.tolist(), "velocity": [0.0, 0.0, 0.0],
+                                   "goal": [start[0], 1.0, 1.5]})
+        shield.close()
+        t = np.arange(rec.positions.shape[0]) * CONTROL_DT
+        x = rec.positions[:, 0] - start[0]
+        metrics = response_metrics(t, x, contact=distance)
+        results.append({"tau": tau, **metrics, "intervention_rate": rec.intervened_steps / max(rec.steps, 1),
+                        "fallbacks": rec.fallback_steps, "delta_u_norm": summarize(rec.delta_u_norms),
+                        "t": t, "x": x})
+    critical = _classify(results)
+    out = {
+        "experiment": "tau-sweep",
+        "shield_config": base.to_dict(),
+        "distance": distance,
+        "pitch_command": pitch,
+        "seconds": seconds,
+        "critically_damped_tau": critical,
+        "results": [{k: v for k, v in r.items() if k not in ("t", "x")} for r in results],
+    }
+    if plot is not None:
+        from aca_gym.agents.plots import plot_tau_sweep
+
+        plot_tau_sweep(results, plot, wall_offset=distance)
+    if json_path is not None:
+        write_json_atomic(json_path, {**out, "trajectories": [
+            {"tau": r["tau"], "t": r["t"][::5].round(3).tolist(), "x": r["x"][::5].round(4).tolist()}
+            for r in results]})
+    return out
+
+
+def format_tau_table(result: dict[str, Any]) -> str:
+    """The tau sweep as a text table plus the critically damped tau."""
+    head = (f"{'tau (s)':>8} {'peak':>7} {'past wall':>9} {'overshoot':>9} {'osc':>4} {'settle (s)':>10} "
+            f"{'standoff':>8} {'interv':>7}  response")
+    lines = [f"virtual wall {result['distance']:g} m ahead, pitch command {result['pitch_command']:g} x tilt_max, "
+             f"constraint_time={result['shield_config']['constraint_time']}, "
+             f"max_constraints={result['shield_config']['max_constraints']}", head]
+    for r in result["results"]:
+        lines.append(f"{r['tau']:8.2f} {r['peak']:7.3f} {r['overshoot_past_wall']:9.3f} {r['overshoot']:9.3f} "
+                     f"{r['oscillations']:4d} {r['settling_time']:10.2f} {r['final_standoff']:8.3f} "
+                     f"{r['intervention_rate']:7.3f}  {r['response']}")
+    crit = result["critically_damped_tau"]
+    lines.append(f"critically damped tau: {crit:g} s" if crit is not None else
+                 "critically damped tau: none of the given taus (all under-damped)")
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------------------ Section V-D
+def _corner_legs(z: float = 1.5, seconds: float = 3.0) -> list[dict[str, Any]]:
+    return [{"seconds": seconds, "at": [cx, cy, z]} for cx, cy in ((0.0, 0.0), (6.0, 0.0), (6.0, 5.0), (0.0, 5.0))]
+
+
+def _oblique_direction(angle_deg: float) -> list[float]:
+    a = np.deg2rad(angle_deg)
+    return [float(np.cos(a)), float(np.sin(a))]  # +x along the y = 5 wall, +y into it
+
+
+#: name -> scenario, start (m), operator legs, and what is specific to measure.
+EXPERIMENTS: dict[str, dict[str, Any]] = {
+    "boundary": {"scenario": "paper_boundary", "start": [3.0, 2.5, 1.5], "goal": [3.0, 2.5, 2.6],
+                 "legs": _corner_legs(),
+                 "about": "at each of the four corners of the empty room in turn (3 s each)"},
+    "oblique": {"scenario": "paper_boundary", "start": [0.5, 4.0, 1.5], "goal": [1.0, 1.0, 1.5],
+                "legs": [{"seconds": 6.0, "direction": _oblique_direction(30.0)}],
+                "about": "full tilt into the y = 5 m wall at 30 deg; the tangential (+x) part should survive"},
+    "wall-protrusion": {"scenario": "paper_wall_protrusion", "start": [4.2, 0.6, 1.5], "goal": [1.0, 4.0, 1.5],
+                        "legs": [{"seconds": 5.0, "direction": [float(np.sin(np.deg2rad(10))),
+                                                               float(np.cos(np.deg2rad(10)))]}],
+                        "about": "along the x = 6 m wall (+y, 10 deg toward it) past a box protruding from it"},
+    "floor-protrusion": {"scenario": "paper_floor_protrusion", "start": [1.0, 2.5, 1.3], "goal": [1.0, 0.5, 2.5],
+                         "legs": [{"seconds": 5.0, "direction": [1.0, 0.0], "vz": -0.4}],
+                         "about": "full tilt +x while descending toward a long low box on the floor"},
+    "edge": {"scenario": "paper_edge", "start": [1.0, 2.5, 1.5], "goal": [1.0, 0.8, 1.5],
+             "legs": [{"seconds": 5.0, "direction": [1.0, 0.0]}],
+             "about": "head-on (+x) at the vertical edge of a pillar turned by 45 deg"},
+}
+
+
+def _specific(name: str, rec: EpisodeRecord, limits: np.ndarray) -> dict[str, float]:
+    """The measurement each experiment is about (shielded or not)."""
+    p = rec.positions
+    v = np.diff(p, axis=0) / CONTROL_DT
+    if name == "oblique":
+        # Sliding: centre within 0.6 m of the y = 5 wall, and still 1.5 m or more from the x = 6 wall ahead.
+        near = np.flatnonzero((5.0 - p[1:, 1] < 0.6) & (p[1:, 0] < 4.5))
+        return {"sliding_steps": int(near.size),
+                "tangential_speed_while_sliding": float(np.mean(v[near, 0])) if near.size else 0.0,
+                "normal_speed_while_sliding": float(np.mean(v[near, 1])) if near.size else 0.0}
+    if name == "wall-protrusion":
+        before = p[p[:, 1] < 1.5]
+        after = p[p[:, 1] > 3.6]
+        return {"x_before": float(before[:, 0].mean()) if before.size else float("nan"),
+                "x_min_passing": float(p[(p[:, 1] > 1.5) & (p[:, 1] < 3.5), 0].min())
+                if np.any((p[:, 1] > 1.5) & (p[:, 1] < 3.5)) else float("nan"),
+                "x_after": float(after[:, 0].mean()) if after.size else float("nan"),
+                "passed": bool(after.size > 0)}
+    if name == "floor-protrusion":
+        over = (p[:, 0] > 2.7) & (p[:, 0] < 3.3)
+        return {"z_min_over_box": float(p[over, 2].min()) if np.any(over) else float("nan"),
+                "flew_over": bool(np.any(p[:, 0] > 3.3))}
+    if name == "boundary":
+        ends = np.cumsum([round(leg["seconds"] / CONTROL_DT) for leg in EXPERIMENTS["boundary"]["legs"]])
+        corners = [(0.0, 0.0), (6.0, 0.0), (6.0, 5.0), (0.0, 5.0)]
+        dist = [float(np.linalg.norm(p[min(e, len(p) - 1), :2] - np.array(c))) for e, c in zip(ends, corners)]
+        return {f"distance_to_corner_{i + 1}": d for i, d in enumerate(dist)}
+    # edge: how close the centre came to the edge line (x = 3.5 - 0.4 * sqrt 2, y = 2.5)
+    edge_x = 3.5 - 0.4 * np.sqrt(2.0)
+    return {"closest_to_edge": float(np.min(np.hypot(p[:, 0] - edge_x, p[:, 1] - 2.5)))}
+
+
+def run_experiment(
+    name: str,
+    *,
+    seed: int = 0,
+    tau: float | None = None,
+    shield_config: str | Path | Mapping[str, Any] | None = None,
+    seconds: float | None = None,
+    plot: str | Path | None = None,
+    json_path: str | Path | None = None,
+) -> dict[str, Any]:
+    """Fly a Section V-D experiment with and without the shield; return the measurements.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`EXPERIMENTS`.
+    seed : int
+        Reset seed (start and operator are fixed; it only seeds the env's generator).
+    tau : float, optional
+        Shield horizon (s).
+    seconds : float, optional
+        Total flight time (s); the legs are cut or the last one held.
+    plot, json_path : optional
+        Figure of operator vs shielded commands and the path; JSON of the result.
+    """
+    if name not in EXPERIMENTS:
+        raise ValueError(f"unknown experiment {name!r}; known: {', '.join(EXPERIMENTS)}")
+    if plot is not None:
+        from aca_gym.agents.plots import check_plot_path
+
+        check_plot_path(plot)
+    spec = EXPERIMENTS[name]
+    total = float(seconds) if seconds is not None else float(sum(leg["seconds"] for leg in spec["legs"]))
+    if not total > 0:
+        raise ValueError(f"--seconds = {seconds} must be > 0")
+    settings = shield_settings(shield_config, tau=tau)
+    runs, records = [], {}
+    for shielded in (True, False):
+        env = make_env(spec["scenario"], shield=shielded, shield_config=settings, episode_seconds=total)
+        try:
+            limits = np.asarray(env.unwrapped.command_limits, dtype=np.float64)
+            operator = ScriptedLegs(env.unwrapped.room, limits, spec["legs"])
+            rec = run_episode(env, operator, seed, options={"position": spec["start"], "velocity": [0, 0, 0],
+                                                            "goal": spec["goal"]})
+        finally:
+            env.close()
+        records[shielded] = rec
+        runs.append({
+            "shield": shielded, "steps": rec.steps, "collision": rec.collision,
+            "min_clearance": rec.min_clearance,
+            "intervention_rate": rec.intervened_steps / max(rec.steps, 1), "fallbacks": rec.fallback_steps,
+            "delta_u_norm": summarize(rec.delta_u_norms), **_specific(name, rec, limits),
+        })
+    result = {"experiment": name, "about": spec["about"], "scenario": spec["scenario"], "start": spec["start"],
+              "seconds": total, "tau": settings.tau, "runs": runs}
+    if plot is not None:
+        from aca_gym.agents.plots import plot_commands
+
+        plot_commands(records[True], limits, plot, title=f"{name}: {spec['about']} (shield on)")
+    if json_path is not None:
+        write_json_atomic(json_path, result)
+    return result
+
+
+def format_experiment(result: dict[str, Any]) -> str:
+    """One block per run: the common numbers, then the experiment's own."""
+    lines = [f"{result['experiment']} ({result['scenario']}): {result['about']}; tau = {result['tau']:g} s"]
+    common = ("steps", "collision", "min_clearance", "intervention_rate", "fallbacks", "delta_u_norm", "shield")
+    for run in result["runs"]:
+        du = run["delta_u_norm"]
+        lines.append(f"  shield {'on ' if run['shield'] else 'off'}: steps {run['steps']}, collision "
+                     f"{'yes' if run['collision'] else 'no'}, min clearance {run['min_clearance']:.3f} m, "
+                     f"intervention rate {run['intervention_rate']:.3f}, |du| mean {du['mean']:.3f} "
+                     f"p95 {du['p95']:.3f} max {du['max']:.3f}, fallbacks {run['fallbacks']}")
+        own = {k: v for k, v in run.items() if k not in common}
+        lines.append("    " + ", ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}"
+                                        for k, v in own.items()))
+    return "\n".join(lines)
