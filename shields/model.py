@@ -40,14 +40,16 @@ def horizon_steps(tau: float, step: float) -> tuple[int, float]:
     return n, tau / n
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _thrust_direction(rx: float, ry: float, rz: float) -> tuple[float, float, float]:
     """Third column of exp([r]): the body z axis in the world frame."""
     th2 = rx * rx + ry * ry + rz * rz
-    if th2 < 1e-12:
-        s = 1.0 - th2 / 6.0
-        c1 = 0.5 - th2 / 24.0
-        c = 1.0 - 0.5 * th2
+    if th2 < 0.49:
+        # Taylor series of sin(th)/th and (1 - cos th)/th^2 up to th^8 (error < 1e-9 for th < 0.7 rad):
+        # no sqrt/sin/cos in the inner loop (tilts are <= 0.4 rad in flight).
+        s = 1.0 - th2 / 6.0 * (1.0 - th2 / 20.0 * (1.0 - th2 / 42.0 * (1.0 - th2 / 72.0)))
+        c1 = 0.5 * (1.0 - th2 / 12.0 * (1.0 - th2 / 30.0 * (1.0 - th2 / 56.0 * (1.0 - th2 / 90.0))))
+        c = 1.0 - th2 * c1
     else:
         th = math.sqrt(th2)
         s = math.sin(th) / th
@@ -57,73 +59,87 @@ def _thrust_direction(rx: float, ry: float, rz: float) -> tuple[float, float, fl
     return s * ry + c1 * rz * rx, -s * rx + c1 * rz * ry, c + c1 * rz * rz
 
 
+@njit(cache=True, inline="always")
+def _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g):
+    """f(x, u) on scalars (the position does not enter): returns (p', v', r', w') as 12 floats."""
+    bx, by, bz = _thrust_direction(rx, ry, rz)
+    thrust = g + k_p1 * (u0 - vz)
+    return (vx, vy, vz,
+            -k_drag * vx + bx * thrust, -k_drag * vy + by * thrust, -k_drag * vz + bz * thrust - g,
+            wx, wy, wz,
+            k_p2 * (u1 - rx) - k_d * wx, k_p2 * (u2 - ry) - k_d * wy, -k_p3 * wz)
+
+
 @njit(cache=True)
 def derivative(x: np.ndarray, u: np.ndarray, coef: np.ndarray, out: np.ndarray) -> None:
     """Write f(x, u) (12,) into ``out``; see the module docstring for the equations."""
-    k_drag, k_p1, k_p2, k_p3, k_d, g = coef[0], coef[1], coef[2], coef[3], coef[4], coef[5]
-    bx, by, bz = _thrust_direction(x[6], x[7], x[8])
-    thrust = g + k_p1 * (u[0] - x[5])
-    out[0] = x[3]
-    out[1] = x[4]
-    out[2] = x[5]
-    out[3] = -k_drag * x[3] + bx * thrust
-    out[4] = -k_drag * x[4] + by * thrust
-    out[5] = -k_drag * x[5] + bz * thrust - g
-    out[6] = x[9]
-    out[7] = x[10]
-    out[8] = x[11]
-    out[9] = k_p2 * (u[1] - x[6]) - k_d * x[9]
-    out[10] = k_p2 * (u[2] - x[7]) - k_d * x[10]
-    out[11] = -k_p3 * x[11]
+    f = _f(x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11], u[0], u[1], u[2],
+           coef[0], coef[1], coef[2], coef[3], coef[4], coef[5])
+    for i in range(12):
+        out[i] = f[i]
 
 
 @njit(cache=True)
-def _rk4_step(x: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, k1: np.ndarray, k2: np.ndarray,
-              k3: np.ndarray, k4: np.ndarray, tmp: np.ndarray) -> None:
-    """Advance ``x`` in place by one classical RK4 step of ``dt`` (s)."""
-    derivative(x, u, coef, k1)
+def _integrate_into(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, n_steps: int,
+                    out: np.ndarray) -> None:
+    """Classical RK4 on scalars (registers, no temporaries) under the constant command ``u``.
+
+    Writes the first ``out.shape[1]`` state entries (3: positions, 12: full states) at t = 0, dt, ...,
+    n_steps dt into ``out`` (n_steps + 1, 3 or 12).
+    """
+    m = out.shape[1]
+    k_drag, k_p1, k_p2, k_p3, k_d, g = coef[0], coef[1], coef[2], coef[3], coef[4], coef[5]
+    u0, u1, u2 = u[0], u[1], u[2]
+    x = np.empty(12)  # the state, unpacked into scalars for the loop
     for i in range(12):
-        tmp[i] = x[i] + 0.5 * dt * k1[i]
-    derivative(tmp, u, coef, k2)
-    for i in range(12):
-        tmp[i] = x[i] + 0.5 * dt * k2[i]
-    derivative(tmp, u, coef, k3)
-    for i in range(12):
-        tmp[i] = x[i] + dt * k3[i]
-    derivative(tmp, u, coef, k4)
-    for i in range(12):
-        x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        x[i] = x0[i]
+    for i in range(m):
+        out[0, i] = x[i]
+    px, py, pz, vx, vy, vz = x[0], x[1], x[2], x[3], x[4], x[5]
+    rx, ry, rz, wx, wy, wz = x[6], x[7], x[8], x[9], x[10], x[11]
+    h = 0.5 * dt
+    c = dt / 6.0
+    for k in range(n_steps):
+        a = _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g)
+        b = _f(vx + h * a[3], vy + h * a[4], vz + h * a[5], rx + h * a[6], ry + h * a[7], rz + h * a[8],
+               wx + h * a[9], wy + h * a[10], wz + h * a[11], u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g)
+        e = _f(vx + h * b[3], vy + h * b[4], vz + h * b[5], rx + h * b[6], ry + h * b[7], rz + h * b[8],
+               wx + h * b[9], wy + h * b[10], wz + h * b[11], u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g)
+        d = _f(vx + dt * e[3], vy + dt * e[4], vz + dt * e[5], rx + dt * e[6], ry + dt * e[7],
+               rz + dt * e[8], wx + dt * e[9], wy + dt * e[10], wz + dt * e[11],
+               u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g)
+        px += c * (a[0] + 2.0 * b[0] + 2.0 * e[0] + d[0])
+        py += c * (a[1] + 2.0 * b[1] + 2.0 * e[1] + d[1])
+        pz += c * (a[2] + 2.0 * b[2] + 2.0 * e[2] + d[2])
+        vx += c * (a[3] + 2.0 * b[3] + 2.0 * e[3] + d[3])
+        vy += c * (a[4] + 2.0 * b[4] + 2.0 * e[4] + d[4])
+        vz += c * (a[5] + 2.0 * b[5] + 2.0 * e[5] + d[5])
+        rx += c * (a[6] + 2.0 * b[6] + 2.0 * e[6] + d[6])
+        ry += c * (a[7] + 2.0 * b[7] + 2.0 * e[7] + d[7])
+        rz += c * (a[8] + 2.0 * b[8] + 2.0 * e[8] + d[8])
+        wx += c * (a[9] + 2.0 * b[9] + 2.0 * e[9] + d[9])
+        wy += c * (a[10] + 2.0 * b[10] + 2.0 * e[10] + d[10])
+        wz += c * (a[11] + 2.0 * b[11] + 2.0 * e[11] + d[11])
+        out[k + 1, 0], out[k + 1, 1], out[k + 1, 2] = px, py, pz
+        if m == 12:
+            out[k + 1, 3], out[k + 1, 4], out[k + 1, 5] = vx, vy, vz
+            out[k + 1, 6], out[k + 1, 7], out[k + 1, 8] = rx, ry, rz
+            out[k + 1, 9], out[k + 1, 10], out[k + 1, 11] = wx, wy, wz
 
 
 @njit(cache=True)
 def rollout_states(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, n_steps: int) -> np.ndarray:
     """States (n_steps + 1, 12) at t = 0, dt, ..., n_steps dt under the constant command ``u``."""
     out = np.empty((n_steps + 1, 12))
-    x = x0.copy()
-    k1, k2, k3, k4, tmp = np.empty(12), np.empty(12), np.empty(12), np.empty(12), np.empty(12)
-    out[0] = x
-    for k in range(n_steps):
-        _rk4_step(x, u, coef, dt, k1, k2, k3, k4, tmp)
-        out[k + 1] = x
+    _integrate_into(x0, u, coef, dt, n_steps, out)
     return out
-
-
-@njit(cache=True)
-def _positions_into(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, n_steps: int,
-                    out: np.ndarray) -> None:
-    x = x0.copy()
-    k1, k2, k3, k4, tmp = np.empty(12), np.empty(12), np.empty(12), np.empty(12), np.empty(12)
-    out[0, 0], out[0, 1], out[0, 2] = x[0], x[1], x[2]
-    for k in range(n_steps):
-        _rk4_step(x, u, coef, dt, k1, k2, k3, k4, tmp)
-        out[k + 1, 0], out[k + 1, 1], out[k + 1, 2] = x[0], x[1], x[2]
 
 
 @njit(cache=True)
 def rollout_positions(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, n_steps: int) -> np.ndarray:
     """Positions (n_steps + 1, 3) (m) of the predicted path p̂(t) = c(g(x0, u, t))."""
     out = np.empty((n_steps + 1, 3))
-    _positions_into(x0, u, coef, dt, n_steps, out)
+    _integrate_into(x0, u, coef, dt, n_steps, out)
     return out
 
 
@@ -141,9 +157,9 @@ def perturbed_positions(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: flo
     for j in range(3):
         up[:] = u
         up[j] = u[j] + h[j]
-        _positions_into(x0, up, coef, dt, n_steps, plus)
+        _integrate_into(x0, up, coef, dt, n_steps, plus)
         up[j] = u[j] - h[j]
-        _positions_into(x0, up, coef, dt, n_steps, minus)
+        _integrate_into(x0, up, coef, dt, n_steps, minus)
         inv = 0.5 / h[j]
         for k in range(n_steps + 1):
             for i in range(3):

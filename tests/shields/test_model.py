@@ -46,8 +46,8 @@ def test_sign_conventions_pitch_to_plus_x_roll_to_minus_y_and_gravity_restored()
 
 def test_rotation_matrix_column_matches_rodrigues_for_large_angles():
     rng = np.random.default_rng(0)
-    for _ in range(20):
-        r = rng.normal(size=3)
+    for i in range(40):
+        r = rng.normal(size=3) * (0.2 if i % 2 else 1.0)  # both the series (< 0.7 rad) and the exact branch
         th = np.linalg.norm(r)
         K = np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]]) / th
         Rm = np.eye(3) + np.sin(th) * K + (1 - np.cos(th)) * K @ K

@@ -1,0 +1,54 @@
+"""System identification recovers known coefficients from a stub plant, and writes a loadable model YAML."""
+
+import argparse
+
+import numpy as np
+import pytest
+from shield_stub_env import TRUE_MODEL, StubRoomEnv
+
+from aca_gym.config import available_configs
+from aca_gym.shield_config import ModelConfig, load_model_config
+from aca_gym.shields import identify
+
+
+def test_identification_recovers_the_plant_of_the_model_structure(tmp_path):
+    """The stub's plant has exactly the model's structure: the fit must find its coefficients."""
+    env = StubRoomEnv(room=identify.IDENTIFICATION_ROOM, terminate_on_collision=False)
+    model = identify.identify(env, flights=4, test_flights=2, seconds=12.0, seed=3, command="test")
+    for name in ("k_drag", "k_p1", "k_p2", "k_d"):
+        assert getattr(model, name) == pytest.approx(getattr(TRUE_MODEL, name), rel=0.02), name
+    fit = model.fit
+    assert min(fit.r2_vx, fit.r2_vy, fit.r2_vz, fit.r2_wx, fit.r2_wy) > 0.99
+    assert fit.test_flights == 2 and fit.samples == 4 * 600
+    assert fit.p_tau_error_max < 0.02  # same structure: only integration and finite-difference error
+    path = identify.write_model_yaml(model, tmp_path / "stub.yaml")
+    again = load_model_config(path)
+    assert again == model and not list(tmp_path.glob(".*"))  # atomic: no temporary left behind
+
+
+def test_excitation_covers_the_command_range_and_stays_near_the_centre():
+    env = StubRoomEnv(room=identify.IDENTIFICATION_ROOM, terminate_on_collision=False)
+    centre = np.array([30.0, 30.0, 15.0])
+    log = identify.fly(env, identify.ExcitationPolicy(centre, seed=0), 20.0, 0, centre)
+    normalised = log.commands / env.command_limits
+    assert normalised.min() == -1.0 and normalised.max() == 1.0
+    assert np.abs(log.states[:, :3] - centre).max() < 25.0
+
+
+def test_bundled_models_exist_for_both_vehicles_with_their_fit_and_command():
+    for vehicle in ("ardrone2", "crazyflie"):
+        assert vehicle in available_configs("models")
+        model = load_model_config(vehicle)
+        assert isinstance(model, ModelConfig) and model.vehicle == vehicle
+        assert model.command.startswith(f"aca-gym identify --vehicle {vehicle}")
+        assert model.fit.r2_vx > 0.9 and model.fit.r2_wx > 0.9 and model.fit.test_flights >= 1
+
+
+def test_cli_arguments_and_bad_counts():
+    parser = argparse.ArgumentParser()
+    identify.add_arguments(parser)
+    args = parser.parse_args(["--vehicle", "crazyflie", "--out", "x.yaml"])
+    assert args.vehicle == "crazyflie" and args.flights == 24 and args.test_flights == 8
+    env = StubRoomEnv(room=identify.IDENTIFICATION_ROOM, terminate_on_collision=False)
+    with pytest.raises(ValueError, match="flights"):
+        identify.identify(env, flights=0)
