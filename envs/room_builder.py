@@ -1,10 +1,14 @@
 """Builds a :class:`aca_gym.room.RoomConfig` as static PyBullet bodies and keeps them in step with it.
 
 Walls, floor and ceiling are six static boxes just outside ``[0, L]^3`` (so their inner faces are the
-room's boundary); each obstacle is a static box with its yaw.  Static bodies use maximal coordinates
-(plain rigid bodies): stepping and ray casting are then about three times faster than with multibodies.  :meth:`RoomBuilder.build` only touches
-what changed: the shell when the room's size changes, the obstacle bodies when the obstacles change, and
-nothing when the room is the same (the common reset).
+room's boundary); each obstacle is a static box with its yaw.  :meth:`RoomBuilder.build` only touches
+what changed: the shell when the room's size changes, the obstacle bodies when the obstacles change (the
+cluttered scenario: removed and created afresh), and nothing when the room is the same (the common reset).
+
+Speed: static bodies are plain rigid bodies (maximal coordinates) in a collision group that pairs only
+with the vehicle, so that static boxes touching each other (an obstacle on the floor) never form contact
+pairs; together these made stepping about 4x and ray casting about 3x faster than static multibodies in
+the default group (measured while building this, 2-core machine).
 """
 
 from __future__ import annotations
@@ -26,10 +30,6 @@ WALL_THICKNESS = 0.5
 RAY_GROUP = 1
 VEHICLE_GROUP = 2
 ROOM_GROUP = 4
-#: Where unused obstacle bodies wait (m): far below the floor, out of reach of rays and the vehicle.
-PARKING = (0.0, 0.0, -1000.0)
-#: At most this many bodies are parked (PyBullet's per-body calls slow down as the world grows).
-MAX_PARKED = 400
 _WALL_RGBA = (0.82, 0.82, 0.78, 1.0)
 _FLOOR_RGBA = (0.55, 0.55, 0.52, 1.0)
 _OBSTACLE_RGBA = (0.9, 0.5, 0.15, 1.0)
@@ -57,10 +57,6 @@ class RoomBuilder:
         # fails), so shapes are cached by half extents and reused: memory stays bounded when the
         # obstacles are redrawn every reset (the cluttered scenario rounds their sizes to a grid).
         self._box_shapes: dict[tuple[float, ...], tuple[int, int]] = {}
-        # Removed obstacle bodies are parked far below the floor and reused for a box of the same shape
-        # (creating a body costs about 0.1 ms; moving one costs a few microseconds).
-        self._parked: dict[tuple[float, ...], list[int]] = {}
-        self._obstacle_keys: list[tuple[float, ...]] = []
 
     def build(self, room: RoomConfig) -> bool:
         """Make the world match ``room``; return True if any body was created or removed."""
@@ -72,14 +68,10 @@ class RoomBuilder:
             self._remove(self.shell_ids)
             self.shell_ids = self._build_shell(room.size)
         if changed_obstacles:
-            self._park_obstacles()
+            self._remove(self.obstacle_ids)
             self.obstacle_ids = [self._box_body(ob) for ob in room.obstacles]
         self.room = room
         return True
-
-    def parked_count(self) -> int:
-        """Number of unused obstacle bodies waiting for reuse."""
-        return sum(len(bodies) for bodies in self._parked.values())
 
     def body_ids(self) -> list[int]:
         """Every static body of the room (shell first)."""
@@ -127,25 +119,7 @@ class RoomBuilder:
                 for center, half, rgba, visible in boxes]
 
     def _box_body(self, ob: ObstacleConfig) -> int:
-        key = tuple(float(h) for h in ob.half_extents)
-        self._obstacle_keys.append(key)
-        orientation = _yaw_quaternion(ob.yaw)
-        parked = self._parked.get(key)
-        if parked:
-            body = parked.pop()
-            p.resetBasePositionAndOrientation(body, list(ob.center), orientation, physicsClientId=self.client)
-            return body
-        return self._static_box(ob.center, key, orientation, _OBSTACLE_RGBA)
-
-    def _park_obstacles(self) -> None:
-        for body, key in zip(self.obstacle_ids, self._obstacle_keys):
-            if self.parked_count() >= MAX_PARKED:
-                p.removeBody(body, physicsClientId=self.client)
-                continue
-            p.resetBasePositionAndOrientation(body, list(PARKING), (0.0, 0.0, 0.0, 1.0), physicsClientId=self.client)
-            self._parked.setdefault(key, []).append(body)
-        self.obstacle_ids = []
-        self._obstacle_keys = []
+        return self._static_box(ob.center, ob.half_extents, _yaw_quaternion(ob.yaw), _OBSTACLE_RGBA)
 
     def _remove(self, bodies: list[int]) -> None:
         for body in bodies:

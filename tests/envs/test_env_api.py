@@ -49,24 +49,24 @@ def test_truncated_by_time_limit_after_30s():
     env.close()
 
 
-def test_gymnasium_check_env_passes_without_warnings():
+def _gymnasium_check(env):
     from gymnasium.utils.env_checker import check_env
 
-    env = ACARoomEnv("default")
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        check_env(env, skip_render_check=True)
-    assert [str(w.message) for w in caught] == []
-    env.close()
+    check_env(env, skip_render_check=True)
 
 
-def test_sb3_check_env_passes_without_warnings():
+def _sb3_check(env):
     from stable_baselines3.common.env_checker import check_env
 
-    env = ACARoomEnv("cluttered")
+    check_env(env, warn=True)
+
+
+@pytest.mark.parametrize("checker, scenario", [(_gymnasium_check, "default"), (_sb3_check, "cluttered")])
+def test_env_checkers_pass_without_warnings(checker, scenario):
+    env = ACARoomEnv(scenario)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        check_env(env, warn=True)
+        checker(env)
     assert [str(w.message) for w in caught] == []
     env.close()
 
