@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import os
+import sys
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -129,6 +131,13 @@ class ACARoomEnv(gym.Env, EzPickle):
                           render_width, render_height)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode = {render_mode!r} is not supported; use None, 'human' or 'rgb_array'")
+        if render_mode == "human" and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+            # PyBullet's GUI would abort the whole process without a display.
+            raise ValueError("render_mode='human' opens the PyBullet GUI and needs a display (DISPLAY is not "
+                             "set); use render_mode='rgb_array' for headless frames")
+        for name, pixels in (("render_width", render_width), ("render_height", render_height)):
+            if isinstance(pixels, bool) or not isinstance(pixels, (int, np.integer)) or not 16 <= pixels <= 4096:
+                raise ValueError(f"{name} = {pixels!r} must be an integer number of pixels in [16, 4096]")
         if not isinstance(terminate_on_collision, (bool, np.bool_)):
             raise TypeError(f"terminate_on_collision must be True or False, got {terminate_on_collision!r}")
         self.render_mode = render_mode
