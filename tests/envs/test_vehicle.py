@@ -24,6 +24,11 @@ def test_hover_holds_position_within_5cm_for_5s(vehicle):
         states = fly(env, [0.0, 0.0, 0.0], 250)  # 5 s at 50 Hz
         drift = np.linalg.norm(states[:, :3] - start, axis=1).max()
         assert drift < 0.05, f"{vehicle} seed {seed} drifted {drift:.3f} m"
+    # A vertical push of 0.1 m/s is absorbed by the vertical velocity loop (about 0.1 / k_p1 m of travel).
+    env.reset(seed=0, options={"position": CENTRE, "velocity": [0.0, 0.0, 0.1]})
+    states = fly(env, [0.0, 0.0, 0.0], 250)
+    assert np.abs(states[:, 2] - CENTRE[2]).max() < 0.05
+    assert abs(states[-1, 5]) < 1e-3
     env.close()
 
 
