@@ -21,11 +21,15 @@ from typing import Any, Mapping
 
 from aca_gym.config import Config, config_file, param
 
-__all__ = ["FitReport", "ModelConfig", "ShieldConfig", "CONSTRAINT_TIMES", "FALLBACKS",
+__all__ = ["FitReport", "ModelConfig", "ShieldConfig", "CONSTRAINT_TIMES", "MARGIN_MODES", "NORMALS", "FALLBACKS",
            "load_model_config", "load_shield_config"]
 
 #: Where the halfspace constraint is placed along the predicted path.
 CONSTRAINT_TIMES = ("tau", "deepest")
+#: Which normal a hit's halfspace uses: the inflated facet's, or the Minkowski sum's (nearest true point).
+NORMALS = ("surface", "facet")
+#: How the safety margin enters: a layer the path may not enter, or an offset of c only (the paper's).
+MARGIN_MODES = ("inflate", "offset")
 #: What the shield does when the problem is infeasible or a collision is still predicted at the end.
 FALLBACKS = ("brake", "last")
 
@@ -81,11 +85,15 @@ class ShieldConfig(Config):
                        doc="time horizon of the prediction")
     step: float = param(0.02, unit="s", low=0.0, high=0.02, low_open=True,
                         doc="RK4 step of the extrapolation (the path is a segment between steps)")
-    margin: float = param(0.05, unit="m", low=0.0, high=1.0, doc="safety margin added to c = n^T p_col")
+    margin: float = param(0.05, unit="m", low=0.0, high=1.0, doc="safety margin (see margin_mode)")
+    margin_mode: str = param("inflate", doc="'inflate' (facets grown by r + margin: no predicted path may "
+                                            "enter the margin) or 'offset' (the paper's: grown by r, c += margin)")
     constraint_time: str = param("deepest", doc="'tau' (the paper's: constrain p(tau)) or 'deepest' "
                                                 "(the deepest point of the path behind the hit facet)")
     max_constraints: int = param(6, unit="-", low=1, high=12, doc="iterations = constraints per cycle "
                                                                    "(the paper's d = 3)")
+    normal: str = param("surface", doc="'surface' (from the nearest point of the true surface: the "
+                                        "Minkowski sum's normal) or 'facet' (the paper's: the inflated facet's)")
     fallback: str = param("brake", doc="'brake' (best of braking candidates, see docs/shield.md) or 'last' "
                                        "(the paper's: apply the last iterate anyway)")
     fd_step: float = param(1e-3, unit="-", low=1e-7, high=0.1,
@@ -99,6 +107,11 @@ class ShieldConfig(Config):
         if self.constraint_time not in CONSTRAINT_TIMES:
             raise ValueError(f"ShieldConfig.constraint_time = {self.constraint_time!r} must be one of "
                              f"{', '.join(CONSTRAINT_TIMES)}")
+        if self.margin_mode not in MARGIN_MODES:
+            raise ValueError(f"ShieldConfig.margin_mode = {self.margin_mode!r} must be one of "
+                             f"{', '.join(MARGIN_MODES)}")
+        if self.normal not in NORMALS:
+            raise ValueError(f"ShieldConfig.normal = {self.normal!r} must be one of {', '.join(NORMALS)}")
         if self.fallback not in FALLBACKS:
             raise ValueError(f"ShieldConfig.fallback = {self.fallback!r} must be one of {', '.join(FALLBACKS)}")
         if self.step > self.tau:

@@ -37,6 +37,10 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "tau6": {"constraint_time": "tau", "max_constraints": 6},
     "deepest3": {"constraint_time": "deepest", "max_constraints": 3},
     "deepest6": {"constraint_time": "deepest", "max_constraints": 6},
+    "deepest12": {"constraint_time": "deepest", "max_constraints": 12},
+    "facet-normal": {"normal": "facet"},
+    "offset-margin": {"margin_mode": "offset"},
+    "paper-fallback": {"fallback": "last"},
 }
 EPISODE_SECONDS = 20.0
 
@@ -54,7 +58,8 @@ class BatteryResult:
     min_clearance: float = np.inf
     beeline_episodes: int = 0
     beeline_successes: int = 0
-    per_pair: dict[tuple[str, str], list[int]] = field(default_factory=dict)
+    per_pair: dict[tuple[str, str], list] = field(default_factory=dict)
+    """(scenario, operator) -> [collision episodes, episodes, least clearance (m)]."""
 
     @property
     def upper_bound(self) -> float:
@@ -114,7 +119,7 @@ def run_battery(shield: dict[str, Any] | None, episodes_per_pair: int, seed: int
     for scenario in scenarios:
         env = make_env(scenario, shield)
         for name in operators:
-            pair = [0, 0]
+            pair = [0, 0, np.inf]
             for i in range(episodes_per_pair):
                 ep = run_episode(env, name, seed + i, seconds)
                 result.episodes += 1
@@ -129,6 +134,7 @@ def run_battery(shield: dict[str, Any] | None, episodes_per_pair: int, seed: int
                     result.beeline_successes += int(ep["success"])
                 pair[0] += int(ep["collision"])
                 pair[1] += 1
+                pair[2] = min(pair[2], ep["min_clearance"])
             result.per_pair[(scenario, name)] = pair
         env.close()
     return result
@@ -142,6 +148,7 @@ def main() -> None:
     parser.add_argument("--margins", nargs="*", type=float, default=[], help="also run default at these margins")
     parser.add_argument("--unshielded", action="store_true", help="also run without the shield")
     parser.add_argument("--seed", type=int, default=1000)
+    parser.add_argument("--clearances", action="store_true", help="print the pairs with the least clearance")
     args = parser.parse_args()
     runs: list[tuple[str, dict[str, Any] | None]] = [(v, VARIANTS[v]) for v in args.variants]
     runs += [(f"margin={m:g}", {"margin": m}) for m in args.margins]
@@ -154,6 +161,9 @@ def main() -> None:
         bad = {k: v for k, v in result.per_pair.items() if v[0] and shield is not None}
         if bad:
             print("   collisions by pair:", {f"{s}/{o}": v[0] for (s, o), v in bad.items()}, flush=True)
+        if args.clearances and shield is not None:
+            tight = sorted(result.per_pair.items(), key=lambda kv: kv[1][2])[:6]
+            print("   least clearance by pair:", {f"{s}/{o}": round(v[2], 3) for (s, o), v in tight}, flush=True)
 
 
 if __name__ == "__main__":

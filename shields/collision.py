@@ -13,6 +13,15 @@ A start already behind a facet's plane, less than ``inside_depth`` deep and over
 inside the inflation layer but not yet touching: possible only through model error or the box corners'
 conservative growth), is a hit at t = 0 when the path goes deeper than ``deeper_tolerance``; otherwise the
 shield would be blind to that facet exactly when it matters.
+
+Normals.  The inflated facets are a box-shaped superset of the true obstacle grown by a sphere (its
+Minkowski sum, which has rounded edges and corners).  Given the true (uninflated) facets too, the normal
+at a hit point ``p`` can be the Minkowski sum's: the unit vector from the nearest point ``q`` of the true
+surface of the same obstacle (the connected component of the hit facet) to ``p``.  On a face it equals the
+facet normal; near an edge or corner it leans around it, which lets the filter slide around edges
+(evasive moves, flying over low obstacles) instead of braking in front of them.  The halfspace
+``n^T x >= n^T p`` is still safe against that obstacle: for a convex obstacle the plane through ``q``
+normal to ``p - q`` supports it, and ``p`` lies at least ``r`` beyond that plane.
 """
 
 from __future__ import annotations
@@ -20,7 +29,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["FacetSet", "first_hit", "NO_HIT"]
+__all__ = ["FacetSet", "first_hit", "closest_point_on_triangle", "surface_normal", "connected_components",
+           "NO_HIT"]
 
 #: Return value of :func:`first_hit` when the path is free: (segment, fraction, facet).
 NO_HIT = (-1, 0.0, -1)
@@ -37,7 +47,7 @@ class FacetSet:
         Triangles ``(v0, v1, v2)`` (m); normals ``(v1 - v0) x (v2 - v0)`` point into free space.
     """
 
-    def __init__(self, facets: np.ndarray) -> None:
+    def __init__(self, facets: np.ndarray, surface: np.ndarray | None = None) -> None:
         tri = np.ascontiguousarray(facets, dtype=np.float64)
         if tri.ndim != 3 or tri.shape[1:] != (3, 3):
             raise ValueError(f"facets must have shape (F, 3, 3), got {tri.shape}")
@@ -61,6 +71,36 @@ class FacetSet:
             if tri.shape[0] else np.zeros((0, 4))
         self.lo = np.ascontiguousarray(tri.min(axis=1)) if tri.shape[0] else np.zeros((0, 3))
         self.hi = np.ascontiguousarray(tri.max(axis=1)) if tri.shape[0] else np.zeros((0, 3))
+        self.surface: np.ndarray | None = None
+        if surface is not None:
+            self._set_surface(surface)
+
+    def _set_surface(self, surface: np.ndarray) -> None:
+        """The true facets (same order as the inflated ones), split into obstacles (connected components)."""
+        true = np.ascontiguousarray(surface, dtype=np.float64)
+        if true.shape != self.triangles.shape:
+            raise ValueError(f"surface facets {true.shape} must match the inflated facets {self.triangles.shape} "
+                             "one to one (obstacle_facets(0) and obstacle_facets(r) in the same order)")
+        n = np.cross(true[:, 1] - true[:, 0], true[:, 2] - true[:, 0])
+        if len(true) and np.any(np.einsum("ij,ij->i", n, self.normals) <= 0):
+            raise ValueError("surface facets must face the same way as the inflated facets")
+        self.surface = true
+        self.s_v0 = np.ascontiguousarray(true[:, 0])
+        self.s_e1 = np.ascontiguousarray(true[:, 1] - true[:, 0])
+        self.s_e2 = np.ascontiguousarray(true[:, 2] - true[:, 0])
+        labels = connected_components(true)
+        self.order = np.ascontiguousarray(np.argsort(labels, kind="stable"))
+        counts = np.bincount(labels, minlength=int(labels.max()) + 1 if len(labels) else 0)
+        self.component_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        self.component = labels
+
+    def normal_at(self, point: np.ndarray, j: int) -> np.ndarray:
+        """Unit normal (3,) for a hit of facet ``j`` at ``point`` (m): the Minkowski sum's if the true
+        surface is known (see the module docstring), else the facet's."""
+        if self.surface is None:
+            return self.normals[j]
+        return surface_normal(point, j, self.s_v0, self.s_e1, self.s_e2, self.order, self.component_start,
+                              self.component, self.normals)
 
     def __len__(self) -> int:
         return int(self.triangles.shape[0])
@@ -171,3 +211,105 @@ def first_hit(path: np.ndarray, v0: np.ndarray, e1: np.ndarray, e2: np.ndarray, 
         if best_j >= 0:
             return k, best_s, best_j
     return -1, 0.0, -1
+
+
+def connected_components(facets: np.ndarray) -> np.ndarray:
+    """Label (F,) of the connected component (facets sharing vertices) of each facet: one per obstacle."""
+    n = facets.shape[0]
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    keys = np.round(facets.reshape(-1, 3), 9)
+    _, vertex = np.unique(keys, axis=0, return_inverse=True)
+    return _components(vertex.reshape(n, 3).astype(np.int64), int(vertex.max()) + 1)
+
+
+@njit(cache=True)
+def _components(vertex: np.ndarray, n_vertices: int) -> np.ndarray:
+    parent = np.arange(n_vertices)
+
+    def find(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    for f in range(vertex.shape[0]):
+        r0 = find(vertex[f, 0])
+        for k in range(1, 3):
+            rk = find(vertex[f, k])
+            if rk != r0:
+                parent[rk] = r0
+    roots = np.empty(vertex.shape[0], dtype=np.int64)
+    for f in range(vertex.shape[0]):
+        roots[f] = find(vertex[f, 0])
+    label = np.full(n_vertices, -1, dtype=np.int64)
+    out = np.empty(vertex.shape[0], dtype=np.int64)
+    count = 0
+    for f in range(vertex.shape[0]):
+        if label[roots[f]] < 0:
+            label[roots[f]] = count
+            count += 1
+        out[f] = label[roots[f]]
+    return out
+
+
+@njit(cache=True)
+def closest_point_on_triangle(p: np.ndarray, a: np.ndarray, ab: np.ndarray, ac: np.ndarray) -> np.ndarray:
+    """The point (3,) of triangle ``(a, a + ab, a + ac)`` nearest to ``p`` (Ericson, Real-Time Collision
+    Detection, 5.1.5: Voronoi regions of vertices, edges and face)."""
+    ap = p - a
+    d1 = ab[0] * ap[0] + ab[1] * ap[1] + ab[2] * ap[2]
+    d2 = ac[0] * ap[0] + ac[1] * ap[1] + ac[2] * ap[2]
+    if d1 <= 0.0 and d2 <= 0.0:
+        return a.copy()
+    bp = ap - ab
+    d3 = ab[0] * bp[0] + ab[1] * bp[1] + ab[2] * bp[2]
+    d4 = ac[0] * bp[0] + ac[1] * bp[1] + ac[2] * bp[2]
+    if d3 >= 0.0 and d4 <= d3:
+        return a + ab
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        return a + d1 / (d1 - d3) * ab
+    cp = ap - ac
+    d5 = ab[0] * cp[0] + ab[1] * cp[1] + ab[2] * cp[2]
+    d6 = ac[0] * cp[0] + ac[1] * cp[1] + ac[2] * cp[2]
+    if d6 >= 0.0 and d5 <= d6:
+        return a + ac
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        return a + d2 / (d2 - d6) * ac
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return a + ab + w * (ac - ab)
+    denom = 1.0 / (va + vb + vc)
+    return a + ab * (vb * denom) + ac * (vc * denom)
+
+
+@njit(cache=True)
+def surface_normal(p: np.ndarray, j: int, s_v0: np.ndarray, s_e1: np.ndarray, s_e2: np.ndarray,
+                   order: np.ndarray, component_start: np.ndarray, component: np.ndarray,
+                   normals: np.ndarray) -> np.ndarray:
+    """Unit vector from the nearest point of facet ``j``'s component of the true surface to ``p``.
+
+    Falls back to the facet normal when ``p`` is (numerically) on the true surface or the direction points
+    against the facet normal (``p`` behind the true surface).
+    """
+    c = component[j]
+    best = np.inf
+    q_best = np.empty(3)
+    for idx in range(component_start[c], component_start[c + 1]):
+        f = order[idx]
+        q = closest_point_on_triangle(p, s_v0[f], s_e1[f], s_e2[f])
+        d = (p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2
+        if d < best:
+            best = d
+            q_best[:] = q
+    n = normals[j].copy()
+    if best < 1e-12:
+        return n
+    dist = np.sqrt(best)
+    m = (p - q_best) / dist
+    if m[0] * n[0] + m[1] * n[1] + m[2] * n[2] <= 0.0:
+        return n
+    return m

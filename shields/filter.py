@@ -5,9 +5,14 @@ Given the state x (12,) and the operator's command u (3,) in physical units:
 1. extrapolate p̂(t) with the model (RK4, steps <= ``step``, horizon ``tau``) and search the path for the
    first hit of an inflated facet (:mod:`aca_gym.shields.collision`);
 2. no hit: return u unchanged, du = 0 exactly;
-3. hit on facet with normal n: G(t) = dp/du by central differences, the constraint
-   ``n^T (p̂(t*) + G(t*) (du - du_prev)) >= n^T p_col + margin`` i.e. ``a = G(t*)^T n``,
-   ``b = n^T p_col + margin - n^T p̂(t*) + a^T du_prev``, where t* is ``tau`` (the paper's) or the
+   The facets are grown by r + margin (``margin_mode="inflate"``: the margin is a layer that no predicted
+   path may enter, so a path that grazes it is corrected too) or by r (``"offset"``, the paper's: only c
+   is increased by the margin);
+3. hit at p_col with normal n (the inflated facet's, ``normal="facet"``, or the Minkowski sum's from
+   the nearest point of the true surface, ``normal="surface"``, see :mod:`aca_gym.shields.collision`):
+   G(t) = dp/du by central differences, the constraint
+   ``n^T (p̂(t*) + G(t*) (du - du_prev)) >= c`` i.e. ``a = G(t*)^T n``,
+   ``b = c - n^T p̂(t*) + a^T du_prev`` with c = n^T p_col (+ margin in the paper's "offset" mode), where t* is ``tau`` (the paper's) or the
    deepest point of the path behind the hit facet (``constraint_time="deepest"``);
 4. solve min du^T R du subject to every constraint so far and the command bounds (exactly,
    :mod:`aca_gym.shields.solver`), re-extrapolate under u + du and repeat, at most ``max_constraints`` times;
@@ -106,6 +111,8 @@ class ACAFilter:
         self.config = config
         self.limits = limits
         self.robot_radius = float(robot_radius)
+        #: The facets this filter expects are grown by this much (m): r + margin, or r (``margin_mode``).
+        self.detection_inflate = self.robot_radius + (config.margin if config.margin_mode == "inflate" else 0.0)
         self.R = check_weight(weight, limits)
         self.L = np.linalg.cholesky(self.R)
         self.coef = np.array(model.coefficients, dtype=np.float64)
@@ -117,9 +124,10 @@ class ACAFilter:
         self.fallbacks = 0
 
     # ------------------------------------------------------------------ setup
-    def set_facets(self, facets: np.ndarray) -> None:
-        """Use these inflated facets (F, 3, 3) (m) from now on."""
-        self.facets = FacetSet(facets)
+    def set_facets(self, facets: np.ndarray, surface: np.ndarray | None = None) -> None:
+        """Use these facets (F, 3, 3) (m), grown by :attr:`detection_inflate`, from now on, and the true
+        ``surface`` facets (same order) for the Minkowski normals of ``normal="surface"``."""
+        self.facets = FacetSet(facets, surface if self.config.normal == "surface" else None)
 
     # ------------------------------------------------------------------ pieces
     def predict(self, state: np.ndarray, command: np.ndarray) -> np.ndarray:
@@ -127,16 +135,24 @@ class ACAFilter:
         return rollout_positions(state, command, self.coef, self.dt, self.n_steps)
 
     def _hit(self, path: np.ndarray) -> tuple[int, float, int]:
-        return self.facets.first_hit(path, self.robot_radius, _DEEPER_TOLERANCE)
+        return self.facets.first_hit(path, self.detection_inflate, _DEEPER_TOLERANCE)
 
     def _constraint(self, state: np.ndarray, command: np.ndarray, du: np.ndarray, path: np.ndarray,
-                    k: int, s: float, j: int) -> tuple[np.ndarray, float]:
-        """The halfspace (a, b) on du of one hit, linearised at ``command`` (= u + du)."""
-        normal = self.facets.normals[j]
-        if k == 0 and s == 0.0 and float(normal @ path[0]) < self.facets.offsets[j]:
-            c = float(normal @ path[0]) + self.config.margin  # start inside the inflation layer
+                    k: int, s: float, j: int) -> tuple[np.ndarray, float, np.ndarray]:
+        """The halfspace (a, b) on du of one hit, linearised at ``command`` (= u + du), and its normal."""
+        depth = float(self.facets.offsets[j] - self.facets.normals[j] @ path[0])
+        inside = k == 0 and s == 0.0 and depth > 0.0  # the start is inside the inflation layer
+        p_col = path[0] if inside else path[k] + s * (path[k + 1] - path[k])
+        if self.config.normal == "surface":
+            normal = self.facets.normal_at(p_col, j)
         else:
-            c = float(self.facets.offsets[j]) + self.config.margin
+            normal = self.facets.normals[j]
+        if self.config.margin_mode == "offset":
+            c = float(normal @ p_col) + self.config.margin
+        elif inside:  # back out toward the detection surface, by at most the margin per cycle
+            c = float(normal @ p_col) + min(self.config.margin, depth)
+        else:
+            c = float(normal @ p_col)
         if self.config.constraint_time == "tau":
             t_idx = self.n_steps
         else:
@@ -145,7 +161,7 @@ class ACAFilter:
         G = perturbed_positions(state, command, self.coef, self.dt, self.n_steps, self.fd)[t_idx]
         a = G.T @ normal
         b = c - float(normal @ path[t_idx]) + float(a @ du)
-        return a, b
+        return a, b, normal
 
     # ------------------------------------------------------------------ the cycle
     def decide(self, state: np.ndarray, command: np.ndarray) -> Decision:
@@ -177,8 +193,8 @@ class ACAFilter:
         active = 0
         feasible = True
         while m < cap:
-            a_row, b_row = self._constraint(state, current, du, path, k, s, j)
-            normals.append(self.facets.normals[j])
+            a_row, b_row, normal = self._constraint(state, current, du, path, k, s, j)
+            normals.append(normal)
             A[m], b[m] = a_row, b_row
             m += 1
             try:

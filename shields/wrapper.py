@@ -62,7 +62,8 @@ class ACAShield(gymnasium.Wrapper):
     tau : float, optional
         Time horizon (s), in (0, 10]; default from ``config`` (1.25 s).
     margin : float, optional
-        Safety margin added to c = n^T p_col (m), in [0, 1].
+        Safety margin (m), in [0, 1]: a layer beyond r that no predicted path may enter (or, with
+        ``margin_mode="offset"``, the paper's increase of c).
     R : array_like, optional
         Weight of du^T R du: a positive diagonal (3,) or an SPD (3, 3) matrix in physical units;
         default diag(1/vz_max^2, 1/tilt_max^2, 1/tilt_max^2).
@@ -80,7 +81,8 @@ class ACAShield(gymnasium.Wrapper):
         Base settings (a bundled name such as ``"default"`` or ``"paper"``, or a YAML path); the keyword
         arguments above override its fields.
     **overrides
-        Any other :class:`~aca_gym.shield_config.ShieldConfig` field (``step``, ``fallback``, ``fd_step``).
+        Any other :class:`~aca_gym.shield_config.ShieldConfig` field (``step``, ``normal``, ``fallback``,
+        ``fd_step``).
 
     Raises
     ------
@@ -105,9 +107,9 @@ class ACAShield(gymnasium.Wrapper):
         cfg = load_shield_config(config)
         self.config = cfg.replace(**changes) if changes else cfg
         limits = read_limits(base)
-        weight = R if R is not None else self.config.R
         self.model = load_model_config(model if model is not None else read_vehicle_name(base))
-        self.filter = ACAFilter(self.model, self.config, limits, read_radius(base), weight)
+        self._weight = R if R is not None else self.config.R
+        self.filter = ACAFilter(self.model, self.config, limits, read_radius(base), self._weight)
         self.command_limits = limits
         self._facets_ready = False
         self.episode_interventions = 0
@@ -115,11 +117,11 @@ class ACAShield(gymnasium.Wrapper):
 
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
-        """Reset the env (seed and options passed through) and re-read its facets, grown by r."""
+        """Reset the env (seed and options passed through) and re-read its facets (grown by r, and true)."""
         obs, info = self.env.reset(seed=seed, options=options)
         base = self.env.unwrapped
-        self.filter.robot_radius = read_radius(base)
-        self.filter.set_facets(read_facets(base, self.filter.robot_radius))
+        self.filter = ACAFilter(self.model, self.config, self.command_limits, read_radius(base), self._weight)
+        self.filter.set_facets(read_facets(base, self.filter.detection_inflate), read_facets(base, 0.0))
         self._facets_ready = True
         self.episode_interventions = 0
         self.episode_fallbacks = 0

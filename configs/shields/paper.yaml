@@ -3,8 +3,10 @@
 tau: 1.25
 step: 0.02
 margin: 0.05
+margin_mode: offset    # grown by r; c = n^T p_col + margin
 constraint_time: tau
 max_constraints: 3
+normal: facet
 fallback: last
 fd_step: 0.001
 R: null

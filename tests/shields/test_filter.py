@@ -15,7 +15,7 @@ ROOM = RoomConfig.from_dict({"size": [6, 5, 3]})
 
 def _filter(**changes):
     f = ACAFilter(MODEL, ShieldConfig().replace(**changes), LIMITS, 0.3)
-    f.set_facets(ROOM.facets(0.3))
+    f.set_facets(ROOM.facets(f.detection_inflate), ROOM.facets(0.0))
     return f
 
 
@@ -35,7 +35,7 @@ def test_no_predicted_collision_passes_the_command_through_exactly():
 
 def test_one_constraint_gives_eq_10_and_a_free_path():
     """Slow approach to the +x wall: one constraint at p(tau), no bound active -> du = b R^-1 a / a'R^-1 a."""
-    f = _filter(constraint_time="tau")
+    f = _filter(constraint_time="tau", margin_mode="offset", normal="facet")
     x, u = _state([4.6, 2.5, 1.5], [1.0, 0, 0]), np.array([0.0, 0.0, 0.05])
     d = f.decide(x, u)
     assert d.intervened and not d.fallback and d.constraints == 1 and 0 < d.time_to_collision < 1.25

@@ -62,7 +62,8 @@ def test_facets_are_re_read_on_every_reset():
         {"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 1], "half_extents": [0.5, 0.5, 0.5]}]})
     env.reset(seed=0)
     assert len(env.filter.facets) == 24
-    np.testing.assert_allclose(env.filter.facets.triangles, env.unwrapped.room.facets(0.3))
+    np.testing.assert_allclose(env.filter.facets.triangles, env.unwrapped.room.facets(0.3 + env.config.margin))
+    np.testing.assert_allclose(env.filter.facets.surface, env.unwrapped.room.facets(0.0))
 
 
 def test_intervention_penalty_subtracts_lambda_times_cost():
