@@ -1,7 +1,9 @@
 """The quadrotor: a PyBullet rigid body (collision sphere of radius r) and its onboard controller.
 
 The body is built here from :class:`aca_gym.vehicle.VehicleConfig` (no URDF): mass, principal inertia,
-a collision sphere of radius ``r``, and a visual hull with four rotor discs.  Every physics substep the
+a collision sphere of radius ``r`` (frictionless and without restitution, so that a vehicle that keeps
+flying after a contact, ``terminate_on_collision=False``, slides along the surface instead of being spun
+up by it), and a visual hull with four rotor discs.  Every physics substep the
 onboard controller (design.md section 3) turns the physical command ``u = (u1 vz m/s, u2 roll rad, u3
 pitch rad)`` into four rotor thrusts:
 
@@ -196,7 +198,7 @@ class Quadrotor:
                                  physicsClientId=cid)
         p.changeVisualShape(body, -1, rgbaColor=[0.15, 0.3, 0.85, 1.0], physicsClientId=cid)
         p.changeDynamics(body, -1, localInertiaDiagonal=list(cfg.inertia), linearDamping=0.0,
-                         angularDamping=0.0, restitution=0.0, lateralFriction=0.5,
+                         angularDamping=0.0, restitution=0.0, lateralFriction=0.0,
                          activationState=p.ACTIVATION_STATE_DISABLE_SLEEPING, physicsClientId=cid)
         p.setCollisionFilterGroupMask(body, -1, VEHICLE_GROUP, ROOM_GROUP, physicsClientId=cid)
         return body
