@@ -246,7 +246,8 @@ class ACARoomEnv(gym.Env, EzPickle):
 
     @property
     def rate_bound(self) -> float:
-        """Bound (rad/s) of each body rate: rolling along a surface at ``speed_bound`` (at least 50 rad/s)."""
+        """Bound (rad/s) of each body rate: ``speed_bound / r`` (at least 50 rad/s), a generous bound (the
+        attitude loop keeps the rates to a few rad/s, and contacts are frictionless)."""
         return max(50.0, self.speed_bound / self.robot_radius)
 
     def _set_room(self, room: RoomConfig) -> None:
