@@ -88,6 +88,7 @@ def test_observations_stay_inside_the_space_over_8_random_episodes(scenario):
         obs, info = env.reset(seed=seed)
         assert env.observation_space.contains(obs)
         assert info["clearance"] > env.scenario.spawn_margin
+        assert env.room.clearance(env.goal, env.robot_radius) > env.scenario.spawn_margin
         assert np.linalg.norm(env.goal - env.state[:3]) >= env.scenario.min_goal_distance
         for _ in range(60):
             obs, reward, _, _, info = env.step(rng.uniform(-1, 1, 3).astype(np.float32))
