@@ -90,6 +90,9 @@ def test_observations_stay_inside_the_space_over_8_random_episodes(scenario):
         assert info["clearance"] > env.scenario.spawn_margin
         assert env.room.clearance(env.goal, env.robot_radius) > env.scenario.spawn_margin
         assert np.linalg.norm(env.goal - env.state[:3]) >= env.scenario.min_goal_distance
+        for region, point in ((env.scenario.start_region, env.state[:3]), (env.scenario.goal_region, env.goal)):
+            if region is not None:
+                assert np.all(point >= region.low) and np.all(point <= region.high)
         for _ in range(60):
             obs, reward, _, _, info = env.step(rng.uniform(-1, 1, 3).astype(np.float32))
             assert env.observation_space.contains(obs), obs
