@@ -97,3 +97,24 @@ def test_region_too_thin_for_the_vehicle_is_rejected(tmp_path):
     path = _scenario(tmp_path, goal_region={"low": [1, 1, 0.0], "high": [2, 2, 0.2]})
     with pytest.raises(ValueError, match="ScenarioConfig.goal_region .* clear of the walls"):
         ACARoomEnv(path)
+
+
+def test_random_obstacles_lie_in_the_room_on_the_floor_on_the_size_grid():
+    scenario = ScenarioConfig.load("cluttered")
+    spec = scenario.random_obstacles
+    rng = np.random.default_rng(0)
+    counts = set()
+    for _ in range(200):
+        obstacles = spec.draw(scenario.room.size, rng)
+        counts.add(len(obstacles))
+        for ob in obstacles:
+            half = np.array(ob.half_extents)
+            assert np.all(half >= np.array(spec.half_extent_low) - 1e-12)
+            assert np.all(half <= np.array(spec.half_extent_high) + 1e-12)
+            on_grid = np.isclose(half / spec.size_step, np.round(half / spec.size_step))
+            at_bound = np.isclose(half, spec.half_extent_low) | np.isclose(half, spec.half_extent_high)
+            assert np.all(on_grid | at_bound)
+            assert ob.center[2] == pytest.approx(ob.half_extents[2])  # standing on the floor
+            corners = ob.corners()
+            assert corners.min() >= -1e-9 and np.all(corners.max(axis=0) <= np.array(scenario.room.size) + 1e-9)
+    assert counts == set(range(spec.count_min, spec.count_max + 1))
