@@ -459,7 +459,9 @@ class ACARoomEnv(gym.Env, EzPickle):
                 return np.array(start, dtype=np.float64), np.array(goal, dtype=np.float64)
             if random_obstacles is None:
                 break
-        raise RuntimeError(
-            f"could not draw a start and a goal {self.scenario.min_goal_distance:g} m apart in free space "
-            f"(clearance > {self._spawn_clearance:g} m); widen the scenario's regions or lower min_goal_distance"
+        raise ValueError(
+            f"could not draw a start and a goal at least ScenarioConfig.min_goal_distance = "
+            f"{self.scenario.min_goal_distance:g} m apart with clearance > r + spawn_margin = "
+            f"{self._spawn_clearance:g} m ({_SPAWN_TRIES} tries each); widen start_region / goal_region, lower "
+            f"min_goal_distance, or pass options['position'] / options['goal']"
         )

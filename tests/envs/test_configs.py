@@ -118,3 +118,10 @@ def test_random_obstacles_lie_in_the_room_on_the_floor_on_the_size_grid():
             corners = ob.corners()
             assert corners.min() >= -1e-9 and np.all(corners.max(axis=0) <= np.array(scenario.room.size) + 1e-9)
     assert counts == set(range(spec.count_min, spec.count_max + 1))
+
+
+def test_unreachable_goal_distance_is_a_value_error(tmp_path):
+    env = ACARoomEnv(_scenario(tmp_path, min_goal_distance=20.0))
+    with pytest.raises(ValueError, match="min_goal_distance = 20 m"):
+        env.reset(seed=0)
+    env.close()
