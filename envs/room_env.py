@@ -325,6 +325,13 @@ class ACARoomEnv(gym.Env, EzPickle):
             self._client = -1
         super().close()
 
+    def __del__(self) -> None:
+        # Envs that are dropped without close() would otherwise keep their physics server alive.
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - interpreter shutdown may have torn pybullet down already
+            pass
+
     # ------------------------------------------------------------------ step pipeline
     def _check_action(self, action: Any) -> tuple[float, float, float]:
         arr = np.asarray(action)

@@ -327,3 +327,14 @@ def test_bad_constructor_arguments():
             ACARoomEnv(render_mode="human")
     with pytest.raises(ValueError, match=r"render_width = 0 must be an integer number of pixels in \[16, 4096\]"):
         ACARoomEnv(render_mode="rgb_array", render_width=0)
+
+
+def test_dropped_env_releases_its_physics_client():
+    import gc
+
+    env = ACARoomEnv("paper_boundary")
+    client = env._client
+    assert p.getConnectionInfo(physicsClientId=client)["isConnected"]
+    del env
+    gc.collect()
+    assert not p.getConnectionInfo(physicsClientId=client)["isConnected"]
