@@ -157,3 +157,28 @@ def test_obstacle_facets_normals_point_into_free_space(default_env):
     np.testing.assert_allclose(env.obstacle_facets(0.0), env.room.facets(0.0))
     with pytest.raises(ValueError, match="inflate"):
         env.obstacle_facets(-0.1)
+
+
+def test_every_pybullet_contact_is_flagged_over_10_seeded_cluttered_episodes():
+    """10 episodes x 150 steps of random flight that keeps going after contacts (terminate off): each
+    step that ends with PyBullet reporting a penetrating contact is flagged as a collision, and each step
+    flagged as a collision has an exact clearance <= 0."""
+    env = ACARoomEnv("cluttered", terminate_on_collision=False)
+    rng = np.random.default_rng(5)
+    contacts_seen = 0
+    for seed in range(10):
+        env.reset(seed=seed)
+        action = rng.uniform(-1, 1, 3).astype(np.float32)
+        for t in range(150):
+            if t % 25 == 0:
+                action = rng.uniform(-1, 1, 3).astype(np.float32)
+            _, _, _, _, info = env.step(action)
+            touching = [c for c in p.getContactPoints(env.quadrotor.body_id, physicsClientId=env._client)
+                        if c[8] < 0.0]
+            if touching:
+                contacts_seen += 1
+                assert info["collision"] and info["cost"] == 1.0
+            if info["collision"]:
+                assert info["clearance"] <= 0.0
+    assert contacts_seen > 20  # the battery did press into surfaces
+    env.close()
