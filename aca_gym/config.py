@@ -18,6 +18,7 @@ YAML files under ``configs/`` (installed as the package ``aca_gym.configs``) use
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import types
 import typing
@@ -131,6 +132,12 @@ def check_finite_vector(name: str, value: Any, length: int | None = None) -> np.
     return arr
 
 
+@functools.lru_cache(maxsize=None)
+def _field_types(cls: type) -> dict[str, Any]:
+    """Resolved type hints of a dataclass (cached: resolving them is slow, and configs are built often)."""
+    return typing.get_type_hints(cls)
+
+
 def _strip_optional(tp: Any) -> tuple[Any, bool]:
     origin = typing.get_origin(tp)
     if origin in (typing.Union, types.UnionType):
@@ -192,7 +199,7 @@ class Config:
     """
 
     def __post_init__(self) -> None:
-        hints = typing.get_type_hints(type(self))
+        hints = _field_types(type(self))
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             coerced = _coerce(type(self).__name__, f.name, hints.get(f.name, Any), value)
@@ -249,7 +256,7 @@ class Config:
             raise ValueError(
                 f"{label}: unknown key {unknown[0]!r}; known keys: {', '.join(sorted(known))}"
             )
-        hints = typing.get_type_hints(cls)
+        hints = _field_types(cls)
         kwargs = {
             k: _coerce(label, k, hints.get(k, Any), v) for k, v in data.items()
         }
