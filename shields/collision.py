@@ -9,7 +9,8 @@ only the overlapping facets are then tested segment by segment (again AABB first
 plane-crossing and barycentric test).  Both passes are compiled loops, so 10,000 facets cost a few
 microseconds.
 
-A start already behind a facet's plane, less than ``inside_depth`` deep and over the triangle (the robot
+A start already behind a facet's plane, less than ``inside_depth`` deep and over the triangle (or anywhere,
+for a facet of an enclosure such as the room, whose free space is the intersection of its halfspaces; the robot
 inside the inflation layer but not yet touching: possible only through model error or the box corners'
 conservative growth), is a hit at t = 0 when the path goes deeper than ``deeper_tolerance``; otherwise the
 shield would be blind to that facet exactly when it matters.
@@ -71,6 +72,7 @@ class FacetSet:
             if tri.shape[0] else np.zeros((0, 4))
         self.lo = np.ascontiguousarray(tri.min(axis=1)) if tri.shape[0] else np.zeros((0, 3))
         self.hi = np.ascontiguousarray(tri.max(axis=1)) if tri.shape[0] else np.zeros((0, 3))
+        self.enclosure = enclosure_flags(tri, self.normals, self.offsets)
         self.surface: np.ndarray | None = None
         if surface is not None:
             self._set_surface(surface)
@@ -96,9 +98,9 @@ class FacetSet:
 
     def normal_at(self, point: np.ndarray, j: int) -> np.ndarray:
         """Unit normal (3,) for a hit of facet ``j`` at ``point`` (m): the Minkowski sum's if the true
-        surface is known (see the module docstring), else the facet's."""
-        if self.surface is None:
-            return self.normals[j]
+        surface is known and ``j`` bounds a solid (see the module docstring), else the facet's."""
+        if self.surface is None or self.enclosure[j]:
+            return self.normals[j]  # an enclosure's free space has sharp (concave) corners: facet normals
         return surface_normal(point, j, self.s_v0, self.s_e1, self.s_e2, self.order, self.component_start,
                               self.component, self.normals)
 
@@ -109,7 +111,7 @@ class FacetSet:
                   deeper_tolerance: float = 1e-3) -> tuple[int, float, int]:
         """See :func:`first_hit`."""
         return first_hit(path, self.v0, self.e1, self.e2, self.normals, self.offsets, self.gram,
-                         self.lo, self.hi, inside_depth, deeper_tolerance)
+                         self.lo, self.hi, self.enclosure, inside_depth, deeper_tolerance)
 
 
 @njit(cache=True)
@@ -126,13 +128,14 @@ def _over_triangle(q0: float, q1: float, q2: float, v0: np.ndarray, e1: np.ndarr
 
 @njit(cache=True)
 def first_hit(path: np.ndarray, v0: np.ndarray, e1: np.ndarray, e2: np.ndarray, normals: np.ndarray,
-              offsets: np.ndarray, gram: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+              offsets: np.ndarray, gram: np.ndarray, lo: np.ndarray, hi: np.ndarray, enclosure: np.ndarray,
               inside_depth: float, deeper_tolerance: float) -> tuple[int, float, int]:
     """The first facet the path ``path`` (N, 3) (m) hits: ``(segment k, fraction s in [0, 1], facet j)``.
 
     The hit point is ``path[k] + s (path[k + 1] - path[k])``; ``(-1, 0.0, -1)`` when nothing is hit.
     A start inside the inflation layer of a facet (see the module docstring) returns ``(0, 0.0, j)``
-    for the shallowest such facet that the path goes deeper behind.
+    for the shallowest such facet that the path goes deeper behind (any start inside the layer with
+    ``deeper_tolerance = -inf``).
     """
     n_pts = path.shape[0]
     n_fac = normals.shape[0]
@@ -169,8 +172,10 @@ def first_hit(path: np.ndarray, v0: np.ndarray, e1: np.ndarray, e2: np.ndarray, 
             nx, ny, nz = normals[j, 0], normals[j, 1], normals[j, 2]
             h0 = nx * path[0, 0] + ny * path[0, 1] + nz * path[0, 2] - offsets[j]
             if h0 < 0.0 and -h0 <= inside_depth and -h0 < best_depth:
-                if _over_triangle(path[0, 0] - h0 * nx, path[0, 1] - h0 * ny, path[0, 2] - h0 * nz,
-                                  v0[j], e1[j], e2[j], gram[j]):
+                # Behind an enclosure's plane is in its layer wherever it is (the free space is the
+                # intersection of those halfspaces: room corners); behind a solid's plane only over the face.
+                if enclosure[j] or _over_triangle(path[0, 0] - h0 * nx, path[0, 1] - h0 * ny,
+                                                  path[0, 2] - h0 * nz, v0[j], e1[j], e2[j], gram[j]):
                     deeper = False
                     for k in range(1, n_pts):
                         hk = nx * path[k, 0] + ny * path[k, 1] + nz * path[k, 2] - offsets[j]
@@ -211,6 +216,20 @@ def first_hit(path: np.ndarray, v0: np.ndarray, e1: np.ndarray, e2: np.ndarray, 
         if best_j >= 0:
             return k, best_s, best_j
     return -1, 0.0, -1
+
+
+def enclosure_flags(facets: np.ndarray, normals: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """Per facet (F,): whether its connected component encloses free space (like the room: the component's
+    vertex centroid lies in front of every one of its facets) rather than bounding a solid."""
+    if facets.shape[0] == 0:
+        return np.zeros(0, dtype=np.bool_)
+    labels = connected_components(facets)
+    flags = np.zeros(facets.shape[0], dtype=np.bool_)
+    for c in range(int(labels.max()) + 1):
+        members = np.flatnonzero(labels == c)
+        centroid = facets[members].reshape(-1, 3).mean(axis=0)
+        flags[members] = bool(np.all(normals[members] @ centroid > offsets[members]))
+    return flags
 
 
 def connected_components(facets: np.ndarray) -> np.ndarray:

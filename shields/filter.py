@@ -37,6 +37,8 @@ from aca_gym.shields.solver import InfeasibleError, solve_min_change_unchecked
 __all__ = ["ACAFilter", "Decision", "default_weight", "check_weight"]
 
 _DEEPER_TOLERANCE = 1e-3  # m: a start inside the inflation layer is a hit once the path goes this much deeper
+_SHALLOW = 0.2  # fraction of the margin a last iterate may enter and still be applied (not the fallback)
+_SLACK = 1e-3  # m: added to c in "inflate" mode, so that linearisation error does not leave p(t*) a hair behind
 
 
 @dataclass
@@ -113,6 +115,10 @@ class ACAFilter:
         self.robot_radius = float(robot_radius)
         #: The facets this filter expects are grown by this much (m): r + margin, or r (``margin_mode``).
         self.detection_inflate = self.robot_radius + (config.margin if config.margin_mode == "inflate" else 0.0)
+        #: Facets grown by this much (m) bound what a last iterate may enter (None: no tolerance, fallback).
+        self.tolerance_inflate = (self.robot_radius + (1.0 - _SHALLOW) * config.margin
+                                  if config.margin_mode == "inflate" and config.margin > 0 else None)
+        self.tolerance_facets: FacetSet | None = None
         self.R = check_weight(weight, limits)
         self.L = np.linalg.cholesky(self.R)
         self.coef = np.array(model.coefficients, dtype=np.float64)
@@ -124,10 +130,13 @@ class ACAFilter:
         self.fallbacks = 0
 
     # ------------------------------------------------------------------ setup
-    def set_facets(self, facets: np.ndarray, surface: np.ndarray | None = None) -> None:
-        """Use these facets (F, 3, 3) (m), grown by :attr:`detection_inflate`, from now on, and the true
-        ``surface`` facets (same order) for the Minkowski normals of ``normal="surface"``."""
+    def set_facets(self, facets: np.ndarray, surface: np.ndarray | None = None,
+                   tolerance: np.ndarray | None = None) -> None:
+        """Use these facets (F, 3, 3) (m), grown by :attr:`detection_inflate`, from now on; the true
+        ``surface`` facets (same order) for the Minkowski normals of ``normal="surface"``; and the facets
+        grown by :attr:`tolerance_inflate` for the acceptance of a last iterate (``margin_mode="inflate"``)."""
         self.facets = FacetSet(facets, surface if self.config.normal == "surface" else None)
+        self.tolerance_facets = FacetSet(tolerance) if tolerance is not None else None
 
     # ------------------------------------------------------------------ pieces
     def predict(self, state: np.ndarray, command: np.ndarray) -> np.ndarray:
@@ -143,24 +152,28 @@ class ACAFilter:
         depth = float(self.facets.offsets[j] - self.facets.normals[j] @ path[0])
         inside = k == 0 and s == 0.0 and depth > 0.0  # the start is inside the inflation layer
         p_col = path[0] if inside else path[k] + s * (path[k + 1] - path[k])
+        normals = [self.facets.normals[j]]
         if self.config.normal == "surface":
-            normal = self.facets.normal_at(p_col, j)
-        else:
-            normal = self.facets.normals[j]
-        if self.config.margin_mode == "offset":
-            c = float(normal @ p_col) + self.config.margin
-        elif inside:  # back out toward the detection surface, by at most the margin per cycle
-            c = float(normal @ p_col) + min(self.config.margin, depth)
-        else:
-            c = float(normal @ p_col)
-        if self.config.constraint_time == "tau":
-            t_idx = self.n_steps
-        else:
-            depth = path[k + 1:] @ normal
-            t_idx = k + 1 + int(np.argmin(depth))
+            normals.insert(0, self.facets.normal_at(p_col, j))
+        for normal in normals:
+            if self.config.margin_mode == "offset":
+                c = float(normal @ p_col) + self.config.margin
+            elif inside:  # back out toward the detection surface, by at most the margin per cycle
+                c = float(normal @ p_col) + min(self.config.margin, depth)
+            else:
+                c = float(normal @ p_col) + _SLACK
+            if self.config.constraint_time == "tau":
+                t_idx = self.n_steps
+            else:
+                t_idx = k + 1 + int(np.argmin(path[k + 1:] @ normal))
+            violation = c - float(normal @ path[t_idx])
+            if violation > 0.0 or normal is normals[-1]:
+                break
+            # The Minkowski normal's halfspace already holds (the path crosses the box-shaped inflation
+            # beyond the rounded edge): it would not change anything, so use the facet's normal.
         G = perturbed_positions(state, command, self.coef, self.dt, self.n_steps, self.fd)[t_idx]
         a = G.T @ normal
-        b = c - float(normal @ path[t_idx]) + float(a @ du)
+        b = violation + float(a @ du)
         return a, b, normal
 
     # ------------------------------------------------------------------ the cycle
@@ -209,11 +222,24 @@ class ACAFilter:
             k, s, j = self._hit(path)
             if j < 0:
                 return self._decision(command, current, False, m, active, ttc, path)
-        if self.config.fallback == "last" and feasible:
+        if feasible and (self.config.fallback == "last" or self._within_tolerance(path)):
             return self._decision(command, current, False, m, active, ttc, path)
         self.fallbacks += 1
         current, path = self._fallback(state, command, current if feasible else None, normals)
         return self._decision(command, current, True, m, active, ttc, path)
+
+    def accepts(self, path: np.ndarray) -> bool:
+        """Whether a predicted path may be applied: free, or (see :meth:`_within_tolerance`) nearly so."""
+        return self._hit(path)[2] < 0 or self._within_tolerance(path)
+
+    def _within_tolerance(self, path: np.ndarray) -> bool:
+        """Whether a path that still hits stays out of the facets grown by :attr:`tolerance_inflate`
+        (r + 80% of the margin; "inflate" mode): it enters the margin layer by at most 20% of its depth,
+        and the last iterate is applied instead of the fallback (the layer is a reserve, r is untouched)."""
+        if self.tolerance_facets is None:
+            return False
+        # A start inside the tolerance layer counts however the path moves (no creeping deeper cycle by cycle).
+        return self.tolerance_facets.first_hit(path, self.tolerance_inflate, -np.inf)[2] < 0
 
     def _saturated(self, A: np.ndarray, b: np.ndarray, du: np.ndarray) -> tuple[np.ndarray, int]:
         """The paper's step without bounds (the command is clipped afterwards); the previous du if even

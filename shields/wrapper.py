@@ -121,7 +121,9 @@ class ACAShield(gymnasium.Wrapper):
         obs, info = self.env.reset(seed=seed, options=options)
         base = self.env.unwrapped
         self.filter = ACAFilter(self.model, self.config, self.command_limits, read_radius(base), self._weight)
-        self.filter.set_facets(read_facets(base, self.filter.detection_inflate), read_facets(base, 0.0))
+        tolerance = self.filter.tolerance_inflate
+        self.filter.set_facets(read_facets(base, self.filter.detection_inflate), read_facets(base, 0.0),
+                               read_facets(base, tolerance) if tolerance is not None else None)
         self._facets_ready = True
         self.episode_interventions = 0
         self.episode_fallbacks = 0

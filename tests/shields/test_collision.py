@@ -74,6 +74,19 @@ def test_start_inside_the_inflation_layer_is_a_hit_only_when_going_deeper():
     assert facets.first_hit(inside, inside_depth=0.0)[2] == -1  # the option off: blind
 
 
+def test_room_corner_layer_is_seen_though_no_face_lies_under_the_start():
+    """Just inside the layer in a room corner, the start projects outside every (shrunk) wall triangle;
+    the room is an enclosure (free space = intersection of halfspaces), so it still counts."""
+    room = RoomConfig.from_dict({"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 1], "half_extents": [0.5, 0.5, 0.5]}]})
+    facets = FacetSet(room.facets(0.35))
+    assert facets.enclosure[:12].all() and not facets.enclosure[12:].any()
+    corner = np.array([[5.652, 4.652, 0.338], [5.66, 4.66, 0.32]])
+    assert facets.first_hit(corner, inside_depth=0.35)[2] >= 0
+    # Beside a solid box, behind the plane of one face but not over it: not inside (no false alarm).
+    beside = np.array([[2.2, 1.6, 1.0], [2.25, 1.6, 1.0]])  # behind the -x face's plane, off its extent
+    assert facets.first_hit(beside, inside_depth=0.35)[2] == -1
+
+
 def test_culled_search_equals_brute_force_on_random_paths_and_rooms():
     rng = np.random.default_rng(5)
     hits = 0

@@ -15,7 +15,8 @@ ROOM = RoomConfig.from_dict({"size": [6, 5, 3]})
 
 def _filter(**changes):
     f = ACAFilter(MODEL, ShieldConfig().replace(**changes), LIMITS, 0.3)
-    f.set_facets(ROOM.facets(f.detection_inflate), ROOM.facets(0.0))
+    f.set_facets(ROOM.facets(f.detection_inflate), ROOM.facets(0.0),
+                 ROOM.facets(f.tolerance_inflate) if f.tolerance_inflate else None)
     return f
 
 
@@ -57,7 +58,7 @@ def test_corner_needs_several_constraints_and_the_result_respects_bounds(constra
     assert d.intervened and d.constraints >= 2
     assert np.all(np.abs(d.command) <= LIMITS + 1e-12)
     if not d.fallback:
-        assert f.facets.first_hit(d.path)[2] == -1
+        assert f.accepts(d.path)  # free, or entering at most 20% of the margin layer
 
 
 def test_deepest_point_catches_an_overshoot_that_p_tau_misses():
