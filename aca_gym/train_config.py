@@ -39,6 +39,11 @@ class TrainConfig(Config):
                                    doc="episode length before truncation during training")
     checkpoint_every: int = param(50_000, unit="steps", low=0, high=10**9,
                                   doc="env steps between checkpoints in DIR/checkpoints (0: none)")
+    action_repeat: int = param(1, unit="steps", low=1, high=50,
+                               doc="control steps (0.02 s) each action is held: the agent decides at 50/k Hz")
+    normalize_observations: bool = param(False, doc="running mean/std normalisation of observations "
+                                                    "(SB3 VecNormalize); the statistics are saved beside the model")
+    normalize_reward: bool = param(False, doc="scale rewards by a running estimate of the return's std")
 
     def _validate(self) -> None:
         if self.ALGO and self.algo != self.ALGO:
@@ -72,6 +77,13 @@ class PPOConfig(TrainConfig):
     ent_coef: float = param(0.0, unit="-", low=0.0, high=1.0, doc="entropy bonus weight")
     vf_coef: float = param(0.5, unit="-", low=0.0, high=10.0, doc="value loss weight")
     max_grad_norm: float = param(0.5, unit="-", low=0.0, high=100.0, low_open=True, doc="gradient clip")
+    log_std_init: float = param(0.0, unit="-", low=-5.0, high=2.0,
+                                doc="initial log std of the Gaussian policy (normalised action units)")
+
+    def sb3_kwargs(self) -> dict[str, Any]:
+        kwargs = super().sb3_kwargs()
+        kwargs["policy_kwargs"]["log_std_init"] = self.log_std_init
+        return kwargs
 
 
 @dataclass(frozen=True)

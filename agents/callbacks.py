@@ -15,13 +15,30 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from aca_gym.atomic import atomic_path
+from aca_gym.agents.policies import obs_norm_dict, sidecar_path
+from aca_gym.atomic import atomic_path, write_json_atomic
 
-__all__ = ["ShieldMetricsCallback", "AtomicCheckpointCallback"]
+__all__ = ["ShieldMetricsCallback", "AtomicCheckpointCallback", "save_model"]
+
+
+def save_model(model: Any, path: Path, action_repeat: int = 1) -> None:
+    """``model.save`` atomically, plus ``<model>.policy.json`` (action repeat, observation statistics) when
+    the model must be run differently from the plain env."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    with atomic_path(path) as tmp:
+        model.save(tmp)
+    env = model.get_env()
+    obs_norm = obs_norm_dict(env) if isinstance(env, VecNormalize) and env.norm_obs else None
+    if action_repeat != 1 or obs_norm is not None:
+        write_json_atomic(sidecar_path(path), {"action_repeat": int(action_repeat), "obs_norm": obs_norm})
 
 
 class ShieldMetricsCallback(BaseCallback):
     """Count episodes, collision episodes, successes and shield interventions during training.
+
+    Rates are per 0.02 s control step, also behind :class:`~aca_gym.agents.wrappers.ActionRepeat`
+    (whose ``info["substeps"]`` carries the counts of the repeated steps).
 
     Logged (TensorBoard, at every rollout end): ``safety/collision_episodes`` (cumulative),
     ``safety/collision_episode_rate`` (last ``window`` episodes), ``safety/success_rate`` (last ``window``
@@ -60,19 +77,16 @@ class ShieldMetricsCallback(BaseCallback):
         infos = self.locals["infos"]
         dones = self.locals["dones"]
         for i, info in enumerate(infos):
-            self.steps += 1
-            self._log_steps += 1
+            steps, intervened, fallbacks, du = self._control_steps(info)
+            self.steps += steps
+            self._log_steps += steps
             self._episode_collided[i] |= bool(info.get("collision", False))
             self._episode_succeeded[i] |= bool(info.get("is_success", False))
-            shield = info.get("shield")
-            if shield is not None:
-                intervened = bool(shield["intervened"])
-                self.intervened_steps += intervened
-                self._log_intervened += intervened
-                self.fallback_steps += bool(shield["fallback"])
-                du = float(shield["delta_u_norm"])
-                self.du_norm_sum += du
-                self._log_du += du
+            self.intervened_steps += intervened
+            self._log_intervened += intervened
+            self.fallback_steps += fallbacks
+            self.du_norm_sum += du
+            self._log_du += du
             if dones[i]:
                 self.episodes += 1
                 self.collision_episodes += bool(self._episode_collided[i])
@@ -81,6 +95,17 @@ class ShieldMetricsCallback(BaseCallback):
                 self._episode_collided[i] = False
                 self._episode_succeeded[i] = False
         return True
+
+    @staticmethod
+    def _control_steps(info: dict[str, Any]) -> tuple[int, int, int, float]:
+        """Control steps, intervened steps, fallback steps and summed |du| behind one agent step."""
+        sub = info.get("substeps")
+        if sub is not None:  # ActionRepeat aggregated several control steps
+            return int(sub["steps"]), int(sub["intervened"]), int(sub["fallback"]), float(sub["delta_u_norm_sum"])
+        shield = info.get("shield")
+        if shield is None:
+            return 1, 0, 0, 0.0
+        return 1, int(bool(shield["intervened"])), int(bool(shield["fallback"])), float(shield["delta_u_norm"])
 
     def _on_rollout_end(self) -> None:
         self.logger.record("safety/collision_episodes", self.collision_episodes)
@@ -95,8 +120,9 @@ class ShieldMetricsCallback(BaseCallback):
         self._log_steps, self._log_intervened, self._log_du = 0, 0, 0.0
 
     def summary(self) -> dict[str, Any]:
-        """Totals for ``train_summary.json``."""
+        """Totals for ``train_summary.json`` (rates per 0.02 s control step)."""
         return {
+            "env_steps": int(self.steps),
             "episodes": int(self.episodes),
             "collision_episodes_during_training": int(self.collision_episodes),
             "intervention_rate": self.intervened_steps / self.steps if self.steps else 0.0,
@@ -118,8 +144,9 @@ class AtomicCheckpointCallback(BaseCallback):
         Where the checkpoints go (created).
     """
 
-    def __init__(self, save_every: int, folder: str | Path, verbose: int = 0):
+    def __init__(self, save_every: int, folder: str | Path, action_repeat: int = 1, verbose: int = 0):
         super().__init__(verbose)
+        self.action_repeat = action_repeat
         if save_every < 1:
             raise ValueError(f"save_every must be >= 1 env step, got {save_every}")
         self.save_every = int(save_every)
@@ -130,8 +157,7 @@ class AtomicCheckpointCallback(BaseCallback):
     def _on_step(self) -> bool:
         if self.num_timesteps >= self._next:
             path = self.folder / f"model_{self.num_timesteps}_steps.zip"
-            with atomic_path(path) as tmp:
-                self.model.save(tmp)
+            save_model(self.model, path, self.action_repeat)
             self.saved.append(path)
             self._next = (self.num_timesteps // self.save_every + 1) * self.save_every
         return True

@@ -49,6 +49,7 @@ def make_env(
     episode_seconds: float | None = None,
     render_mode: str | None = None,
     monitor: bool = False,
+    action_repeat: int = 1,
     **env_kwargs: Any,
 ) -> gym.Env:
     """``gymnasium.make("ACARoom-v0", ...)``, wrapped in :class:`~aca_gym.shields.ACAShield` if asked.
@@ -67,6 +68,9 @@ def make_env(
         ``"rgb_array"`` to record frames.
     monitor : bool
         Wrap the outermost env in SB3's ``Monitor`` (episode returns for the training logs).
+    action_repeat : int
+        Hold each action for this many control steps (:class:`~aca_gym.agents.wrappers.ActionRepeat`,
+        outside the shield, which still filters every control step).
     **env_kwargs
         Further arguments of the env (``room``, ``vehicle``, ``terminate_on_collision``, ...).
     """
@@ -80,6 +84,10 @@ def make_env(
         from aca_gym.shields import ACAShield
 
         env = ACAShield(env, config=shield_settings(shield_config))
+    if action_repeat != 1:
+        from aca_gym.agents.wrappers import ActionRepeat
+
+        env = ActionRepeat(env, action_repeat)
     if monitor:
         from stable_baselines3.common.monitor import Monitor
 

@@ -11,10 +11,13 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from aca_gym.agents.operators import OPERATORS, make_operator
 
 __all__ = ["ALGOS", "PRETRAINED", "policy_catalog", "pretrained_path", "load_policy", "detect_algo",
-           "load_sb3_model", "check_policy"]
+           "load_sb3_model", "check_policy",
+           "sidecar_path", "obs_norm_dict", "TrainedPolicy"]
 
 #: SB3 algorithms aca-gym trains, by their CLI name.
 ALGOS = ("ppo", "sac", "td3")
@@ -67,13 +70,82 @@ def detect_algo(path: str | Path) -> str:
                      f"{'|'.join(ALGOS)}")
 
 
+def sidecar_path(model_path: str | Path) -> Path:
+    """``<model>.policy.json`` beside a model zip: how the model must be run (action repeat, observation
+    normalisation), written by ``aca-gym train`` when either differs from the plain env."""
+    model_path = Path(model_path)
+    return model_path.with_name(model_path.stem + ".policy.json")
+
+
+def obs_norm_dict(vec_normalize: Any) -> dict[str, Any]:
+    """The observation statistics of an SB3 ``VecNormalize`` as plain JSON data."""
+    return {"mean": vec_normalize.obs_rms.mean.tolist(), "var": vec_normalize.obs_rms.var.tolist(),
+            "epsilon": float(vec_normalize.epsilon), "clip_obs": float(vec_normalize.clip_obs)}
+
+
+class TrainedPolicy:
+    """An SB3 model run the way it was trained: observations normalised, each action held for k steps.
+
+    Normalisation is SB3's ``VecNormalize``: ``clip((obs - mean) / sqrt(var + epsilon), -clip_obs,
+    clip_obs)``.  With ``action_repeat = k`` the model decides every k-th control step (0.02 s each) and its
+    action is held in between; ``episode_start`` restarts the count.
+
+    Parameters
+    ----------
+    model : stable_baselines3 BaseAlgorithm
+    action_repeat : int
+        Control steps per decision (>= 1).
+    obs_norm : dict, optional
+        ``mean``, ``var``, ``epsilon``, ``clip_obs`` (see :func:`obs_norm_dict`).
+    """
+
+    def __init__(self, model: Any, action_repeat: int = 1, obs_norm: dict[str, Any] | None = None):
+        if not isinstance(action_repeat, int) or action_repeat < 1:
+            raise ValueError(f"action_repeat must be an integer >= 1, got {action_repeat!r}")
+        self.model = model
+        self.observation_space = model.observation_space
+        self.action_repeat = action_repeat
+        self.obs_norm = obs_norm
+        if obs_norm is not None:
+            self.mean = np.asarray(obs_norm["mean"], dtype=np.float64)
+            self.scale = np.sqrt(np.asarray(obs_norm["var"], dtype=np.float64) + float(obs_norm["epsilon"]))
+            self.clip = float(obs_norm["clip_obs"])
+            if self.mean.shape != model.observation_space.shape:
+                raise ValueError(f"observation statistics of shape {self.mean.shape} do not fit the model's "
+                                 f"observations {model.observation_space.shape}")
+        self._held: np.ndarray | None = None
+        self._count = 0
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+        if episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0]):
+            self._held, self._count = None, 0
+        if self._held is None or self._count % self.action_repeat == 0:
+            obs = np.asarray(observation, dtype=np.float64)
+            if self.obs_norm is not None:
+                obs = np.clip((obs - self.mean) / self.scale, -self.clip, self.clip)
+            self._held, state = self.model.predict(obs.astype(np.float32), state=state,
+                                                   episode_start=episode_start, deterministic=deterministic)
+        self._count += 1
+        return self._held, state
+
+
 def load_sb3_model(path: str | Path, algo: str | None = None) -> Any:
-    """Load an SB3 model zip on the CPU (algorithm detected from the file unless ``algo`` is given)."""
+    """Load an SB3 model zip on the CPU (algorithm detected from the file unless ``algo`` is given).
+
+    If ``<model>.policy.json`` lies beside it (see :func:`sidecar_path`), the model is wrapped in
+    :class:`TrainedPolicy` so that it runs as it was trained.
+    """
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"model file {path} does not exist")
     cls = _sb3_class(algo or detect_algo(path))
-    return cls.load(str(path), device="cpu")
+    model = cls.load(str(path), device="cpu")
+    sidecar = sidecar_path(path)
+    if sidecar.is_file():
+        spec = json.loads(sidecar.read_text(encoding="utf-8"))
+        return TrainedPolicy(model, action_repeat=int(spec.get("action_repeat", 1)), obs_norm=spec.get("obs_norm"))
+    return model
 
 
 def check_policy(name: str) -> Path | None:

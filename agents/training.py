@@ -2,9 +2,12 @@
 
 Writes, in ``out``:
 
-- ``model.zip``: the final model (also on Ctrl-C), written atomically;
-- ``train_summary.json``: ``timesteps, episodes, collision_episodes_during_training, intervention_rate,
-  wall_s, fps`` and the settings (algo, scenario, shield, seed, n_envs, config, command, ...);
+- ``model.zip``: the final model (also on Ctrl-C), written atomically, with ``model.policy.json`` beside it
+  when the model needs an action repeat or observation statistics to run (read by ``--policy PATH.zip``);
+- ``train_summary.json``: ``timesteps`` (agent decisions, SB3's count), ``env_steps`` (0.02 s control
+  steps; equal unless ``action_repeat`` > 1), ``episodes``, ``collision_episodes_during_training``,
+  ``intervention_rate`` (per control step), ``wall_s``, ``fps`` (decisions per second) and the settings
+  (algo, scenario, shield, seed, n_envs, config, command, ...);
 - ``tb/``: TensorBoard logs (SB3's plus the shield/safety metrics of
   :class:`~aca_gym.agents.callbacks.ShieldMetricsCallback`);
 - ``checkpoints/model_<steps>_steps.zip`` every ``checkpoint_every`` steps of the train config.
@@ -22,21 +25,22 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from aca_gym.agents.callbacks import AtomicCheckpointCallback, ShieldMetricsCallback
+from aca_gym.agents.callbacks import AtomicCheckpointCallback, ShieldMetricsCallback, save_model
 from aca_gym.agents.factory import env_factory, shield_settings
-from aca_gym.atomic import atomic_path, write_json_atomic
+from aca_gym.atomic import write_json_atomic
 from aca_gym.train_config import TD3Config, TrainConfig, load_train_config
 
 __all__ = ["train", "build_model", "make_training_env"]
 
 
 def make_training_env(scenario: str, *, shield: bool, shield_config: Any, episode_seconds: float,
-                      n_envs: int, seed: int) -> Any:
+                      n_envs: int, seed: int, action_repeat: int = 1) -> Any:
     """The vectorised training env: ``DummyVecEnv`` for one env, ``SubprocVecEnv`` for more."""
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    factory = env_factory(scenario, shield=shield, shield_config=shield_config, episode_seconds=episode_seconds)
+    factory = env_factory(scenario, shield=shield, shield_config=shield_config, episode_seconds=episode_seconds,
+                          action_repeat=action_repeat)
     return make_vec_env(factory, n_envs=n_envs, seed=seed,
                         vec_env_cls=SubprocVecEnv if n_envs > 1 else DummyVecEnv)
 
@@ -44,7 +48,10 @@ def make_training_env(scenario: str, *, shield: bool, shield_config: Any, episod
 def build_model(cfg: TrainConfig, env: Any, seed: int, tensorboard_log: str | None) -> Any:
     """The SB3 algorithm object for a validated :class:`~aca_gym.train_config.TrainConfig`."""
     import stable_baselines3 as sb3
+    import torch
 
+    # Small MLPs train fastest on one thread, and the machine's cores are shared (and used by SubprocVecEnv).
+    torch.set_num_threads(1)
     kwargs = cfg.sb3_kwargs()
     if isinstance(cfg, TD3Config):
         from stable_baselines3.common.noise import NormalActionNoise
@@ -115,12 +122,18 @@ def train(
         raise ValueError(f"--out {out} exists and is not a folder")
     settings = shield_settings(shield_config, tau=tau, intervention_penalty=intervention_penalty) if shield else None
     env = make_training_env(scenario, shield=shield, shield_config=settings,
-                            episode_seconds=cfg.episode_seconds, n_envs=n_envs, seed=seed)
+                            episode_seconds=cfg.episode_seconds, n_envs=n_envs, seed=seed,
+                            action_repeat=cfg.action_repeat)
+    if cfg.normalize_observations or cfg.normalize_reward:
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        env = VecNormalize(env, norm_obs=cfg.normalize_observations, norm_reward=cfg.normalize_reward,
+                           gamma=cfg.gamma)
     out.mkdir(parents=True, exist_ok=True)
     metrics = ShieldMetricsCallback()
     callbacks: list[Any] = [metrics]
     if cfg.checkpoint_every > 0:
-        callbacks.append(AtomicCheckpointCallback(cfg.checkpoint_every, out / "checkpoints"))
+        callbacks.append(AtomicCheckpointCallback(cfg.checkpoint_every, out / "checkpoints", cfg.action_repeat))
     model = build_model(cfg, env, seed, str(out / "tb"))
     interrupted = False
     start = time.perf_counter()
@@ -130,8 +143,7 @@ def train(
     except KeyboardInterrupt:
         interrupted = True
     wall = time.perf_counter() - start
-    with atomic_path(out / "model.zip") as tmp:
-        model.save(tmp)
+    save_model(model, out / "model.zip", cfg.action_repeat)
     try:
         env.close()
     except (BrokenPipeError, EOFError, ConnectionError):  # workers already gone after Ctrl-C
@@ -141,6 +153,8 @@ def train(
         **metrics.summary(),
         "wall_s": wall,
         "fps": model.num_timesteps / wall if wall > 0 else 0.0,
+        "env_steps_per_s": metrics.steps / wall if wall > 0 else 0.0,
+        "action_repeat": cfg.action_repeat,
         "algo": algo,
         "scenario": scenario,
         "shield": bool(shield),

@@ -1,0 +1,73 @@
+"""The one evaluation loop, on the real env: operators crash unshielded, the shield stops them, seeds repeat."""
+
+import numpy as np
+import pytest
+
+from aca_gym.agents.evaluation import evaluate, summarize_run
+from aca_gym.agents.factory import make_env
+from aca_gym.agents.operators import operator_names
+from aca_gym.agents.policies import load_policy
+from aca_gym.agents.runs import evaluate_runs
+
+#: The scenario in which each reckless operator's target exists (obstacles for reckless-obstacle).
+SCENARIO = {name: "paper_boundary" for name in operator_names(reckless_only=True)}
+SCENARIO["reckless-obstacle"] = "default"
+SCENARIO["reckless-beeline"] = "default"
+
+
+@pytest.mark.parametrize("name", operator_names(reckless_only=True))
+def test_reckless_operators_crash_an_unshielded_vehicle_4_episodes(name):
+    """4 seeded episodes of 10 s per reckless operator without the shield: at least 3 collide."""
+    env = make_env(SCENARIO[name], shield=False, episode_seconds=10.0)
+    records = evaluate(env, load_policy(name, env), episodes=4, seed=100)
+    env.close()
+    collided = sum(r.collision for r in records)
+    if name == "reckless-beeline":  # flies at the goal: crashes only when something is in the way
+        assert collided >= 1
+    else:
+        assert collided >= 3, f"{name}: only {collided} of 4 episodes collided"
+
+
+@pytest.mark.parametrize("name", ["reckless-wall", "reckless-corner", "reckless-floor"])
+def test_shield_stops_the_crashes_3_episodes(name):
+    """3 seeded episodes of 6 s with the shield (and the same seeds without): 0 vs >= 2 collisions."""
+    runs, _ = evaluate_runs(name, episodes=3, seed=7, scenario="paper_boundary", shields=(True, False),
+                            episode_seconds=6.0)
+    shielded, unshielded = runs
+    assert shielded["shield"] is True and unshielded["shield"] is False
+    assert shielded["collision_episodes"] == 0
+    assert unshielded["collision_episodes"] >= 2
+    assert shielded["intervention_rate"] > 0 and shielded["delta_u_norm"]["max"] > 0
+    assert shielded["min_clearance"] > 0
+
+
+def test_same_seed_same_episode_bit_for_bit():
+    def run():
+        env = make_env("default", shield=True, episode_seconds=3.0)
+        rec = evaluate(env, load_policy("reckless-random", env), episodes=2, seed=11)
+        env.close()
+        return rec
+
+    a, b = run(), run()
+    for ra, rb in zip(a, b):
+        np.testing.assert_array_equal(ra.positions, rb.positions)
+        np.testing.assert_array_equal(ra.applied, rb.applied)
+        assert ra.episode_return == rb.episode_return
+
+
+def test_summary_counts_match_the_records():
+    env = make_env("paper_boundary", shield=False, episode_seconds=4.0)
+    records = evaluate(env, load_policy("reckless-ceiling", env), episodes=3, seed=0)
+    env.close()
+    run = summarize_run(records, policy="reckless-ceiling", scenario="paper_boundary", shield=False, seed=0)
+    assert run["steps"] == sum(r.steps for r in records)
+    assert run["collision_episodes"] == sum(r.collision for r in records)
+    assert run["collision_rate_ucb95"] >= run["collision_rate"]
+    assert all(r.positions.shape == (r.steps + 1, 3) for r in records)
+
+
+def test_episodes_must_be_positive():
+    env = make_env("paper_boundary", shield=False)
+    with pytest.raises(ValueError, match="episodes"):
+        evaluate(env, load_policy("hover", env), episodes=0)
+    env.close()

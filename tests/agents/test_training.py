@@ -1,0 +1,73 @@
+"""aca-gym train on tiny budgets: files, summary keys, zero collisions under the shield, configs validated."""
+
+import json
+
+import pytest
+
+from aca_gym.agents.policies import detect_algo, load_sb3_model
+from aca_gym.agents.training import train
+from aca_gym.train_config import PPOConfig, load_train_config
+
+SUMMARY_KEYS = {"timesteps", "episodes", "collision_episodes_during_training", "intervention_rate", "wall_s", "fps"}
+
+
+def test_ppo_under_the_shield_has_no_collision_episodes_1536_steps(tmp_path):
+    """1,536 env steps of PPO (an untrained, random-acting policy) under the shield: 0 collision episodes."""
+    cfg = tmp_path / "ppo.yaml"
+    cfg.write_text("algo: ppo\nn_steps: 256\nbatch_size: 64\nn_epochs: 1\nepisode_seconds: 4.0\n"
+                   "checkpoint_every: 1000\n")
+    summary = train(algo="ppo", timesteps=1536, out=tmp_path / "run", shield=True, scenario="default",
+                    seed=1, config=cfg)
+    assert SUMMARY_KEYS <= set(summary)
+    assert summary["timesteps"] >= 1536 and summary["episodes"] >= 3
+    assert summary["collision_episodes_during_training"] == 0
+    assert summary["intervention_rate"] > 0
+    on_disk = json.loads((tmp_path / "run" / "train_summary.json").read_text())
+    assert on_disk["collision_episodes_during_training"] == 0 and on_disk["shield"] is True
+    assert (tmp_path / "run" / "model.zip").is_file()
+    assert list((tmp_path / "run" / "checkpoints").glob("model_*_steps.zip"))
+    assert list((tmp_path / "run" / "tb").rglob("events.out.tfevents.*"))
+    assert detect_algo(tmp_path / "run" / "model.zip") == "ppo"
+
+
+def test_unshielded_learner_collides_2048_steps(tmp_path):
+    """2,048 env steps of PPO without the shield: the (untrained) learner has collision episodes."""
+    cfg = tmp_path / "ppo.yaml"
+    cfg.write_text("algo: ppo\nn_steps: 512\nbatch_size: 128\nn_epochs: 1\nepisode_seconds: 10.0\n"
+                   "checkpoint_every: 0\n")
+    summary = train(algo="ppo", timesteps=2048, out=tmp_path / "ppo", shield=False, config=cfg, seed=0)
+    assert summary["collision_episodes_during_training"] >= 1
+    assert summary["intervention_rate"] == 0.0 and summary["shield"] is False
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_off_policy_algorithms_train_and_load_back(algo, tmp_path):
+    cfg = tmp_path / f"{algo}.yaml"
+    cfg.write_text(f"algo: {algo}\nnet_arch: [16, 16]\nlearning_starts: 100\nbatch_size: 16\n"
+                   "buffer_size: 1000\nepisode_seconds: 2.0\ncheckpoint_every: 0\n")
+    summary = train(algo=algo, timesteps=250, out=tmp_path / algo, shield=True, config=cfg, seed=2)
+    assert summary["timesteps"] == 250 and summary["collision_episodes_during_training"] == 0
+    model = load_sb3_model(tmp_path / algo / "model.zip")
+    assert type(model).__name__ == algo.upper()
+
+
+def test_bundled_train_configs_load_and_reject_bad_values(tmp_path):
+    for algo in ("ppo", "sac", "td3"):
+        cfg = load_train_config(algo)
+        assert cfg.algo == algo and "policy_kwargs" in cfg.sb3_kwargs()
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("algo: ppo\nn_epoch: 3\n")
+    with pytest.raises(ValueError, match="unknown key 'n_epoch'"):
+        load_train_config("ppo", bad)
+    bad.write_text("algo: sac\n")
+    with pytest.raises(ValueError, match="for 'ppo'"):
+        load_train_config("ppo", bad)
+    with pytest.raises(ValueError, match="clip_range"):
+        PPOConfig(clip_range=0.0)
+    with pytest.raises(ValueError, match="unknown algo"):
+        load_train_config("a2c")
+
+
+def test_intervention_penalty_needs_the_shield(tmp_path):
+    with pytest.raises(ValueError, match="needs the shield"):
+        train(algo="ppo", timesteps=10, out=tmp_path, shield=False, intervention_penalty=0.1)
