@@ -35,6 +35,7 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "paper": {"config": "paper"},
     "tau3": {"constraint_time": "tau", "max_constraints": 3},
     "tau6": {"constraint_time": "tau", "max_constraints": 6},
+    "tau12": {"constraint_time": "tau", "max_constraints": 12},
     "deepest3": {"constraint_time": "deepest", "max_constraints": 3},
     "deepest6": {"constraint_time": "deepest", "max_constraints": 6},
     "deepest12": {"constraint_time": "deepest", "max_constraints": 12},

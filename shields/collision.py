@@ -9,8 +9,12 @@ only the overlapping facets are then tested segment by segment (again AABB first
 plane-crossing and barycentric test).  Both passes are compiled loops, so 10,000 facets cost a few
 microseconds.
 
+Facets of a convex enclosure (the room) are tested as their planes: its free space is the intersection of
+their halfspaces, so a path that crosses one of those planes leaves it even beyond the triangle's edges
+(e.g. when it already lies a hair behind the ceiling's plane and crosses a wall's plane near their edge).
+
 A start already behind a facet's plane, less than ``inside_depth`` deep and over the triangle (or anywhere,
-for a facet of an enclosure such as the room, whose free space is the intersection of its halfspaces; the robot
+for a facet of a convex enclosure; the robot
 inside the inflation layer but not yet touching: possible only through model error or the box corners'
 conservative growth), is a hit at t = 0 when the path goes deeper than ``deeper_tolerance``; otherwise the
 shield would be blind to that facet exactly when it matters.
@@ -156,7 +160,7 @@ def first_hit(path: np.ndarray, v0: np.ndarray, e1: np.ndarray, e2: np.ndarray, 
     cand = np.empty(n_fac, dtype=np.int64)
     n_cand = 0
     for j in range(n_fac):
-        if (lo[j, 0] <= pmax[0] and hi[j, 0] >= pmin[0] and lo[j, 1] <= pmax[1] and hi[j, 1] >= pmin[1]
+        if enclosure[j] or (lo[j, 0] <= pmax[0] and hi[j, 0] >= pmin[0] and lo[j, 1] <= pmax[1] and hi[j, 1] >= pmin[1]
                 and lo[j, 2] <= pmax[2] and hi[j, 2] >= pmin[2]):
             cand[n_cand] = j
             n_cand += 1
@@ -198,9 +202,9 @@ def first_hit(path: np.ndarray, v0: np.ndarray, e1: np.ndarray, e2: np.ndarray, 
         best_j = -1
         for c in range(n_cand):
             j = cand[c]
-            if (lo[j, 0] > smax0 or hi[j, 0] < smin0 or lo[j, 1] > smax1 or hi[j, 1] < smin1
-                    or lo[j, 2] > smax2 or hi[j, 2] < smin2):
-                continue
+            if not enclosure[j] and (lo[j, 0] > smax0 or hi[j, 0] < smin0 or lo[j, 1] > smax1
+                                     or hi[j, 1] < smin1 or lo[j, 2] > smax2 or hi[j, 2] < smin2):
+                continue  # bounding boxes apart (an enclosure's planes are unbounded: never culled)
             nx, ny, nz = normals[j, 0], normals[j, 1], normals[j, 2]
             ha = nx * ax + ny * ay + nz * az - offsets[j]
             hb = nx * bx + ny * by + nz * bz - offsets[j]
@@ -209,8 +213,8 @@ def first_hit(path: np.ndarray, v0: np.ndarray, e1: np.ndarray, e2: np.ndarray, 
             s = ha / (ha - hb)
             if s >= best_s:
                 continue
-            if _over_triangle(ax + s * (bx - ax), ay + s * (by - ay), az + s * (bz - az),
-                              v0[j], e1[j], e2[j], gram[j]):
+            if enclosure[j] or _over_triangle(ax + s * (bx - ax), ay + s * (by - ay), az + s * (bz - az),
+                                              v0[j], e1[j], e2[j], gram[j]):
                 best_s = s
                 best_j = j
         if best_j >= 0:
@@ -219,16 +223,21 @@ def first_hit(path: np.ndarray, v0: np.ndarray, e1: np.ndarray, e2: np.ndarray, 
 
 
 def enclosure_flags(facets: np.ndarray, normals: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-    """Per facet (F,): whether its connected component encloses free space (like the room: the component's
-    vertex centroid lies in front of every one of its facets) rather than bounding a solid."""
+    """Per facet (F,): whether its connected component is a convex enclosure of free space (like the box
+    room: its vertex centroid lies in front of every one of its facets, and every vertex on or in front of
+    every plane) rather than the surface of a solid.  The free space of a convex enclosure is the
+    intersection of its facets' halfspaces, so crossing any of their planes leaves it, wherever it happens."""
     if facets.shape[0] == 0:
         return np.zeros(0, dtype=np.bool_)
     labels = connected_components(facets)
     flags = np.zeros(facets.shape[0], dtype=np.bool_)
     for c in range(int(labels.max()) + 1):
         members = np.flatnonzero(labels == c)
-        centroid = facets[members].reshape(-1, 3).mean(axis=0)
-        flags[members] = bool(np.all(normals[members] @ centroid > offsets[members]))
+        vertices = facets[members].reshape(-1, 3)
+        centroid = vertices.mean(axis=0)
+        if np.all(normals[members] @ centroid > offsets[members]):
+            # Convex: every vertex on or in front of every plane (the box rooms of this env are).
+            flags[members] = bool(np.all(vertices @ normals[members].T >= offsets[members] - 1e-9))
     return flags
 
 

@@ -284,9 +284,10 @@ class ACAFilter:
 
     def _fallback(self, state: np.ndarray, command: np.ndarray, last: np.ndarray | None,
                   normals: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        """The candidate whose predicted path is free and changes the command least; if none is free,
-        the one whose first predicted hit comes latest (ties: the smaller change).  Candidates:
-        :meth:`brake_candidates` and the last iterate u + du (when the problem was feasible)."""
+        """The candidate whose predicted path is free and changes the command least; if none is free, the
+        one whose path goes least deep behind the facet it hits first (ties: the later hit, then the
+        smaller change).  Candidates: :meth:`brake_candidates` and the last iterate u + du (when the
+        problem was feasible)."""
         candidates = self.brake_candidates(state, normals)
         if last is not None:
             candidates.append(last)
@@ -294,9 +295,13 @@ class ACAFilter:
         for cand in candidates:
             path = self.predict(state, cand)
             k, s, j = self._hit(path)
-            ttc = np.inf if j < 0 else (k + s) * self.dt
+            if j < 0:
+                depth, ttc = 0.0, np.inf
+            else:
+                depth = float(self.facets.offsets[j] - np.min(path[k + 1:] @ self.facets.normals[j]))
+                ttc = (k + s) * self.dt
             du = cand - command
-            key = (-ttc, float(du @ self.R @ du))
+            key = (depth, -ttc, float(du @ self.R @ du))
             if best is None or key < best[0]:
                 best = (key, cand, path)
         return best[1], best[2]

@@ -6,8 +6,9 @@ from aca_gym.room import RoomConfig
 from aca_gym.shields.collision import FacetSet
 
 
-def _brute_force_first_hit(path, facets):
-    """Reference without culling: every segment against every facet (Moller-Trumbore, front faces only)."""
+def _brute_force_first_hit(path, facets, planes_only=0):
+    """Reference without culling: every segment against every facet (Moller-Trumbore, front faces only);
+    the first ``planes_only`` facets (the room, a convex enclosure) count as their whole planes."""
     v0, e1, e2 = facets[:, 0], facets[:, 1] - facets[:, 0], facets[:, 2] - facets[:, 0]
     n = np.cross(e1, e2)
     n /= np.linalg.norm(n, axis=1, keepdims=True)
@@ -23,7 +24,9 @@ def _brute_force_first_hit(path, facets):
             qv = np.cross(tv, e1)
             gamma = (qv @ d) * inv
             s = np.einsum("ij,ij->i", e2, qv) * inv
-        ok = (ha >= 0) & (hb < 0) & (beta >= -1e-7) & (gamma >= -1e-7) & (beta + gamma <= 1 + 1e-7)
+        inside = (beta >= -1e-7) & (gamma >= -1e-7) & (beta + gamma <= 1 + 1e-7)
+        inside[:planes_only] = True
+        ok = (ha >= 0) & (hb < 0) & inside
         if ok.any():
             j = int(np.flatnonzero(ok)[np.argmin(s[ok])])
             return k, float(s[j]), j
@@ -98,8 +101,10 @@ def test_culled_search_equals_brute_force_on_random_paths_and_rooms():
         steps = np.cumsum(rng.normal(size=(30, 3)) * 0.15 + rng.normal(size=3) * 0.1, axis=0)
         path = np.vstack([start, start + steps])
         got = facets.first_hit(path)
-        want = _brute_force_first_hit(path, tri)
-        assert got[0] == want[0] and got[2] == want[2], trial
+        want = _brute_force_first_hit(path, tri, planes_only=12)
+        # Same segment and the same surface (the room's two triangles of a wall share its plane).
+        assert got[0] == want[0] and (got[2] == want[2] or (got[2] < 12 and want[2] < 12 and np.allclose(
+            facets.normals[got[2]], facets.normals[want[2]]))), trial
         if want[2] >= 0:
             assert np.isclose(got[1], want[1], atol=1e-9)
             hits += 1
