@@ -5,6 +5,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from aca_gym.cli import main
@@ -80,3 +81,79 @@ def test_evaluate_unshielded_json_and_csv_contract(tmp_path, capsys):
     rows = list(csv.DictReader(cs.open()))
     assert len(rows) == 1 and rows[0]["policy"] == "reckless-corner" and rows[0]["collision_episodes"] == "2"
     assert not list(tmp_path.glob(".*")), "no temporary files left behind"
+
+
+def test_evaluate_compare_same_seeds_with_plot(tmp_path, capsys):
+    js = tmp_path / "cmp.json"
+    assert main(["evaluate", "--policy", "reckless-wall", "--episodes", "2", "--seed", "4", "--compare",
+                 "--scenario", "paper_boundary", "--episode-seconds", "3", "--json", str(js),
+                 "--plot", str(tmp_path / "p.png"), "--no-progress"]) == 0
+    table = capsys.readouterr().out.splitlines()
+    assert len([l for l in table if l.startswith("reckless-wall")]) == 2
+    on, off = json.loads(js.read_text())["runs"]
+    for run in (on, off):
+        assert RUN_KEYS <= set(run) and run["seed"] == 4 and run["episodes"] == 2
+    assert on["shield"] is True and off["shield"] is False
+    assert on["collision_episodes"] == 0 and off["collision_episodes"] == 2
+    assert on["intervention_rate"] > 0 and on["delta_u_norm"]["max"] > 0 and on["tau"] == 1.25
+    assert (tmp_path / "p.png").stat().st_size > 10_000
+
+
+def test_evaluate_video_records_the_first_episode(tmp_path):
+    import imageio.v2 as imageio
+
+    video = tmp_path / "v.gif"
+    assert main(["evaluate", "--policy", "reckless-wall", "--no-shield", "--episodes", "2", "--episode-seconds",
+                 "0.6", "--video", str(video), "--no-progress"]) == 0
+    frames = imageio.mimread(video)
+    assert len(frames) >= 2 and frames[0].ndim == 3
+    assert any(not np.array_equal(frames[0], f) for f in frames[1:]), "the vehicle moves in the video"
+
+
+def test_evaluate_rejects_compare_with_no_shield_and_mp4_without_writer(tmp_path):
+    proc = run_cli("evaluate", "--policy", "hover", "--compare", "--no-shield")
+    assert proc.returncode == 2 and "--compare" in proc.stderr and "Traceback" not in proc.stderr
+    proc = run_cli("evaluate", "--policy", "hover", "--video", str(tmp_path / "v.avi"))
+    assert proc.returncode == 2 and ".mp4 or .gif" in proc.stderr
+
+
+def test_train_cli_writes_model_and_summary(tmp_path, capsys):
+    cfg = tmp_path / "ppo.yaml"
+    cfg.write_text("algo: ppo\nn_steps: 128\nbatch_size: 64\nn_epochs: 1\nepisode_seconds: 2.0\n"
+                   "checkpoint_every: 0\naction_repeat: 2\n")
+    out = tmp_path / "run"
+    assert main(["train", "--algo", "ppo", "--timesteps", "256", "--out", str(out), "--config", str(cfg),
+                 "--seed", "3", "--no-progress"]) == 0
+    summary = json.loads((out / "train_summary.json").read_text())
+    assert {"timesteps", "episodes", "collision_episodes_during_training", "intervention_rate", "wall_s",
+            "fps"} <= set(summary)
+    assert summary["collision_episodes_during_training"] == 0 and summary["env_steps"] >= 2 * 256 - 2
+    assert summary["command"].startswith("aca-gym train --algo ppo")
+    assert json.loads((out / "model.policy.json").read_text())["action_repeat"] == 2
+    # The model runs back through evaluate, with its action repeat.
+    assert main(["evaluate", "--policy", str(out / "model.zip"), "--episodes", "1", "--episode-seconds", "1",
+                 "--no-progress"]) == 0
+    assert str(out / "model.zip") in capsys.readouterr().out
+
+
+def test_tau_sweep_and_experiment_cli_json(tmp_path, capsys):
+    assert main(["tau-sweep", "--taus", "0.75", "1.75", "--json", str(tmp_path / "tau.json")]) == 0
+    data = json.loads((tmp_path / "tau.json").read_text())
+    assert [r["tau"] for r in data["results"]] == [0.75, 1.75]
+    assert {"overshoot_past_wall", "oscillations", "settling_time", "final_standoff", "response"} <= set(
+        data["results"][0])
+    assert "critically damped tau" in capsys.readouterr().out
+    assert main(["experiment", "edge", "--json", str(tmp_path / "edge.json")]) == 0
+    edge = json.loads((tmp_path / "edge.json").read_text())
+    assert [r["shield"] for r in edge["runs"]] == [True, False]
+    assert edge["runs"][0]["collision"] is False and edge["runs"][1]["collision"] is True
+
+
+def test_identify_is_wired(tmp_path):
+    out = tmp_path / "model.yaml"
+    proc = run_cli("identify", "--flights", "2", "--test-flights", "1", "--seconds", "4", "--horizon", "0.5",
+                   "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert out.is_file() and "k_drag" in out.read_text()
+    proc = run_cli("identify", "--flights", "2")
+    assert proc.returncode == 2 and "--out" in proc.stderr and "Traceback" not in proc.stderr
