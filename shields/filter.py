@@ -27,6 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from aca_gym.config import check_finite_vector
 from aca_gym.shield_config import ModelConfig, ShieldConfig
@@ -35,6 +36,42 @@ from aca_gym.shields.model import horizon_steps, perturbed_positions, rollout_po
 from aca_gym.shields.solver import InfeasibleError, solve_min_change_unchecked
 
 __all__ = ["ACAFilter", "Decision", "default_weight", "check_weight"]
+
+
+@njit(cache=True)
+def _hit_point(path: np.ndarray, k: int, s: float, facet_normal: np.ndarray, offset: float):
+    """(inside, p_col): the start if it lies behind the facet's plane (inside its layer), else the crossing."""
+    h0 = facet_normal[0] * path[0, 0] + facet_normal[1] * path[0, 1] + facet_normal[2] * path[0, 2]
+    if k == 0 and s == 0.0 and h0 < offset:
+        return True, path[0].copy()
+    return False, path[k] + s * (path[k + 1] - path[k])
+
+
+@njit(cache=True)
+def _violation(path: np.ndarray, k: int, p_col: np.ndarray, normal: np.ndarray, inside: bool, depth: float,
+               margin: float, offset_mode: bool, deepest: bool, slack: float):
+    """(t index, c - n^T p(t*)): where the constraint is placed and by how much the path misses it.
+
+    c = n^T p_col + margin (offset mode); n^T p_col + min(margin, depth) for a start inside the layer
+    (back out by at most the margin per cycle); n^T p_col + slack otherwise.
+    """
+    c = normal[0] * p_col[0] + normal[1] * p_col[1] + normal[2] * p_col[2]
+    if offset_mode:
+        c += margin
+    elif inside:
+        c += min(margin, depth)
+    else:
+        c += slack
+    n_pts = path.shape[0]
+    t_idx = n_pts - 1
+    if deepest:
+        lowest = np.inf
+        for i in range(k + 1, n_pts):
+            h = normal[0] * path[i, 0] + normal[1] * path[i, 1] + normal[2] * path[i, 2]
+            if h < lowest:
+                lowest = h
+                t_idx = i
+    return t_idx, c - (normal[0] * path[t_idx, 0] + normal[1] * path[t_idx, 1] + normal[2] * path[t_idx, 2])
 
 _DEEPER_TOLERANCE = 1e-3  # m: a start inside the inflation layer is a hit once the path goes this much deeper
 _SHALLOW = 0.2  # fraction of the margin a last iterate may enter and still be applied (not the fallback)
@@ -149,32 +186,28 @@ class ACAFilter:
     def _constraint(self, state: np.ndarray, command: np.ndarray, du: np.ndarray, path: np.ndarray,
                     k: int, s: float, j: int) -> tuple[np.ndarray, float, np.ndarray]:
         """The halfspace (a, b) on du of one hit, linearised at ``command`` (= u + du), and its normal."""
-        depth = float(self.facets.offsets[j] - self.facets.normals[j] @ path[0])
-        inside = k == 0 and s == 0.0 and depth > 0.0  # the start is inside the inflation layer
-        p_col = path[0] if inside else path[k] + s * (path[k + 1] - path[k])
-        normals = [self.facets.normals[j]]
-        if self.config.normal == "surface":
-            normals.insert(0, self.facets.normal_at(p_col, j))
-        for normal in normals:
-            if self.config.margin_mode == "offset":
-                c = float(normal @ p_col) + self.config.margin
-            elif inside:  # back out toward the detection surface, by at most the margin per cycle
-                c = float(normal @ p_col) + min(self.config.margin, depth)
-            else:
-                c = float(normal @ p_col) + _SLACK
-            if self.config.constraint_time == "tau":
-                t_idx = self.n_steps
-            else:
-                t_idx = k + 1 + int(np.argmin(path[k + 1:] @ normal))
-            violation = c - float(normal @ path[t_idx])
-            if violation > 0.0 or normal is normals[-1]:
-                break
-            # The Minkowski normal's halfspace already holds (the path crosses the box-shaped inflation
-            # beyond the rounded edge): it would not change anything, so use the facet's normal.
+        facet_normal = self.facets.normals[j]
+        inside, p_col = _hit_point(path, k, s, facet_normal, self.facets.offsets[j])
+        depth = self.facets.offsets[j] - (facet_normal @ path[0])
+        mode = self.config.margin_mode
+        deepest = self.config.constraint_time == "deepest"
+        if self.config.normal == "surface" and not self.facets.enclosure[j]:
+            normal = self.facets.normal_at(p_col, j)
+            t_idx, violation = _violation(path, k, p_col, normal, inside, depth, self.config.margin, mode == "offset",
+                                          deepest, _SLACK)
+            if violation <= 0.0:
+                # The Minkowski normal's halfspace already holds (the path crosses the box-shaped inflation
+                # beyond the rounded edge): it would not change anything, so use the facet's normal.
+                normal = facet_normal
+                t_idx, violation = _violation(path, k, p_col, normal, inside, depth, self.config.margin,
+                                              mode == "offset", deepest, _SLACK)
+        else:
+            normal = facet_normal
+            t_idx, violation = _violation(path, k, p_col, normal, inside, depth, self.config.margin, mode == "offset",
+                                          deepest, _SLACK)
         G = perturbed_positions(state, command, self.coef, self.dt, self.n_steps, self.fd)[t_idx]
         a = G.T @ normal
-        b = violation + float(a @ du)
-        return a, b, normal
+        return a, violation + float(a @ du), normal
 
     # ------------------------------------------------------------------ the cycle
     def decide(self, state: np.ndarray, command: np.ndarray) -> Decision:
