@@ -3,18 +3,18 @@
 1. Every reckless operator in every scenario, with and without the shield (same seeds), N episodes each:
    collision episodes, the 95% upper confidence bound on the per-episode collision probability, success,
    intervention rate, |du| and the minimum clearance.
-2. Training with and without the shield (PPO on ``default``): collision episodes during training, then the
+2. Training with and without the shield (SAC on ``default`` by default): collision episodes during training, then the
    final success over evaluation episodes with the shield; and the committed pretrained agent with and
    without the shield.
 3. The tau sweep of Fig. 4 (paper filter) and the five Section V-D experiments.
 
-Usage (the full size; about an hour or more on 2 cores)::
+Usage (the full size; an hour or more on 2 cores)::
 
-    python benchmarks/results.py --episodes 100 --train-timesteps 100000 --jobs 2
+    python benchmarks/results.py --episodes 100 --train-timesteps 30000 --jobs 2
 
 Small (a smoke run of every part)::
 
-    python benchmarks/results.py --episodes 3 --episode-seconds 5 --train-timesteps 2048 --eval-episodes 5
+    python benchmarks/results.py --episodes 3 --episode-seconds 5 --train-timesteps 1500 --eval-episodes 5
 
 Writes ``docs/results.md`` (atomically) unless ``--out`` says otherwise; ``--json`` also writes the raw rows.
 """
@@ -86,14 +86,14 @@ def _battery_table(rows: list[dict[str, Any]]) -> list[str]:
     return out
 
 
-def _training(timesteps: int, eval_episodes: int, seed: int, workdir: Path) -> list[dict[str, Any]]:
+def _training(algo: str, timesteps: int, eval_episodes: int, seed: int, workdir: Path) -> list[dict[str, Any]]:
     from aca_gym.agents.training import train
 
     rows = []
     for shield in (True, False):
-        out = workdir / f"ppo_{'shield' if shield else 'noshield'}"
-        summary = train(algo="ppo", timesteps=timesteps, out=out, shield=shield, scenario="default", seed=seed,
-                        command=f"aca-gym train --algo ppo --timesteps {timesteps} --out {out.name}"
+        out = workdir / f"{algo}_{'shield' if shield else 'noshield'}"
+        summary = train(algo=algo, timesteps=timesteps, out=out, shield=shield, scenario="default", seed=seed,
+                        command=f"aca-gym train --algo {algo} --timesteps {timesteps} --out {out.name}"
                                 f"{'' if shield else ' --no-shield'} --seed {seed}")
         runs, _ = evaluate_runs(str(out / "model.zip"), episodes=eval_episodes, seed=10_000, scenario="default",
                                 shields=(True,))
@@ -128,7 +128,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--policies", nargs="+", default=operator_names(reckless_only=True))
     parser.add_argument("--scenarios", nargs="+", default=available_configs("scenarios"))
-    parser.add_argument("--train-timesteps", type=int, default=100_000, help="0 skips the training table")
+    parser.add_argument("--train-algo", choices=("ppo", "sac", "td3"), default="sac")
+    parser.add_argument("--train-timesteps", type=int, default=30_000,
+                        help="agent decisions per training run (0 skips the training table)")
     parser.add_argument("--eval-episodes", type=int, default=100, help="evaluation episodes of trained agents")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes for the battery")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "results.md")
@@ -158,10 +160,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.train_timesteps > 0:
         t0 = time.perf_counter()
         with tempfile.TemporaryDirectory(prefix="aca_results_") as tmp:
-            training = _training(args.train_timesteps, args.eval_episodes, args.seed, Path(tmp))
+            training = _training(args.train_algo, args.train_timesteps, args.eval_episodes, args.seed, Path(tmp))
         raw["training"] = training
-        lines += [f"## 2. Training with and without the shield (PPO, `default`, {args.train_timesteps} steps, "
-                  f"configs/train/ppo.yaml)", "",
+        lines += [f"## 2. Training with and without the shield ({args.train_algo.upper()}, `default`, "
+                  f"{args.train_timesteps} decisions, configs/train/{args.train_algo}.yaml)", "",
                   "Collisions during training are counted from the underlying env's `info[\"collision\"]`.", ""]
         lines += _training_table(training)
         lines += ["", f"({time.perf_counter() - t0:.0f} s)", ""]

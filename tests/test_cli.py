@@ -157,3 +157,27 @@ def test_identify_is_wired(tmp_path):
     assert out.is_file() and "k_drag" in out.read_text()
     proc = run_cli("identify", "--flights", "2")
     assert proc.returncode == 2 and "--out" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_ctrl_c_during_training_saves_the_model(tmp_path):
+    """SIGINT while learning: exit 130, model.zip and train_summary.json (interrupted) written."""
+    import signal
+    import time
+
+    out = tmp_path / "run"
+    cfg = tmp_path / "ppo.yaml"
+    cfg.write_text("algo: ppo\nn_steps: 128\nbatch_size: 64\nn_epochs: 1\ncheckpoint_every: 0\n")
+    proc = subprocess.Popen([sys.executable, "-m", "aca_gym.cli", "train", "--algo", "ppo", "--timesteps",
+                             "10000000", "--out", str(out), "--config", str(cfg), "--no-progress"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list((out / "tb").rglob("events.out.tfevents.*")) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    time.sleep(1.0)  # inside learn()
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert "interrupted" in stderr and "Traceback" not in stderr
+    summary = json.loads((out / "train_summary.json").read_text())
+    assert summary["interrupted"] is True and 0 < summary["timesteps"] < 10000000
+    assert (out / "model.zip").is_file()
