@@ -90,7 +90,7 @@ class ShieldConfig(Config):
                                             "enter the margin) or 'offset' (the paper's: grown by r, c += margin)")
     constraint_time: str = param("deepest", doc="'tau' (the paper's: constrain p(tau)) or 'deepest' "
                                                 "(the deepest point of the path behind the hit facet)")
-    max_constraints: int = param(6, unit="-", low=1, high=12, doc="iterations = constraints per cycle "
+    max_constraints: int = param(12, unit="-", low=1, high=12, doc="iterations = constraints per cycle "
                                                                    "(the paper's d = 3)")
     normal: str = param("surface", doc="'surface' (from the nearest point of the true surface: the "
                                         "Minkowski sum's normal) or 'facet' (the paper's: the inflated facet's)")

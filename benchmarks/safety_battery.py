@@ -38,7 +38,7 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "tau12": {"constraint_time": "tau", "max_constraints": 12},
     "deepest3": {"constraint_time": "deepest", "max_constraints": 3},
     "deepest6": {"constraint_time": "deepest", "max_constraints": 6},
-    "deepest12": {"constraint_time": "deepest", "max_constraints": 12},
+    "deepest12": {"constraint_time": "deepest", "max_constraints": 12},  # = default
     "facet-normal": {"normal": "facet"},
     "offset-margin": {"margin_mode": "offset"},
     "paper-fallback": {"fallback": "last"},

@@ -42,29 +42,50 @@ def _median_us(fn, reps: int) -> float:
     return float(np.median(times)) / 1e3
 
 
-def _facets(n_boxes: int, rng: np.random.Generator) -> np.ndarray:
-    """A 40 x 40 x 6 m room with ``n_boxes`` small boxes kept out of the 6 x 5 m test corridor."""
+def _boxes(n_boxes: int, rng: np.random.Generator) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """``n_boxes`` small boxes in a 40 x 40 x 6 m room, kept out of the 6 x 5 m test corridor."""
     size = np.array([40.0, 40.0, 6.0])
-    parts = [room_facets(size, RADIUS)]
-    placed = 0
-    while placed < n_boxes:
+    boxes = []
+    while len(boxes) < n_boxes:
         c = rng.uniform([1, 1, 0.5], size - [1, 1, 0.5])
         if 8.0 < c[0] < 14.0 and 8.0 < c[1] < 13.0:
             continue
-        parts.append(box_facets(c, rng.uniform(0.1, 0.4, 3), float(rng.uniform(-1, 1)), RADIUS))
-        placed += 1
-    return np.concatenate(parts)
+        boxes.append((c, rng.uniform(0.1, 0.4, 3), float(rng.uniform(-1, 1))))
+    # A wall slab in the corridor at x = 13 m to intervene against.
+    boxes.append((np.array([13.5, 10.5, 3.0]), np.array([0.3, 2.0, 3.0]), 0.0))
+    return boxes
 
 
-def _filter(facets: np.ndarray) -> ACAFilter:
+def _scene(boxes):
+    size = np.array([40.0, 40.0, 6.0])
+    return lambda inflate: np.concatenate([room_facets(size, inflate)]
+                                          + [box_facets(c, h, yaw, inflate) for c, h, yaw in boxes])
+
+
+def _filter(facets) -> ACAFilter:
+    """The default filter on ``facets(inflate) -> (F, 3, 3)`` (detection, true surface, tolerance facets)."""
     f = ACAFilter(load_model_config("ardrone2"), ShieldConfig(), LIMITS, RADIUS)
-    f.set_facets(facets)
+    f.set_facets(facets(f.detection_inflate), facets(0.0), facets(f.tolerance_inflate))
     return f
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) every kernel the timed regions use, outside them."""
+    from aca_gym.room import RoomConfig
+
+    room = RoomConfig.from_dict({"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 1.5],
+                                                                     "half_extents": [0.4, 0.4, 0.4]}]})
+    f = ACAFilter(load_model_config("ardrone2"), ShieldConfig(), LIMITS, RADIUS)
+    f.set_facets(room.facets(f.detection_inflate), room.facets(0.0), room.facets(f.tolerance_inflate))
+    for x, u in ((_state([1.5, 2.5, 1.5], [3, 0, 0]), [0.0, 0.0, 0.4]), (_state([5.6, 4.6, 0.4], [1, 1, -1]),
+                                                                         [-1.0, -0.4, 0.4])):
+        f.decide(x, np.array(u))
+        f._fallback(x, np.array(u), None, [np.array([-1.0, 0.0, 0.0])])
 
 
 def decision_times(reps: int) -> dict[str, float]:
     """Median decision times (us) in the 6 x 5 x 3 m room: free, head-on wall, corner."""
-    f = _filter(room_facets(np.array([6.0, 5.0, 3.0]), RADIUS))
+    f = _filter(lambda inflate: room_facets(np.array([6.0, 5.0, 3.0]), inflate))
     cases = {
         "no predicted collision": (_state([3, 2.5, 1.5], [0.5, 0.2, 0]), np.array([0.0, 0.1, 0.1])),
         "intervention: head-on wall at 3 m/s": (_state([4.0, 2.5, 1.5], [3.0, 0, 0]), np.array([0.0, 0.0, 0.4])),
@@ -85,16 +106,46 @@ def facet_scaling(reps: int) -> dict[int, tuple[float, float]]:
     rng = np.random.default_rng(0)
     out = {}
     for n_facets in (12, 100, 1000, 10000):
-        n_boxes = max(0, (n_facets - 12) // 12)
-        facets = _facets(n_boxes, rng) if n_boxes else room_facets(np.array([40.0, 40.0, 6.0]), RADIUS)
-        # Add a wall slab in the corridor at x = 13 m to intervene against.
-        wall = box_facets(np.array([13.5, 10.5, 3.0]), np.array([0.3, 2.0, 3.0]), 0.0, RADIUS)
-        f = _filter(np.concatenate([facets, wall]))
+        f = _filter(_scene(_boxes(max(0, -(-(n_facets - 24) // 12)), rng)))
         free = (_state([9.0, 10.5, 3.0], [0.5, 0, 0]), np.array([0.0, 0.0, 0.0]))
         hit = (_state([11.0, 10.5, 3.0], [2.5, 0, 0]), np.array([0.0, 0.0, 0.4]))
         assert not f.decide(*free).intervened and f.decide(*hit).intervened
         out[len(f.facets)] = (_median_us(lambda: f.decide(*free), reps), _median_us(lambda: f.decide(*hit), reps))
     return out
+
+
+def in_flight_times(seconds: float) -> dict[str, tuple[int, float, float]]:
+    """Decision times (us) inside real episodes of reckless operators in the paper scenarios:
+    (count, median, 95th percentile) for pass-through decisions, for interventions, for fallbacks."""
+    from aca_gym.agents.operators import make_operator
+
+    free, hit, fall = [], [], []
+    for scenario, name, seed in [("paper_boundary", "reckless-wall", 0), ("paper_boundary", "reckless-corner", 1),
+                                 ("paper_boundary", "reckless-random", 2), ("paper_wall_protrusion", "reckless-oblique", 3),
+                                 ("paper_edge", "reckless-obstacle", 4), ("cluttered", "reckless-beeline", 5),
+                                 ("default", "reckless-random", 6), ("paper_floor_protrusion", "reckless-floor", 7)]:
+        env = ACAShield(gymnasium.make("ACARoom-v0", scenario=scenario, max_episode_steps=10**6))
+        obs, _ = env.reset(seed=seed)
+        base = env.unwrapped
+        op = make_operator(name, base.room, base.command_limits, seed=seed)
+        op.reset(room=base.room, seed=seed)
+        decide = env.filter.decide
+
+        def timed(state, command, _decide=decide):
+            t0 = time.perf_counter_ns()
+            d = _decide(state, command)
+            (fall if d.fallback else hit if d.intervened else free).append((time.perf_counter_ns() - t0) / 1e3)
+            return d
+
+        env.filter.decide = timed
+        for _ in range(int(seconds / 0.02)):
+            action, _ = op.predict(obs)
+            obs, _, term, trunc, _ = env.step(action)
+            if term or trunc:
+                break
+        env.close()
+    return {label: (len(v), float(np.median(v)) if v else float("nan"), float(np.percentile(v, 95)) if v else float("nan"))
+            for label, v in (("pass-through", free), ("intervention", hit), ("fallback", fall))}
 
 
 def env_rate(steps: int) -> tuple[float, float]:
@@ -125,14 +176,16 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args()
     reps = 300 if args.quick else 2000
-    _filter(room_facets(np.array([6.0, 5.0, 3.0]), RADIUS)).decide(_state([5.6, 2.5, 1.5], [1, 0, 0]),
-                                                                 np.array([0.0, 0.0, 0.4]))  # JIT warm-up
+    warm_up()
     print("decision time (median, us):")
     for name, value in decision_times(reps).items():
         print(f"  {name:48s} {value:8.1f}" if not name.endswith("]") else f"  {name:48s} {value:8d}")
     print("decision time vs facets (median, us): facets, free path, intervention")
     for n, (free, hit) in facet_scaling(max(reps // 4, 100)).items():
         print(f"  {n:6d} {free:8.1f} {hit:8.1f}")
+    print("decision time in flight (8 reckless episodes of 10 s; count, median us, p95 us):")
+    for label, (n, med, p95) in in_flight_times(4.0 if args.quick else 10.0).items():
+        print(f"  {label:14s} {n:6d} {med:8.1f} {p95:8.1f}")
     plain, shielded = env_rate(1000 if args.quick else 5000)
     print(f"env steps/s (random operator, paper_boundary): unshielded {plain:.0f}, shielded {shielded:.0f}, "
           f"ratio {shielded / plain:.2f}")

@@ -4,7 +4,7 @@ step: 0.02             # s, RK4 step (the path is a segment between steps)
 margin: 0.05           # m, a layer beyond r that no predicted path may enter
 margin_mode: inflate
 constraint_time: deepest
-max_constraints: 6
+max_constraints: 12     # iterations per cycle; measured safest with deepest (docs/shield.md)
 normal: surface        # the Minkowski sum's normal (nearest true-surface point); paper: facet
 fallback: brake
 fd_step: 0.001         # central-difference step, fraction of each command's limit
