@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import zipfile
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +26,7 @@ PRETRAINED = "pretrained"
 
 def pretrained_path() -> Path:
     """Path of the committed pretrained model (``aca_gym.agents.pretrained/model.zip``)."""
-    return Path(str(resources.files("aca_gym.agents.pretrained"))) / "model.zip"
+    return Path(__file__).resolve().parent / "pretrained" / "model.zip"
 
 
 def policy_catalog() -> list[tuple[str, str]]:

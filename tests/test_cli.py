@@ -181,3 +181,12 @@ def test_ctrl_c_during_training_saves_the_model(tmp_path):
     summary = json.loads((out / "train_summary.json").read_text())
     assert summary["interrupted"] is True and 0 < summary["timesteps"] < 10000000
     assert (out / "model.zip").is_file()
+
+
+def test_pretrained_agent_reaches_goals_under_the_shield_5_episodes(capsys, tmp_path):
+    """The committed agent, 5 seeded episodes with the shield: no collision, at least 4 successes."""
+    js = tmp_path / "pre.json"
+    assert main(["evaluate", "--policy", "pretrained", "--episodes", "5", "--seed", "10000", "--json", str(js),
+                 "--no-progress"]) == 0
+    run = json.loads(js.read_text())["runs"][0]
+    assert run["collision_episodes"] == 0 and run["success_rate"] >= 0.8
