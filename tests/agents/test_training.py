@@ -71,3 +71,14 @@ def test_bundled_train_configs_load_and_reject_bad_values(tmp_path):
 def test_intervention_penalty_needs_the_shield(tmp_path):
     with pytest.raises(ValueError, match="needs the shield"):
         train(algo="ppo", timesteps=10, out=tmp_path, shield=False, intervention_penalty=0.1)
+
+
+def test_two_envs_use_subprocesses_and_count_every_episode(tmp_path):
+    """--n-envs 2: SubprocVecEnv; episodes of both workers counted, still 0 collisions under the shield."""
+    cfg = tmp_path / "ppo.yaml"
+    cfg.write_text("algo: ppo\nn_steps: 128\nbatch_size: 64\nn_epochs: 1\nepisode_seconds: 1.0\n"
+                   "checkpoint_every: 0\n")
+    summary = train(algo="ppo", timesteps=512, out=tmp_path / "run", shield=True, config=cfg, seed=5, n_envs=2)
+    assert summary["n_envs"] == 2 and summary["timesteps"] >= 512
+    assert summary["episodes"] >= 2 * (256 // 50)  # 1 s episodes = 50 steps per worker
+    assert summary["collision_episodes_during_training"] == 0
