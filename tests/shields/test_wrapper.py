@@ -141,3 +141,14 @@ def test_picklable_and_works_in_dummy_and_subproc_vec_envs():
             assert not any(i["collision"] for i in infos)
         vec.close()
         assert n_int > 0
+
+
+def test_bundled_configs_default_equals_the_dataclass_and_paper_is_literal():
+    from aca_gym.shield_config import ShieldConfig, load_shield_config
+
+    assert load_shield_config("default") == ShieldConfig()
+    paper = load_shield_config("paper")
+    assert (paper.constraint_time, paper.max_constraints, paper.normal, paper.margin_mode, paper.fallback) == (
+        "tau", 3, "facet", "offset", "last")
+    env = _shielded(config="paper", tau=0.75)
+    assert env.config.tau == 0.75 and env.config.max_constraints == 3  # keywords override the config
