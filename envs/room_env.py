@@ -40,7 +40,7 @@ class ACARoomEnv(gym.Env, EzPickle):
     """Fly a quadrotor through a room with box obstacles to a goal, without touching any surface.
 
     ## Description
-    A quadrotor (by default an AR.Drone 2.0-like vehicle, as in Gillula et al.'s "Automatic Collision
+    A quadrotor (by default an AR.Drone 2.0-like vehicle, as in Israelsen et al.'s "Automatic Collision
     Avoidance for Manually Tele-operated UAVs") flies in a box-shaped room ``[0, Lx] x [0, Ly] x [0, Lz]``
     (m, z up) with solid box obstacles.  Its onboard controller (run at the physics rate, 250 Hz by
     default) tracks a commanded vertical velocity, roll and pitch, holding yaw at 0.  The vehicle is a
