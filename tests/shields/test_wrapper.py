@@ -1,6 +1,7 @@
 """ACAShield as a Gymnasium wrapper on the stub env (no PyBullet): API, pass-through, errors, vec envs."""
 
 import pickle
+import sys
 
 import gymnasium
 import numpy as np
@@ -152,3 +153,13 @@ def test_bundled_configs_default_equals_the_dataclass_and_paper_is_literal():
         "tau", 3, "facet", "offset", "last")
     env = _shielded(config="paper", tau=0.75)
     assert env.config.tau == 0.75 and env.config.max_constraints == 3  # keywords override the config
+
+
+def test_the_shield_package_never_imports_the_env_package():
+    import subprocess
+
+    code = ("import sys, aca_gym.shields, aca_gym.shields.identify; "
+            "bad = [m for m in sys.modules if m.startswith(('aca_gym.envs', 'aca_gym.agents', 'pybullet'))]; "
+            "print(bad); sys.exit(1 if bad else 0)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
