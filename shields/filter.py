@@ -188,23 +188,22 @@ class ACAFilter:
         """The halfspace (a, b) on du of one hit, linearised at ``command`` (= u + du), and its normal."""
         facet_normal = self.facets.normals[j]
         inside, p_col = _hit_point(path, k, s, facet_normal, self.facets.offsets[j])
-        depth = self.facets.offsets[j] - (facet_normal @ path[0])
-        mode = self.config.margin_mode
-        deepest = self.config.constraint_time == "deepest"
+        depth = float(self.facets.offsets[j] - facet_normal @ path[0])
+
+        def placed(normal: np.ndarray) -> tuple[int, float]:
+            return _violation(path, k, p_col, normal, inside, depth, self.config.margin,
+                              self.config.margin_mode == "offset", self.config.constraint_time == "deepest", _SLACK)
+
+        normal = facet_normal
         if self.config.normal == "surface" and not self.facets.enclosure[j]:
-            normal = self.facets.normal_at(p_col, j)
-            t_idx, violation = _violation(path, k, p_col, normal, inside, depth, self.config.margin, mode == "offset",
-                                          deepest, _SLACK)
-            if violation <= 0.0:
-                # The Minkowski normal's halfspace already holds (the path crosses the box-shaped inflation
-                # beyond the rounded edge): it would not change anything, so use the facet's normal.
-                normal = facet_normal
-                t_idx, violation = _violation(path, k, p_col, normal, inside, depth, self.config.margin,
-                                              mode == "offset", deepest, _SLACK)
-        else:
-            normal = facet_normal
-            t_idx, violation = _violation(path, k, p_col, normal, inside, depth, self.config.margin, mode == "offset",
-                                          deepest, _SLACK)
+            minkowski = self.facets.normal_at(p_col, j)
+            t_idx, violation = placed(minkowski)
+            # If the Minkowski normal's halfspace already holds (the path crosses the box-shaped inflation
+            # beyond the rounded edge) it would change nothing: the facet's normal is used instead.
+            if violation > 0.0:
+                normal = minkowski
+        if normal is facet_normal:
+            t_idx, violation = placed(normal)
         G = perturbed_positions(state, command, self.coef, self.dt, self.n_steps, self.fd)[t_idx]
         a = G.T @ normal
         return a, violation + float(a @ du), normal
@@ -293,8 +292,9 @@ class ACAFilter:
         """Commands that brake: full tilt against the horizontal velocity, away from the hit facets, both.
 
         A horizontal direction ``d`` maps to pitch = tilt_max d_x / |d|_inf, roll = -tilt_max d_y / |d|_inf
-        (pitch tilts thrust toward +x, roll toward -y; the larger component at full stick).  The vertical command is 0 (hold altitude: brakes
-        vertical motion) or, when the hit facets face mostly up or down, full speed along them.
+        (pitch tilts thrust toward +x, roll toward -y; the larger component at full stick).  The vertical
+        command is 0 (hold altitude: brakes vertical motion) or, when the hit facets face mostly up or
+        down, full speed along them.
         """
         vz_max, tilt = self.limits[0], self.limits[1]
 
