@@ -35,7 +35,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["FacetSet", "first_hit", "closest_point_on_triangle", "surface_normal", "connected_components",
-           "NO_HIT"]
+           "enclosure_flags", "path_clearance", "NO_HIT"]
 
 #: Return value of :func:`first_hit` when the path is free: (segment, fraction, facet).
 NO_HIT = (-1, 0.0, -1)
@@ -99,6 +99,13 @@ class FacetSet:
         counts = np.bincount(labels, minlength=int(labels.max()) + 1 if len(labels) else 0)
         self.component_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
         self.component = labels
+
+    def clearance(self, path: np.ndarray, reach: float = 1.0) -> float:
+        """Least signed distance (m) of ``path`` (N, 3) from the true surface (``reach`` if none is nearer);
+        ``-inf`` unknown without the true surface.  See :func:`path_clearance`."""
+        if self.surface is None:
+            return -np.inf
+        return path_clearance(path, self.s_v0, self.s_e1, self.s_e2, self.normals, self.enclosure, reach)
 
     def normal_at(self, point: np.ndarray, j: int) -> np.ndarray:
         """Unit normal (3,) for a hit of facet ``j`` at ``point`` (m): the Minkowski sum's if the true
@@ -341,3 +348,51 @@ def surface_normal(p: np.ndarray, j: int, s_v0: np.ndarray, s_e1: np.ndarray, s_
     if m[0] * n[0] + m[1] * n[1] + m[2] * n[2] <= 0.0:
         return n
     return m
+
+
+@njit(cache=True)
+def path_clearance(path: np.ndarray, s_v0: np.ndarray, s_e1: np.ndarray, s_e2: np.ndarray, normals: np.ndarray,
+                   enclosure: np.ndarray, reach: float) -> float:
+    """Least signed distance (m) from the points of ``path`` (N, 3) to the true surface, looking ``reach``
+    (m) around the path (farther facets count as ``reach``): negative behind a surface.
+
+    Enclosure facets count as their planes (the room); solid facets by their nearest point, negative when
+    the point lies behind the nearest facet.
+    """
+    pmin = np.empty(3)
+    pmax = np.empty(3)
+    for i in range(3):
+        pmin[i] = path[0, i]
+        pmax[i] = path[0, i]
+    for k in range(1, path.shape[0]):
+        for i in range(3):
+            pmin[i] = min(pmin[i], path[k, i])
+            pmax[i] = max(pmax[i], path[k, i])
+    best = reach
+    for f in range(s_v0.shape[0]):
+        n = normals[f]
+        if enclosure[f]:
+            off = n[0] * s_v0[f, 0] + n[1] * s_v0[f, 1] + n[2] * s_v0[f, 2]
+            for k in range(path.shape[0]):
+                d = n[0] * path[k, 0] + n[1] * path[k, 1] + n[2] * path[k, 2] - off
+                if d < best:
+                    best = d
+            continue
+        lo0 = min(s_v0[f, 0], s_v0[f, 0] + s_e1[f, 0], s_v0[f, 0] + s_e2[f, 0])
+        hi0 = max(s_v0[f, 0], s_v0[f, 0] + s_e1[f, 0], s_v0[f, 0] + s_e2[f, 0])
+        lo1 = min(s_v0[f, 1], s_v0[f, 1] + s_e1[f, 1], s_v0[f, 1] + s_e2[f, 1])
+        hi1 = max(s_v0[f, 1], s_v0[f, 1] + s_e1[f, 1], s_v0[f, 1] + s_e2[f, 1])
+        lo2 = min(s_v0[f, 2], s_v0[f, 2] + s_e1[f, 2], s_v0[f, 2] + s_e2[f, 2])
+        hi2 = max(s_v0[f, 2], s_v0[f, 2] + s_e1[f, 2], s_v0[f, 2] + s_e2[f, 2])
+        if (lo0 > pmax[0] + best or hi0 < pmin[0] - best or lo1 > pmax[1] + best or hi1 < pmin[1] - best
+                or lo2 > pmax[2] + best or hi2 < pmin[2] - best):
+            continue
+        for k in range(path.shape[0]):
+            q = closest_point_on_triangle(path[k], s_v0[f], s_e1[f], s_e2[f])
+            dx, dy, dz = path[k, 0] - q[0], path[k, 1] - q[1], path[k, 2] - q[2]
+            d = np.sqrt(dx * dx + dy * dy + dz * dz)
+            if dx * n[0] + dy * n[1] + dz * n[2] < 0.0:
+                d = -d
+            if d < best:
+                best = d
+    return best

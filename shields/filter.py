@@ -172,7 +172,7 @@ class ACAFilter:
         """Use these facets (F, 3, 3) (m), grown by :attr:`detection_inflate`, from now on; the true
         ``surface`` facets (same order) for the Minkowski normals of ``normal="surface"``; and the facets
         grown by :attr:`tolerance_inflate` for the acceptance of a last iterate (``margin_mode="inflate"``)."""
-        self.facets = FacetSet(facets, surface if self.config.normal == "surface" else None)
+        self.facets = FacetSet(facets, surface)
         self.tolerance_facets = FacetSet(tolerance) if tolerance is not None else None
 
     # ------------------------------------------------------------------ pieces
@@ -318,23 +318,19 @@ class ACAFilter:
     def _fallback(self, state: np.ndarray, command: np.ndarray, last: np.ndarray | None,
                   normals: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """The candidate whose predicted path is free and changes the command least; if none is free, the
-        one whose path goes least deep behind the facet it hits first (ties: the later hit, then the
-        smaller change).  Candidates: :meth:`brake_candidates` and the last iterate u + du (when the
-        problem was feasible)."""
+        one whose predicted path keeps the largest clearance from the true surface (ties: the smaller
+        change).  Candidates: :meth:`brake_candidates` and the last iterate u + du (when the problem was
+        feasible)."""
         candidates = self.brake_candidates(state, normals)
         if last is not None:
             candidates.append(last)
         best = None
         for cand in candidates:
             path = self.predict(state, cand)
-            k, s, j = self._hit(path)
-            if j < 0:
-                depth, ttc = 0.0, np.inf
-            else:
-                depth = float(self.facets.offsets[j] - np.min(path[k + 1:] @ self.facets.normals[j]))
-                ttc = (k + s) * self.dt
+            free = self._hit(path)[2] < 0
+            clearance = self.facets.clearance(path) if not free else np.inf
             du = cand - command
-            key = (depth, -ttc, float(du @ self.R @ du))
+            key = (not free, -clearance, float(du @ self.R @ du))
             if best is None or key < best[0]:
                 best = (key, cand, path)
         return best[1], best[2]
