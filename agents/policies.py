@@ -147,13 +147,13 @@ def load_sb3_model(path: str | Path, algo: str | None = None) -> Any:
     return model
 
 
-def check_policy(name: str) -> Path | None:
+def check_policy(name: str, algo: str | None = None) -> Path | None:
     """Validate a ``--policy`` value before anything runs: None for an operator, else the model path.
 
     Raises
     ------
     ValueError
-        Unknown name, or a model file that is not there.
+        Unknown name, a model file that is not there or not an SB3 zip, or an unknown ``algo``.
     """
     if name in OPERATORS:
         return None
@@ -161,14 +161,20 @@ def check_policy(name: str) -> Path | None:
         path = pretrained_path()
         if not path.is_file():
             raise ValueError(f"the pretrained model {path} is not there (train one with aca-gym train)")
-        return path
-    if name.endswith(".zip"):
+    elif name.endswith(".zip"):
         path = Path(name)
         if not path.is_file():
             raise ValueError(f"model file {path} does not exist")
-        return path
-    raise ValueError(f"unknown policy {name!r}; known: {', '.join(OPERATORS)}, {PRETRAINED} or a "
-                     f"PATH.zip (see aca-gym policies)")
+    else:
+        raise ValueError(f"unknown policy {name!r}; known: {', '.join(OPERATORS)}, {PRETRAINED} or a "
+                         f"PATH.zip (see aca-gym policies)")
+    if algo is None:
+        detect_algo(path)
+    elif algo not in ALGOS:
+        raise ValueError(f"unknown algo {algo!r}; known: {', '.join(ALGOS)}")
+    elif not zipfile.is_zipfile(path):
+        raise ValueError(f"{path} is not a stable-baselines3 model zip")
+    return path
 
 
 def load_policy(name: str, env: Any, *, algo: str | None = None, seed: int | None = None) -> Any:
@@ -192,7 +198,7 @@ def load_policy(name: str, env: Any, *, algo: str | None = None, seed: int | Non
     """
     if name in OPERATORS:
         return make_operator(name, env.unwrapped.room, env.unwrapped.command_limits, seed=seed)
-    path = check_policy(name)
+    path = check_policy(name, algo)
     model = load_sb3_model(path, algo)
     if model.observation_space.shape != env.observation_space.shape:
         raise ValueError(f"model {path} expects observations of shape {model.observation_space.shape}, the env "

@@ -110,7 +110,7 @@ def evaluate_runs(
         raise ValueError(f"--seed must be an integer >= 0, got {seed!r}")
     if video is not None:
         check_video_path(video)
-    check_policy(policy)
+    check_policy(policy, algo)
     config_file("scenarios", scenario)
     settings = shield_settings(shield_config, tau=tau) if any(shields) else None
     runs, all_records = [], []

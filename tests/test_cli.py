@@ -53,12 +53,15 @@ def test_rollout_prints_one_line_per_episode(capsys):
     (["evaluate", "--policy", "hover", "--episodes", "1", "--scenario", "no_such_room"], "no_such_room"),
     (["evaluate", "--policy", "hover", "--episodes", "1", "--plot", "out.txt"], "--plot"),
     (["train", "--algo", "a2c", "--timesteps", "10", "--out", "x"], "--algo"),
+    (["evaluate", "--policy", "fake.zip", "--episodes", "1"], "not a stable-baselines3 model zip"),
+    (["train", "--algo", "ppo", "--timesteps", "10", "--out", "x", "--config", "missing.yaml"], "missing.yaml"),
 ])
 def test_bad_input_exits_nonzero_with_one_clear_line(args, fragment, tmp_path):
+    (tmp_path / "fake.zip").write_text("not a zip")
     proc = subprocess.run([sys.executable, "-m", "aca_gym.cli", *args], capture_output=True, text=True,
                           timeout=120, cwd=tmp_path)
     assert proc.returncode == 2
-    err_lines = [l for l in proc.stderr.splitlines() if l.strip() and not l.startswith("pybullet build")]
+    err_lines = [l for l in proc.stderr.splitlines() if l.strip()]
     assert len(err_lines) == 1, proc.stderr
     assert fragment in err_lines[0]
     assert "Traceback" not in proc.stderr
