@@ -82,3 +82,17 @@ def test_two_envs_use_subprocesses_and_count_every_episode(tmp_path):
     assert summary["n_envs"] == 2 and summary["timesteps"] >= 512
     assert summary["episodes"] >= 2 * (256 // 50)  # 1 s episodes = 50 steps per worker
     assert summary["collision_episodes_during_training"] == 0
+
+
+def test_same_seed_same_training_run(tmp_path):
+    """Two PPO runs of 256 steps with seed 3: identical episode counts and identical network weights."""
+    cfg = tmp_path / "ppo.yaml"
+    cfg.write_text("algo: ppo\nn_steps: 128\nbatch_size: 64\nn_epochs: 2\nepisode_seconds: 1.0\n"
+                   "checkpoint_every: 0\n")
+    runs = [train(algo="ppo", timesteps=256, out=tmp_path / f"r{i}", shield=True, config=cfg, seed=3)
+            for i in range(2)]
+    assert runs[0]["episodes"] == runs[1]["episodes"]
+    assert runs[0]["intervention_rate"] == runs[1]["intervention_rate"]
+    a, b = (load_sb3_model(tmp_path / f"r{i}" / "model.zip") for i in range(2))
+    for (name, pa), (_, pb) in zip(a.policy.state_dict().items(), b.policy.state_dict().items()):
+        assert (pa == pb).all(), name
