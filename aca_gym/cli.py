@@ -20,7 +20,7 @@ import argparse
 import os
 import shlex
 import sys
-from typing import Any, Callable, Sequence
+from typing import Callable, Sequence
 
 __all__ = ["main", "build_parser"]
 
