@@ -289,31 +289,28 @@ class ACAFilter:
 
     # ------------------------------------------------------------------ fallback
     def brake_candidates(self, state: np.ndarray, normals: list[np.ndarray]) -> list[np.ndarray]:
-        """Commands that brake: full tilt against the horizontal velocity, away from the hit facets, both.
+        """Commands that brake or escape: 4 horizontal choices x 3 vertical ones (12 commands).
 
-        A horizontal direction ``d`` maps to pitch = tilt_max d_x / |d|_inf, roll = -tilt_max d_y / |d|_inf
-        (pitch tilts thrust toward +x, roll toward -y; the larger component at full stick).  The vertical
-        command is 0 (hold altitude: brakes vertical motion) or, when the hit facets face mostly up or
-        down, full speed along them.
+        Horizontal: full tilt against the horizontal velocity, full tilt away from the hit facets (the
+        horizontal part of the sum of their normals), both (the sum of the two unit directions), level.
+        A direction ``d`` maps to pitch = tilt_max d_x / |d|_inf, roll = -tilt_max d_y / |d|_inf (pitch
+        tilts thrust toward +x, roll toward -y; the larger component at full stick).  Vertical: 0 (hold
+        altitude), +vz_max, -vz_max (full climb or descent: away from a floor or a ceiling).
         """
         vz_max, tilt = self.limits[0], self.limits[1]
 
-        def command(direction: np.ndarray, vz: float) -> np.ndarray:
-            norm = float(max(abs(direction[0]), abs(direction[1])))
-            if norm < 1e-9:
-                return np.array([vz, 0.0, 0.0])
-            return np.array([vz, -tilt * direction[1] / norm, tilt * direction[0] / norm])
+        def unit(d: np.ndarray) -> np.ndarray:
+            n = float(np.hypot(d[0], d[1]))
+            return d / n if n > 1e-9 else np.zeros(2)
 
-        v_h = np.array([state[3], state[4]])
-        brake = -v_h if np.hypot(*v_h) > 1e-3 else np.zeros(2)
-        n_sum = np.sum(normals, axis=0) if normals else np.zeros(3)
-        n_len = float(np.linalg.norm(n_sum))
-        away_h = n_sum[:2] / n_len if n_len > 1e-9 else np.zeros(2)
-        vz_away = float(np.sign(n_sum[2]) * vz_max) if n_len > 1e-9 and abs(n_sum[2]) > 0.5 * n_len else 0.0
-        b_len = float(np.hypot(*brake))
-        both = (brake / b_len if b_len > 0 else brake) + (away_h / max(np.hypot(*away_h), 1e-9))
-        return [command(brake, 0.0), command(brake, vz_away), command(both, vz_away),
-                command(away_h, vz_away), np.zeros(3)]
+        brake = unit(-np.array([state[3], state[4]]))
+        away = unit(np.sum(normals, axis=0)[:2]) if normals else np.zeros(2)
+        out = []
+        for direction in (brake, away, brake + away, np.zeros(2)):
+            norm = float(max(abs(direction[0]), abs(direction[1])))
+            roll, pitch = (-tilt * direction[1] / norm, tilt * direction[0] / norm) if norm > 1e-9 else (0.0, 0.0)
+            out.extend(np.array([vz, roll, pitch]) for vz in (0.0, vz_max, -vz_max))
+        return out
 
     def _fallback(self, state: np.ndarray, command: np.ndarray, last: np.ndarray | None,
                   normals: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
