@@ -160,6 +160,7 @@ def train(
         "shield": bool(shield),
         "tau": settings.tau if settings is not None else None,
         "intervention_penalty": settings.intervention_penalty if settings is not None else None,
+        "shield_config": settings.to_dict() if settings is not None else None,
         "seed": int(seed),
         "n_envs": int(n_envs),
         "requested_timesteps": int(timesteps),
