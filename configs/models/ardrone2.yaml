@@ -2,25 +2,25 @@
 # Units: k_drag, k_p1, k_p3, k_d in 1/s; k_p2 in 1/s^2; gravity in m/s^2.
 # Produced by: aca-gym identify --vehicle ardrone2 --out configs/models/ardrone2.yaml --flights 24 --test-flights 8 --seconds 20.0 --seed 0 --horizon 1.25
 vehicle: ardrone2
-k_drag: 0.701175951017403
-k_p1: 3.2415299106960416
-k_p2: 98.75117000383247
+k_drag: 0.6689426905954943
+k_p1: 3.275241215668089
+k_p2: 99.05419838125636
 k_p3: 0.0
-k_d: 15.697404371329593
+k_d: 15.742780638352789
 gravity: 9.81
 fit:
-  r2_vx: 0.9844554276776726
-  r2_vy: 0.9842168359960213
-  r2_vz: 0.3833201988955178
-  r2_wx: 0.9938148945979948
-  r2_wy: 0.9929755586662012
-  r2_wz: -1.989036123939414e-05
+  r2_vx: 0.9805336651336025
+  r2_vy: 0.980080869958127
+  r2_vz: 0.386861600872061
+  r2_wx: 0.9944334937215416
+  r2_wy: 0.9937119706373669
+  r2_wz: -1.0926156633894735e-05
   samples: 24000
   train_flights: 24
   test_flights: 8
   horizon: 1.25
-  p_tau_error_mean: 0.30476564873823325
-  p_tau_error_p95: 0.4591008822910947
-  p_tau_error_max: 0.49598505842564883
+  p_tau_error_mean: 0.3312343240562765
+  p_tau_error_p95: 0.5226896301357856
+  p_tau_error_max: 0.5963087716201831
 command: aca-gym identify --vehicle ardrone2 --out configs/models/ardrone2.yaml --flights
   24 --test-flights 8 --seconds 20.0 --seed 0 --horizon 1.25
