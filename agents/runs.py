@@ -48,7 +48,8 @@ def write_video(path: str | Path, frames: Sequence[Any], fps: float = 50.0) -> P
         if path.suffix.lower() == ".gif":
             imageio.mimsave(tmp, list(frames), duration=1000.0 / fps, loop=0)
         else:
-            imageio.mimsave(tmp, list(frames), fps=fps)
+            # 8-pixel blocks fit the default 480 x 360 frames without resizing (h264 wants even sizes).
+            imageio.mimsave(tmp, list(frames), fps=fps, macro_block_size=8)
     return path
 
 

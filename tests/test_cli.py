@@ -102,10 +102,11 @@ def test_evaluate_compare_same_seeds_with_plot(tmp_path, capsys):
     assert (tmp_path / "p.png").stat().st_size > 10_000
 
 
-def test_evaluate_video_records_the_first_episode(tmp_path):
+@pytest.mark.parametrize("suffix", [".gif", ".mp4"])
+def test_evaluate_video_records_the_first_episode(tmp_path, suffix):
     import imageio.v2 as imageio
 
-    video = tmp_path / "v.gif"
+    video = tmp_path / f"v{suffix}"
     assert main(["evaluate", "--policy", "reckless-wall", "--no-shield", "--episodes", "2", "--episode-seconds",
                  "0.6", "--video", str(video), "--no-progress"]) == 0
     frames = imageio.mimread(video)
@@ -113,7 +114,7 @@ def test_evaluate_video_records_the_first_episode(tmp_path):
     assert any(not np.array_equal(frames[0], f) for f in frames[1:]), "the vehicle moves in the video"
 
 
-def test_evaluate_rejects_compare_with_no_shield_and_mp4_without_writer(tmp_path):
+def test_evaluate_rejects_compare_with_no_shield_and_an_unknown_video_suffix(tmp_path):
     proc = run_cli("evaluate", "--policy", "hover", "--compare", "--no-shield")
     assert proc.returncode == 2 and "--compare" in proc.stderr and "Traceback" not in proc.stderr
     proc = run_cli("evaluate", "--policy", "hover", "--video", str(tmp_path / "v.avi"))

@@ -81,3 +81,24 @@ def test_binomial_upper_bound_rule_of_three_and_monotone():
     assert binomial_upper_bound(5, 100) == pytest.approx(0.1022533776, rel=1e-8)  # scipy beta.ppf(.95, 6, 95)
     with pytest.raises(ValueError, match="successes"):
         binomial_upper_bound(5, 3)
+
+
+def test_atomic_write_replaces_whole_file_with_normal_permissions(tmp_path):
+    import os
+    import stat
+
+    from aca_gym.atomic import atomic_path, write_json_atomic
+
+    target = tmp_path / "out.json"
+    write_json_atomic(target, {"a": 1})
+    assert target.read_text() == '{\n  "a": 1\n}\n'
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE(target.stat().st_mode) == 0o666 & ~mask
+    # A failing writer leaves the old file untouched and no temporary behind.
+    with pytest.raises(RuntimeError):
+        with atomic_path(target) as tmp:
+            tmp.write_text("half")
+            raise RuntimeError("writer died")
+    assert target.read_text() == '{\n  "a": 1\n}\n'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.json"]
