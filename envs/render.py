@@ -7,7 +7,7 @@ transparent), so that walls, floor, obstacles, the vehicle and the goal marker a
 from __future__ import annotations
 
 import numpy as np
-import pybullet as p
+from ._pybullet import pybullet as p
 
 __all__ = ["Camera", "add_goal_marker"]
 

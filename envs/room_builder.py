@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 
-import pybullet as p
+from ._pybullet import pybullet as p
 
 from aca_gym.room import ObstacleConfig, RoomConfig
 

@@ -10,7 +10,7 @@ from typing import Any, Mapping
 
 import gymnasium as gym
 import numpy as np
-import pybullet as p
+from ._pybullet import connect_quietly, pybullet as p
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
@@ -163,7 +163,7 @@ class ACARoomEnv(gym.Env, EzPickle):
         self.action_space = spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
         self.observation_space = self._observation_space()
 
-        self._client = p.connect(p.GUI if render_mode == "human" else p.DIRECT)
+        self._client = connect_quietly(p.GUI if render_mode == "human" else p.DIRECT)
         if self._client < 0:
             raise RuntimeError("could not connect to a PyBullet physics server")
         cid = self._client

@@ -10,7 +10,7 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
-import pybullet as p
+from ._pybullet import pybullet as p
 
 __all__ = ["cube_ray_directions", "RaySensor"]
 

@@ -29,7 +29,7 @@ import math
 
 import numba
 import numpy as np
-import pybullet as p
+from ._pybullet import pybullet as p
 
 from aca_gym.vehicle import GRAVITY, VehicleConfig
 
