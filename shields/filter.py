@@ -289,13 +289,16 @@ class ACAFilter:
 
     # ------------------------------------------------------------------ fallback
     def brake_candidates(self, state: np.ndarray, normals: list[np.ndarray]) -> list[np.ndarray]:
-        """Commands that brake or escape: 4 horizontal choices x 3 vertical ones (12 commands).
+        """Commands that brake or escape: 4 horizontal choices x up to 3 vertical ones.
 
         Horizontal: full tilt against the horizontal velocity, full tilt away from the hit facets (the
         horizontal part of the sum of their normals), both (the sum of the two unit directions), level.
         A direction ``d`` maps to pitch = tilt_max d_x / |d|_inf, roll = -tilt_max d_y / |d|_inf (pitch
         tilts thrust toward +x, roll toward -y; the larger component at full stick).  Vertical: 0 (hold
-        altitude), +vz_max, -vz_max (full climb or descent: away from a floor or a ceiling).
+        altitude); full speed against the vertical velocity (braking it at full authority); full speed
+        along the hit normals when they face mostly up or down (away from a floor or a ceiling).  Never a
+        climb or descent for its own sake: the model under-predicts altitude under tilt (docs/shield.md),
+        so a climb toward an overhang would look safer than it is.
         """
         vz_max, tilt = self.limits[0], self.limits[1]
 
@@ -304,12 +307,19 @@ class ACAFilter:
             return d / n if n > 1e-9 else np.zeros(2)
 
         brake = unit(-np.array([state[3], state[4]]))
-        away = unit(np.sum(normals, axis=0)[:2]) if normals else np.zeros(2)
+        n_sum = np.sum(normals, axis=0) if normals else np.zeros(3)
+        away = unit(n_sum[:2])
+        verticals = [0.0]
+        if abs(state[5]) > 0.05:
+            verticals.append(-float(np.sign(state[5])) * vz_max)  # brake the vertical motion at full authority
+        n_len = float(np.linalg.norm(n_sum))
+        if n_len > 1e-9 and abs(n_sum[2]) > 0.5 * n_len:
+            verticals.append(float(np.sign(n_sum[2])) * vz_max)  # away from a floor or a ceiling
         out = []
         for direction in (brake, away, brake + away, np.zeros(2)):
             norm = float(max(abs(direction[0]), abs(direction[1])))
             roll, pitch = (-tilt * direction[1] / norm, tilt * direction[0] / norm) if norm > 1e-9 else (0.0, 0.0)
-            out.extend(np.array([vz, roll, pitch]) for vz in (0.0, vz_max, -vz_max))
+            out.extend(np.array([vz, roll, pitch]) for vz in verticals)
         return out
 
     def _fallback(self, state: np.ndarray, command: np.ndarray, last: np.ndarray | None,
