@@ -32,7 +32,7 @@ from numba import njit
 from aca_gym.config import check_finite_vector
 from aca_gym.shield_config import ModelConfig, ShieldConfig
 from aca_gym.shields.collision import FacetSet
-from aca_gym.shields.model import horizon_steps, perturbed_positions, rollout_positions
+from aca_gym.shields.model import horizon_steps, perturbed_positions, rollout_positions, rollout_states
 from aca_gym.shields.solver import InfeasibleError, solve_min_change_unchecked
 
 __all__ = ["ACAFilter", "Decision", "default_weight", "check_weight"]
@@ -322,6 +322,29 @@ class ACAFilter:
             out.extend(np.array([vz, roll, pitch]) for vz in verticals)
         return out
 
+    def _predict_braking(self, state: np.ndarray, command: np.ndarray) -> np.ndarray:
+        """Predicted positions (N + 1, 3) (m) of a fallback candidate as the re-planning would fly it.
+
+        A candidate whose tilt opposes the horizontal velocity is held only until that velocity is
+        cancelled, then levelled (its vertical command kept): held for all of tau, a full brake would be
+        predicted to accelerate back the other way and hit the surface behind, and level hover, which does
+        not brake, would rank better (the two held-out touches in docs/shield.md).  Other candidates are
+        held for the whole horizon.
+        """
+        v_h = state[3:5]
+        accel_dir = np.array([command[2], -command[1]])  # pitch tilts thrust to +x, roll to -y
+        if float(v_h @ accel_dir) >= 0.0 or not np.any(accel_dir):
+            return self.predict(state, command)
+        states = rollout_states(state, command, self.coef, self.dt, self.n_steps)
+        along = states[:, 3:5] @ v_h
+        reversed_at = np.flatnonzero(along <= 0.0)
+        if reversed_at.size == 0:
+            return states[:, :3]
+        k = int(reversed_at[0])
+        level = np.array([command[0], 0.0, 0.0])
+        rest = rollout_positions(states[k], level, self.coef, self.dt, self.n_steps - k)
+        return np.concatenate([states[:k, :3], rest], axis=0)
+
     def _fallback(self, state: np.ndarray, command: np.ndarray, last: np.ndarray | None,
                   normals: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """The candidate whose predicted path is free and changes the command least; if none is free, the
@@ -333,7 +356,7 @@ class ACAFilter:
             candidates.append(last)
         best = None
         for cand in candidates:
-            path = self.predict(state, cand)
+            path = self._predict_braking(state, cand)
             free = self._hit(path)[2] < 0
             clearance = self.facets.clearance(path) if not free else np.inf
             du = cand - command

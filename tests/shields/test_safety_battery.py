@@ -150,3 +150,16 @@ def test_beeline_still_reaches_goals_with_the_shield(scenario):
     print(f"\n{scenario}: reckless-beeline goals {successes}/8, mean |du| per step {mean_du:.4f}")
     assert successes >= 6
     assert mean_du < 0.35  # measured 0.22: the prediction holds full tilt where the pilot would slow down
+
+
+@pytest.mark.parametrize("seed", [15, 67])
+def test_fallback_brakes_in_a_pocket_instead_of_coasting_held_out_seeds(seed):
+    """Regression, 2 episodes: reckless-random in cluttered, the two seeds of the 4,800-episode held-out
+    battery (benchmarks/results.py) that touched a surface when the fallback's brake candidate was held
+    for all of tau (it was predicted to brake and then accelerate into the surface behind, so level hover,
+    which coasted in, ranked better).  The brake candidate is now held until the velocity is cancelled."""
+    env = make_env("cluttered", {})
+    ep = run_episode(env, "reckless-random", seed)
+    env.close()
+    assert not ep["collision"], ep
+    assert ep["fallbacks"] > 0, "the episode exercises the fallback"
