@@ -41,6 +41,7 @@ __all__ = ["FacetSet", "first_hit", "closest_point_on_triangle", "surface_normal
 NO_HIT = (-1, 0.0, -1)
 
 _BARY_EPS = 1e-7  # barycentric slack: triangles are tested slightly larger (conservative)
+_TIE = 1e-9  # m: facets this much nearer or farther than the nearest one share its closest point (an edge)
 
 
 class FacetSet:
@@ -105,7 +106,8 @@ class FacetSet:
         ``-inf`` unknown without the true surface.  See :func:`path_clearance`."""
         if self.surface is None:
             return -np.inf
-        return path_clearance(path, self.s_v0, self.s_e1, self.s_e2, self.normals, self.enclosure, reach)
+        return path_clearance(path, self.s_v0, self.s_e1, self.s_e2, self.normals, self.enclosure, self.order,
+                              self.component_start, reach)
 
     def normal_at(self, point: np.ndarray, j: int) -> np.ndarray:
         """Unit normal (3,) for a hit of facet ``j`` at ``point`` (m): the Minkowski sum's if the true
@@ -352,12 +354,17 @@ def surface_normal(p: np.ndarray, j: int, s_v0: np.ndarray, s_e1: np.ndarray, s_
 
 @njit(cache=True)
 def path_clearance(path: np.ndarray, s_v0: np.ndarray, s_e1: np.ndarray, s_e2: np.ndarray, normals: np.ndarray,
-                   enclosure: np.ndarray, reach: float) -> float:
+                   enclosure: np.ndarray, order: np.ndarray, component_start: np.ndarray, reach: float) -> float:
     """Least signed distance (m) from the points of ``path`` (N, 3) to the true surface, looking ``reach``
-    (m) around the path (farther facets count as ``reach``): negative behind a surface.
+    (m) around the path (farther facets count as ``reach``; so does a point deeper than ``reach`` inside
+    an obstacle, but a path can get there only by crossing its surface): negative behind a surface.
 
-    Enclosure facets count as their planes (the room); solid facets by their nearest point, negative when
-    the point lies behind the nearest facet.
+    Enclosure facets count as their planes (the room).  A solid obstacle (a connected component of the true
+    facets, convex: a box) counts by its nearest point, negative when the point lies behind the facet that
+    point is on; at an edge or a corner (several facets equally near) the point is inside only if it lies
+    behind all of them.  Each obstacle is signed on its own, so a point inside one box and in front of a
+    face of an overlapping one still counts as inside.  (The sign must come from the nearest facet: a
+    point in front of a box lies behind the plane of the box's far side, which is no evidence at all.)
     """
     pmin = np.empty(3)
     pmax = np.empty(3)
@@ -368,15 +375,10 @@ def path_clearance(path: np.ndarray, s_v0: np.ndarray, s_e1: np.ndarray, s_e2: n
         for i in range(3):
             pmin[i] = min(pmin[i], path[k, i])
             pmax[i] = max(pmax[i], path[k, i])
-    best = reach
-    for f in range(s_v0.shape[0]):
-        n = normals[f]
+    n_facets = s_v0.shape[0]
+    near = np.zeros(n_facets, dtype=np.bool_)  # solid facets whose bounding box lies within reach of the path
+    for f in range(n_facets):
         if enclosure[f]:
-            off = n[0] * s_v0[f, 0] + n[1] * s_v0[f, 1] + n[2] * s_v0[f, 2]
-            for k in range(path.shape[0]):
-                d = n[0] * path[k, 0] + n[1] * path[k, 1] + n[2] * path[k, 2] - off
-                if d < best:
-                    best = d
             continue
         lo0 = min(s_v0[f, 0], s_v0[f, 0] + s_e1[f, 0], s_v0[f, 0] + s_e2[f, 0])
         hi0 = max(s_v0[f, 0], s_v0[f, 0] + s_e1[f, 0], s_v0[f, 0] + s_e2[f, 0])
@@ -384,15 +386,36 @@ def path_clearance(path: np.ndarray, s_v0: np.ndarray, s_e1: np.ndarray, s_e2: n
         hi1 = max(s_v0[f, 1], s_v0[f, 1] + s_e1[f, 1], s_v0[f, 1] + s_e2[f, 1])
         lo2 = min(s_v0[f, 2], s_v0[f, 2] + s_e1[f, 2], s_v0[f, 2] + s_e2[f, 2])
         hi2 = max(s_v0[f, 2], s_v0[f, 2] + s_e1[f, 2], s_v0[f, 2] + s_e2[f, 2])
-        if (lo0 > pmax[0] + best or hi0 < pmin[0] - best or lo1 > pmax[1] + best or hi1 < pmin[1] - best
-                or lo2 > pmax[2] + best or hi2 < pmin[2] - best):
-            continue
-        for k in range(path.shape[0]):
-            q = closest_point_on_triangle(path[k], s_v0[f], s_e1[f], s_e2[f])
-            dx, dy, dz = path[k, 0] - q[0], path[k, 1] - q[1], path[k, 2] - q[2]
-            d = np.sqrt(dx * dx + dy * dy + dz * dz)
-            if dx * n[0] + dy * n[1] + dz * n[2] < 0.0:
-                d = -d
-            if d < best:
-                best = d
+        near[f] = not (lo0 > pmax[0] + reach or hi0 < pmin[0] - reach or lo1 > pmax[1] + reach
+                       or hi1 < pmin[1] - reach or lo2 > pmax[2] + reach or hi2 < pmin[2] - reach)
+    best = reach
+    for k in range(path.shape[0]):
+        for f in range(n_facets):
+            if enclosure[f]:
+                n = normals[f]
+                d = (n[0] * (path[k, 0] - s_v0[f, 0]) + n[1] * (path[k, 1] - s_v0[f, 1])
+                     + n[2] * (path[k, 2] - s_v0[f, 2]))
+                if d < best:
+                    best = d
+        for c in range(component_start.shape[0] - 1):
+            nearest = np.inf
+            inside = False
+            for idx in range(component_start[c], component_start[c + 1]):
+                f = order[idx]
+                if not near[f]:
+                    continue
+                q = closest_point_on_triangle(path[k], s_v0[f], s_e1[f], s_e2[f])
+                dx, dy, dz = path[k, 0] - q[0], path[k, 1] - q[1], path[k, 2] - q[2]
+                d = np.sqrt(dx * dx + dy * dy + dz * dz)
+                behind = dx * normals[f, 0] + dy * normals[f, 1] + dz * normals[f, 2] < 0.0
+                if d < nearest - _TIE:
+                    nearest = d
+                    inside = behind
+                elif d <= nearest + _TIE:
+                    nearest = min(nearest, d)
+                    inside = inside and behind
+            if nearest <= reach:  # beyond reach the nearest facet may have been culled: the sign is unknown
+                signed = -nearest if inside else nearest
+                if signed < best:
+                    best = signed
     return best

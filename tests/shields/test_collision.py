@@ -1,6 +1,7 @@
 """First-hit search of a path against inflated facets: exact values, back faces, culling vs brute force."""
 
 import numpy as np
+import pytest
 
 from aca_gym.room import RoomConfig
 from aca_gym.shields.collision import FacetSet
@@ -109,3 +110,32 @@ def test_culled_search_equals_brute_force_on_random_paths_and_rooms():
             assert np.isclose(got[1], want[1], atol=1e-9)
             hits += 1
     assert 30 <= hits <= 140  # both outcomes exercised
+
+
+def test_path_clearance_equals_the_exact_signed_distance_on_random_rooms():
+    """150 random rooms of up to 7 yawed (and possibly overlapping) boxes, 40 points each: the shield's
+    path clearance (which ranks the fallback's candidates) is the exact signed distance of RoomConfig,
+    inside boxes included, and a path's clearance is the least over its points."""
+    rng = np.random.default_rng(11)
+    inside = 0
+    for trial in range(150):
+        room = _room_with_boxes(rng, int(rng.integers(1, 8)))
+        facets = FacetSet(room.facets(0.2), room.facets(0.0))
+        points = rng.uniform([0.05, 0.05, 0.05], [7.95, 7.95, 3.95], size=(40, 3))
+        exact = np.array([room.signed_distance(p) for p in points])
+        got = np.array([facets.clearance(p[None], reach=20.0) for p in points])
+        np.testing.assert_allclose(got, exact, atol=1e-9, err_msg=f"room {trial}")
+        assert facets.clearance(points, reach=20.0) == pytest.approx(exact.min(), abs=1e-9)
+        inside += int(np.sum(exact < 0))
+    assert inside >= 20  # points inside boxes exercised (28 with this seed)
+
+
+def test_path_clearance_in_front_of_a_box_is_positive():
+    """A point 0.5 m in front of a box lies behind the plane of the box's far face; the old clearance took
+    that face's sign and reported -1.3 m, which made the fallback rank braking candidates at random."""
+    room = RoomConfig.from_dict({"size": [6, 5, 3], "obstacles": [
+        {"center": [3.6, 1.4, 2.5], "half_extents": [0.4, 0.4, 0.5], "yaw": 0.0}]})
+    facets = FacetSet(room.facets(0.35), room.facets(0.0))
+    path = np.array([[4.5, 1.4, 2.5], [4.3, 1.4, 2.0], [4.1, 1.4, 1.8]])
+    assert facets.clearance(path) == pytest.approx(min(room.signed_distance(p) for p in path), abs=1e-12)
+    assert facets.clearance(path) > 0.1
