@@ -152,13 +152,16 @@ def test_beeline_still_reaches_goals_with_the_shield(scenario):
     assert mean_du < 0.35  # measured 0.22: the prediction holds full tilt where the pilot would slow down
 
 
-@pytest.mark.parametrize("seed", [15, 67])
-def test_fallback_brakes_in_a_pocket_instead_of_coasting_held_out_seeds(seed):
-    """Regression, 2 episodes: reckless-random in cluttered, the two seeds of the 4,800-episode held-out
-    battery (benchmarks/results.py) that touched a surface when the fallback's brake candidate was held
-    for all of tau (it was predicted to brake and then accelerate into the surface behind, so level hover,
-    which coasted in, ranked better).  The brake candidate is now held until the velocity is cancelled."""
-    env = make_env("cluttered", {})
+@pytest.mark.parametrize("scenario, seed", [("cluttered", 15), ("cluttered", 67), ("default", 76)])
+def test_fallback_brakes_instead_of_coasting_held_out_seeds(scenario, seed):
+    """Regression, 3 episodes of reckless-random: the seeds of the 4,800-episode held-out battery
+    (benchmarks/results.py) that touched a surface.  Cluttered 15 and 67: the fallback's brake candidate
+    was held for all of tau (predicted to brake and then accelerate into the surface behind, so level
+    hover, which coasted in, ranked better); it is now held until the velocity is cancelled.  Default 76:
+    the path clearance that ranks the candidates took its sign from any facet whose plane the point was
+    behind (a box's far face), so a level climb under the hanging box ranked best; it is now signed by
+    the nearest facet."""
+    env = make_env(scenario, {})
     ep = run_episode(env, "reckless-random", seed)
     env.close()
     assert not ep["collision"], ep
