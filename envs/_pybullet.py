@@ -1,9 +1,11 @@
 """PyBullet, connected without its banner.
 
-The first ``pybullet.connect`` of a process prints ``pybullet build time: ...`` on the C-level standard
-output, which would land in the middle of the CLI's tables and in anything piped from it.  The env
-connects through :func:`connect_quietly`, which runs the connect with file descriptor 1 pointed at
-/dev/null and flushes C's buffers before restoring it.
+Importing pybullet and its first ``connect`` print ``pybullet build time: ...`` on the C-level standard
+streams (stderr in this build), which would land in the middle of the CLI's tables, in anything piped
+from it and at the top of every pytest run.  The module is imported, and the env connects through
+:func:`connect_quietly`, with file descriptors 1 and 2 pointed at /dev/null (C's buffers flushed before
+they are restored).  Nothing else runs in those blocks: a Python exception raised there propagates and
+is printed after the streams are back.
 """
 
 from __future__ import annotations
@@ -25,31 +27,34 @@ def _flush_c_stdio() -> None:
 
 
 @contextlib.contextmanager
-def _c_stdout_discarded() -> Iterator[None]:
-    """Point file descriptor 1 at /dev/null for the block (C buffers flushed on both sides)."""
+def _c_output_discarded() -> Iterator[None]:
+    """Point file descriptors 1 and 2 at /dev/null for the block (C buffers flushed on both sides)."""
     sys.stdout.flush()
+    sys.stderr.flush()
     _flush_c_stdio()
-    try:
-        saved = os.dup(1)
-    except OSError:  # no usable stdout: nothing to protect
-        yield
-        return
+    saved: list[tuple[int, int]] = []
     devnull = os.open(os.devnull, os.O_WRONLY)
     try:
-        os.dup2(devnull, 1)
+        for fd in (1, 2):
+            try:
+                saved.append((fd, os.dup(fd)))
+            except OSError:  # no such stream: nothing to protect
+                continue
+            os.dup2(devnull, fd)
         yield
         _flush_c_stdio()
     finally:
-        os.dup2(saved, 1)
-        os.close(saved)
+        for fd, copy in saved:
+            os.dup2(copy, fd)
+            os.close(copy)
         os.close(devnull)
 
 
-with _c_stdout_discarded():
+with _c_output_discarded():
     import pybullet
 
 
 def connect_quietly(mode: int) -> int:
     """``pybullet.connect(mode)`` with its banner discarded; returns the physics client id."""
-    with _c_stdout_discarded():
+    with _c_output_discarded():
         return pybullet.connect(mode)

@@ -46,6 +46,14 @@ def test_rollout_prints_one_line_per_episode(capsys):
     assert all("collision yes" in line for line in lines)
 
 
+def test_rollout_streams_carry_no_pybullet_banner():
+    """PyBullet prints its build time on import and first connect; neither stream of the CLI shows it."""
+    proc = run_cli("rollout", "--policy", "hover", "--episodes", "1", "--episode-seconds", "0.2", "--shield")
+    assert proc.returncode == 0, proc.stderr
+    assert "episode" in proc.stdout
+    assert "pybullet build time" not in proc.stdout and "pybullet build time" not in proc.stderr
+
+
 @pytest.mark.parametrize("args, fragment", [
     (["evaluate", "--policy", "reckless-moon", "--episodes", "1"], "unknown policy 'reckless-moon'"),
     (["evaluate", "--policy", "hover", "--episodes", "-3"], "--episodes"),
