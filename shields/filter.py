@@ -296,9 +296,10 @@ class ACAFilter:
         A direction ``d`` maps to pitch = tilt_max d_x / |d|_inf, roll = -tilt_max d_y / |d|_inf (pitch
         tilts thrust toward +x, roll toward -y; the larger component at full stick).  Vertical: 0 (hold
         altitude); full speed against the vertical velocity (braking it at full authority); full speed
-        along the hit normals when they face mostly up or down (away from a floor or a ceiling).  Never a
-        climb or descent for its own sake: the model under-predicts altitude under tilt (docs/shield.md),
-        so a climb toward an overhang would look safer than it is.
+        along the hit normals when they face mostly up or down (away from a floor or a ceiling).  No climb
+        or descent for its own sake: the model under-predicts altitude under tilt, so a climb toward an
+        overhang looks safer than it is, and offering a full climb and descent to every choice gained
+        nothing on the 1,008-episode battery (docs/shield.md).
         """
         vz_max, tilt = self.limits[0], self.limits[1]
 
