@@ -148,27 +148,35 @@ def in_flight_times(seconds: float) -> dict[str, tuple[int, float, float]]:
             for label, v in (("pass-through", free), ("intervention", hit), ("fallback", fall))}
 
 
-def env_rate(steps: int) -> tuple[float, float]:
-    """Steps/s of ACARoom-v0 (paper_boundary) under a random operator, unshielded and shielded."""
-    rates = []
+def env_rate(steps: int, repeats: int = 5) -> tuple[float, float]:
+    """Median steps/s of ACARoom-v0 (paper_boundary) under a random operator, unshielded and shielded.
+
+    The two are timed alternately, ``repeats`` times each on the same seeded actions, so that a change in
+    the machine's load hits both; the medians are returned.
+    """
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (steps, 3)).astype(np.float32)
+    envs = []
     for shielded in (False, True):
         env = gymnasium.make("ACARoom-v0", scenario="paper_boundary", max_episode_steps=10**6)
-        if shielded:
-            env = ACAShield(env)
-        rng = np.random.default_rng(0)
-        actions = rng.uniform(-1, 1, (steps, 3)).astype(np.float32)
+        env = ACAShield(env) if shielded else env
         env.reset(seed=0)
         for a in actions[:50]:  # warm-up
             env.step(a)
-        env.reset(seed=1)
-        t0 = time.perf_counter()
-        for a in actions:
-            _, _, term, trunc, _ = env.step(a)
-            if term or trunc:
-                env.reset()
-        rates.append(steps / (time.perf_counter() - t0))
+        envs.append(env)
+    rates: list[list[float]] = [[], []]
+    for _ in range(repeats):
+        for i, env in enumerate(envs):
+            env.reset(seed=1)
+            t0 = time.perf_counter()
+            for a in actions:
+                _, _, term, trunc, _ = env.step(a)
+                if term or trunc:
+                    env.reset()
+            rates[i].append(steps / (time.perf_counter() - t0))
+    for env in envs:
         env.close()
-    return rates[0], rates[1]
+    return float(np.median(rates[0])), float(np.median(rates[1]))
 
 
 def main() -> None:
@@ -187,8 +195,8 @@ def main() -> None:
     for label, (n, med, p95) in in_flight_times(4.0 if args.quick else 10.0).items():
         print(f"  {label:14s} {n:6d} {med:8.1f} {p95:8.1f}")
     plain, shielded = env_rate(1000 if args.quick else 5000)
-    print(f"env steps/s (random operator, paper_boundary): unshielded {plain:.0f}, shielded {shielded:.0f}, "
-          f"ratio {shielded / plain:.2f}")
+    print(f"env steps/s (random operator, paper_boundary, medians of 5 alternating runs): unshielded {plain:.0f}, "
+          f"shielded {shielded:.0f}, ratio {shielded / plain:.2f}")
 
 
 if __name__ == "__main__":

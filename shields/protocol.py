@@ -13,6 +13,7 @@ Any env whose ``unwrapped`` has these attributes can be shielded:
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -36,7 +37,11 @@ def check_protocol(env: Any) -> None:
 
 def read_state(base: Any) -> np.ndarray:
     """The 12-D state (float64) of ``env.unwrapped``."""
-    return check_finite_vector("env.unwrapped.state", base.state, 12)
+    state = base.state
+    if isinstance(state, np.ndarray) and state.dtype == np.float64 and state.shape == (12,) \
+            and math.isfinite(float(state.sum())):  # the fast path of every control step (NaN/inf propagate)
+        return state
+    return check_finite_vector("env.unwrapped.state", state, 12)
 
 
 def read_facets(base: Any, inflate: float) -> np.ndarray:

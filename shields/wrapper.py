@@ -29,6 +29,7 @@ It reads the env only through the protocol of :mod:`aca_gym.shields.protocol` (n
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any, Mapping, SupportsFloat
 
@@ -146,7 +147,7 @@ class ACAShield(gymnasium.Wrapper):
             reward = float(reward) - self.config.intervention_penalty * decision.delta_u_cost
         shield = {
             "delta_u": decision.delta_u,
-            "delta_u_norm": float(np.linalg.norm(decision.delta_u)),
+            "delta_u_norm": math.sqrt(float(decision.delta_u @ decision.delta_u)),
             "delta_u_cost": decision.delta_u_cost,
             "intervened": decision.intervened,
             "fallback": decision.fallback,
@@ -168,6 +169,10 @@ class ACAShield(gymnasium.Wrapper):
         arr = np.asarray(action, dtype=np.float64)
         if arr.shape != (3,):
             raise ValueError(f"action must have shape (3,) (normalised vz, roll, pitch), got {arr.shape}")
-        if not np.all(np.isfinite(arr)) or np.any(np.abs(arr) > 1.0 + _ACTION_SLACK):
+        # Scalar tests, cheaper than np.all/np.any on every control step.  Each component is compared on its
+        # own: NaN fails every comparison (max() would drop it), inf exceeds the bound.
+        a0, a1, a2 = abs(float(arr[0])), abs(float(arr[1])), abs(float(arr[2]))
+        bound = 1.0 + _ACTION_SLACK
+        if not (a0 <= bound and a1 <= bound and a2 <= bound):
             raise ValueError(f"action = {arr.tolist()} must be finite and lie in [-1, 1]^3")
-        return np.clip(arr, -1.0, 1.0)
+        return arr if a0 <= 1.0 and a1 <= 1.0 and a2 <= 1.0 else np.clip(arr, -1.0, 1.0)
