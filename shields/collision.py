@@ -360,11 +360,13 @@ def path_clearance(path: np.ndarray, s_v0: np.ndarray, s_e1: np.ndarray, s_e2: n
     an obstacle, but a path can get there only by crossing its surface): negative behind a surface.
 
     Enclosure facets count as their planes (the room).  A solid obstacle (a connected component of the true
-    facets, convex: a box) counts by its nearest point, negative when the point lies behind the facet that
-    point is on; at an edge or a corner (several facets equally near) the point is inside only if it lies
-    behind all of them.  Each obstacle is signed on its own, so a point inside one box and in front of a
-    face of an overlapping one still counts as inside.  (The sign must come from the nearest facet: a
-    point in front of a box lies behind the plane of the box's far side, which is no evidence at all.)
+    facets: a box, or boxes that share vertices) counts by its nearest point, negative when the point lies
+    behind the facet that point is on.  At an edge or a corner several facets are equally near and agree;
+    where they disagree (the coincident faces of two stacked boxes, one facing up and one down) the
+    component's winding number decides.  Each obstacle is signed on its own, so a point inside one box
+    and in front of a face of an overlapping one still counts as inside.  (The sign must come from the
+    nearest facet: a point in front of a box lies behind the plane of the box's far face, which is no
+    evidence at all.)
     """
     pmin = np.empty(3)
     pmax = np.empty(3)
@@ -399,7 +401,8 @@ def path_clearance(path: np.ndarray, s_v0: np.ndarray, s_e1: np.ndarray, s_e2: n
                     best = d
         for c in range(component_start.shape[0] - 1):
             nearest = np.inf
-            inside = False
+            n_behind = 0  # of the facets (tied) nearest to the point: how many it lies behind, of how many
+            n_tied = 0
             for idx in range(component_start[c], component_start[c + 1]):
                 f = order[idx]
                 if not near[f]:
@@ -410,12 +413,41 @@ def path_clearance(path: np.ndarray, s_v0: np.ndarray, s_e1: np.ndarray, s_e2: n
                 behind = dx * normals[f, 0] + dy * normals[f, 1] + dz * normals[f, 2] < 0.0
                 if d < nearest - _TIE:
                     nearest = d
-                    inside = behind
+                    n_behind = 1 if behind else 0
+                    n_tied = 1
                 elif d <= nearest + _TIE:
                     nearest = min(nearest, d)
-                    inside = inside and behind
+                    n_behind += 1 if behind else 0
+                    n_tied += 1
             if nearest <= reach:  # beyond reach the nearest facet may have been culled: the sign is unknown
+                if n_behind == 0 or n_behind == n_tied:
+                    inside = n_behind > 0
+                else:  # the nearest facets disagree (coincident faces of boxes that touch): ask the topology
+                    inside = _winding_number(path[k], component_start[c], component_start[c + 1], order,
+                                             s_v0, s_e1, s_e2) > 0.5
                 signed = -nearest if inside else nearest
                 if signed < best:
                     best = signed
     return best
+
+
+@njit(cache=True)
+def _winding_number(p: np.ndarray, start: int, stop: int, order: np.ndarray, s_v0: np.ndarray,
+                    s_e1: np.ndarray, s_e2: np.ndarray) -> float:
+    """How many times the facets ``order[start:stop]`` (closed surfaces, normals outward) wind around ``p``:
+    the sum of their solid angles over 4 pi (Van Oosterom and Strackee), 1 inside a solid, 0 outside."""
+    total = 0.0
+    for idx in range(start, stop):
+        f = order[idx]
+        a = s_v0[f] - p
+        b = a + s_e1[f]
+        c = a + s_e2[f]
+        la = np.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+        lb = np.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
+        lc = np.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
+        triple = (a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2])
+                  + a[2] * (b[0] * c[1] - b[1] * c[0]))
+        den = (la * lb * lc + (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) * lc
+               + (a[0] * c[0] + a[1] * c[1] + a[2] * c[2]) * lb + (b[0] * c[0] + b[1] * c[1] + b[2] * c[2]) * la)
+        total += 2.0 * np.arctan2(triple, den)
+    return total / (4.0 * np.pi)

@@ -13,7 +13,6 @@ Any env whose ``unwrapped`` has these attributes can be shielded:
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -39,7 +38,7 @@ def read_state(base: Any) -> np.ndarray:
     """The 12-D state (float64) of ``env.unwrapped``."""
     state = base.state
     if isinstance(state, np.ndarray) and state.dtype == np.float64 and state.shape == (12,) \
-            and math.isfinite(float(state.sum())):  # the fast path of every control step (NaN/inf propagate)
+            and np.isfinite(state).all():  # the fast path of every control step (no arithmetic: no FP warnings)
         return state
     return check_finite_vector("env.unwrapped.state", state, 12)
 

@@ -139,3 +139,24 @@ def test_path_clearance_in_front_of_a_box_is_positive():
     path = np.array([[4.5, 1.4, 2.5], [4.3, 1.4, 2.0], [4.1, 1.4, 1.8]])
     assert facets.clearance(path) == pytest.approx(min(room.signed_distance(p) for p in path), abs=1e-12)
     assert facets.clearance(path) > 0.1
+
+
+def test_path_clearance_of_touching_boxes_equals_the_exact_signed_distance():
+    """Boxes that share vertices (stacked with equal footprints, side by side) form one connected component
+    whose coincident faces point opposite ways, so the nearest facets disagree at the seams; 3,000 points
+    (2,000 within 5 cm of a seam) match RoomConfig.signed_distance."""
+    room = RoomConfig.from_dict({"size": [6, 5, 3], "obstacles": [
+        {"center": [3.0, 2.5, 0.5], "half_extents": [0.5, 0.5, 0.5]},
+        {"center": [3.0, 2.5, 1.5], "half_extents": [0.5, 0.5, 0.5]},   # on top of the first
+        {"center": [2.0, 2.5, 0.5], "half_extents": [0.5, 0.5, 0.5]}]})  # beside the first
+    facets = FacetSet(room.facets(0.2), room.facets(0.0))
+    assert facets.component_start.size - 1 == 2  # the room, and the three boxes as one component
+    rng = np.random.default_rng(3)
+    anywhere = rng.uniform([1.2, 1.7, 0.05], [3.8, 3.3, 2.3], size=(1000, 3))
+    stacked_seam = rng.uniform([2.4, 1.9, 0.95], [3.6, 3.1, 1.05], size=(1000, 3))   # around z = 1
+    side_seam = rng.uniform([2.45, 1.9, 0.05], [2.55, 3.1, 1.1], size=(1000, 3))     # around x = 2.5
+    points = np.vstack([anywhere, stacked_seam, side_seam])
+    exact = np.array([room.signed_distance(p) for p in points])
+    got = np.array([facets.clearance(p[None]) for p in points])
+    np.testing.assert_allclose(got, np.minimum(exact, 1.0), atol=1e-9)
+    assert np.sum(exact < 0) >= 500
