@@ -95,19 +95,28 @@ class FacetSet:
         self.s_v0 = np.ascontiguousarray(true[:, 0])
         self.s_e1 = np.ascontiguousarray(true[:, 1] - true[:, 0])
         self.s_e2 = np.ascontiguousarray(true[:, 2] - true[:, 0])
+        self.s_lo = np.ascontiguousarray(true.min(axis=1))
+        self.s_hi = np.ascontiguousarray(true.max(axis=1))
         labels = connected_components(true)
         self.order = np.ascontiguousarray(np.argsort(labels, kind="stable"))
         counts = np.bincount(labels, minlength=int(labels.max()) + 1 if len(labels) else 0)
         self.component_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
         self.component = labels
+        # Bounding box of each obstacle (component): a point inside a solid lies inside its box.
+        starts = self.component_start[:-1]
+        self.component_lo = np.ascontiguousarray(np.minimum.reduceat(self.s_lo[self.order], starts, axis=0)
+                                                 if len(true) else np.zeros((0, 3)))
+        self.component_hi = np.ascontiguousarray(np.maximum.reduceat(self.s_hi[self.order], starts, axis=0)
+                                                 if len(true) else np.zeros((0, 3)))
 
     def clearance(self, path: np.ndarray, reach: float = 1.0) -> float:
         """Least signed distance (m) of ``path`` (N, 3) from the true surface (``reach`` if none is nearer);
         ``-inf`` unknown without the true surface.  See :func:`path_clearance`."""
         if self.surface is None:
             return -np.inf
-        return path_clearance(path, self.s_v0, self.s_e1, self.s_e2, self.normals, self.enclosure, self.order,
-                              self.component_start, reach)
+        return path_clearance(path, self.s_v0, self.s_e1, self.s_e2, self.s_lo, self.s_hi, self.normals,
+                              self.enclosure, self.order, self.component_start, self.component_lo,
+                              self.component_hi, reach)
 
     def normal_at(self, point: np.ndarray, j: int) -> np.ndarray:
         """Unit normal (3,) for a hit of facet ``j`` at ``point`` (m): the Minkowski sum's if the true
@@ -353,8 +362,10 @@ def surface_normal(p: np.ndarray, j: int, s_v0: np.ndarray, s_e1: np.ndarray, s_
 
 
 @njit(cache=True)
-def path_clearance(path: np.ndarray, s_v0: np.ndarray, s_e1: np.ndarray, s_e2: np.ndarray, normals: np.ndarray,
-                   enclosure: np.ndarray, order: np.ndarray, component_start: np.ndarray, reach: float) -> float:
+def path_clearance(path: np.ndarray, s_v0: np.ndarray, s_e1: np.ndarray, s_e2: np.ndarray, s_lo: np.ndarray,
+                   s_hi: np.ndarray, normals: np.ndarray, enclosure: np.ndarray, order: np.ndarray,
+                   component_start: np.ndarray, component_lo: np.ndarray, component_hi: np.ndarray,
+                   reach: float) -> float:
     """Least signed distance (m) from the points of ``path`` (N, 3) to the true surface, looking ``reach``
     (m) around the path (farther facets count as ``reach``; so does a point deeper than ``reach`` inside
     an obstacle, but a path can get there only by crossing its surface): negative behind a surface.
@@ -377,35 +388,56 @@ def path_clearance(path: np.ndarray, s_v0: np.ndarray, s_e1: np.ndarray, s_e2: n
         for i in range(3):
             pmin[i] = min(pmin[i], path[k, i])
             pmax[i] = max(pmax[i], path[k, i])
+    # One pass over the facets: the enclosure's (planes), and the solid facets whose bounding box lies within
+    # reach of the path's, grouped by obstacle; the per-point loops below see only these.
     n_facets = s_v0.shape[0]
-    near = np.zeros(n_facets, dtype=np.bool_)  # solid facets whose bounding box lies within reach of the path
-    for f in range(n_facets):
-        if enclosure[f]:
-            continue
-        lo0 = min(s_v0[f, 0], s_v0[f, 0] + s_e1[f, 0], s_v0[f, 0] + s_e2[f, 0])
-        hi0 = max(s_v0[f, 0], s_v0[f, 0] + s_e1[f, 0], s_v0[f, 0] + s_e2[f, 0])
-        lo1 = min(s_v0[f, 1], s_v0[f, 1] + s_e1[f, 1], s_v0[f, 1] + s_e2[f, 1])
-        hi1 = max(s_v0[f, 1], s_v0[f, 1] + s_e1[f, 1], s_v0[f, 1] + s_e2[f, 1])
-        lo2 = min(s_v0[f, 2], s_v0[f, 2] + s_e1[f, 2], s_v0[f, 2] + s_e2[f, 2])
-        hi2 = max(s_v0[f, 2], s_v0[f, 2] + s_e1[f, 2], s_v0[f, 2] + s_e2[f, 2])
-        near[f] = not (lo0 > pmax[0] + reach or hi0 < pmin[0] - reach or lo1 > pmax[1] + reach
-                       or hi1 < pmin[1] - reach or lo2 > pmax[2] + reach or hi2 < pmin[2] - reach)
+    planes = np.empty(n_facets, dtype=np.int64)
+    n_planes = 0
+    near = np.empty(n_facets, dtype=np.int64)
+    n_comp = component_start.shape[0] - 1
+    near_comp = np.empty(n_comp, dtype=np.int64)
+    near_start = np.empty(n_comp + 1, dtype=np.int64)
+    m = 0
+    nc = 0
+    for c in range(n_comp):
+        first = m
+        for idx in range(component_start[c], component_start[c + 1]):
+            f = order[idx]
+            if enclosure[f]:
+                planes[n_planes] = f
+                n_planes += 1
+            elif not (s_lo[f, 0] > pmax[0] + reach or s_hi[f, 0] < pmin[0] - reach
+                      or s_lo[f, 1] > pmax[1] + reach or s_hi[f, 1] < pmin[1] - reach
+                      or s_lo[f, 2] > pmax[2] + reach or s_hi[f, 2] < pmin[2] - reach):
+                near[m] = f
+                m += 1
+        if m > first:
+            near_comp[nc] = c
+            near_start[nc] = first
+            nc += 1
+    near_start[nc] = m
     best = reach
     for k in range(path.shape[0]):
-        for f in range(n_facets):
-            if enclosure[f]:
-                n = normals[f]
-                d = (n[0] * (path[k, 0] - s_v0[f, 0]) + n[1] * (path[k, 1] - s_v0[f, 1])
-                     + n[2] * (path[k, 2] - s_v0[f, 2]))
-                if d < best:
-                    best = d
-        for c in range(component_start.shape[0] - 1):
+        for i in range(n_planes):
+            f = planes[i]
+            n = normals[f]
+            d = (n[0] * (path[k, 0] - s_v0[f, 0]) + n[1] * (path[k, 1] - s_v0[f, 1])
+                 + n[2] * (path[k, 2] - s_v0[f, 2]))
+            if d < best:
+                best = d
+        for j in range(nc):
+            # Exact pruning by bounding boxes: an obstacle can lower ``best`` only if it is nearer than
+            # max(best, 0) (a point inside it lies inside its box), a facet only if it is as near as the
+            # nearest so far.
+            c = near_comp[j]
+            if _box_distance(path[k], component_lo[c], component_hi[c]) > max(best, 0.0):
+                continue
             nearest = np.inf
             n_behind = 0  # of the facets (tied) nearest to the point: how many it lies behind, of how many
             n_tied = 0
-            for idx in range(component_start[c], component_start[c + 1]):
-                f = order[idx]
-                if not near[f]:
+            for i in range(near_start[j], near_start[j + 1]):
+                f = near[i]
+                if _box_distance(path[k], s_lo[f], s_hi[f]) > nearest + _TIE:
                     continue
                 q = closest_point_on_triangle(path[k], s_v0[f], s_e1[f], s_e2[f])
                 dx, dy, dz = path[k, 0] - q[0], path[k, 1] - q[1], path[k, 2] - q[2]
@@ -429,6 +461,15 @@ def path_clearance(path: np.ndarray, s_v0: np.ndarray, s_e1: np.ndarray, s_e2: n
                 if signed < best:
                     best = signed
     return best
+
+
+@njit(cache=True, inline="always")
+def _box_distance(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
+    """Distance (m) from ``p`` to the axis-aligned box ``[lo, hi]`` (0 inside)."""
+    dx = max(lo[0] - p[0], 0.0, p[0] - hi[0])
+    dy = max(lo[1] - p[1], 0.0, p[1] - hi[1])
+    dz = max(lo[2] - p[2], 0.0, p[2] - hi[2])
+    return np.sqrt(dx * dx + dy * dy + dz * dz)
 
 
 @njit(cache=True)
