@@ -121,6 +121,11 @@ def _eval_table(runs: list[dict[str, Any]]) -> list[str]:
     return out
 
 
+def _section(heading: str, intro: str, table: list[str], seconds: float) -> list[str]:
+    """A timed section of the report: heading, one line of context, its table, and its wall time (s)."""
+    return [heading, "", intro, ""] + table + ["", f"({seconds:.0f} s)", ""]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=100, help="episodes per policy, scenario and shield setting")
@@ -151,29 +156,27 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     battery = _battery(args.policies, args.scenarios, args.episodes, args.seed, args.episode_seconds, args.jobs)
     raw["battery"] = battery
-    lines += [f"## 1. Reckless operators in every scenario ({args.episodes} episodes of {args.episode_seconds:g} s "
-              f"per cell and shield setting, seeds {args.seed}..{args.seed + args.episodes - 1})", "",
-              "Default shield (`configs/shields/default.yaml`). |du| in physical units over all shielded steps.", ""]
-    lines += _battery_table(battery)
-    lines += ["", f"({time.perf_counter() - t0:.0f} s)", ""]
+    lines += _section(f"## 1. Reckless operators in every scenario ({args.episodes} episodes of "
+                      f"{args.episode_seconds:g} s per cell and shield setting, seeds {args.seed}.."
+                      f"{args.seed + args.episodes - 1})",
+                      "Default shield (`configs/shields/default.yaml`). |du| in physical units over all shielded steps.",
+                      _battery_table(battery), time.perf_counter() - t0)
 
     if args.train_timesteps > 0:
         t0 = time.perf_counter()
         with tempfile.TemporaryDirectory(prefix="aca_results_") as tmp:
             training = _training(args.train_algo, args.train_timesteps, args.eval_episodes, args.seed, Path(tmp))
         raw["training"] = training
-        lines += [f"## 2. Training with and without the shield ({args.train_algo.upper()}, `default`, "
-                  f"{args.train_timesteps} decisions, configs/train/{args.train_algo}.yaml)", "",
-                  "Collisions during training are counted from the underlying env's `info[\"collision\"]`.", ""]
-        lines += _training_table(training)
-        lines += ["", f"({time.perf_counter() - t0:.0f} s)", ""]
+        lines += _section(f"## 2. Training with and without the shield ({args.train_algo.upper()}, `default`, "
+                          f"{args.train_timesteps} decisions, configs/train/{args.train_algo}.yaml)",
+                          "Collisions during training are counted from the underlying env's `info[\"collision\"]`.",
+                          _training_table(training), time.perf_counter() - t0)
     if pretrained_path().is_file():
         runs, _ = evaluate_runs("pretrained", episodes=args.eval_episodes, seed=10_000, scenario="default",
                                 shields=(True, False))
         raw["pretrained"] = runs
         lines += ["### The committed pretrained agent (agents/pretrained/)", ""] + _eval_table(runs) + [""]
 
-    t0 = time.perf_counter()
     sweep = tau_sweep()
     raw["tau_sweep"] = sweep
     lines += ["## 3. Tau sweep (Fig. 4): head-on at a virtual wall, the paper's filter", "",
