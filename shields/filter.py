@@ -289,7 +289,7 @@ class ACAFilter:
 
     # ------------------------------------------------------------------ fallback
     def brake_candidates(self, state: np.ndarray, normals: list[np.ndarray]) -> list[np.ndarray]:
-        """Commands that brake or escape: 4 horizontal choices x up to 3 vertical ones.
+        """Commands that brake or escape: 4 horizontal choices x up to 3 vertical ones, each distinct command once.
 
         Horizontal: full tilt against the horizontal velocity, full tilt away from the hit facets (the
         horizontal part of the sum of their normals), both (the sum of the two unit directions), level.
@@ -316,11 +316,16 @@ class ACAFilter:
         n_len = float(np.linalg.norm(n_sum))
         if n_len > 1e-9 and abs(n_sum[2]) > 0.5 * n_len:
             verticals.append(float(np.sign(n_sum[2])) * vz_max)  # away from a floor or a ceiling
-        out = []
+        out: list[np.ndarray] = []
         for direction in (brake, away, brake + away, np.zeros(2)):
             norm = float(max(abs(direction[0]), abs(direction[1])))
             roll, pitch = (-tilt * direction[1] / norm, tilt * direction[0] / norm) if norm > 1e-9 else (0.0, 0.0)
-            out.extend(np.array([vz, roll, pitch]) for vz in verticals)
+            for vz in verticals:
+                cand = np.array([vz, roll, pitch])
+                # At rest, or when braking and escaping point the same way, choices coincide: each command is
+                # rolled out once (the first of equal candidates is the one the ranking would keep anyway).
+                if not any(np.array_equal(cand, seen) for seen in out):
+                    out.append(cand)
         return out
 
     def _predict_braking(self, state: np.ndarray, command: np.ndarray) -> np.ndarray:

@@ -94,3 +94,17 @@ def test_paper_variant_saturates_instead_of_falling_back():
     d = f.decide(x, np.array([0.0, 0.0, 0.4]))
     assert d.intervened and not d.fallback and f.fallbacks == 0
     assert d.command[2] == pytest.approx(-0.4) and np.all(np.abs(d.command) <= LIMITS)
+
+
+@pytest.mark.parametrize("v, normals, expected", [
+    ([0.0, 0.0, 0.0], [], 1),                                   # at rest, nothing hit: level hover only
+    ([-1.0, 0.0, 0.0], [np.array([1.0, 0.0, 0.0])], 2),         # braking = escaping (+x), and level
+    ([-1.0, 0.0, -0.5], [np.array([1.0, 0.0, 0.0])], 4),        # the same, x (hold, brake vz)
+    ([0.5, 1.0, 0.0], [np.array([0.0, 0.0, -1.0])], 4),         # ceiling: (brake, level) x (hold, down)
+])
+def test_brake_candidates_are_distinct_and_all_there(v, normals, expected):
+    """Coinciding horizontal choices are rolled out once; the distinct ones all remain."""
+    out = _filter().brake_candidates(_state([3, 2.5, 1.5], v), normals)
+    assert len(out) == expected
+    assert all(not np.array_equal(a, b) for i, a in enumerate(out) for b in out[i + 1:])
+    assert all(np.all(np.abs(c) <= LIMITS + 1e-12) for c in out)
