@@ -10,10 +10,7 @@ from gymnasium.envs.registration import register, registry
 
 __version__ = "0.1.0"
 
-#: Control cycle of the env (s): the paper's 50 Hz.
-CONTROL_DT = 0.02
-#: Episode length (s of flight) before truncation.
-EPISODE_SECONDS = 30.0
+from aca_gym.constants import CONTROL_DT, EPISODE_SECONDS  # noqa: F401  (re-exported: public names)
 
 if "ACARoom-v0" not in registry:
     register(

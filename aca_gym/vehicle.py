@@ -22,13 +22,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from aca_gym.config import Config, config_file, param
+from aca_gym.constants import CONTROL_HZ, GRAVITY
 
 __all__ = ["VehicleConfig", "GRAVITY", "CONTROL_HZ"]
 
-#: Gravitational acceleration (m/s^2); PyBullet's gravity is ``(0, 0, -GRAVITY)``.
-GRAVITY = 9.81
-#: The control cycle rate (Hz): the paper's 50 Hz.  The physics rate must be an integer multiple of it.
-CONTROL_HZ = 50
 
 
 @dataclass(frozen=True)
