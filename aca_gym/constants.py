@@ -5,7 +5,8 @@ This module imports nothing heavy, so the CLI can use it to build its parser.
 
 from __future__ import annotations
 
-__all__ = ["GRAVITY", "CONTROL_HZ", "CONTROL_DT", "EPISODE_SECONDS", "ACTION_TOLERANCE", "ALGOS"]
+__all__ = ["GRAVITY", "CONTROL_HZ", "CONTROL_DT", "EPISODE_SECONDS", "ACTION_TOLERANCE", "ALGOS",
+           "EXPERIMENT_NAMES", "TAU_SWEEP_TAUS"]
 
 #: Gravitational acceleration (m/s^2); PyBullet's gravity is ``(0, 0, -GRAVITY)``.
 GRAVITY = 9.81
@@ -19,3 +20,7 @@ EPISODE_SECONDS = 30.0
 ACTION_TOLERANCE = 1e-6
 #: The SB3 algorithms ``aca-gym train`` and ``--policy PATH.zip`` support.
 ALGOS = ("ppo", "sac", "td3")
+#: The paper's Section V-D experiments (``aca-gym experiment NAME``; data in ``aca_gym.agents.experiments``).
+EXPERIMENT_NAMES = ("boundary", "oblique", "wall-protrusion", "floor-protrusion", "edge")
+#: Horizons (s) of the Fig. 4 sweep (``aca-gym tau-sweep``).
+TAU_SWEEP_TAUS = (0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.5)
