@@ -12,7 +12,17 @@ construction, so a bad value fails where it is written, naming the field and the
     Wing.from_dict({"span": -1})        # ValueError: Wing.span = -1.0 m is out of range (0, inf)
     Wing.from_dict({"spam": 1})         # ValueError: Wing: unknown key 'spam'; known keys: span
 
+A field with a fixed set of allowed values declares them: ``param("brake", choices=("brake", "last"))``.
+
 YAML files under ``configs/`` (installed as the package ``aca_gym.configs``) use the field names as keys.
+Every config class loads the same way, with :meth:`Config.load`::
+
+    ScenarioConfig.load("default")          # a bundled name: configs/<config_kind>/<name>.yaml
+    ScenarioConfig.load("my_room.yaml")     # a YAML path
+    ScenarioConfig.load({"room": {...}})    # a mapping
+    ScenarioConfig.load(None)               # the class's bundled default (or its field defaults)
+
+Malformed YAML is a one-line ValueError naming the file and the line.
 """
 
 from __future__ import annotations
@@ -22,9 +32,10 @@ import functools
 import math
 import types
 import typing
+from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
-from typing import Any, Mapping, TypeVar
+from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import yaml
@@ -50,6 +61,7 @@ def param(
     low_open: bool = False,
     high_open: bool = False,
     length: int | None = None,
+    choices: tuple[Any, ...] | None = None,
     doc: str = "",
     default_factory: Any = dataclasses.MISSING,
 ) -> Any:
@@ -67,6 +79,8 @@ def param(
         Whether the bound itself is excluded.
     length : int, optional
         For vector fields: the required number of elements.
+    choices : tuple, optional
+        The allowed values (e.g. strings naming a mode); any other value is a ValueError listing them.
     doc : str
         One-line meaning of the field (shown in error messages and docs).
     """
@@ -77,6 +91,7 @@ def param(
         "low_open": low_open,
         "high_open": high_open,
         "length": length,
+        "choices": tuple(choices) if choices is not None else None,
         "doc": doc,
     }
     if default_factory is not dataclasses.MISSING:
@@ -85,6 +100,8 @@ def param(
 
 
 def _range_text(meta: Mapping[str, Any]) -> str:
+    if meta.get("choices") is not None:
+        return "{" + ", ".join(str(c) for c in meta["choices"]) + "}"
     low = meta.get("low")
     high = meta.get("high")
     left = "(" if meta.get("low_open") or low is None else "["
@@ -132,7 +149,7 @@ def check_finite_vector(name: str, value: Any, length: int | None = None) -> np.
     return arr
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _field_types(cls: type) -> dict[str, Any]:
     """Resolved type hints of a dataclass (cached: resolving them is slow, and configs are built often)."""
     return typing.get_type_hints(cls)
@@ -195,8 +212,15 @@ class Config:
     """Base of every configuration dataclass: typed, range-checked, immutable.
 
     Subclasses declare fields with :func:`param` and may override :meth:`_validate` for checks that
-    involve several fields (raise ``ValueError`` naming the fields).
+    involve several fields (raise ``ValueError`` naming the fields).  A subclass with bundled YAML files
+    names their folder in ``config_kind`` (``configs/<config_kind>/``) and, where it has one, the bundled
+    file that ``load(None)`` gives in ``default_config``.
     """
+
+    #: Folder of the bundled YAML files under ``configs/`` (None: no bundled files; paths still load).
+    config_kind: ClassVar[str | None] = None
+    #: Bundled name that ``load(None)`` loads (None: ``load(None)`` gives the field defaults).
+    default_config: ClassVar[str | None] = None
 
     def __post_init__(self) -> None:
         hints = _field_types(type(self))
@@ -213,6 +237,11 @@ class Config:
         if not meta or value is None:
             return
         label = f"{type(self).__name__}.{f.name}"
+        choices = meta.get("choices")
+        if choices is not None:
+            if value not in choices:
+                raise ValueError(f"{label} = {value!r} must be one of {', '.join(repr(c) for c in choices)}")
+            return
         unit = f" {meta['unit']}" if meta.get("unit") and meta["unit"] != "-" else ""
         if isinstance(value, tuple) and value and all(isinstance(v, (int, float)) for v in value):
             if meta.get("length") is not None and len(value) != meta["length"]:
@@ -221,9 +250,7 @@ class Config:
                 if not math.isfinite(v):
                     raise ValueError(f"{label} must be finite, got {value}")
                 if not _in_range(v, meta):
-                    raise ValueError(
-                        f"{label} = {list(value)}{unit}: every element must lie in {_range_text(meta)}"
-                    )
+                    raise ValueError(f"{label} = {list(value)}{unit}: every element must lie in {_range_text(meta)}")
         elif isinstance(value, (int, float)) and not isinstance(value, bool):
             if isinstance(value, float) and math.isnan(value):
                 raise ValueError(f"{label} must be a number, got NaN")
@@ -253,19 +280,55 @@ class Config:
         known = {f.name for f in dataclasses.fields(cls) if f.init}
         unknown = sorted(set(data) - known)
         if unknown:
-            raise ValueError(
-                f"{label}: unknown key {unknown[0]!r}; known keys: {', '.join(sorted(known))}"
-            )
+            raise ValueError(f"{label}: unknown key {unknown[0]!r}; known keys: {', '.join(sorted(known))}")
         hints = _field_types(cls)
-        kwargs = {
-            k: _coerce(label, k, hints.get(k, Any), v) for k, v in data.items()
-        }
+        kwargs = {k: _coerce(label, k, hints.get(k, Any), v) for k, v in data.items()}
         return cls(**kwargs)
 
     @classmethod
     def from_yaml(cls: type[C], path: str | Path) -> C:
         """Load from a YAML file whose keys are this dataclass's fields."""
         return cls.from_dict(load_yaml(path), where=str(path))
+
+    @classmethod
+    def load(cls: type[C], source: Any = None) -> C:
+        """The one way to get a config: from an instance, a mapping, a bundled name, a YAML path or None.
+
+        Parameters
+        ----------
+        source : Config, Mapping, str, Path or None
+            An instance of this class (returned as is); a mapping of field names to values; the name of
+            a bundled file ``configs/<config_kind>/<name>.yaml``; a path ending in ``.yaml``/``.yml``; or
+            None for the bundled ``default_config`` (the field defaults where the class has none).
+
+        Raises
+        ------
+        ValueError
+            For an unknown bundled name (the message lists the available ones), a missing file,
+            malformed YAML (naming the file and the line), an unknown key or a bad value.
+        TypeError
+            For a source of another type.
+        """
+        if source is None:
+            if cls.default_config is None:
+                return cls()
+            source = cls.default_config
+        if isinstance(source, cls):
+            return source
+        if isinstance(source, Mapping):
+            return cls.from_dict(source, where=cls.__name__)
+        if isinstance(source, (str, Path)):
+            if cls.config_kind is not None:
+                return cls.from_yaml(config_file(cls.config_kind, source))
+            path = Path(source)
+            if path.suffix not in (".yaml", ".yml"):
+                raise ValueError(f"{cls.__name__} has no bundled configs: {str(source)!r} must be a .yaml path")
+            if not path.is_file():
+                raise ValueError(f"{cls.__name__} config file {path} does not exist")
+            return cls.from_yaml(path)
+        raise TypeError(
+            f"{cls.__name__}.load needs a {cls.__name__}, a mapping, a bundled name or a YAML path, got {source!r}"
+        )
 
     def replace(self: C, **changes: Any) -> C:
         """A copy with some fields changed (validated again)."""
@@ -289,9 +352,16 @@ class Config:
         rows = []
         for f in dataclasses.fields(cls):
             m = f.metadata
-            default = f.default if f.default is not dataclasses.MISSING else "(required)"
-            rows.append(f"{f.name:28s} {default!s:18s} {m.get('unit', ''):8s} "
-                        f"{_range_text(m) if m else '':16s} {m.get('doc', '')}")
+            if f.default is not dataclasses.MISSING:
+                default = f.default
+            elif f.default_factory is not dataclasses.MISSING:
+                default = f.default_factory()
+            else:
+                default = "(required)"
+            rows.append(
+                f"{f.name:28s} {default!s:18s} {m.get('unit', ''):8s} "
+                f"{_range_text(m) if m else '':16s} {m.get('doc', '')}"
+            )
         return "\n".join(rows)
 
 
@@ -301,12 +371,25 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     if not path.is_file():
         raise ValueError(f"config file {path} does not exist")
     with path.open("r", encoding="utf-8") as fh:
-        data = yaml.safe_load(fh)
+        try:
+            data = yaml.safe_load(fh)
+        except yaml.YAMLError as exc:
+            raise ValueError(_yaml_error_text(path, exc)) from None
     if data is None:
         data = {}
     if not isinstance(data, dict):
         raise ValueError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
     return data
+
+
+def _yaml_error_text(path: Path, exc: yaml.YAMLError) -> str:
+    """One line: the file, the line (1-based) and what the YAML parser found wrong."""
+    mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
+    where = f"{path}, line {mark.line + 1}, column {mark.column + 1}" if mark is not None else str(path)
+    problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+    context = getattr(exc, "context", None)
+    what = f"{context}: {problem}" if context else problem
+    return f"{where}: malformed YAML ({' '.join(str(what).split())})"
 
 
 def _config_root() -> Path:
@@ -317,7 +400,8 @@ def available_configs(kind: str) -> list[str]:
     """Names (file stems) of the bundled YAML configs of a kind: vehicles, scenarios, models, shields, train."""
     folder = _config_root() / kind
     if not folder.is_dir():
-        raise ValueError(f"unknown config kind {kind!r}; known: {sorted(p.name for p in _config_root().iterdir() if p.is_dir() and not p.name.startswith('_'))}")
+        known = sorted(p.name for p in _config_root().iterdir() if p.is_dir() and not p.name.startswith("_"))
+        raise ValueError(f"unknown config kind {kind!r}; known: {', '.join(known)}")
     return sorted(p.stem for p in folder.glob("*.yaml"))
 
 
@@ -336,6 +420,8 @@ def config_file(kind: str, name: str | Path) -> Path:
         return candidate
     path = _config_root() / kind / f"{name}.yaml"
     if not path.is_file():
-        raise ValueError(f"unknown {kind[:-1] if kind.endswith('s') else kind} {str(name)!r}; "
-                         f"available: {', '.join(available_configs(kind))}")
+        raise ValueError(
+            f"unknown {kind[:-1] if kind.endswith('s') else kind} {str(name)!r}; "
+            f"available: {', '.join(available_configs(kind))}"
+        )
     return path

@@ -1,11 +1,11 @@
 """Geometry shared by the env and the shield: boxes as triangle facets, inflation, exact distances.
 
-Conventions (design.md section 2): world frame with z up, SI units (m, rad).  A *box* is given by its
+Conventions: world frame with z up, SI units (m, rad).  A *box* is given by its
 centre (m), half extents (m) and a yaw (rad, about +z).  A *facet* is a triangle ``(v0, v1, v2)`` whose
 right-hand normal ``(v1 - v0) x (v2 - v0)`` points into free space: out of an obstacle, into the room.
 
 Inflation by ``r`` grows every obstacle box by ``r`` on every side and shrinks the room by ``r`` on every
-side (design.md 5.5), so that a sphere of radius ``r`` may be treated as a point against the facets.
+side, so that a sphere of radius ``r`` may be treated as a point against the facets.
 A grown box is a conservative superset of the box's Minkowski sum with the sphere (it adds the corners).
 """
 
@@ -54,9 +54,7 @@ def _unit_box_faces(half_extents: np.ndarray, outward: bool) -> np.ndarray:
     return np.asarray(tris, dtype=np.float64)
 
 
-def box_facets(
-    center: np.ndarray, half_extents: np.ndarray, yaw: float = 0.0, inflate: float = 0.0
-) -> np.ndarray:
+def box_facets(center: np.ndarray, half_extents: np.ndarray, yaw: float = 0.0, inflate: float = 0.0) -> np.ndarray:
     """Triangle facets of a solid box, normals pointing out of it.
 
     Parameters
@@ -96,7 +94,9 @@ def room_facets(size: np.ndarray, inflate: float = 0.0) -> np.ndarray:
     """
     size = np.asarray(size, dtype=np.float64)
     if inflate < 0 or np.any(2.0 * inflate >= size):
-        raise ValueError(f"inflate = {inflate} m must lie in [0, {size.min() / 2:g}) for a room of size {size.tolist()}")
+        raise ValueError(
+            f"inflate = {inflate} m must lie in [0, {size.min() / 2:g}) for a room of size {size.tolist()}"
+        )
     half = size / 2.0 - inflate
     return _unit_box_faces(half, outward=False) + size / 2.0
 

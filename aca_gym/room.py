@@ -1,6 +1,7 @@
 """The room: its size and its solid box obstacles, as a validated config with exact geometry.
 
-The ``room`` argument of ``gymnasium.make("ACARoom-v0", room=...)`` has this form (design.md section 6)::
+The ``room`` argument of ``gymnasium.make("ACARoom-v0", room=...)`` has this form (docs/env.md,
+"Constructor arguments")::
 
     {"size": [Lx, Ly, Lz],
      "obstacles": [{"center": [x, y, z], "half_extents": [hx, hy, hz], "yaw": 0.0}, ...]}
@@ -10,8 +11,9 @@ All lengths in m, yaw in rad about +z.  The room spans ``[0, Lx] x [0, Ly] x [0,
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -34,8 +36,9 @@ class ObstacleConfig(Config):
     """A solid box obstacle."""
 
     center: tuple[float, ...] = param(unit="m", length=3, doc="box centre (x, y, z)")
-    half_extents: tuple[float, ...] = param(unit="m", low=0.0, low_open=True, length=3,
-                                            doc="half side lengths (hx, hy, hz)")
+    half_extents: tuple[float, ...] = param(
+        unit="m", low=0.0, low_open=True, length=3, doc="half side lengths (hx, hy, hz)"
+    )
     yaw: float = param(0.0, unit="rad", low=-np.pi, high=np.pi, doc="rotation about +z")
 
     def corners(self) -> np.ndarray:
@@ -47,8 +50,9 @@ class ObstacleConfig(Config):
 class RoomConfig(Config):
     """A box-shaped room with walls, floor, ceiling and solid box obstacles."""
 
-    size: tuple[float, ...] = param((6.0, 5.0, 3.0), unit="m", low=0.5, high=100.0, length=3,
-                                    doc="room extent (Lx, Ly, Lz)")
+    size: tuple[float, ...] = param(
+        (6.0, 5.0, 3.0), unit="m", low=0.5, high=100.0, length=3, doc="room extent (Lx, Ly, Lz)"
+    )
     obstacles: tuple[ObstacleConfig, ...] = param(default_factory=tuple, doc="solid boxes in the room")
 
     def _validate(self) -> None:
@@ -63,7 +67,7 @@ class RoomConfig(Config):
                 )
 
     @classmethod
-    def coerce(cls, room: "RoomConfig | Mapping[str, Any]") -> "RoomConfig":
+    def coerce(cls, room: RoomConfig | Mapping[str, Any]) -> RoomConfig:
         """Accept a RoomConfig or the documented dict form."""
         if isinstance(room, RoomConfig):
             return room

@@ -16,10 +16,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, ClassVar
 
 import numpy as np
 
-from aca_gym.config import Config, config_file, param
+from aca_gym.config import Config, param
 from aca_gym.room import ObstacleConfig, RoomConfig
 
 __all__ = ["RegionConfig", "RandomObstaclesConfig", "ScenarioConfig"]
@@ -33,13 +34,13 @@ class RegionConfig(Config):
     high: tuple[float, ...] = param(unit="m", length=3, doc="upper corner (x, y, z)")
 
     def _validate(self) -> None:
-        for axis, lo, hi in zip("xyz", self.low, self.high):
+        for axis, lo, hi in zip("xyz", self.low, self.high, strict=True):
             if lo > hi:
                 raise ValueError(f"RegionConfig.low[{axis}] = {lo:g} m must be <= high[{axis}] = {hi:g} m")
 
     def check_inside(self, size: tuple[float, ...], label: str) -> None:
         """Raise ValueError naming ``label`` unless the region lies inside a room of ``size`` (m)."""
-        for axis, lo, hi, length in zip("xyz", self.low, self.high, size):
+        for axis, lo, hi, length in zip("xyz", self.low, self.high, size, strict=True):
             if lo < 0.0 or hi > length:
                 raise ValueError(
                     f"{label} = [{lo:g}, {hi:g}] m along {axis} must lie inside the room's [0, {length:g}] m"
@@ -52,24 +53,34 @@ class RandomObstaclesConfig(Config):
 
     count_min: int = param(3, unit="-", low=0, high=64, doc="fewest obstacles")
     count_max: int = param(8, unit="-", low=0, high=64, doc="most obstacles")
-    half_extent_low: tuple[float, ...] = param((0.15, 0.15, 0.3), unit="m", low=0.01, length=3,
-                                               doc="smallest half extents (hx, hy, hz)")
-    half_extent_high: tuple[float, ...] = param((0.5, 0.5, 1.5), unit="m", low=0.01, length=3,
-                                                doc="largest half extents (hx, hy, hz)")
+    half_extent_low: tuple[float, ...] = param(
+        (0.15, 0.15, 0.3), unit="m", low=0.01, length=3, doc="smallest half extents (hx, hy, hz)"
+    )
+    half_extent_high: tuple[float, ...] = param(
+        (0.5, 0.5, 1.5), unit="m", low=0.01, length=3, doc="largest half extents (hx, hy, hz)"
+    )
     yaw_max: float = param(math.pi / 2, unit="rad", low=0.0, high=math.pi, doc="yaw drawn from [-yaw_max, yaw_max]")
     on_floor: bool = param(True, doc="boxes stand on the floor (else they float at a random height)")
-    size_step: float = param(0.05, unit="m", low=0.0, high=1.0,
-                             doc="half extents are rounded to multiples of this (0: not rounded), so that "
-                                 "the env can reuse a bounded set of collision shapes")
+    size_step: float = param(
+        0.05,
+        unit="m",
+        low=0.0,
+        high=1.0,
+        doc="half extents are rounded to multiples of this (0: not rounded), so that "
+        "the env can reuse a bounded set of collision shapes",
+    )
 
     def _validate(self) -> None:
         if self.count_min > self.count_max:
-            raise ValueError(f"RandomObstaclesConfig.count_min = {self.count_min} must be <= "
-                             f"count_max = {self.count_max}")
-        for axis, lo, hi in zip("xyz", self.half_extent_low, self.half_extent_high):
+            raise ValueError(
+                f"RandomObstaclesConfig.count_min = {self.count_min} must be <= count_max = {self.count_max}"
+            )
+        for axis, lo, hi in zip("xyz", self.half_extent_low, self.half_extent_high, strict=True):
             if lo > hi:
-                raise ValueError(f"RandomObstaclesConfig.half_extent_low[{axis}] = {lo:g} m must be <= "
-                                 f"half_extent_high[{axis}] = {hi:g} m")
+                raise ValueError(
+                    f"RandomObstaclesConfig.half_extent_low[{axis}] = {lo:g} m must be <= "
+                    f"half_extent_high[{axis}] = {hi:g} m"
+                )
 
     def check_fits(self, size: tuple[float, ...]) -> None:
         """Raise ValueError unless the largest box (at any yaw) fits inside a room of ``size`` (m)."""
@@ -97,14 +108,23 @@ class RandomObstaclesConfig(Config):
             x = rng.uniform(ex, size[0] - ex)
             y = rng.uniform(ey, size[1] - ey)
             z = half[2] if self.on_floor else rng.uniform(half[2], size[2] - half[2])
-            obstacles.append(ObstacleConfig(center=(float(x), float(y), float(z)),
-                                            half_extents=tuple(float(h) for h in half), yaw=yaw))
+            obstacles.append(
+                ObstacleConfig(
+                    center=(float(x), float(y), float(z)), half_extents=tuple(float(h) for h in half), yaw=yaw
+                )
+            )
         return tuple(obstacles)
 
 
 @dataclass(frozen=True)
 class ScenarioConfig(Config):
-    """A goal-reaching task in a room: geometry, start and goal distributions, sensing and reward."""
+    """A goal-reaching task in a room: geometry, start and goal distributions, sensing and reward.
+
+    Bundled: ``configs/scenarios/<name>.yaml``; ``ScenarioConfig.load(None)`` loads ``default``.
+    """
+
+    config_kind: ClassVar[str | None] = "scenarios"
+    default_config: ClassVar[str | None] = "default"
 
     description: str = param("", doc="one line: what the scenario is for")
     room: RoomConfig = param(default_factory=RoomConfig, doc="room size and fixed obstacles")
@@ -112,26 +132,36 @@ class ScenarioConfig(Config):
     start_region: RegionConfig | None = param(None, doc="where starts are drawn (null: the whole room)")
     goal_region: RegionConfig | None = param(None, doc="where goals are drawn (null: the whole room)")
     min_goal_distance: float = param(1.0, unit="m", low=0.0, doc="least start-to-goal distance")
-    spawn_margin: float = param(0.1, unit="m", low=0.0, low_open=True, high=2.0,
-                                doc="starts and goals are clear of every surface by more than r + this")
+    spawn_margin: float = param(
+        0.1,
+        unit="m",
+        low=0.0,
+        low_open=True,
+        high=2.0,
+        doc="starts and goals are clear of every surface by more than r + this",
+    )
     random_obstacles: RandomObstaclesConfig | None = param(None, doc="obstacles redrawn every reset")
     ray_range: float = param(5.0, unit="m", low=0.0, low_open=True, high=100.0, doc="cap of the ray readings")
     goal_tolerance: float = param(0.3, unit="m", low=0.0, low_open=True, doc="success radius around the goal")
     progress_weight: float = param(1.0, unit="1/m", low=0.0, doc="reward per m of approach to the goal")
     success_bonus: float = param(10.0, unit="-", low=0.0, doc="reward on reaching the goal")
     collision_penalty: float = param(10.0, unit="-", low=0.0, doc="reward subtracted on a collision step")
-    control_cost_weight: float = param(0.01, unit="-", low=0.0,
-                                       doc="per-step cost times |action|^2 (normalised action)")
+    control_cost_weight: float = param(
+        0.01, unit="-", low=0.0, doc="per-step cost times |action|^2 (normalised action)"
+    )
 
     def _validate(self) -> None:
-        for label, region in (("ScenarioConfig.start_region", self.start_region),
-                              ("ScenarioConfig.goal_region", self.goal_region)):
+        for label, region in (
+            ("ScenarioConfig.start_region", self.start_region),
+            ("ScenarioConfig.goal_region", self.goal_region),
+        ):
             if region is not None:
                 region.check_inside(self.room.size, label)
         if self.random_obstacles is not None:
             self.random_obstacles.check_fits(self.room.size)
 
     @classmethod
-    def load(cls, name: "str | Path") -> "ScenarioConfig":
-        """Load a bundled scenario (``default``, ``paper_boundary``, ...) or a YAML file."""
-        return cls.from_yaml(config_file("scenarios", name))
+    def load(cls, source: ScenarioConfig | str | Path | Any = None) -> ScenarioConfig:
+        """A bundled scenario (``default``, ``paper_boundary``, ...), a YAML file, a mapping or an instance
+        (:meth:`Config.load`)."""
+        return super().load(source)

@@ -5,7 +5,7 @@ Both are frozen, range-checked dataclasses (``aca_gym.config.Config``) loaded fr
 ``paper``: the paper's literal filter) and ``configs/models/<vehicle>.yaml`` (coefficients identified from
 flight data by ``aca-gym identify``, with the fit report and the command that produced them).
 
-The model is design.md section 4 (the paper's Eq. 12-15 with gravity restored)::
+The model (docs/shield.md, "The model": the paper's Eq. 12-15 with gravity restored) is::
 
     p' = v
     v' = -k_drag v + R(r) [0, 0, g + k_p1 (u1 - v_z)]^T - [0, 0, g]^T
@@ -15,14 +15,25 @@ The model is design.md section 4 (the paper's Eq. 12-15 with gravity restored)::
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, ClassVar
 
-from aca_gym.config import Config, config_file, param
+from aca_gym.config import Config, param
+from aca_gym.constants import GRAVITY
 
-__all__ = ["FitReport", "ModelConfig", "ShieldConfig", "CONSTRAINT_TIMES", "MARGIN_MODES", "NORMALS", "FALLBACKS",
-           "load_model_config", "load_shield_config"]
+__all__ = [
+    "FitReport",
+    "ModelConfig",
+    "ShieldConfig",
+    "CONSTRAINT_TIMES",
+    "MARGIN_MODES",
+    "NORMALS",
+    "FALLBACKS",
+    "load_model_config",
+    "load_shield_config",
+]
 
 #: Where the halfspace constraint is placed along the predicted path.
 CONSTRAINT_TIMES = ("tau", "deepest")
@@ -55,7 +66,12 @@ class FitReport(Config):
 
 @dataclass(frozen=True)
 class ModelConfig(Config):
-    """Coefficients of the shield's quadrotor model (design.md section 4)."""
+    """Coefficients of the shield's quadrotor model (the equations in this module's docstring).
+
+    Bundled models: ``configs/models/<vehicle>.yaml``; ``ModelConfig.load(None)`` gives the field defaults.
+    """
+
+    config_kind: ClassVar[str | None] = "models"
 
     vehicle: str = param("ardrone2", doc="vehicle config the coefficients were identified on")
     k_drag: float = param(0.3, unit="1/s", low=0.0, high=50.0, doc="linear drag coefficient")
@@ -63,7 +79,7 @@ class ModelConfig(Config):
     k_p2: float = param(100.0, unit="1/s^2", low=0.0, high=10000.0, doc="attitude stiffness")
     k_p3: float = param(10.0, unit="1/s", low=0.0, high=1000.0, doc="yaw rate damping")
     k_d: float = param(15.0, unit="1/s", low=0.0, high=1000.0, doc="attitude rate damping")
-    gravity: float = param(9.81, unit="m/s^2", low=0.0, high=100.0, doc="gravitational acceleration g")
+    gravity: float = param(GRAVITY, unit="m/s^2", low=0.0, high=100.0, doc="gravitational acceleration g")
     fit: FitReport | None = param(None, doc="fit quality reported by the identification")
     command: str = param("", doc="the command that produced these coefficients")
 
@@ -75,68 +91,72 @@ class ModelConfig(Config):
 
 @dataclass(frozen=True)
 class ShieldConfig(Config):
-    """Settings of the ACA filter (design.md section 5).
+    """Settings of the ACA filter (docs/shield.md, "One control cycle" and "Options").
 
+    Bundled: ``configs/shields/<name>.yaml``; ``ShieldConfig.load(None)`` loads ``default``.
     ``R`` is the diagonal of the weight matrix in physical units (1/(m/s)^2, 1/rad^2, 1/rad^2); ``None``
     means diag(1/vz_max^2, 1/tilt_max^2, 1/tilt_max^2), so each input's full range weighs the same.
     """
 
-    tau: float = param(1.25, unit="s", low=0.0, high=10.0, low_open=True,
-                       doc="time horizon of the prediction")
-    step: float = param(0.02, unit="s", low=0.0, high=0.02, low_open=True,
-                        doc="RK4 step of the extrapolation (the path is a segment between steps)")
+    config_kind: ClassVar[str | None] = "shields"
+    default_config: ClassVar[str | None] = "default"
+
+    tau: float = param(1.25, unit="s", low=0.0, high=10.0, low_open=True, doc="time horizon of the prediction")
+    step: float = param(
+        0.02,
+        unit="s",
+        low=0.0,
+        high=0.02,
+        low_open=True,
+        doc="RK4 step of the extrapolation (the path is a segment between steps)",
+    )
     margin: float = param(0.05, unit="m", low=0.0, high=1.0, doc="safety margin (see margin_mode)")
-    margin_mode: str = param("inflate", doc="'inflate' (facets grown by r + margin: no predicted path may "
-                                            "enter the margin) or 'offset' (the paper's: grown by r, c += margin)")
-    constraint_time: str = param("deepest", doc="'tau' (the paper's: constrain p(tau)) or 'deepest' "
-                                                "(the deepest point of the path behind the hit facet)")
-    max_constraints: int = param(12, unit="-", low=1, high=12, doc="iterations = constraints per cycle "
-                                                                   "(the paper's d = 3)")
-    normal: str = param("surface", doc="'surface' (from the nearest point of the true surface: the "
-                                        "Minkowski sum's normal) or 'facet' (the paper's: the inflated facet's)")
-    fallback: str = param("brake", doc="'brake' (best of braking candidates, see docs/shield.md) or 'last' "
-                                       "(the paper's: apply the last iterate anyway)")
-    fd_step: float = param(1e-3, unit="-", low=1e-7, high=0.1,
-                           doc="central-difference step for G, as a fraction of each command's limit")
-    R: tuple[float, ...] | None = param(None, low=0.0, low_open=True, length=3,
-                                        doc="diagonal of the weight matrix R (physical units)")
+    margin_mode: str = param(
+        "inflate",
+        choices=MARGIN_MODES,
+        doc="'inflate' (facets grown by r + margin: no predicted path may "
+        "enter the margin) or 'offset' (the paper's: grown by r, c += margin)",
+    )
+    constraint_time: str = param(
+        "deepest",
+        choices=CONSTRAINT_TIMES,
+        doc="'tau' (the paper's: constrain p(tau)) or 'deepest' (the deepest point of the path behind the hit facet)",
+    )
+    max_constraints: int = param(
+        12, unit="-", low=1, high=12, doc="iterations = constraints per cycle (the paper's d = 3)"
+    )
+    normal: str = param(
+        "surface",
+        choices=NORMALS,
+        doc="'surface' (from the nearest point of the true surface: the "
+        "Minkowski sum's normal) or 'facet' (the paper's: the inflated facet's)",
+    )
+    fallback: str = param(
+        "brake",
+        choices=FALLBACKS,
+        doc="'brake' (best of braking candidates, see docs/shield.md) or 'last' "
+        "(the paper's: apply the last iterate anyway)",
+    )
+    fd_step: float = param(
+        1e-3, unit="-", low=1e-7, high=0.1, doc="central-difference step for G, as a fraction of each command's limit"
+    )
+    R: tuple[float, ...] | None = param(
+        None, low=0.0, low_open=True, length=3, doc="diagonal of the weight matrix R (physical units)"
+    )
     intervention_penalty: float = param(0.0, unit="-", low=0.0, doc="lambda: reward -= lambda du^T R du")
     return_paths: bool = param(False, doc="put the predicted path (N, 3) into info['shield']")
 
     def _validate(self) -> None:
-        if self.constraint_time not in CONSTRAINT_TIMES:
-            raise ValueError(f"ShieldConfig.constraint_time = {self.constraint_time!r} must be one of "
-                             f"{', '.join(CONSTRAINT_TIMES)}")
-        if self.margin_mode not in MARGIN_MODES:
-            raise ValueError(f"ShieldConfig.margin_mode = {self.margin_mode!r} must be one of "
-                             f"{', '.join(MARGIN_MODES)}")
-        if self.normal not in NORMALS:
-            raise ValueError(f"ShieldConfig.normal = {self.normal!r} must be one of {', '.join(NORMALS)}")
-        if self.fallback not in FALLBACKS:
-            raise ValueError(f"ShieldConfig.fallback = {self.fallback!r} must be one of {', '.join(FALLBACKS)}")
         if self.step > self.tau:
             raise ValueError(f"ShieldConfig.step = {self.step:g} s must not exceed tau = {self.tau:g} s")
 
 
-def load_model_config(model: "ModelConfig | Mapping[str, Any] | str | Path") -> ModelConfig:
-    """A :class:`ModelConfig` from itself, a mapping, a bundled name (``configs/models/<name>.yaml``) or a path."""
-    if isinstance(model, ModelConfig):
-        return model
-    if isinstance(model, Mapping):
-        return ModelConfig.from_dict(model, where="model")
-    if isinstance(model, (str, Path)):
-        return ModelConfig.from_yaml(config_file("models", model))
-    raise TypeError(f"model must be a ModelConfig, a mapping, a bundled model name or a YAML path, got {model!r}")
+def load_model_config(model: ModelConfig | Mapping[str, Any] | str | Path) -> ModelConfig:
+    """``ModelConfig.load(model)``: from itself, a mapping, a bundled name (``configs/models/``) or a path."""
+    return ModelConfig.load(model)
 
 
-def load_shield_config(config: "ShieldConfig | Mapping[str, Any] | str | Path | None") -> ShieldConfig:
-    """A :class:`ShieldConfig` from itself, a mapping, a bundled name (``configs/shields/``), a path, or the default."""
-    if config is None:
-        config = "default"
-    if isinstance(config, ShieldConfig):
-        return config
-    if isinstance(config, Mapping):
-        return ShieldConfig.from_dict(config, where="shield config")
-    if isinstance(config, (str, Path)):
-        return ShieldConfig.from_yaml(config_file("shields", config))
-    raise TypeError(f"config must be a ShieldConfig, a mapping, a bundled shield name or a YAML path, got {config!r}")
+def load_shield_config(config: ShieldConfig | Mapping[str, Any] | str | Path | None) -> ShieldConfig:
+    """``ShieldConfig.load(config)``: from itself, a mapping, a bundled name (``configs/shields/``), a path,
+    or None for ``default``."""
+    return ShieldConfig.load(config)

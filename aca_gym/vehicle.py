@@ -5,7 +5,7 @@ Loaded from ``configs/vehicles/<name>.yaml`` (keys equal the fields of :class:`V
     VehicleConfig.load("ardrone2")          # bundled name
     VehicleConfig.load("my_quad.yaml")      # or a path
 
-The onboard controller (run at ``physics_hz``, design.md section 3) is
+The onboard controller (run at ``physics_hz``; docs/env.md, "The vehicle") is
 
     a_z      = g + vz_gain * (u1 - v_z) + k_drag * v_z     collective: T = mass * a_z / cos(tilt)
     alpha_xy = attitude_gain * (u - r_xy) - rate_damping * w_xy      (u = commanded roll, pitch)
@@ -20,44 +20,67 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, ClassVar
 
-from aca_gym.config import Config, config_file, param
+from aca_gym.config import Config, param
 from aca_gym.constants import CONTROL_HZ, GRAVITY
 
 __all__ = ["VehicleConfig", "GRAVITY", "CONTROL_HZ"]
 
 
-
 @dataclass(frozen=True)
 class VehicleConfig(Config):
-    """A quadrotor in X configuration with a bounding sphere, flown by a velocity/attitude controller."""
+    """A quadrotor in X configuration with a bounding sphere, flown by a velocity/attitude controller.
+
+    Bundled: ``configs/vehicles/<name>.yaml``; ``VehicleConfig.load(None)`` loads ``ardrone2``.
+    """
+
+    config_kind: ClassVar[str | None] = "vehicles"
+    default_config: ClassVar[str | None] = "ardrone2"
 
     name: str = param("ardrone2", doc="vehicle name; the shield loads configs/models/<name>.yaml")
     mass: float = param(0.42, unit="kg", low=0.0, low_open=True, high=100.0, doc="total mass")
-    inertia: tuple[float, ...] = param((0.0045, 0.0045, 0.0080), unit="kg m^2", low=0.0, low_open=True,
-                                       length=3, doc="principal moments of inertia (Ixx, Iyy, Izz)")
-    radius: float = param(0.3, unit="m", low=0.0, low_open=True, high=5.0,
-                          doc="bounding sphere radius r (the collision shape)")
-    arm_length: float = param(0.18, unit="m", low=0.0, low_open=True, high=5.0,
-                              doc="distance from the centre to each rotor (X layout, rotors at 45 deg)")
+    inertia: tuple[float, ...] = param(
+        (0.0045, 0.0045, 0.0080),
+        unit="kg m^2",
+        low=0.0,
+        low_open=True,
+        length=3,
+        doc="principal moments of inertia (Ixx, Iyy, Izz)",
+    )
+    radius: float = param(
+        0.3, unit="m", low=0.0, low_open=True, high=5.0, doc="bounding sphere radius r (the collision shape)"
+    )
+    arm_length: float = param(
+        0.18,
+        unit="m",
+        low=0.0,
+        low_open=True,
+        high=5.0,
+        doc="distance from the centre to each rotor (X layout, rotors at 45 deg)",
+    )
     max_rotor_thrust: float = param(2.2, unit="N", low=0.0, low_open=True, doc="upper thrust limit per rotor")
     min_rotor_thrust: float = param(0.0, unit="N", low=0.0, doc="lower thrust limit per rotor")
-    yaw_torque_coefficient: float = param(0.016, unit="m", low=0.0, low_open=True, high=1.0,
-                                          doc="rotor drag torque per unit thrust (N m / N)")
-    drag_coefficient: float = param(0.8, unit="1/s", low=0.0, high=100.0,
-                                    doc="linear aerodynamic drag k_drag: force = -k_drag * mass * v")
-    vz_max: float = param(1.0, unit="m/s", low=0.0, low_open=True, high=20.0,
-                          doc="command limit of the desired vertical velocity u1")
-    tilt_max: float = param(0.4, unit="rad", low=0.0, low_open=True, high=1.2,
-                            doc="command limit of the desired roll u2 and pitch u3")
+    yaw_torque_coefficient: float = param(
+        0.016, unit="m", low=0.0, low_open=True, high=1.0, doc="rotor drag torque per unit thrust (N m / N)"
+    )
+    drag_coefficient: float = param(
+        0.8, unit="1/s", low=0.0, high=100.0, doc="linear aerodynamic drag k_drag: force = -k_drag * mass * v"
+    )
+    vz_max: float = param(
+        1.0, unit="m/s", low=0.0, low_open=True, high=20.0, doc="command limit of the desired vertical velocity u1"
+    )
+    tilt_max: float = param(
+        0.4, unit="rad", low=0.0, low_open=True, high=1.2, doc="command limit of the desired roll u2 and pitch u3"
+    )
     vz_gain: float = param(3.0, unit="1/s", low=0.0, low_open=True, doc="vertical velocity loop gain k_p1")
-    attitude_gain: float = param(100.0, unit="1/s^2", low=0.0, low_open=True,
-                                 doc="roll/pitch stiffness k_p2")
+    attitude_gain: float = param(100.0, unit="1/s^2", low=0.0, low_open=True, doc="roll/pitch stiffness k_p2")
     rate_damping: float = param(16.0, unit="1/s", low=0.0, low_open=True, doc="roll/pitch rate damping k_d")
     yaw_gain: float = param(4.0, unit="1/s^2", low=0.0, doc="yaw stiffness (holds yaw at 0)")
     yaw_rate_damping: float = param(4.0, unit="1/s", low=0.0, low_open=True, doc="yaw rate damping k_p3")
-    physics_hz: int = param(250, unit="Hz", low=50, high=5000,
-                            doc="physics and onboard-controller rate; an integer multiple of 50 Hz")
+    physics_hz: int = param(
+        250, unit="Hz", low=50, high=5000, doc="physics and onboard-controller rate; an integer multiple of 50 Hz"
+    )
 
     def _validate(self) -> None:
         if self.physics_hz % CONTROL_HZ != 0:
@@ -94,6 +117,7 @@ class VehicleConfig(Config):
         return self.mass * GRAVITY
 
     @classmethod
-    def load(cls, name: "str | Path") -> "VehicleConfig":
-        """Load a bundled vehicle (``ardrone2``, ``crazyflie``) or a YAML file."""
-        return cls.from_yaml(config_file("vehicles", name))
+    def load(cls, source: VehicleConfig | str | Path | Any = None) -> VehicleConfig:
+        """A bundled vehicle (``ardrone2``, ``crazyflie``), a YAML file, a mapping or an instance
+        (:meth:`Config.load`)."""
+        return super().load(source)
