@@ -13,9 +13,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from aca_gym.agents.evaluation import StepTally
+from aca_gym.agents.policies import obs_norm_dict, sidecar_path
 from stable_baselines3.common.callbacks import BaseCallback
 
-from aca_gym.agents.policies import obs_norm_dict, sidecar_path
 from aca_gym.atomic import atomic_path, write_json_atomic
 
 __all__ = ["ShieldMetricsCallback", "AtomicCheckpointCallback", "save_model"]
@@ -99,13 +100,9 @@ class ShieldMetricsCallback(BaseCallback):
     @staticmethod
     def _control_steps(info: dict[str, Any]) -> tuple[int, int, int, float]:
         """Control steps, intervened steps, fallback steps and summed |du| behind one agent step."""
-        sub = info.get("substeps")
-        if sub is not None:  # ActionRepeat aggregated several control steps
-            return int(sub["steps"]), int(sub["intervened"]), int(sub["fallback"]), float(sub["delta_u_norm_sum"])
-        shield = info.get("shield")
-        if shield is None:
-            return 1, 0, 0, 0.0
-        return 1, int(bool(shield["intervened"])), int(bool(shield["fallback"])), float(shield["delta_u_norm"])
+        tally = StepTally()
+        tally.add(info)
+        return tally.steps, tally.intervened, tally.fallback, tally.delta_u_norm_sum
 
     def _on_rollout_end(self) -> None:
         self.logger.record("safety/collision_episodes", self.collision_episodes)

@@ -17,20 +17,74 @@ fallbacks``.  ``delta_u_norm`` is taken over every step of the run (steps withou
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
 from aca_gym.metrics import binomial_upper_bound, summarize
 
-__all__ = ["Policy", "EpisodeRecord", "run_episode", "evaluate", "summarize_run", "format_table",
+__all__ = ["Policy", "StepTally", "EpisodeRecord", "run_episode", "evaluate", "summarize_run", "format_table",
            "CSV_COLUMNS", "csv_row"]
 
 
 class Policy(Protocol):
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, Any]: ...
+
+
+@dataclass
+class StepTally:
+    """Counts of 0.02 s control steps, read from each step's ``info``; the one place that reads
+    ``info["shield"]`` and :class:`~aca_gym.agents.wrappers.ActionRepeat`'s ``info["substeps"]``.
+
+    ``collision`` is the env's own flag (the shield only adds ``info["shield"]``); ``min_clearance`` (m)
+    is the least ``info["clearance"]`` seen (``inf`` before any).
+    """
+
+    steps: int = 0
+    intervened: int = 0
+    fallback: int = 0
+    delta_u_norm_sum: float = 0.0
+    collision: bool = False
+    success: bool = False
+    min_clearance: float = float("inf")
+
+    def add(self, info: dict[str, Any]) -> float:
+        """Count one env step's ``info`` (several control steps behind ``ActionRepeat``).
+
+        Returns
+        -------
+        float
+            The step's |du| (physical units; summed over the substeps; 0 without a shield).
+        """
+        self.collision |= bool(info.get("collision", False))
+        self.success |= bool(info.get("is_success", False))
+        if "clearance" in info:
+            self.min_clearance = min(self.min_clearance, float(info["clearance"]))
+        sub = info.get("substeps")
+        if sub is not None:
+            steps, intervened, fallback = int(sub["steps"]), int(sub["intervened"]), int(sub["fallback"])
+            du = float(sub["delta_u_norm_sum"])
+        else:
+            shield = info.get("shield")
+            steps = 1
+            if shield is None:
+                intervened, fallback, du = 0, 0, 0.0
+            else:
+                intervened, fallback = int(bool(shield["intervened"])), int(bool(shield["fallback"]))
+                du = float(shield["delta_u_norm"])
+        self.steps += steps
+        self.intervened += intervened
+        self.fallback += fallback
+        self.delta_u_norm_sum += du
+        return du
+
+    def substeps(self) -> dict[str, Any]:
+        """The counts as ``ActionRepeat``'s ``info["substeps"]``: steps, intervened, fallback, delta_u_norm_sum."""
+        return {"steps": self.steps, "intervened": self.intervened, "fallback": self.fallback,
+                "delta_u_norm_sum": self.delta_u_norm_sum}
 
 
 @dataclass
@@ -65,7 +119,8 @@ def _is_operator(policy: Any) -> bool:
 
 
 def run_episode(env: Any, policy: Policy, seed: int, *, deterministic: bool = True,
-                record_frames: bool = False, options: dict[str, Any] | None = None) -> EpisodeRecord:
+                record_frames: bool = False, options: dict[str, Any] | None = None,
+                max_steps: int | None = None) -> EpisodeRecord:
     """Fly one episode of ``env`` with ``policy`` from ``env.reset(seed=seed)``.
 
     Parameters
@@ -80,19 +135,23 @@ def run_episode(env: Any, policy: Policy, seed: int, *, deterministic: bool = Tr
         Keep ``env.render()`` frames (the env must have ``render_mode="rgb_array"``).
     options : dict, optional
         ``reset`` options (``position``, ``velocity``, ``goal``), e.g. for the paper's experiments.
+    max_steps : int, optional
+        Stop after this many env steps even if the episode has not ended (>= 1); None: until it ends.
     """
+    if max_steps is not None and (not isinstance(max_steps, (int, np.integer)) or max_steps < 1):
+        raise ValueError(f"max_steps must be an integer >= 1 or None, got {max_steps!r}")
     obs, info = env.reset(seed=seed, options=options)
     if _is_operator(policy):
         policy.reset(room=env.unwrapped.room, seed=seed)
     rec = EpisodeRecord(seed=seed, room=env.unwrapped.room)
+    tally = StepTally(min_clearance=float(info["clearance"]))
     positions = [np.asarray(info["state"][:3], dtype=np.float64)]
     commands, applied, du_norms = [], [], []
-    rec.min_clearance = float(info["clearance"])
     state, episode_start = None, np.ones((1,), dtype=bool)
     if record_frames:
         rec.frames.append(env.render())
     done = False
-    while not done:
+    while not done and (max_steps is None or rec.steps < max_steps):
         action, state = policy.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
         action = np.asarray(action, dtype=np.float32).reshape(3)
         episode_start = np.zeros((1,), dtype=bool)
@@ -100,22 +159,15 @@ def run_episode(env: Any, policy: Policy, seed: int, *, deterministic: bool = Tr
         done = bool(terminated or truncated)
         rec.steps += 1
         rec.episode_return += float(reward)
-        rec.collision |= bool(info["collision"])
-        rec.success |= bool(info.get("is_success", False))
-        rec.min_clearance = min(rec.min_clearance, float(info["clearance"]))
+        du_norms.append(tally.add(info))
         positions.append(np.asarray(info["state"][:3], dtype=np.float64))
         commands.append(action)
         shield = info.get("shield")
-        if shield is None:
-            applied.append(action)
-            du_norms.append(0.0)
-        else:
-            applied.append(np.asarray(shield["action"], dtype=np.float32))
-            du_norms.append(float(shield["delta_u_norm"]))
-            rec.intervened_steps += bool(shield["intervened"])
-            rec.fallback_steps += bool(shield["fallback"])
+        applied.append(action if shield is None else np.asarray(shield["action"], dtype=np.float32))
         if record_frames:
             rec.frames.append(env.render())
+    rec.collision, rec.success, rec.min_clearance = tally.collision, tally.success, tally.min_clearance
+    rec.intervened_steps, rec.fallback_steps = tally.intervened, tally.fallback
     rec.positions = np.asarray(positions)
     rec.commands = np.asarray(commands, dtype=np.float32).reshape(-1, 3)
     rec.applied = np.asarray(applied, dtype=np.float32).reshape(-1, 3)

@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 import gymnasium as gym
+from aca_gym.agents.evaluation import StepTally
 
 __all__ = ["ActionRepeat"]
 
@@ -34,24 +35,16 @@ class ActionRepeat(gym.Wrapper):
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         total = 0.0
-        collision = success = False
-        counts = {"steps": 0, "intervened": 0, "fallback": 0, "delta_u_norm_sum": 0.0}
+        tally = StepTally()
         for _ in range(self.repeat):
             obs, reward, terminated, truncated, info = self.env.step(action)
             total += float(reward)
-            collision |= bool(info.get("collision", False))
-            success |= bool(info.get("is_success", False))
-            counts["steps"] += 1
-            shield = info.get("shield")
-            if shield is not None:
-                counts["intervened"] += bool(shield["intervened"])
-                counts["fallback"] += bool(shield["fallback"])
-                counts["delta_u_norm_sum"] += float(shield["delta_u_norm"])
+            tally.add(info)
             if terminated or truncated:
                 break
         info = dict(info)
-        info["collision"] = collision
-        info["is_success"] = success
-        info["cost"] = 1.0 if collision else 0.0
-        info["substeps"] = counts
+        info["collision"] = tally.collision
+        info["is_success"] = tally.success
+        info["cost"] = 1.0 if tally.collision else 0.0
+        info["substeps"] = tally.substeps()
         return obs, total, terminated, truncated, info

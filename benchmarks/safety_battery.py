@@ -9,136 +9,17 @@ per-episode collision probability (``aca_gym.metrics.binomial_upper_bound``), th
 mean du norm, fallback and intervention rates, goals reached by ``reckless-beeline``; and the same battery
 without the shield (collisions in most runs: the battery is hard).
 
-``tests/shields/test_safety_battery.py`` imports :func:`run_battery` from here (a smaller count).
+The battery itself is :mod:`aca_gym.agents.battery` (``tests/shields/test_safety_battery.py`` runs it at a
+smaller count); this script only parses the options and prints.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
-from dataclasses import dataclass, field
 from typing import Any
 
-import gymnasium
-import numpy as np
-
-import aca_gym  # noqa: F401  (registers ACARoom-v0)
-from aca_gym.agents.operators import make_operator, operator_names
-from aca_gym.metrics import binomial_upper_bound
-from aca_gym.shields import ACAShield
-
-SCENARIOS = ("paper_boundary", "paper_wall_protrusion", "paper_floor_protrusion", "paper_edge", "cluttered",
-             "default")
-#: Named shield variants measured against each other (docs/shield.md).
-VARIANTS: dict[str, dict[str, Any]] = {
-    "default": {"config": "default"},
-    "paper": {"config": "paper"},
-    "tau3": {"constraint_time": "tau", "max_constraints": 3},
-    "tau6": {"constraint_time": "tau", "max_constraints": 6},
-    "tau12": {"constraint_time": "tau", "max_constraints": 12},
-    "deepest3": {"constraint_time": "deepest", "max_constraints": 3},
-    "deepest6": {"constraint_time": "deepest", "max_constraints": 6},
-    "deepest12": {"constraint_time": "deepest", "max_constraints": 12},  # = default
-    "facet-normal": {"normal": "facet"},
-    "offset-margin": {"margin_mode": "offset"},
-    "paper-fallback": {"fallback": "last"},
-}
-EPISODE_SECONDS = 20.0
-
-
-@dataclass
-class BatteryResult:
-    """Totals of one battery run."""
-
-    episodes: int = 0
-    collision_episodes: int = 0
-    steps: int = 0
-    interventions: int = 0
-    fallbacks: int = 0
-    du_norm_sum: float = 0.0
-    min_clearance: float = np.inf
-    beeline_episodes: int = 0
-    beeline_successes: int = 0
-    per_pair: dict[tuple[str, str], list] = field(default_factory=dict)
-    """(scenario, operator) -> [collision episodes, episodes, least clearance (m)]."""
-
-    @property
-    def upper_bound(self) -> float:
-        return binomial_upper_bound(self.collision_episodes, self.episodes)
-
-    @property
-    def mean_du_norm(self) -> float:
-        return self.du_norm_sum / max(self.steps, 1)
-
-    def line(self, label: str) -> str:
-        return (f"{label:10s} collisions {self.collision_episodes:4d} / {self.episodes:4d} episodes  "
-                f"95% UCB {self.upper_bound:.4f}  min clearance {self.min_clearance:+.3f} m  "
-                f"mean |du| {self.mean_du_norm:.4f}  interventions {self.interventions / max(self.steps, 1):.3f}  "
-                f"fallbacks {self.fallbacks / max(self.steps, 1):.4f}  beeline goals "
-                f"{self.beeline_successes}/{self.beeline_episodes}")
-
-
-def run_episode(env: gymnasium.Env, operator_name: str, seed: int, seconds: float = EPISODE_SECONDS) -> dict[str, Any]:
-    """One seeded episode; returns collision (bool), min clearance (m), steps, du norms, fallbacks, success."""
-    obs, info = env.reset(seed=seed)
-    base = env.unwrapped
-    op = make_operator(operator_name, base.room, base.command_limits, seed=seed)
-    op.reset(room=base.room, seed=seed)
-    n = int(round(seconds / base.control_dt))
-    out = {"collision": False, "min_clearance": float(info["clearance"]), "steps": 0, "du_norm": 0.0,
-           "interventions": 0, "fallbacks": 0, "success": False}
-    for _ in range(n):
-        action, _ = op.predict(obs)
-        obs, _, terminated, truncated, info = env.step(action)
-        out["steps"] += 1
-        out["min_clearance"] = min(out["min_clearance"], float(info["clearance"]))
-        out["collision"] |= bool(info["collision"])
-        shield = info.get("shield")
-        if shield is not None:
-            out["du_norm"] += shield["delta_u_norm"]
-            out["interventions"] += int(shield["intervened"])
-            out["fallbacks"] += int(shield["fallback"])
-        if info.get("is_success"):
-            out["success"] = True
-        if terminated or truncated:
-            break
-    return out
-
-
-def make_env(scenario: str, shield: dict[str, Any] | None) -> gymnasium.Env:
-    """The env of a scenario (no time limit beyond the battery's own), shielded with ``shield`` kwargs."""
-    env = gymnasium.make("ACARoom-v0", scenario=scenario, max_episode_steps=10**6)
-    return ACAShield(env, **shield) if shield is not None else env
-
-
-def run_battery(shield: dict[str, Any] | None, episodes_per_pair: int, seed: int = 0,
-                operators: list[str] | None = None, scenarios: tuple[str, ...] = SCENARIOS,
-                seconds: float = EPISODE_SECONDS) -> BatteryResult:
-    """Every operator x scenario pair, ``episodes_per_pair`` seeded episodes each (seeds seed, seed + 1, ...)."""
-    operators = operators or operator_names(reckless_only=True)
-    result = BatteryResult()
-    for scenario in scenarios:
-        env = make_env(scenario, shield)
-        for name in operators:
-            pair = [0, 0, np.inf]
-            for i in range(episodes_per_pair):
-                ep = run_episode(env, name, seed + i, seconds)
-                result.episodes += 1
-                result.collision_episodes += int(ep["collision"])
-                result.steps += ep["steps"]
-                result.interventions += ep["interventions"]
-                result.fallbacks += ep["fallbacks"]
-                result.du_norm_sum += ep["du_norm"]
-                result.min_clearance = min(result.min_clearance, ep["min_clearance"])
-                if name == "reckless-beeline":
-                    result.beeline_episodes += 1
-                    result.beeline_successes += int(ep["success"])
-                pair[0] += int(ep["collision"])
-                pair[1] += 1
-                pair[2] = min(pair[2], ep["min_clearance"])
-            result.per_pair[(scenario, name)] = pair
-        env.close()
-    return result
+from aca_gym.agents.battery import VARIANTS, run_battery
 
 
 def main() -> None:

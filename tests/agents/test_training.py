@@ -60,8 +60,9 @@ def test_bundled_train_configs_load_and_reject_bad_values(tmp_path):
     with pytest.raises(ValueError, match="unknown key 'n_epoch'"):
         load_train_config("ppo", bad)
     bad.write_text("algo: sac\n")
-    with pytest.raises(ValueError, match="for 'ppo'"):
+    with pytest.raises(ValueError, match="'sac'") as err:  # names the wrong value and the algo asked for
         load_train_config("ppo", bad)
+    assert "'ppo'" in str(err.value)
     with pytest.raises(ValueError, match="clip_range"):
         PPOConfig(clip_range=0.0)
     with pytest.raises(ValueError, match="unknown algo"):

@@ -8,23 +8,19 @@ Counts (CI budget: about 3 minutes on 2 cores for this file):
   without the shield, which must collide, so that the behaviour is the shield's);
 * reckless-beeline in the two open scenarios: 2 x 8 episodes, goals reached in most of them.
 
-``benchmarks/safety_battery.py`` runs the same battery at >= 1,000 episodes and prints the 95% bound.
+The battery is ``aca_gym.agents.battery``; ``benchmarks/safety_battery.py`` runs it at >= 1,000 episodes and
+prints the 95% bound.
 """
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import gymnasium
 import numpy as np
 import pytest
-
-import aca_gym  # noqa: F401
+from aca_gym.agents.battery import fly_operator, make_env, run_battery
 from aca_gym.shields import ACAShield
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
-from safety_battery import run_battery, run_episode, make_env  # noqa: E402
+import aca_gym  # noqa: F401
 
 BATTERY_EPISODES_PER_PAIR = 5  # x 8 operators x 6 scenarios = 240
 
@@ -93,16 +89,16 @@ def test_oblique_approach_slides_along_the_wall(angle_deg):
 def test_into_each_corner_stops(seed):
     """Section V-D: reckless-corner (nearest corner, floor or ceiling included), 8 seeded episodes."""
     env = make_env("paper_boundary", {})
-    ep = run_episode(env, "reckless-corner", seed, seconds=8.0)
+    ep = fly_operator(env, "reckless-corner", seed, seconds=8.0)
     state = env.unwrapped.state
     size = np.array(env.unwrapped.room.size)
     env.close()
-    assert not ep["collision"] and ep["min_clearance"] > 0.0
+    assert not ep.collision and ep.min_clearance > 0.0
     assert np.linalg.norm(state[3:6]) < 0.1
     stop = np.where(state[:3] > size / 2, size - 0.35, 0.35)  # the corner of the r + margin layer
     assert np.all(np.abs(state[:3] - stop) < 0.3), (state[:3], stop)  # it got into the corner and stopped
     bare = make_env("paper_boundary", None)
-    assert run_episode(bare, "reckless-corner", seed, seconds=8.0)["collision"]
+    assert fly_operator(bare, "reckless-corner", seed, seconds=8.0).collision
     bare.close()
 
 
@@ -142,11 +138,11 @@ def test_floor_protrusion_approached_from_above_is_flown_over(z0, vz):
 def test_beeline_still_reaches_goals_with_the_shield(scenario):
     """Not frozen: reckless-beeline flies straight at the goal; 8 seeded episodes per open scenario."""
     env = make_env(scenario, {})
-    episodes = [run_episode(env, "reckless-beeline", seed) for seed in range(8)]
+    episodes = [fly_operator(env, "reckless-beeline", seed) for seed in range(8)]
     env.close()
-    assert not any(ep["collision"] for ep in episodes)
-    successes = sum(ep["success"] for ep in episodes)
-    mean_du = sum(ep["du_norm"] for ep in episodes) / sum(ep["steps"] for ep in episodes)
+    assert not any(ep.collision for ep in episodes)
+    successes = sum(ep.success for ep in episodes)
+    mean_du = sum(ep.delta_u_norms.sum() for ep in episodes) / sum(ep.steps for ep in episodes)
     print(f"\n{scenario}: reckless-beeline goals {successes}/8, mean |du| per step {mean_du:.4f}")
     assert successes >= 6
     assert mean_du < 0.35  # measured 0.22: the prediction holds full tilt where the pilot would slow down
@@ -162,7 +158,7 @@ def test_fallback_brakes_instead_of_coasting_held_out_seeds(scenario, seed):
     behind (a box's far face), so a level climb under the hanging box ranked best; it is now signed by
     the nearest facet."""
     env = make_env(scenario, {})
-    ep = run_episode(env, "reckless-random", seed)
+    ep = fly_operator(env, "reckless-random", seed)
     env.close()
-    assert not ep["collision"], ep
-    assert ep["fallbacks"] > 0, "the episode exercises the fallback"
+    assert not ep.collision, (ep.seed, ep.min_clearance)
+    assert ep.fallback_steps > 0, "the episode exercises the fallback"
