@@ -39,6 +39,14 @@ Operators
 ``reckless-beeline``
     Straight at the goal at full tilt, through whatever is in between (velocity-tracking toward the goal;
     it slows within 1 m of it so it can stop there).
+``reckless-climb-diagonal`` / ``reckless-descent-diagonal``
+    Full climb / full descent with full diagonal stick (roll and pitch both at +-1: the vehicle tilts by
+    ``sqrt(2) tilt_max``, 0.57 rad for the AR.Drone), the diagonal reversed every period; the period
+    (0.5-2.5 s), the first diagonal (one of four) and the phase of the first reversal (a fraction of the
+    period) are drawn per episode from the seed.
+``reckless-bob-diagonal``
+    Full diagonal stick as above, rotated by 90 deg every diagonal period, while the vertical command
+    flips between full climb and full descent with its own period (0.5-2.5 s); all drawn from the seed.
 ``random``
     A fresh uniform action in [-1, 1]^3 every step (seeded).
 ``hover``
@@ -47,7 +55,8 @@ Operators
 
 from __future__ import annotations
 
-from typing import Any, ClassVar, Mapping
+from collections.abc import Mapping
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -114,8 +123,9 @@ class Operator:
         self.room = RoomConfig.coerce(room)
         limits = check_finite_vector("command_limits", command_limits, 3)
         if np.any(limits <= 0):
-            raise ValueError(f"command_limits must be positive (vz_max m/s, tilt_max rad, tilt_max rad), "
-                             f"got {limits.tolist()}")
+            raise ValueError(
+                f"command_limits must be positive (vz_max m/s, tilt_max rad, tilt_max rad), got {limits.tolist()}"
+            )
         self.command_limits = limits
         self.rng = np.random.default_rng(seed)
         self._plan: dict[str, Any] | None = None
@@ -166,12 +176,15 @@ class Operator:
         batched = obs.ndim == 2
         if batched:
             if obs.shape[0] != 1:
-                raise ValueError(f"{self.name}: a scripted operator drives one env; got a batch of "
-                                 f"{obs.shape[0]} observations")
+                raise ValueError(
+                    f"{self.name}: a scripted operator drives one env; got a batch of {obs.shape[0]} observations"
+                )
             obs = obs[0]
         if obs.ndim != 1 or obs.shape[0] < OBS_STATE_DIM:
-            raise ValueError(f"{self.name}: observation must be a flat vector of at least {OBS_STATE_DIM} "
-                             f"entries (p, v, r, w, goal - p, rays), got shape {np.shape(observation)}")
+            raise ValueError(
+                f"{self.name}: observation must be a flat vector of at least {OBS_STATE_DIM} "
+                f"entries (p, v, r, w, goal - p, rays), got shape {np.shape(observation)}"
+            )
         if not np.all(np.isfinite(obs[:OBS_STATE_DIM])):
             raise ValueError(f"{self.name}: observation has NaN or inf entries: {obs[:OBS_STATE_DIM]}")
         if episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0]):
@@ -326,7 +339,7 @@ class RecklessObstacle(Operator):
             normal, _ = self._nearest_wall(p)
             return {"direction": normal[:2], "z": float(p[2])}
         centers, halves, yaws = self.room.obstacle_arrays
-        nearest = [_closest_point_on_box(p, c, h, y) for c, h, y in zip(centers, halves, yaws)]
+        nearest = [_closest_point_on_box(p, c, h, y) for c, h, y in zip(centers, halves, yaws, strict=True)]
         k = int(np.argmin([np.linalg.norm(q - p) for q in nearest]))
         aim = self.AIMS[int(self.rng.integers(len(self.AIMS)))]
         if aim == "surface":
@@ -372,11 +385,68 @@ class RecklessBeeline(Operator):
     def _act(self, obs, plan):
         to_goal = obs[12:15]
         dist = float(np.linalg.norm(to_goal))
-        v_des = np.zeros(3) if dist < 1e-9 else (
-            to_goal / dist * self.CRUISE_SPEED * min(1.0, dist / self.SLOW_RADIUS))
+        v_des = np.zeros(3) if dist < 1e-9 else (to_goal / dist * self.CRUISE_SPEED * min(1.0, dist / self.SLOW_RADIUS))
         err = v_des[:2] - obs[3:5]
         tilt = np.clip(self.VELOCITY_GAIN * np.array([-err[1], err[0]]), -1.0, 1.0)
         return _as_action(_vz_toward(to_goal[2], self.vz_max), tilt)
+
+
+class RecklessDiagonal(Operator):
+    """Full vertical stick and full diagonal stick together, switched at seeded periods.
+
+    The diagonal ``(roll, pitch)`` is one of ``(+-1, +-1)``; every ``period`` it is reversed (``rotate =
+    False``) or rotated by 90 deg (``rotate = True``).  The vertical command is ``vertical`` (+1 climb, -1
+    descent), or, with ``vertical = 0``, starts at a seeded sign and flips every ``vertical_period``.
+    """
+
+    name = "reckless-climb-diagonal"
+    summary = "full climb with full diagonal stick (0.57 rad tilt), diagonal reversed at a seeded period"
+    #: +1 full climb, -1 full descent, 0 alternating between them.
+    vertical: ClassVar[float] = 1.0
+    #: Rotate the diagonal by 90 deg at each switch instead of reversing it.
+    rotate: ClassVar[bool] = False
+    #: Range of the switching periods (s).
+    PERIOD_RANGE = (0.5, 2.5)
+
+    def _draw_period_steps(self) -> int:
+        return max(1, int(round(float(self.rng.uniform(*self.PERIOD_RANGE)) / CONTROL_DT)))
+
+    def _make_plan(self, obs):
+        signs = self.rng.choice([-1.0, 1.0], size=2)
+        period = self._draw_period_steps()
+        # The first switch comes after a seeded fraction of the period: the phase varies the start.
+        first = max(1, int(round(float(self.rng.uniform(0.0, 1.0)) * period)))
+        plan = {"diagonal": signs.astype(np.float64), "period": period, "next_switch": first, "step": 0}
+        if self.vertical == 0.0:
+            plan["vz"] = float(self.rng.choice([-1.0, 1.0]))
+            plan["vertical_period"] = self._draw_period_steps()
+        else:
+            plan["vz"] = float(self.vertical)
+        return plan
+
+    def _act(self, obs, plan):
+        step = plan["step"]
+        if step == plan["next_switch"]:
+            d = plan["diagonal"]
+            plan["diagonal"] = np.array([-d[1], d[0]]) if self.rotate else -d
+            plan["next_switch"] = step + plan["period"]
+        if "vertical_period" in plan and step > 0 and step % plan["vertical_period"] == 0:
+            plan["vz"] = -plan["vz"]
+        plan["step"] = step + 1
+        return _as_action(plan["vz"], plan["diagonal"])
+
+
+class RecklessDescentDiagonal(RecklessDiagonal):
+    name = "reckless-descent-diagonal"
+    summary = "full descent with full diagonal stick (0.57 rad tilt), diagonal reversed at a seeded period"
+    vertical = -1.0
+
+
+class RecklessBobDiagonal(RecklessDiagonal):
+    name = "reckless-bob-diagonal"
+    summary = "full diagonal stick rotated 90 deg at a seeded period; climb/descent flipped at another"
+    vertical = 0.0
+    rotate = True
 
 
 class ScriptedLegs(Operator):
@@ -424,8 +494,21 @@ class ScriptedLegs(Operator):
 #: Registry: operator name -> class.
 OPERATORS: dict[str, type[Operator]] = {
     cls.name: cls
-    for cls in (RecklessWall, RecklessCorner, RecklessOblique, RecklessFloor, RecklessCeiling,
-                RecklessObstacle, RecklessRandom, RecklessBeeline, RandomOperator, Hover)
+    for cls in (
+        RecklessWall,
+        RecklessCorner,
+        RecklessOblique,
+        RecklessFloor,
+        RecklessCeiling,
+        RecklessObstacle,
+        RecklessRandom,
+        RecklessBeeline,
+        RecklessDiagonal,
+        RecklessDescentDiagonal,
+        RecklessBobDiagonal,
+        RandomOperator,
+        Hover,
+    )
 }
 
 
@@ -461,4 +544,3 @@ def make_operator(
     if name not in OPERATORS:
         raise ValueError(f"unknown operator {name!r}; known: {', '.join(OPERATORS)}")
     return OPERATORS[name](room, command_limits, seed=seed)
-

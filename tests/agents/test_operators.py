@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-
 from aca_gym.agents.operators import OPERATORS, make_operator, operator_names, tilt_toward
+
 from aca_gym.room import RoomConfig
 
 LIMITS = (1.0, 0.4, 0.4)
@@ -20,8 +20,21 @@ def obs_at(p, v=(0, 0, 0), goal=None, n_rays=26):
 
 
 def test_registry_has_every_documented_name():
-    expected = {"reckless-wall", "reckless-corner", "reckless-oblique", "reckless-floor", "reckless-ceiling",
-                "reckless-obstacle", "reckless-random", "reckless-beeline", "random", "hover"}
+    expected = {
+        "reckless-wall",
+        "reckless-corner",
+        "reckless-oblique",
+        "reckless-floor",
+        "reckless-ceiling",
+        "reckless-obstacle",
+        "reckless-random",
+        "reckless-beeline",
+        "reckless-climb-diagonal",
+        "reckless-descent-diagonal",
+        "reckless-bob-diagonal",
+        "random",
+        "hover",
+    }
     assert set(OPERATORS) == expected
     assert set(operator_names(reckless_only=True)) == {n for n in expected if n.startswith("reckless-")}
 
@@ -34,12 +47,15 @@ def test_tilt_mapping_signs():
     np.testing.assert_array_equal(tilt_toward([0.0, 0.0]), [0.0, 0.0])
 
 
-@pytest.mark.parametrize("p, expected", [
-    ((0.5, 2.5, 1.5), [0.0, 0.0, -1.0]),   # x = 0 wall: pitch full negative
-    ((5.7, 2.5, 1.5), [0.0, 0.0, 1.0]),    # x = 6 wall
-    ((3.0, 0.4, 1.5), [0.0, 1.0, 0.0]),    # y = 0 wall: -y is positive roll
-    ((3.0, 4.8, 1.5), [0.0, -1.0, 0.0]),   # y = 5 wall
-])
+@pytest.mark.parametrize(
+    "p, expected",
+    [
+        ((0.5, 2.5, 1.5), [0.0, 0.0, -1.0]),  # x = 0 wall: pitch full negative
+        ((5.7, 2.5, 1.5), [0.0, 0.0, 1.0]),  # x = 6 wall
+        ((3.0, 0.4, 1.5), [0.0, 1.0, 0.0]),  # y = 0 wall: -y is positive roll
+        ((3.0, 4.8, 1.5), [0.0, -1.0, 0.0]),  # y = 5 wall
+    ],
+)
 def test_reckless_wall_full_tilt_at_nearest_wall(p, expected):
     op = make_operator("reckless-wall", ROOM, LIMITS, seed=0)
     action, state = op.predict(obs_at(p))
@@ -163,11 +179,14 @@ def test_batch_of_one_and_episode_start():
     np.testing.assert_allclose(action[0], [0.0, 1.0, 0.0], atol=1e-6)
 
 
-@pytest.mark.parametrize("bad, message", [
-    (np.zeros(10), "at least 15"),
-    (np.zeros((2, 41)), "one env"),
-    (np.full(41, np.nan), "NaN"),
-])
+@pytest.mark.parametrize(
+    "bad, message",
+    [
+        (np.zeros(10), "at least 15"),
+        (np.zeros((2, 41)), "one env"),
+        (np.full(41, np.nan), "NaN"),
+    ],
+)
 def test_bad_observation_is_a_clear_error(bad, message):
     with pytest.raises(ValueError, match=message):
         make_operator("hover", ROOM, LIMITS).predict(bad)
@@ -178,3 +197,55 @@ def test_bad_name_and_limits():
         make_operator("reckless-moon", ROOM, LIMITS)
     with pytest.raises(ValueError, match="command_limits"):
         make_operator("hover", ROOM, (1.0, -0.4, 0.4))
+
+
+def _fly_script(name, seed, steps=400):
+    op = make_operator(name, ROOM, LIMITS, seed=seed)
+    return np.array([op.predict(obs_at((3, 2, 1.5)))[0] for _ in range(steps)])
+
+
+@pytest.mark.parametrize("name, vz", [("reckless-climb-diagonal", 1.0), ("reckless-descent-diagonal", -1.0)])
+def test_climb_and_descent_diagonal_combine_full_vertical_and_full_diagonal(name, vz):
+    for seed in range(10):
+        acts = _fly_script(name, seed)
+        np.testing.assert_array_equal(acts[:, 0], vz)
+        np.testing.assert_array_equal(np.abs(acts[:, 1:]), 1.0)  # both roll and pitch at full stick
+        # Every change of the diagonal is a reversal, at a period of 0.5-2.5 s (25-125 steps at 50 Hz).
+        changes = np.flatnonzero(np.any(np.diff(acts[:, 1:], axis=0) != 0, axis=1))
+        assert len(changes) >= 3
+        for k in changes:
+            np.testing.assert_array_equal(acts[k + 1, 1:], -acts[k, 1:])
+        gaps = np.diff(changes)
+        assert np.all(gaps == gaps[0]) and 25 <= gaps[0] <= 125
+        assert changes[0] + 1 <= gaps[0], "the first reversal comes within one period (the seeded phase)"
+
+
+def test_diagonal_period_phase_and_direction_are_drawn_per_episode_from_the_seed():
+    scripts = {seed: _fly_script("reckless-climb-diagonal", seed) for seed in range(12)}
+    np.testing.assert_array_equal(scripts[3], _fly_script("reckless-climb-diagonal", 3))
+    periods, firsts, starts = set(), set(), set()
+    for acts in scripts.values():
+        changes = np.flatnonzero(np.any(np.diff(acts[:, 1:], axis=0) != 0, axis=1))
+        periods.add(int(changes[1] - changes[0]))
+        firsts.add(int(changes[0]))
+        starts.add(tuple(acts[0, 1:]))
+    assert len(periods) >= 6 and len(firsts) >= 6 and len(starts) >= 3
+
+
+def test_bob_diagonal_rotates_the_diagonal_and_flips_climb_and_descent():
+    for seed in range(8):
+        acts = _fly_script("reckless-bob-diagonal", seed, steps=600)
+        np.testing.assert_array_equal(np.abs(acts), 1.0)
+        assert set(acts[:, 0]) == {-1.0, 1.0}
+        changes = np.flatnonzero(np.any(np.diff(acts[:, 1:], axis=0) != 0, axis=1))
+        assert len(changes) >= 4
+        for k in changes:  # rotated by 90 deg: (roll, pitch) -> (-pitch, roll)
+            np.testing.assert_array_equal(acts[k + 1, 1:], [-acts[k, 2], acts[k, 1]])
+
+
+def test_diagonal_operators_are_listed_as_policies():
+    from aca_gym.agents.policies import policy_catalog
+
+    names = [name for name, _ in policy_catalog()]
+    for name in ("reckless-climb-diagonal", "reckless-descent-diagonal", "reckless-bob-diagonal"):
+        assert name in names
