@@ -32,7 +32,7 @@ import functools
 import math
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from importlib import resources
 from pathlib import Path
 from typing import Any, ClassVar, TypeVar
@@ -62,6 +62,7 @@ def param(
     high_open: bool = False,
     length: int | None = None,
     choices: tuple[Any, ...] | None = None,
+    convert: Callable[[Any, str], Any] | None = None,
     doc: str = "",
     default_factory: Any = dataclasses.MISSING,
 ) -> Any:
@@ -81,6 +82,9 @@ def param(
         For vector fields: the required number of elements.
     choices : tuple, optional
         The allowed values (e.g. strings naming a mode); any other value is a ValueError listing them.
+    convert : callable, optional
+        ``convert(value, label)`` turns a shorthand form into the field's declared form before the type
+        and range checks (e.g. one number into a vector); ``label`` names the field for error messages.
     doc : str
         One-line meaning of the field (shown in error messages and docs).
     """
@@ -92,6 +96,7 @@ def param(
         "high_open": high_open,
         "length": length,
         "choices": tuple(choices) if choices is not None else None,
+        "convert": convert,
         "doc": doc,
     }
     if default_factory is not dataclasses.MISSING:
@@ -164,6 +169,14 @@ def _strip_optional(tp: Any) -> tuple[Any, bool]:
     return tp, False
 
 
+def _convert_field(owner: str, f: dataclasses.Field, tp: Any, value: Any) -> Any:
+    """Apply the field's ``convert`` (if any), then coerce the value to the field's declared type."""
+    convert = f.metadata.get("convert") if f.metadata else None
+    if convert is not None:
+        value = convert(value, f"{owner}.{f.name}")
+    return _coerce(owner, f.name, tp, value)
+
+
 def _coerce(owner: str, name: str, tp: Any, value: Any) -> Any:
     """Convert a YAML/dict value to the field's declared type, or raise a clear TypeError."""
     label = f"{owner}.{name}"
@@ -226,7 +239,7 @@ class Config:
         hints = _field_types(type(self))
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            coerced = _coerce(type(self).__name__, f.name, hints.get(f.name, Any), value)
+            coerced = _convert_field(type(self).__name__, f, hints.get(f.name, Any), value)
             if coerced is not value:
                 object.__setattr__(self, f.name, coerced)
             self._check_field(f, coerced)
@@ -282,7 +295,8 @@ class Config:
         if unknown:
             raise ValueError(f"{label}: unknown key {unknown[0]!r}; known keys: {', '.join(sorted(known))}")
         hints = _field_types(cls)
-        kwargs = {k: _coerce(label, k, hints.get(k, Any), v) for k, v in data.items()}
+        by_name = {f.name: f for f in dataclasses.fields(cls)}
+        kwargs = {k: _convert_field(label, by_name[k], hints.get(k, Any), v) for k, v in data.items()}
         return cls(**kwargs)
 
     @classmethod

@@ -21,6 +21,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from aca_gym.config import Config, param
+from aca_gym.disturbances import DisturbanceConfig
 from aca_gym.room import ObstacleConfig, RoomConfig
 
 __all__ = ["RegionConfig", "RandomObstaclesConfig", "ScenarioConfig"]
@@ -146,8 +147,18 @@ class ScenarioConfig(Config):
     progress_weight: float = param(1.0, unit="1/m", low=0.0, doc="reward per m of approach to the goal")
     success_bonus: float = param(10.0, unit="-", low=0.0, doc="reward on reaching the goal")
     collision_penalty: float = param(10.0, unit="-", low=0.0, doc="reward subtracted on a collision step")
+    disturbances: DisturbanceConfig = param(
+        default_factory=DisturbanceConfig,
+        convert=lambda value, label: {} if value is None else value,
+        doc="faults the env applies (aca_gym.disturbances; empty or absent: none)",
+    )
     control_cost_weight: float = param(
         0.01, unit="-", low=0.0, doc="per-step cost times |action|^2 (normalised action)"
+    )
+    disturbances: DisturbanceConfig = param(
+        default_factory=DisturbanceConfig,
+        convert=lambda value, label: {} if value is None else value,
+        doc="faults the env applies (aca_gym.disturbances; empty or absent: none)",
     )
 
     def _validate(self) -> None:
