@@ -14,11 +14,11 @@ from ._pybullet import connect_quietly, pybullet as p
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
-from aca_gym import CONTROL_DT
 from aca_gym.config import check_finite_vector
+from aca_gym.constants import ACTION_TOLERANCE, CONTROL_DT, GRAVITY
 from aca_gym.room import RoomConfig
 from aca_gym.scenario import ScenarioConfig
-from aca_gym.vehicle import GRAVITY, VehicleConfig
+from aca_gym.vehicle import VehicleConfig
 
 from .collision import RoomGeometry, signed_distance
 from .render import Camera, add_goal_marker
@@ -29,8 +29,6 @@ from .vehicle import Quadrotor, controller_wrench, write_state
 
 __all__ = ["ACARoomEnv"]
 
-#: Largest amount (in normalised units) by which an action may exceed [-1, 1]: float32 rounding only.
-ACTION_TOLERANCE = 1e-6
 _OPTION_KEYS = ("position", "velocity", "goal")
 _SPAWN_TRIES = 500
 _ROOM_DRAWS = 50
@@ -129,7 +127,25 @@ class ACARoomEnv(gym.Env, EzPickle):
     ) -> None:
         EzPickle.__init__(self, scenario, room, render_mode, vehicle, terminate_on_collision, ray_range,
                           render_width, render_height)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+        self._check_arguments(render_mode, terminate_on_collision, render_width, render_height)
+        self.render_mode = render_mode
+        self.terminate_on_collision = bool(terminate_on_collision)
+        self.scenario = self._resolve_scenario(scenario, room, ray_range)
+        self.vehicle = VehicleConfig.load(vehicle if vehicle is not None else self.scenario.vehicle)
+        self._set_protocol_attributes()
+        self._set_spawn_regions()
+        self.action_space = spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
+        self.observation_space = self._observation_space()
+        self._client = self._connect(render_mode)
+        self._build_world()
+        self._set_up_rendering(render_width, render_height)
+        self._allocate_buffers()
+
+    # ------------------------------------------------------------------ construction helpers
+    @staticmethod
+    def _check_arguments(render_mode: Any, terminate_on_collision: Any, render_width: Any, render_height: Any) -> None:
+        """Reject bad constructor arguments before anything is built."""
+        if render_mode is not None and render_mode not in ACARoomEnv.metadata["render_modes"]:
             raise ValueError(f"render_mode = {render_mode!r} is not supported; use None, 'human' or 'rgb_array'")
         if render_mode == "human" and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
             # PyBullet's GUI would abort the whole process without a display.
@@ -140,63 +156,11 @@ class ACARoomEnv(gym.Env, EzPickle):
                 raise ValueError(f"{name} = {pixels!r} must be an integer number of pixels in [16, 4096]")
         if not isinstance(terminate_on_collision, (bool, np.bool_)):
             raise TypeError(f"terminate_on_collision must be True or False, got {terminate_on_collision!r}")
-        self.render_mode = render_mode
-        self.terminate_on_collision = bool(terminate_on_collision)
 
-        self.scenario = self._load_scenario(scenario, room, ray_range)
-        self.vehicle = self._load_vehicle(vehicle if vehicle is not None else self.scenario.vehicle)
-        self.vehicle_name = self.vehicle.name
-        self.robot_radius = float(self.vehicle.radius)
-        self.command_limits = np.array([self.vehicle.vz_max, self.vehicle.tilt_max, self.vehicle.tilt_max])
-        self.control_dt = float(CONTROL_DT)
-        self.physics_dt = 1.0 / self.vehicle.physics_hz
-        self.ray_directions = cube_ray_directions()
-        self.ray_range = float(self.scenario.ray_range)
-        self._spawn_clearance = self.robot_radius + self.scenario.spawn_margin
-        self._spawn_boxes = tuple(
-            spawn_box(region, self.scenario.room.size, self._spawn_clearance, label)
-            for region, label in ((self.scenario.start_region, "ScenarioConfig.start_region"),
-                                  (self.scenario.goal_region, "ScenarioConfig.goal_region"))
-        )
-        self._check_spawn_regions()
-
-        self.action_space = spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
-        self.observation_space = self._observation_space()
-
-        self._client = connect_quietly(p.GUI if render_mode == "human" else p.DIRECT)
-        if self._client < 0:
-            raise RuntimeError("could not connect to a PyBullet physics server")
-        cid = self._client
-        p.resetSimulation(physicsClientId=cid)
-        p.setGravity(0.0, 0.0, -GRAVITY, physicsClientId=cid)
-        p.setPhysicsEngineParameter(fixedTimeStep=self.physics_dt, numSubSteps=1,
-                                    deterministicOverlappingPairs=1, physicsClientId=cid)
-        self._builder = RoomBuilder(cid)
-        self.quadrotor = Quadrotor(self.vehicle, cid)
-        self._sensor = RaySensor(cid, self.ray_directions, self.ray_range, collision_mask=ROOM_GROUP)
-        self._camera: Camera | None = None
-        self._goal_marker = -1
-        if render_mode is not None:
-            self._camera = Camera(cid, self.scenario.room.size, render_width, render_height)
-            self._goal_marker = add_goal_marker(cid, min(0.1, self.scenario.goal_tolerance))
-
-        self._set_room(self.scenario.room)
-        self.goal = np.zeros(3)
-        self._state = np.zeros(12)
-        self._obs64 = np.zeros(15 + len(self.ray_directions))
-        self._kinematics: tuple = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-        self._goal_distance = 0.0
-        self._needs_reset = True
-
-    # ------------------------------------------------------------------ construction helpers
     @staticmethod
-    def _load_scenario(scenario: Any, room: Any, ray_range: float | None) -> ScenarioConfig:
-        if isinstance(scenario, ScenarioConfig):
-            config = scenario
-        elif isinstance(scenario, (str, Path)):
-            config = ScenarioConfig.load(scenario)
-        else:
-            raise TypeError(f"scenario must be a name, a YAML path or a ScenarioConfig, got {scenario!r}")
+    def _resolve_scenario(scenario: Any, room: Any, ray_range: float | None) -> ScenarioConfig:
+        """The scenario (:meth:`ScenarioConfig.load`) with the constructor's overrides applied."""
+        config = ScenarioConfig.load(scenario)
         changes: dict[str, Any] = {}
         if room is not None:
             changes.update(room=RoomConfig.coerce(room).to_dict(), start_region=None, goal_region=None,
@@ -205,17 +169,65 @@ class ACARoomEnv(gym.Env, EzPickle):
             changes["ray_range"] = ray_range
         return config.replace(**changes) if changes else config
 
-    @staticmethod
-    def _load_vehicle(vehicle: Any) -> VehicleConfig:
-        if isinstance(vehicle, VehicleConfig):
-            return vehicle
-        if isinstance(vehicle, (str, Path)):
-            return VehicleConfig.load(vehicle)
-        raise TypeError(f"vehicle must be a name, a YAML path or a VehicleConfig, got {vehicle!r}")
+    def _set_protocol_attributes(self) -> None:
+        """The attributes the shield reads (docs/interfaces.md), from the vehicle and the scenario."""
+        self.vehicle_name = self.vehicle.name
+        self.robot_radius = float(self.vehicle.radius)
+        self.command_limits = np.array([self.vehicle.vz_max, self.vehicle.tilt_max, self.vehicle.tilt_max])
+        self.control_dt = float(CONTROL_DT)
+        self.physics_dt = 1.0 / self.vehicle.physics_hz
+        self.ray_directions = cube_ray_directions()
+        self.ray_range = float(self.scenario.ray_range)
+
+    def _set_spawn_regions(self) -> None:
+        """The boxes starts and goals are drawn from; with a fixed room, each must hold a free point."""
+        self._redrawn = self.scenario.random_obstacles is not None
+        self._spawn_clearance = self.robot_radius + self.scenario.spawn_margin
+        self._spawn_boxes = tuple(
+            spawn_box(region, self.scenario.room.size, self._spawn_clearance, label)
+            for region, label in ((self.scenario.start_region, "ScenarioConfig.start_region"),
+                                  (self.scenario.goal_region, "ScenarioConfig.goal_region"))
+        )
+        self._check_spawn_regions()
+
+    def _connect(self, render_mode: str | None) -> int:
+        """A fresh PyBullet client (GUI for ``"human"``) set up for this vehicle's physics rate."""
+        cid = connect_quietly(p.GUI if render_mode == "human" else p.DIRECT)
+        if cid < 0:
+            raise RuntimeError("could not connect to a PyBullet physics server")
+        p.resetSimulation(physicsClientId=cid)
+        p.setGravity(0.0, 0.0, -GRAVITY, physicsClientId=cid)
+        p.setPhysicsEngineParameter(fixedTimeStep=self.physics_dt, numSubSteps=1,
+                                    deterministicOverlappingPairs=1, physicsClientId=cid)
+        return cid
+
+    def _build_world(self) -> None:
+        """The room's bodies, the vehicle and the range sensor."""
+        self._builder = RoomBuilder(self._client)
+        self.quadrotor = Quadrotor(self.vehicle, self._client)
+        self._sensor = RaySensor(self._client, self.ray_directions, self.ray_range, collision_mask=ROOM_GROUP)
+        self._set_room(self.scenario.room)
+
+    def _set_up_rendering(self, width: int, height: int) -> None:
+        """The camera and the goal marker, when rendering."""
+        self._camera: Camera | None = None
+        self._goal_marker = -1
+        if self.render_mode is not None:
+            self._camera = Camera(self._client, self.scenario.room.size, width, height)
+            self._goal_marker = add_goal_marker(self._client, min(0.1, self.scenario.goal_tolerance))
+
+    def _allocate_buffers(self) -> None:
+        """The per-episode state, reused by every step."""
+        self.goal = np.zeros(3)
+        self._state = np.zeros(12)
+        self._obs64 = np.zeros(15 + len(self.ray_directions))
+        self._kinematics: tuple = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        self._goal_distance = 0.0
+        self._needs_reset = True
 
     def _check_spawn_regions(self) -> None:
         """With a fixed room, each spawn region must contain free points (checked on a grid)."""
-        if self.scenario.random_obstacles is not None:
+        if self._redrawn:
             return
         geometry = RoomGeometry(self.scenario.room)
         for (low, high), label in zip(self._spawn_boxes, ("start_region", "goal_region")):
@@ -442,40 +454,61 @@ class ACARoomEnv(gym.Env, EzPickle):
         )
 
     def _draw_episode(self, options: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        """Choose this episode's room (cluttered: redrawn), start position and goal."""
-        random_obstacles = self.scenario.random_obstacles
-        for attempt in range(_ROOM_DRAWS):
-            if random_obstacles is not None:
-                base = self.scenario.room
-                drawn = random_obstacles.draw(base.size, self.np_random)
-                room = RoomConfig(size=base.size, obstacles=base.obstacles + drawn)
-                geometry = RoomGeometry(room)
-            else:
-                room, geometry = self.room, self._geometry
-            blocked = [name for name in ("position", "goal")
-                       if name in options and not self._is_free(options[name], geometry)]
-            if blocked:
-                if random_obstacles is None or attempt == _ROOM_DRAWS - 1:
-                    self._raise_not_free(blocked[0], options[blocked[0]], geometry)
-                continue  # a random obstacle covers a requested point: draw the obstacles again
-            (start_low, start_high), (goal_low, goal_high) = self._spawn_boxes
-            start = options.get("position")
-            if start is None:
-                start = draw_free_point(self.np_random, start_low, start_high, geometry, self._spawn_clearance,
-                                        _SPAWN_TRIES)
-            goal = options.get("goal")
-            if goal is None and start is not None:
-                goal = draw_free_point(self.np_random, goal_low, goal_high, geometry, self._spawn_clearance,
-                                       _SPAWN_TRIES, away_from=start, min_distance=self.scenario.min_goal_distance)
-            if start is not None and goal is not None:
+        """This episode's room, start position (m) and goal (m).
+
+        A redrawn room is drawn again (at most ``_ROOM_DRAWS`` times) while a requested point lies inside
+        it or no start and goal fit; a fixed room gets one try.  The room's bodies change only on success.
+        """
+        draws = _ROOM_DRAWS if self._redrawn else 1
+        for attempt in range(draws):
+            room, geometry = self._draw_room()
+            blocked = self._blocked_option(options, geometry)
+            if blocked is not None:
+                if attempt == draws - 1:
+                    self._raise_not_free(blocked, options[blocked], geometry)
+                continue  # an obstacle of this draw covers a requested point: draw the room again
+            spawn = self._draw_spawn(options, geometry)
+            if spawn is not None:
                 if room is not self.room:
                     self._set_room(room)
-                return np.array(start, dtype=np.float64), np.array(goal, dtype=np.float64)
-            if random_obstacles is None:
-                break
+                return spawn
         raise ValueError(
             f"could not draw a start and a goal at least ScenarioConfig.min_goal_distance = "
             f"{self.scenario.min_goal_distance:g} m apart with clearance > r + spawn_margin = "
             f"{self._spawn_clearance:g} m ({_SPAWN_TRIES} tries each); widen start_region / goal_region, lower "
             f"min_goal_distance, or pass options['position'] / options['goal']"
         )
+
+    def _draw_room(self) -> tuple[RoomConfig, RoomGeometry]:
+        """The room of this episode and its geometry: the current one, or a fresh draw when redrawn."""
+        if not self._redrawn:
+            return self.room, self._geometry
+        base = self.scenario.room
+        drawn = self.scenario.random_obstacles.draw(base.size, self.np_random)
+        room = RoomConfig(size=base.size, obstacles=base.obstacles + drawn)
+        return room, RoomGeometry(room)
+
+    def _blocked_option(self, options: dict[str, np.ndarray], geometry: RoomGeometry) -> str | None:
+        """The first of ``options["position"]`` / ``options["goal"]`` whose sphere touches a surface."""
+        for name in ("position", "goal"):
+            if name in options and not self._is_free(options[name], geometry):
+                return name
+        return None
+
+    def _draw_spawn(self, options: dict[str, np.ndarray],
+                    geometry: RoomGeometry) -> tuple[np.ndarray, np.ndarray] | None:
+        """Start and goal (m): the requested ones, else drawn with ``self.np_random``; None if none fit."""
+        (start_low, start_high), (goal_low, goal_high) = self._spawn_boxes
+        start = options.get("position")
+        if start is None:
+            start = draw_free_point(self.np_random, start_low, start_high, geometry, self._spawn_clearance,
+                                    _SPAWN_TRIES)
+            if start is None:
+                return None
+        goal = options.get("goal")
+        if goal is None:
+            goal = draw_free_point(self.np_random, goal_low, goal_high, geometry, self._spawn_clearance,
+                                   _SPAWN_TRIES, away_from=start, min_distance=self.scenario.min_goal_distance)
+            if goal is None:
+                return None
+        return np.array(start, dtype=np.float64), np.array(goal, dtype=np.float64)

@@ -4,7 +4,7 @@ The body is built here from :class:`aca_gym.vehicle.VehicleConfig` (no URDF): ma
 a collision sphere of radius ``r`` (frictionless and without restitution, so that a vehicle that keeps
 flying after a contact, ``terminate_on_collision=False``, slides along the surface instead of being spun
 up by it), and a visual hull with four rotor discs.  Every physics substep the
-onboard controller (design.md section 3) turns the physical command ``u = (u1 vz m/s, u2 roll rad, u3
+onboard controller (docs/env.md, "The vehicle") turns the physical command ``u = (u1 vz m/s, u2 roll rad, u3
 pitch rad)`` into four rotor thrusts:
 
 1. vertical velocity loop: ``a_z = g + vz_gain (u1 - v_z) + k_drag v_z``; collective ``T = m a_z /

@@ -19,9 +19,10 @@ EPISODES = (("default", "default", None, 5, 160), ("cluttered", "cluttered", Non
 ROOM_SEEDS = range(30)
 
 
-def record_episode(scenario: str, vehicle: str | None, seed: int, steps: int) -> dict[str, np.ndarray]:
-    """Observations, states, rewards, clearances and ends of one seeded random-action run."""
-    env = ACARoomEnv(scenario, vehicle=vehicle)
+def record_episode(scenario: str, vehicle: str | None, seed: int, steps: int, **kwargs) -> dict[str, np.ndarray]:
+    """Observations, states, rewards, clearances and ends of one seeded random-action run (``kwargs``: more
+    constructor arguments)."""
+    env = ACARoomEnv(scenario, vehicle=vehicle, **kwargs)
     rng = np.random.default_rng(seed)
     obs, info = env.reset(seed=seed)
     observations, states, scalars = [obs], [info["state"]], []
