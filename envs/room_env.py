@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-import os
-import sys
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -21,7 +19,7 @@ from aca_gym.scenario import ScenarioConfig
 from aca_gym.vehicle import VehicleConfig
 
 from .collision import RoomGeometry, signed_distance
-from .render import Camera, add_goal_marker
+from .render import Camera, add_goal_marker, available_render_modes, gui_problem
 from .room_builder import ROOM_GROUP, RoomBuilder
 from .sensors import RaySensor, cube_ray_directions
 from .spawn import draw_free_point, region_has_free_point, spawn_box
@@ -112,6 +110,9 @@ class ACARoomEnv(gym.Env, EzPickle):
     ``ray_range``, ``control_dt``.
     """
 
+    #: Every render mode the env implements (``gymnasium.make`` reads this); an instance's ``metadata``
+    #: lists the ones that work on this machine (``"human"`` only where a display is reachable), which is
+    #: what gymnasium's ``check_env`` tries.
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": int(round(1.0 / CONTROL_DT))}
 
     def __init__(
@@ -128,6 +129,7 @@ class ACARoomEnv(gym.Env, EzPickle):
         EzPickle.__init__(self, scenario, room, render_mode, vehicle, terminate_on_collision, ray_range,
                           render_width, render_height)
         self._check_arguments(render_mode, terminate_on_collision, render_width, render_height)
+        self.metadata = {**ACARoomEnv.metadata, "render_modes": available_render_modes()}
         self.render_mode = render_mode
         self.terminate_on_collision = bool(terminate_on_collision)
         self.scenario = self._resolve_scenario(scenario, room, ray_range)
@@ -147,10 +149,11 @@ class ACARoomEnv(gym.Env, EzPickle):
         """Reject bad constructor arguments before anything is built."""
         if render_mode is not None and render_mode not in ACARoomEnv.metadata["render_modes"]:
             raise ValueError(f"render_mode = {render_mode!r} is not supported; use None, 'human' or 'rgb_array'")
-        if render_mode == "human" and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
-            # PyBullet's GUI would abort the whole process without a display.
-            raise ValueError("render_mode='human' opens the PyBullet GUI and needs a display (DISPLAY is not "
-                             "set); use render_mode='rgb_array' for headless frames")
+        if render_mode == "human":
+            problem = gui_problem()  # without a display, PyBullet's GUI connect would exit the process
+            if problem is not None:
+                raise ValueError(f"render_mode='human' opens the PyBullet GUI, which needs a display: {problem}; "
+                                 f"use render_mode='rgb_array' for headless frames")
         for name, pixels in (("render_width", render_width), ("render_height", render_height)):
             if isinstance(pixels, bool) or not isinstance(pixels, (int, np.integer)) or not 16 <= pixels <= 4096:
                 raise ValueError(f"{name} = {pixels!r} must be an integer number of pixels in [16, 4096]")

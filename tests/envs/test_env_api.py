@@ -1,6 +1,5 @@
 """The Gymnasium API of ACARoom-v0: spaces, checkers, seeding, options, errors, pickling, rendering."""
 
-import os
 import pickle
 import warnings
 
@@ -52,13 +51,8 @@ def test_truncated_by_time_limit_after_30s():
 
 def _gymnasium_check(env):
     from gymnasium.utils.env_checker import check_env
-    from gymnasium.utils.passive_env_checker import env_render_passive_checker
 
-    # The render check would also make a "human" (GUI) env, which needs a display: check rgb_array alone.
-    check_env(env, skip_render_check=True)
-    if env.render_mode is not None:
-        env.reset(seed=0)
-        env_render_passive_checker(env)
+    check_env(env)  # default arguments: the render check makes an env in every mode of env.metadata
 
 
 def _sb3_check(env):
@@ -322,9 +316,6 @@ def test_bad_constructor_arguments():
         ACARoomEnv(ray_range=-1.0)
     with pytest.raises(TypeError, match="terminate_on_collision"):
         ACARoomEnv(terminate_on_collision="yes")
-    if not os.environ.get("DISPLAY"):
-        with pytest.raises(ValueError, match="needs a display"):
-            ACARoomEnv(render_mode="human")
     with pytest.raises(ValueError, match=r"render_width = 0 must be an integer number of pixels in \[16, 4096\]"):
         ACARoomEnv(render_mode="rgb_array", render_width=0)
 
