@@ -29,15 +29,17 @@ Section V-D (``aca-gym experiment NAME``)
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
-
-from aca_gym import CONTROL_DT
 from aca_gym.agents.evaluation import EpisodeRecord, run_episode
 from aca_gym.agents.factory import make_env, shield_settings
 from aca_gym.agents.operators import ScriptedLegs
+from aca_gym.shields import ACAShield, FixedFacets
+
+from aca_gym import CONTROL_DT
 from aca_gym.atomic import write_json_atomic
 from aca_gym.metrics import summarize
 
@@ -73,19 +75,6 @@ def halfspace_facets(point: Sequence[float], normal: Sequence[float], half_size:
     h = float(half_size)
     quad = [c - h * a - h * b, c + h * a - h * b, c + h * a + h * b, c - h * a + h * b]
     return np.array([[quad[0], quad[1], quad[2]], [quad[0], quad[2], quad[3]]])
-
-
-def _virtual_wall_shield(env: Any, facets: np.ndarray, config: Any) -> Any:
-    """An :class:`~aca_gym.shields.ACAShield` that sees only ``facets`` (already inflated by r)."""
-    from aca_gym.shields import ACAShield
-
-    class VirtualWallShield(ACAShield):
-        def reset(self, **kwargs: Any) -> Any:
-            out = super().reset(**kwargs)
-            self.filter.set_facets(facets)
-            return out
-
-    return VirtualWallShield(env, config=config)
 
 
 # ------------------------------------------------------------------------------------------ tau sweep
@@ -198,7 +187,7 @@ def tau_sweep(
         wall_x = start[0] + radius + distance
         room = {"size": [wall_x + 12.0, 6.0, 3.0], "obstacles": []}
         env = make_env(scenario, shield=False, room=room, episode_seconds=seconds, terminate_on_collision=False)
-        shield = _virtual_wall_shield(env, halfspace_facets([wall_x - radius, 0, 0], [-1, 0, 0]), cfg)
+        shield = ACAShield(env, config=cfg, obstacles=FixedFacets(halfspace_facets([wall_x, 0, 0], [-1, 0, 0])))
         operator = ScriptedLegs(room, env.unwrapped.command_limits,
                                 [{"seconds": seconds, "command": [0.0, 0.0, pitch]}])
         rec = run_episode(shield, operator, seed=0,

@@ -1,6 +1,7 @@
-"""What the shield reads from an environment (docs/interfaces.md), so it never imports ``aca_gym.envs``.
+"""What the shield reads from an environment (docs/api.md), so it never imports ``aca_gym.envs``.
 
-Any env whose ``unwrapped`` has these attributes can be shielded:
+Any env whose ``unwrapped`` has these attributes can be shielded (``obstacle_facets`` only where the shield
+is given no other obstacle source, :mod:`aca_gym.shields.obstacles`):
 
 ==========================  ================  ==================================================
 ``state``                   float64 (12,)     ``[p, v, r, w]`` now (m, m/s, rad, rad/s)
@@ -16,6 +17,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from aca_gym.shields.obstacles import EnvFacets, read_source
 
 from aca_gym.config import check_finite_vector
 
@@ -25,13 +27,17 @@ __all__ = ["REQUIRED_ATTRIBUTES", "check_protocol", "read_state", "read_facets",
 REQUIRED_ATTRIBUTES = ("state", "obstacle_facets", "robot_radius", "command_limits", "vehicle_name")
 
 
-def check_protocol(env: Any) -> None:
-    """Raise TypeError naming every missing attribute if ``env.unwrapped`` cannot be shielded."""
+def check_protocol(env: Any, facets: bool = True) -> None:
+    """Raise TypeError naming every missing attribute if ``env.unwrapped`` cannot be shielded.
+
+    ``facets=False``: the shield has another obstacle source, so ``obstacle_facets`` is not required.
+    """
     base = getattr(env, "unwrapped", env)
-    missing = [name for name in REQUIRED_ATTRIBUTES if not hasattr(base, name)]
+    required = [name for name in REQUIRED_ATTRIBUTES if facets or name != "obstacle_facets"]
+    missing = [name for name in required if not hasattr(base, name)]
     if missing:
         raise TypeError(f"{type(base).__name__} cannot be shielded: env.unwrapped lacks {', '.join(missing)} "
-                        f"(the protocol of docs/interfaces.md: {', '.join(REQUIRED_ATTRIBUTES)})")
+                        f"(the protocol of docs/api.md: {', '.join(required)})")
 
 
 def read_state(base: Any) -> np.ndarray:
@@ -44,11 +50,8 @@ def read_state(base: Any) -> np.ndarray:
 
 
 def read_facets(base: Any, inflate: float) -> np.ndarray:
-    """The env's facets grown by ``inflate`` (m), float64 (F, 3, 3)."""
-    facets = np.asarray(base.obstacle_facets(inflate), dtype=np.float64)
-    if facets.ndim != 3 or facets.shape[1:] != (3, 3):
-        raise ValueError(f"env.unwrapped.obstacle_facets({inflate}) must return shape (F, 3, 3), got {facets.shape}")
-    return facets
+    """The env's facets grown by ``inflate`` (m), float64 (F, 3, 3): :class:`EnvFacets` read once."""
+    return read_source(EnvFacets(base), inflate)
 
 
 def read_limits(base: Any) -> np.ndarray:

@@ -2,6 +2,7 @@
 
     env = ACAShield(gymnasium.make("ACARoom-v0"))          # configs/shields/default.yaml
     env = ACAShield(gymnasium.make("ACARoom-v0"), config="paper")   # the paper's literal filter
+    env = ACAShield(gymnasium.make("ACARoom-v0"), obstacles=FixedFacets(wall))   # avoid these facets only
 
 The wrapper takes the env's normalised actions in [-1, 1]^3, converts them to physical commands
 (``action * command_limits``), lets :class:`~aca_gym.shields.filter.ACAFilter` change them minimally, and
@@ -23,33 +24,34 @@ passed on.  ``info["shield"]`` of every step holds:
 =======================  ==========================================================================
 
 It reads the env only through the protocol of :mod:`aca_gym.shields.protocol` (never importing
-``aca_gym.envs``), re-reads the facets on every reset (scenarios may redraw the room), and is picklable
-(SB3 ``SubprocVecEnv``).
+``aca_gym.envs``) and its geometry only through its obstacle source (:mod:`aca_gym.shields.obstacles`; by
+default the env's ``obstacle_facets``), which it re-reads on every reset (scenarios may redraw the room).
+It is picklable (SB3 ``SubprocVecEnv``) if its env and source are.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping, SupportsFloat
+from typing import Any, SupportsFloat
 
 import gymnasium
 import numpy as np
-
-from aca_gym.shield_config import ModelConfig, ShieldConfig, load_model_config, load_shield_config
 from aca_gym.shields.filter import ACAFilter
+from aca_gym.shields.obstacles import EnvFacets, ObstacleSource, check_source, read_source
 from aca_gym.shields.protocol import (
     check_protocol,
-    read_facets,
     read_limits,
     read_radius,
     read_state,
     read_vehicle_name,
 )
 
-__all__ = ["ACAShield"]
+from aca_gym.constants import ACTION_TOLERANCE
+from aca_gym.shield_config import ModelConfig, ShieldConfig, load_model_config, load_shield_config
 
-_ACTION_SLACK = 1e-6  # normalised actions may exceed [-1, 1] by this much (float32 rounding)
+__all__ = ["ACAShield"]
 
 
 class ACAShield(gymnasium.Wrapper):
@@ -58,8 +60,8 @@ class ACAShield(gymnasium.Wrapper):
     Parameters
     ----------
     env : gymnasium.Env
-        An env whose ``unwrapped`` provides the protocol (state, obstacle_facets, robot_radius,
-        command_limits, vehicle_name); any wrappers around it are fine.
+        An env whose ``unwrapped`` provides the protocol (state, robot_radius, command_limits,
+        vehicle_name, and obstacle_facets unless ``obstacles`` is given); any wrappers around it are fine.
     tau : float, optional
         Time horizon (s), in (0, 10]; default from ``config`` (1.25 s).
     margin : float, optional
@@ -81,6 +83,10 @@ class ACAShield(gymnasium.Wrapper):
     config : ShieldConfig, mapping, str or Path, optional
         Base settings (a bundled name such as ``"default"`` or ``"paper"``, or a YAML path); the keyword
         arguments above override its fields.
+    obstacles : ObstacleSource, optional
+        Where the geometry comes from: any object with ``facets(inflate) -> (F, 3, 3)`` (m, normals into
+        free space), read on every reset, e.g. :class:`~aca_gym.shields.obstacles.FixedFacets` or a
+        :class:`~aca_gym.room.RoomConfig`; default ``EnvFacets(env)``, the env's ``obstacle_facets``.
     **overrides
         Any other :class:`~aca_gym.shield_config.ShieldConfig` field (``step``, ``normal``, ``fallback``,
         ``fd_step``).
@@ -88,18 +94,21 @@ class ACAShield(gymnasium.Wrapper):
     Raises
     ------
     ValueError
-        Naming the parameter and its allowed range, for any bad setting.
+        Naming the parameter and its allowed range, for any bad setting; on reset, naming ``obstacles``
+        if the source returns anything but finite (F, 3, 3) facets.
     TypeError
-        If the env does not provide the protocol.
+        If the env does not provide the protocol, or ``obstacles`` has no ``facets`` method.
     """
 
     def __init__(self, env: gymnasium.Env, tau: float | None = None, margin: float | None = None,
                  R: Any = None, constraint_time: str | None = None, max_constraints: int | None = None,
                  model: ModelConfig | Mapping[str, Any] | str | Path | None = None,
                  return_paths: bool | None = None, intervention_penalty: float | None = None,
-                 config: ShieldConfig | Mapping[str, Any] | str | Path | None = None, **overrides: Any) -> None:
+                 config: ShieldConfig | Mapping[str, Any] | str | Path | None = None,
+                 obstacles: ObstacleSource | None = None, **overrides: Any) -> None:
         super().__init__(env)
-        check_protocol(env)
+        check_protocol(env, facets=obstacles is None)
+        self.obstacles: ObstacleSource = EnvFacets(env) if obstacles is None else check_source(obstacles)
         base = env.unwrapped
         changes = {key: value for key, value in dict(
             tau=tau, margin=margin, constraint_time=constraint_time, max_constraints=max_constraints,
@@ -118,13 +127,15 @@ class ACAShield(gymnasium.Wrapper):
 
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
-        """Reset the env (seed and options passed through) and re-read its facets (grown by r, and true)."""
+        """Reset the env (seed and options passed through) and re-read the obstacle source (grown by r, and true)."""
         obs, info = self.env.reset(seed=seed, options=options)
         base = self.env.unwrapped
         self.filter = ACAFilter(self.model, self.config, self.command_limits, read_radius(base), self._weight)
+        detection = read_source(self.obstacles, self.filter.detection_inflate)
+        surface = read_source(self.obstacles, 0.0, count=len(detection))
         tolerance = self.filter.tolerance_inflate
-        self.filter.set_facets(read_facets(base, self.filter.detection_inflate), read_facets(base, 0.0),
-                               read_facets(base, tolerance) if tolerance is not None else None)
+        self.filter.set_facets(detection, surface, read_source(self.obstacles, tolerance, count=len(detection))
+                               if tolerance is not None else None)
         self._facets_ready = True
         self.episode_interventions = 0
         self.episode_fallbacks = 0
@@ -172,7 +183,7 @@ class ACAShield(gymnasium.Wrapper):
         # Scalar tests, cheaper than np.all/np.any on every control step.  Each component is compared on its
         # own: NaN fails every comparison (max() would drop it), inf exceeds the bound.
         a0, a1, a2 = abs(float(arr[0])), abs(float(arr[1])), abs(float(arr[2]))
-        bound = 1.0 + _ACTION_SLACK
+        bound = 1.0 + ACTION_TOLERANCE
         if not (a0 <= bound and a1 <= bound and a2 <= bound):
             raise ValueError(f"action = {arr.tolist()} must be finite and lie in [-1, 1]^3")
         return arr if a0 <= 1.0 and a1 <= 1.0 and a2 <= 1.0 else np.clip(arr, -1.0, 1.0)
