@@ -9,11 +9,11 @@ the per-episode collision probability alongside it (for ``k = 0`` this is ``1 - 
 from __future__ import annotations
 
 import math
-from typing import Iterable
+from collections.abc import Iterable
 
 import numpy as np
 
-__all__ = ["binomial_upper_bound", "summarize"]
+__all__ = ["binomial_upper_bound", "summarize", "format_fixed"]
 
 
 def _binom_cdf(k: int, n: int, p: float) -> float:
@@ -75,3 +75,12 @@ def summarize(values: Iterable[float]) -> dict[str, float]:
     if arr.size == 0:
         return {"mean": 0.0, "p95": 0.0, "max": 0.0}
     return {"mean": float(arr.mean()), "p95": float(np.percentile(arr, 95)), "max": float(arr.max())}
+
+
+def format_fixed(value: float, digits: int = 3, width: int = 0) -> str:
+    """``value`` with ``digits`` decimals, right-aligned in ``width``; a value that rounds to zero prints
+    without a sign (``0.000``, never ``-0.000``)."""
+    rounded = round(float(value), digits)
+    if rounded == 0.0:
+        rounded = 0.0  # drops the sign of -0.0
+    return f"{rounded:>{width}.{digits}f}"

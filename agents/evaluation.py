@@ -23,7 +23,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from aca_gym.metrics import binomial_upper_bound, summarize
+from aca_gym.metrics import binomial_upper_bound, format_fixed, summarize
 
 __all__ = ["Policy", "StepTally", "EpisodeRecord", "run_episode", "evaluate", "summarize_run", "format_table",
            "CSV_COLUMNS", "csv_row"]
@@ -257,7 +257,7 @@ _TABLE = (  # header, width, formatter
     ("du_mean", 7, lambda r: f"{r['delta_u_norm']['mean']:.3f}"),
     ("du_p95", 7, lambda r: f"{r['delta_u_norm']['p95']:.3f}"),
     ("du_max", 7, lambda r: f"{r['delta_u_norm']['max']:.3f}"),
-    ("min_clr", 7, lambda r: f"{r['min_clearance']:.3f}"),
+    ("min_clr", 7, lambda r: format_fixed(r["min_clearance"])),
     ("fallbk", 6, lambda r: f"{r['fallbacks']}"),
 )
 

@@ -6,20 +6,19 @@ Everything returned has SB3's ``predict`` signature, so :mod:`aca_gym.agents.eva
 from __future__ import annotations
 
 import json
-import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-
 from aca_gym.agents.operators import OPERATORS, make_operator
+from aca_gym.agents.safe_load import load_model, zip_algo
+
+from aca_gym.constants import ALGOS
 
 __all__ = ["ALGOS", "PRETRAINED", "policy_catalog", "pretrained_path", "load_policy", "detect_algo",
            "load_sb3_model", "check_policy",
            "sidecar_path", "obs_norm_dict", "TrainedPolicy"]
 
-#: SB3 algorithms aca-gym trains, by their CLI name.
-ALGOS = ("ppo", "sac", "td3")
 #: The name of the committed agent (``agents/pretrained/model.zip``).
 PRETRAINED = "pretrained"
 
@@ -38,35 +37,16 @@ def policy_catalog() -> list[tuple[str, str]]:
     return rows
 
 
-def _sb3_class(algo: str) -> Any:
-    import stable_baselines3 as sb3
-
-    if algo not in ALGOS:
-        raise ValueError(f"unknown algo {algo!r}; known: {', '.join(ALGOS)}")
-    return getattr(sb3, algo.upper())
-
-
 def detect_algo(path: str | Path) -> str:
-    """The algorithm of an SB3 model zip, read from its stored policy class (``ppo``, ``sac`` or ``td3``).
+    """The algorithm of an SB3 model zip (``ppo``, ``sac`` or ``td3``), read from its JSON ``data`` entry
+    without unpickling anything (:func:`aca_gym.agents.safe_load.zip_algo`).
 
     Raises
     ------
     ValueError
-        If the file is not an SB3 zip or its algorithm cannot be told (then pass ``--algo``).
+        If the file is not an SB3 zip or does not hold the ``MlpPolicy`` of a known algorithm.
     """
-    try:
-        with zipfile.ZipFile(path) as zf:
-            data = json.loads(zf.read("data"))
-        module = str(data["policy_class"]["__module__"])
-    except (zipfile.BadZipFile, KeyError, ValueError, TypeError, OSError) as exc:
-        raise ValueError(f"{path} is not a stable-baselines3 model zip ({exc})") from None
-    for algo in ("sac", "td3"):
-        if f".{algo}." in module:
-            return algo
-    if module.endswith("common.policies"):
-        return "ppo"
-    raise ValueError(f"cannot tell the algorithm of {path} (policy module {module}); pass --algo "
-                     f"{'|'.join(ALGOS)}")
+    return zip_algo(path)
 
 
 def sidecar_path(model_path: str | Path) -> Path:
@@ -129,20 +109,28 @@ class TrainedPolicy:
         return self._held, state
 
 
-def load_sb3_model(path: str | Path, algo: str | None = None) -> Any:
-    """Load an SB3 model zip on the CPU (algorithm detected from the file unless ``algo`` is given).
+def load_sb3_model(path: str | Path, algo: str | None = None, env: Any = None) -> Any:
+    """Load an SB3 model zip on the CPU for ``predict``, unpickling nothing from it
+    (:func:`aca_gym.agents.safe_load.load_model`; ``algo``, if given, must be the one the zip holds).
 
     If ``<model>.policy.json`` lies beside it (see :func:`sidecar_path`), the model is wrapped in
     :class:`TrainedPolicy` so that it runs as it was trained.
+
+    Parameters
+    ----------
+    env : gymnasium.Env, optional
+        The env the model will fly; its spaces are checked against the zip's and replace them.
     """
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"model file {path} does not exist")
-    cls = _sb3_class(algo or detect_algo(path))
-    model = cls.load(str(path), device="cpu")
+    model = load_model(path, env, algo)
     sidecar = sidecar_path(path)
     if sidecar.is_file():
-        spec = json.loads(sidecar.read_text(encoding="utf-8"))
+        try:
+            spec = json.loads(sidecar.read_text(encoding="utf-8"))
+        except ValueError as exc:
+            raise ValueError(f"{sidecar} is not valid JSON ({exc})") from None
         return TrainedPolicy(model, action_repeat=int(spec.get("action_repeat", 1)), obs_norm=spec.get("obs_norm"))
     return model
 
@@ -168,12 +156,11 @@ def check_policy(name: str, algo: str | None = None) -> Path | None:
     else:
         raise ValueError(f"unknown policy {name!r}; known: {', '.join(OPERATORS)}, {PRETRAINED} or a "
                          f"PATH.zip (see aca-gym policies)")
-    if algo is None:
-        detect_algo(path)
-    elif algo not in ALGOS:
+    if algo is not None and algo not in ALGOS:
         raise ValueError(f"unknown algo {algo!r}; known: {', '.join(ALGOS)}")
-    elif not zipfile.is_zipfile(path):
-        raise ValueError(f"{path} is not a stable-baselines3 model zip")
+    stored = detect_algo(path)
+    if algo is not None and algo != stored:
+        raise ValueError(f"{path} holds a {stored.upper()} model, not {algo.upper()}")
     return path
 
 
@@ -199,8 +186,4 @@ def load_policy(name: str, env: Any, *, algo: str | None = None, seed: int | Non
     if name in OPERATORS:
         return make_operator(name, env.unwrapped.room, env.unwrapped.command_limits, seed=seed)
     path = check_policy(name, algo)
-    model = load_sb3_model(path, algo)
-    if model.observation_space.shape != env.observation_space.shape:
-        raise ValueError(f"model {path} expects observations of shape {model.observation_space.shape}, the env "
-                         f"gives {env.observation_space.shape} (trained on another scenario or vehicle?)")
-    return model
+    return load_sb3_model(path, algo, env)

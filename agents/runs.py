@@ -8,14 +8,17 @@ from __future__ import annotations
 import csv
 import io
 import sys
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 from aca_gym.agents.evaluation import CSV_COLUMNS, EpisodeRecord, csv_row, evaluate, summarize_run
 from aca_gym.agents.factory import make_env, shield_settings
 from aca_gym.agents.policies import check_policy, load_policy
-from aca_gym.config import config_file
+
 from aca_gym.atomic import atomic_path, write_json_atomic, write_text_atomic
+from aca_gym.config import config_file
+from aca_gym.metrics import format_fixed
 
 __all__ = ["evaluate_runs", "write_runs_json", "write_runs_csv", "write_video", "check_video_path",
            "format_episode_line"]
@@ -57,7 +60,7 @@ def format_episode_line(rec: EpisodeRecord, index: int) -> str:
     """``episode i  seed s  steps n  collision yes/no  min clearance m  return r`` (aca-gym rollout)."""
     return (f"episode {index:3d}  seed {rec.seed:6d}  steps {rec.steps:5d}  collision "
             f"{'yes' if rec.collision else 'no ':3s}  success {'yes' if rec.success else 'no ':3s}  "
-            f"min clearance {rec.min_clearance:7.3f} m  return {rec.episode_return:9.2f}")
+            f"min clearance {format_fixed(rec.min_clearance, 3, 7)} m  return {rec.episode_return:9.2f}")
 
 
 def evaluate_runs(
