@@ -9,11 +9,12 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
-__all__ = ["atomic_path", "write_text_atomic", "write_json_atomic"]
+__all__ = ["atomic_path", "write_text_atomic", "write_json_atomic", "check_output_path"]
 
 
 def _current_umask() -> int:
@@ -45,6 +46,38 @@ def atomic_path(target: str | Path, suffix: str = "") -> Iterator[Path]:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def check_output_path(target: str | Path, *, folder: bool = False) -> Path:
+    """Check, before any work, that ``target`` can be written; return it as a Path.
+
+    The nearest existing ancestor of ``target`` must be a folder in which a file can be created (probed
+    with a temporary file that is removed at once); ``target`` itself must not be a folder (for a file)
+    or a file (for ``folder=True``).  Missing folders in between are fine: the writers create them.
+
+    Raises
+    ------
+    ValueError
+        Naming ``target`` as given and what is in the way.
+    """
+    target = Path(target)
+    if folder and target.exists() and not target.is_dir():
+        raise ValueError(f"{target} exists and is not a folder")
+    if not folder and target.is_dir():
+        raise ValueError(f"{target} is a folder, not a file")
+    ancestor = target if folder else target.parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    ancestor = ancestor if str(ancestor) else Path(".")
+    if not ancestor.is_dir():
+        raise ValueError(f"cannot write {target}: {ancestor} is a file, not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".aca-gym-probe.", dir=ancestor)
+    except OSError:
+        raise ValueError(f"cannot write {target}: folder {ancestor} is not writable") from None
+    os.close(fd)
+    os.unlink(probe)
+    return target
 
 
 def write_text_atomic(target: str | Path, text: str) -> Path:

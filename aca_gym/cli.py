@@ -20,7 +20,9 @@ import argparse
 import os
 import shlex
 import sys
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
+
+from aca_gym.constants import ALGOS, EXPERIMENT_NAMES, TAU_SWEEP_TAUS
 
 __all__ = ["main", "build_parser"]
 
@@ -70,6 +72,30 @@ _positive_float = _float_at_least(0.0, strict=True)
 _non_negative_float = _float_at_least(0.0, strict=False)
 
 
+def _check_outputs(**flags: str | None) -> None:
+    """Check every output path given (flag name with ``_`` for ``-``, e.g. ``json=args.json``) before a run:
+    writable folder, not a folder itself; ``out`` is a folder.  The message names the flag and the path."""
+    from aca_gym.atomic import check_output_path
+
+    for flag, path in flags.items():
+        if path is None:
+            continue
+        name = "--" + flag.replace("_", "-")
+        try:
+            if flag == "plot":
+                from aca_gym.agents.plots import check_plot_path
+
+                check_plot_path(path)
+            elif flag == "video":
+                from aca_gym.agents.runs import check_video_path
+
+                check_video_path(path)
+            else:
+                check_output_path(path, folder=flag == "out")
+        except ValueError as exc:
+            raise CommandError(f"{name}: {exc}") from None
+
+
 # ---------------------------------------------------------------------------------------------- handlers
 def _cmd_policies(args: argparse.Namespace) -> int:
     from aca_gym.agents.policies import policy_catalog
@@ -89,37 +115,54 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from aca_gym.agents.runs import evaluate_runs, write_runs_csv, write_runs_json
+    from aca_gym.agents.runs import RunsInterrupted, evaluate_runs
 
-    if args.plot:
-        from aca_gym.agents.plots import check_plot_path
-
-        check_plot_path(args.plot)
+    _check_outputs(json=args.json, csv=args.csv, plot=args.plot, video=args.video)
     if args.compare and args.no_shield:
         raise CommandError("--compare runs with and without the shield; do not combine it with --no-shield")
     shields = (True, False) if args.compare else (not args.no_shield,)
-    runs, records = evaluate_runs(
-        args.policy, episodes=args.episodes, seed=args.seed, scenario=args.scenario, shields=shields,
-        tau=args.tau, shield_config=args.config, algo=args.algo, episode_seconds=args.episode_seconds,
-        video=args.video, progress=not args.no_progress)
-    from aca_gym.agents.evaluation import format_table
+    interrupted = False
+    try:
+        runs, records = evaluate_runs(
+            args.policy, episodes=args.episodes, seed=args.seed, scenario=args.scenario, shields=shields,
+            tau=args.tau, shield_config=args.config, algo=args.algo, episode_seconds=args.episode_seconds,
+            video=args.video, progress=not args.no_progress)
+    except RunsInterrupted as exc:
+        runs, records, interrupted = exc.runs, exc.records, True
+    _report_runs(args, runs, records, interrupted)
+    if interrupted:
+        finished = sum(len(r) for r in records)
+        sys.stderr.write(f"aca-gym evaluate: interrupted; {finished} finished episodes kept"
+                         f"{' and written' if (args.json or args.csv) and runs else ''}\n")
+        return EXIT_INTERRUPTED
+    return 0
 
+
+def _report_runs(args: argparse.Namespace, runs: list, records: list, interrupted: bool) -> None:
+    """The table on stdout, then the --json/--csv/--plot files (``interrupted`` recorded in the JSON)."""
+    from aca_gym.agents.evaluation import format_table
+    from aca_gym.agents.runs import write_runs_csv, write_runs_json
+
+    if not runs:
+        return
     print(format_table(runs))
     if args.json:
-        write_runs_json(args.json, runs)
+        write_runs_json(args.json, runs, interrupted=interrupted)
     if args.csv:
         write_runs_csv(args.csv, runs)
     if args.plot:
         from aca_gym.agents.plots import plot_episodes
 
-        plot_episodes([(f"shield {'on' if r['shield'] else 'off'}", recs) for r, recs in zip(runs, records)],
-                      args.plot, title=f"{args.policy} on {args.scenario}")
-    return 0
+        labelled = [(f"shield {'on' if r['shield'] else 'off'}", recs) for r, recs in zip(runs, records, strict=True)]
+        plot_episodes(labelled, args.plot, title=f"{args.policy} on {args.scenario}")
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
     from aca_gym.agents.training import train
 
+    _check_outputs(out=args.out)
+    if args.no_shield and args.intervention_penalty:
+        raise CommandError("--intervention-penalty needs the shield (it penalises du); drop --no-shield")
     summary = train(algo=args.algo, timesteps=args.timesteps, out=args.out, shield=not args.no_shield,
                     scenario=args.scenario, seed=args.seed, n_envs=args.n_envs,
                     intervention_penalty=args.intervention_penalty, config=args.config, tau=args.tau,
@@ -138,6 +181,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _cmd_tau_sweep(args: argparse.Namespace) -> int:
     from aca_gym.agents.experiments import format_tau_table, tau_sweep
 
+    _check_outputs(json=args.json, plot=args.plot)
     result = tau_sweep(taus=args.taus, speed=args.speed, distance=args.distance, seconds=args.seconds,
                        shield_config=args.config, plot=args.plot, json_path=args.json)
     print(format_tau_table(result))
@@ -147,6 +191,7 @@ def _cmd_tau_sweep(args: argparse.Namespace) -> int:
 def _cmd_experiment(args: argparse.Namespace) -> int:
     from aca_gym.agents.experiments import format_experiment, run_experiment
 
+    _check_outputs(json=args.json, plot=args.plot)
     result = run_experiment(args.name, seed=args.seed, tau=args.tau, shield_config=args.config,
                             seconds=args.seconds, plot=args.plot, json_path=args.json)
     print(format_experiment(result))
@@ -173,7 +218,7 @@ IDENTIFY_HELP = "identify the shield's model coefficients from flight data (writ
 def _add_policy_args(p: argparse.ArgumentParser, episodes: int) -> None:
     p.add_argument("--policy", required=True, metavar="NAME|PATH.zip",
                    help="a scripted policy (aca-gym policies), 'pretrained' or an SB3 model zip")
-    p.add_argument("--algo", choices=("ppo", "sac", "td3"), default=None,
+    p.add_argument("--algo", choices=ALGOS, default=None,
                    help="algorithm of a model zip (read from the file if omitted)")
     p.add_argument("--episodes", type=_int_at_least(1), default=episodes, help=f"episodes (default {episodes})")
     p.add_argument("--seed", type=_int_at_least(0), default=0, help="episode i uses seed S + i (default 0)")
@@ -207,8 +252,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-shield", action="store_true", help="evaluate without the shield")
     p.add_argument("--compare", action="store_true", help="evaluate with and without the shield on the same seeds")
     p.add_argument("--tau", type=_positive_float, default=None, help="shield horizon (s), overrides the config")
-    p.add_argument("--config", default=None, metavar="YAML|NAME", help="shield config (default: configs/shields/default.yaml)")
-    p.add_argument("--json", default=None, metavar="PATH", help='write {"runs": [...]} (atomically)')
+    p.add_argument("--config", default=None, metavar="YAML|NAME",
+                   help="shield config (default: configs/shields/default.yaml)")
+    p.add_argument("--json", default=None, metavar="PATH",
+                   help='write {"runs": [...], "interrupted": bool} (atomically)')
     p.add_argument("--csv", default=None, metavar="PATH", help="write one CSV row per run (atomically)")
     p.add_argument("--plot", default=None, metavar="PATH.png", help="trajectories over the room and du over time")
     p.add_argument("--video", default=None, metavar="PATH.mp4|gif", help="record the first episode (rgb_array)")
@@ -216,7 +263,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_evaluate)
 
     p = sub.add_parser("train", help="train an SB3 agent (shielded by default)")
-    p.add_argument("--algo", choices=("ppo", "sac", "td3"), required=True)
+    p.add_argument("--algo", choices=ALGOS, required=True)
     p.add_argument("--timesteps", type=_int_at_least(1), required=True, help="env steps to train for")
     p.add_argument("--out", required=True, metavar="DIR", help="writes DIR/model.zip, DIR/train_summary.json, DIR/tb/")
     p.add_argument("--no-shield", action="store_true", help="train without the shield")
@@ -236,7 +283,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_identify)
 
     p = sub.add_parser("tau-sweep", help="Fig. 4: fly head-on at a virtual wall for several tau")
-    p.add_argument("--taus", type=_positive_float, nargs="+", default=[0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.5])
+    p.add_argument("--taus", type=_positive_float, nargs="+", default=list(TAU_SWEEP_TAUS),
+                   help=f"horizons (s; default {' '.join(f'{t:g}' for t in TAU_SWEEP_TAUS)})")
     p.add_argument("--speed", type=_positive_float, default=None,
                    help="operator command: full pitch unless given, as a fraction of tilt_max in (0, 1]")
     p.add_argument("--distance", type=_positive_float, default=8.0,
@@ -249,7 +297,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_tau_sweep)
 
     p = sub.add_parser("experiment", help="Section V-D experiments (operator vs shielded commands)")
-    p.add_argument("name", choices=("boundary", "oblique", "wall-protrusion", "floor-protrusion", "edge"))
+    p.add_argument("name", choices=EXPERIMENT_NAMES)
     p.add_argument("--seed", type=_int_at_least(0), default=0)
     p.add_argument("--tau", type=_positive_float, default=None)
     p.add_argument("--config", default=None, metavar="YAML|NAME", help="shield config (default: default)")
@@ -278,15 +326,35 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except KeyboardInterrupt:
-        sys.stderr.write("aca-gym: interrupted\n")
+        sys.stderr.write(f"aca-gym {args.command}: interrupted\n")
         return EXIT_INTERRUPTED
-    except (CommandError, ValueError, TypeError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+    except (CommandError, ValueError, TypeError, OSError) as exc:
         if os.environ.get("ACA_GYM_DEBUG"):
             raise
-        message = " ".join(str(exc).split()) or type(exc).__name__
-        sys.stderr.write(f"aca-gym {args.command}: error: {message}\n")
+        sys.stderr.write(f"aca-gym {args.command}: error: {_one_line(exc)}\n")
+        return EXIT_BAD_INPUT
+    except Exception as exc:
+        if os.environ.get("ACA_GYM_DEBUG") or not _is_yaml_error(exc):
+            raise
+        sys.stderr.write(f"aca-gym {args.command}: error: {_one_line(exc)}\n")
         return EXIT_BAD_INPUT
 
+
+def _is_yaml_error(exc: BaseException) -> bool:
+    yaml = sys.modules.get("yaml")
+    return yaml is not None and isinstance(exc, yaml.YAMLError)
+
+
+def _one_line(exc: BaseException) -> str:
+    """An exception as one line; a YAML error as ``malformed YAML in FILE, line N: problem``."""
+    if _is_yaml_error(exc):
+        mark = getattr(exc, "problem_mark", None)
+        problem = getattr(exc, "problem", None) or str(exc)
+        where = f" in {mark.name}, line {mark.line + 1}" if mark is not None else ""
+        return " ".join(f"malformed YAML{where}: {problem}".split())
+    if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
+        return f"{exc.filename}: {exc.strerror}"
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -22,11 +22,12 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
+from aca_gym.agents.interrupts import DeferredInterrupt
 
 from aca_gym.metrics import binomial_upper_bound, format_fixed, summarize
 
-__all__ = ["Policy", "StepTally", "EpisodeRecord", "run_episode", "evaluate", "summarize_run", "format_table",
-           "CSV_COLUMNS", "csv_row"]
+__all__ = ["Policy", "StepTally", "EpisodeRecord", "EvaluationInterrupted", "run_episode", "evaluate",
+           "summarize_run", "format_table", "CSV_COLUMNS", "csv_row"]
 
 
 class Policy(Protocol):
@@ -112,6 +113,14 @@ class EpisodeRecord:
     frames: list = field(default_factory=list)
 
 
+class EvaluationInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`evaluate`; ``records`` holds the episodes finished before it."""
+
+    def __init__(self, records: list[EpisodeRecord]):
+        super().__init__(f"interrupted after {len(records)} finished episodes")
+        self.records = records
+
+
 def _is_operator(policy: Any) -> bool:
     from aca_gym.agents.operators import Operator
 
@@ -120,7 +129,7 @@ def _is_operator(policy: Any) -> bool:
 
 def run_episode(env: Any, policy: Policy, seed: int, *, deterministic: bool = True,
                 record_frames: bool = False, options: dict[str, Any] | None = None,
-                max_steps: int | None = None) -> EpisodeRecord:
+                max_steps: int | None = None, interrupt: DeferredInterrupt | None = None) -> EpisodeRecord:
     """Fly one episode of ``env`` with ``policy`` from ``env.reset(seed=seed)``.
 
     Parameters
@@ -137,6 +146,8 @@ def run_episode(env: Any, policy: Policy, seed: int, *, deterministic: bool = Tr
         ``reset`` options (``position``, ``velocity``, ``goal``), e.g. for the paper's experiments.
     max_steps : int, optional
         Stop after this many env steps even if the episode has not ended (>= 1); None: until it ends.
+    interrupt : DeferredInterrupt, optional
+        Checked after every step: a deferred Ctrl-C raises KeyboardInterrupt between steps.
     """
     if max_steps is not None and (not isinstance(max_steps, (int, np.integer)) or max_steps < 1):
         raise ValueError(f"max_steps must be an integer >= 1 or None, got {max_steps!r}")
@@ -166,6 +177,8 @@ def run_episode(env: Any, policy: Policy, seed: int, *, deterministic: bool = Tr
         applied.append(action if shield is None else np.asarray(shield["action"], dtype=np.float32))
         if record_frames:
             rec.frames.append(env.render())
+        if interrupt is not None:
+            interrupt.check()
     rec.collision, rec.success, rec.min_clearance = tally.collision, tally.success, tally.min_clearance
     rec.intervened_steps, rec.fallback_steps = tally.intervened, tally.fallback
     rec.positions = np.asarray(positions)
@@ -188,15 +201,27 @@ def evaluate(env: Any, policy: Policy, episodes: int, seed: int = 0, *, determin
         Record frames for the first this many episodes.
     on_episode : callable, optional
         Called with each finished record (a progress bar, a per-episode print).
+
+    Raises
+    ------
+    EvaluationInterrupted
+        On Ctrl-C (deferred to the end of the current step, see :mod:`aca_gym.agents.interrupts`), with the
+        finished episodes; the episode in flight is dropped.
     """
-    if not isinstance(episodes, (int, np.integer)) or episodes < 1:
+    if not isinstance(episodes, (int, np.integer)) or isinstance(episodes, bool) or episodes < 1:
         raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
-    records = []
-    for i in range(int(episodes)):
-        rec = run_episode(env, policy, seed + i, deterministic=deterministic, record_frames=i < video_episodes)
-        records.append(rec)
-        if on_episode is not None:
-            on_episode(rec)
+    records: list[EpisodeRecord] = []
+    with DeferredInterrupt() as interrupt:
+        try:
+            for i in range(int(episodes)):
+                interrupt.check()
+                rec = run_episode(env, policy, seed + i, deterministic=deterministic,
+                                  record_frames=i < video_episodes, interrupt=interrupt)
+                records.append(rec)
+                if on_episode is not None:
+                    on_episode(rec)
+        except KeyboardInterrupt:
+            raise EvaluationInterrupted(records) from None
     return records
 
 

@@ -8,13 +8,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 from aca_gym import CONTROL_DT
-from aca_gym.atomic import atomic_path
+from aca_gym.atomic import atomic_path, check_output_path
 
 __all__ = ["plot_episodes", "plot_commands", "plot_tau_sweep", "check_plot_path"]
 
@@ -22,11 +23,11 @@ PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 
 
 def check_plot_path(path: str | Path) -> Path:
-    """Validate a ``--plot`` target before anything runs."""
+    """Validate a plot target before anything runs: its suffix, and that it can be written."""
     path = Path(path)
     if path.suffix.lower() not in PLOT_SUFFIXES:
-        raise ValueError(f"--plot {path}: the file must end in {', '.join(PLOT_SUFFIXES)}")
-    return path
+        raise ValueError(f"{path}: a plot file must end in {', '.join(PLOT_SUFFIXES)}")
+    return check_output_path(path)
 
 
 def _figure(nrows: int, ncols: int, size: tuple[float, float]) -> tuple[Any, Any]:

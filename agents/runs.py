@@ -12,36 +12,47 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from aca_gym.agents.evaluation import CSV_COLUMNS, EpisodeRecord, csv_row, evaluate, summarize_run
+from aca_gym.agents.evaluation import (
+    CSV_COLUMNS,
+    EpisodeRecord,
+    EvaluationInterrupted,
+    csv_row,
+    evaluate,
+    summarize_run,
+)
 from aca_gym.agents.factory import make_env, shield_settings
 from aca_gym.agents.policies import check_policy, load_policy
 
-from aca_gym.atomic import atomic_path, write_json_atomic, write_text_atomic
+from aca_gym.atomic import atomic_path, check_output_path, write_json_atomic, write_text_atomic
 from aca_gym.config import config_file
 from aca_gym.metrics import format_fixed
 
-__all__ = ["evaluate_runs", "write_runs_json", "write_runs_csv", "write_video", "check_video_path",
-           "format_episode_line"]
+__all__ = ["evaluate_runs", "RunsInterrupted", "write_runs_json", "write_runs_csv", "write_video",
+           "check_video_path", "format_episode_line"]
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 
 
+class RunsInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`evaluate_runs`: ``runs`` and ``records`` hold what was finished (a run cut short
+    is summarised over its finished episodes; a run with none is left out)."""
+
+    def __init__(self, runs: list[dict[str, Any]], records: list[list[EpisodeRecord]]):
+        super().__init__(f"interrupted after {sum(len(r) for r in records)} finished episodes")
+        self.runs = runs
+        self.records = records
+
+
 def check_video_path(path: str | Path) -> Path:
-    """Validate a ``--video`` target before anything runs (suffix, and the mp4 writer being installed)."""
+    """Validate a video target before anything runs: its suffix, and that it can be written."""
     path = Path(path)
     if path.suffix.lower() not in VIDEO_SUFFIXES:
-        raise ValueError(f"--video {path}: the file must end in {' or '.join(VIDEO_SUFFIXES)}")
-    if path.suffix.lower() == ".mp4":
-        try:
-            import imageio_ffmpeg  # noqa: F401
-        except ImportError:
-            raise ValueError(f"--video {path}: writing mp4 needs the imageio-ffmpeg package "
-                             f"(pip install imageio-ffmpeg), or write a .gif instead") from None
-    return path
+        raise ValueError(f"{path}: a video file must end in {' or '.join(VIDEO_SUFFIXES)}")
+    return check_output_path(path)
 
 
 def write_video(path: str | Path, frames: Sequence[Any], fps: float = 50.0) -> Path:
-    """Write rgb frames (H, W, 3) uint8 to an mp4 or gif, atomically."""
+    """Write rgb frames (H, W, 3) uint8 to an mp4 (imageio-ffmpeg) or gif, atomically."""
     import imageio.v2 as imageio
 
     path = check_video_path(path)
@@ -61,6 +72,64 @@ def format_episode_line(rec: EpisodeRecord, index: int) -> str:
     return (f"episode {index:3d}  seed {rec.seed:6d}  steps {rec.steps:5d}  collision "
             f"{'yes' if rec.collision else 'no ':3s}  success {'yes' if rec.success else 'no ':3s}  "
             f"min clearance {format_fixed(rec.min_clearance, 3, 7)} m  return {rec.episode_return:9.2f}")
+
+
+def _check_run_inputs(policy: str, episodes: Any, seed: Any, scenario: str, algo: str | None,
+                      video: str | Path | None) -> None:
+    """Every input of :func:`evaluate_runs` that can be checked before an env exists."""
+    if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
+        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    if video is not None:
+        check_video_path(video)
+    check_policy(policy, algo)
+    config_file("scenarios", scenario)
+
+
+class _Progress:
+    """The per-episode hook of a run: a tqdm bar on stderr (opened on first use) and the caller's hook."""
+
+    def __init__(self, enabled: bool, total: int, desc: str,
+                 on_episode: Callable[[EpisodeRecord, int], None] | None):
+        self.enabled, self.total, self.desc, self.on_episode = enabled, total, desc, on_episode
+        self.bar: Any = None
+        self.records: list[EpisodeRecord] = []
+        self.shielded = False
+
+    def start_run(self, shielded: bool) -> None:
+        """A new run begins (opens the bar once the inputs proved good, so errors stay one line)."""
+        self.records, self.shielded = [], shielded
+        if self.enabled and self.bar is None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=self.total, file=sys.stderr, unit="ep", leave=False, desc=self.desc)
+
+    def __call__(self, rec: EpisodeRecord) -> None:
+        self.records.append(rec)
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_postfix_str(f"shield {'on' if self.shielded else 'off'}, collisions "
+                                     f"{sum(r.collision for r in self.records)}")
+        if self.on_episode is not None:
+            self.on_episode(rec, len(self.records) - 1)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _fly_run(policy: str, *, scenario: str, shielded: bool, settings: Any, algo: str | None, seed: int,
+             episodes: int, episode_seconds: float | None, record: bool, progress: _Progress) -> list[EpisodeRecord]:
+    """One run: build the env and the policy, fly ``episodes`` episodes, close the env."""
+    env = make_env(scenario, shield=shielded, shield_config=settings, episode_seconds=episode_seconds,
+                   render_mode="rgb_array" if record else None)
+    try:
+        agent = load_policy(policy, env, algo=algo, seed=seed)
+        progress.start_run(shielded)
+        return evaluate(env, agent, episodes, seed, video_episodes=1 if record else 0, on_episode=progress)
+    finally:
+        env.close()
 
 
 def evaluate_runs(
@@ -107,55 +176,41 @@ def evaluate_runs(
         One summary per run (:func:`~aca_gym.agents.evaluation.summarize_run`).
     records : list of list of EpisodeRecord
         The episodes of each run.
+
+    Raises
+    ------
+    RunsInterrupted
+        On Ctrl-C, with the runs and episodes finished so far (the video is still written if its episode
+        finished).
     """
-    if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
-        raise ValueError(f"--episodes must be an integer >= 1, got {episodes!r}")
-    if not isinstance(seed, int) or seed < 0:
-        raise ValueError(f"--seed must be an integer >= 0, got {seed!r}")
-    if video is not None:
-        check_video_path(video)
-    check_policy(policy, algo)
-    config_file("scenarios", scenario)
+    _check_run_inputs(policy, episodes, seed, scenario, algo, video)
     settings = shield_settings(shield_config, tau=tau) if any(shields) else None
-    runs, all_records = [], []
-    bar = None
+    runs: list[dict[str, Any]] = []
+    all_records: list[list[EpisodeRecord]] = []
+    hook = _Progress(progress, episodes * len(shields), f"{policy} on {scenario}", on_episode)
+    interrupted = False
     try:
         for k, shielded in enumerate(shields):
-            env = make_env(scenario, shield=shielded, shield_config=settings, episode_seconds=episode_seconds,
-                           render_mode="rgb_array" if (video is not None and k == 0) else None)
             try:
-                agent = load_policy(policy, env, algo=algo, seed=seed)
-                if progress and bar is None:  # only once the inputs proved good: errors stay one line
-                    from tqdm import tqdm
-
-                    bar = tqdm(total=episodes * len(shields), file=sys.stderr, unit="ep", leave=False,
-                               desc=f"{policy} on {scenario}")
-                records_so_far: list[EpisodeRecord] = []
-
-                def done(rec: EpisodeRecord) -> None:
-                    records_so_far.append(rec)
-                    if bar is not None:
-                        bar.update(1)
-                        bar.set_postfix_str(f"shield {'on' if shielded else 'off'}, collisions "
-                                            f"{sum(r.collision for r in records_so_far)}")
-                    if on_episode is not None:
-                        on_episode(rec, len(records_so_far) - 1)
-
-                records = evaluate(env, agent, episodes, seed, video_episodes=1 if (video and k == 0) else 0,
-                                   on_episode=done)
-            finally:
-                env.close()
-            extra = {"tau": settings.tau if shielded else None}
-            runs.append(summarize_run(records, policy=policy, scenario=scenario, shield=shielded, seed=seed,
-                                      **extra))
-            all_records.append(records)
+                records = _fly_run(policy, scenario=scenario, shielded=shielded, settings=settings, algo=algo,
+                                   seed=seed, episodes=episodes, episode_seconds=episode_seconds,
+                                   record=video is not None and k == 0, progress=hook)
+            except EvaluationInterrupted as exc:
+                records, interrupted = exc.records, True
+            if records:
+                runs.append(summarize_run(records, policy=policy, scenario=scenario, shield=shielded, seed=seed,
+                                          tau=settings.tau if shielded else None))
+                all_records.append(records)
+            if interrupted:
+                break
     finally:
-        if bar is not None:
-            bar.close()
-    if video is not None:
+        hook.close()
+    if video is not None and all_records and all_records[0][0].frames:
         write_video(video, all_records[0][0].frames)
         for rec in all_records[0]:
             rec.frames = []
+    if interrupted:
+        raise RunsInterrupted(runs, all_records)
     return runs, all_records
 
 

@@ -10,7 +10,8 @@ Writes, in ``out``:
   (algo, scenario, shield, seed, n_envs, config, command, ...);
 - ``tb/``: TensorBoard logs (SB3's plus the shield/safety metrics of
   :class:`~aca_gym.agents.callbacks.ShieldMetricsCallback`);
-- ``checkpoints/model_<steps>_steps.zip`` every ``checkpoint_every`` steps of the train config.
+- ``checkpoints/model_<steps>_steps.zip`` every ``checkpoint_every`` steps of the train config (none on a
+  run shorter than that).
 
 Collision episodes are counted from the underlying env's ``info["collision"]``.
 """
@@ -20,14 +21,15 @@ from __future__ import annotations
 import shlex
 import sys
 import time
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
-
 from aca_gym.agents.callbacks import AtomicCheckpointCallback, ShieldMetricsCallback, save_model
 from aca_gym.agents.factory import env_factory, shield_settings
-from aca_gym.atomic import write_json_atomic
+
+from aca_gym.atomic import check_output_path, write_json_atomic
 from aca_gym.train_config import TD3Config, TrainConfig, load_train_config
 
 __all__ = ["train", "build_model", "make_training_env"]
@@ -62,6 +64,106 @@ def build_model(cfg: TrainConfig, env: Any, seed: int, tensorboard_log: str | No
     return cls(cfg.policy, env, seed=seed, verbose=0, device="cpu", tensorboard_log=tensorboard_log, **kwargs)
 
 
+def _check_train_inputs(timesteps: Any, n_envs: Any, shield: bool, intervention_penalty: float | None,
+                        out: str | Path, progress: bool) -> Path:
+    """Every input of :func:`train` that can be checked before an env exists; returns ``out`` as a Path."""
+    if not isinstance(timesteps, int) or isinstance(timesteps, bool) or timesteps < 1:
+        raise ValueError(f"timesteps must be an integer >= 1, got {timesteps!r}")
+    if not isinstance(n_envs, int) or isinstance(n_envs, bool) or n_envs < 1:
+        raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
+    if intervention_penalty is not None and not shield and intervention_penalty > 0:
+        raise ValueError("intervention_penalty needs the shield (it penalises du); train with shield=True")
+    if progress:
+        try:
+            import rich  # noqa: F401  (SB3's progress bar is tqdm.rich)
+            import tqdm  # noqa: F401
+        except ImportError as exc:
+            raise ValueError(f"progress=True needs the rich and tqdm packages ({exc}); install them or "
+                             f"train with progress=False") from None
+    return check_output_path(out, folder=True)
+
+
+def _vec_env(cfg: TrainConfig, scenario: str, shield: bool, settings: Any, n_envs: int, seed: int) -> Any:
+    """The training env of :func:`make_training_env`, in ``VecNormalize`` when the config asks for it."""
+    env = make_training_env(scenario, shield=shield, shield_config=settings, episode_seconds=cfg.episode_seconds,
+                            n_envs=n_envs, seed=seed, action_repeat=cfg.action_repeat)
+    if cfg.normalize_observations or cfg.normalize_reward:
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        env = VecNormalize(env, norm_obs=cfg.normalize_observations, norm_reward=cfg.normalize_reward,
+                           gamma=cfg.gamma)
+    return env
+
+
+def _callbacks(cfg: TrainConfig, out: Path) -> tuple[ShieldMetricsCallback, list[Any]]:
+    """The metrics callback, and every callback of the run (metrics first, then checkpoints if configured)."""
+    metrics = ShieldMetricsCallback()
+    callbacks: list[Any] = [metrics]
+    if cfg.checkpoint_every > 0:
+        callbacks.append(AtomicCheckpointCallback(cfg.checkpoint_every, out / "checkpoints", cfg.action_repeat))
+    return metrics, callbacks
+
+
+def _remove_empty_tree(folder: Path) -> None:
+    """Remove ``folder`` and its sub-folders if no file is in them (what a run that failed early leaves)."""
+    if not folder.is_dir():
+        return
+    for sub in sorted((p for p in folder.rglob("*") if p.is_dir()), key=lambda p: len(p.parts), reverse=True):
+        if not any(sub.iterdir()):
+            sub.rmdir()
+    if not any(folder.iterdir()):
+        folder.rmdir()
+
+
+def _learn(model: Any, timesteps: int, callbacks: list[Any], progress: bool, tb_log_name: str,
+           out: Path, created: bool) -> bool:
+    """``model.learn``; returns whether it was interrupted by Ctrl-C.  On any other error the empty folders
+    the run made (``tb/``, and ``out`` if this run created it) are removed before the error propagates."""
+    try:
+        model.learn(total_timesteps=timesteps, callback=callbacks, progress_bar=progress, tb_log_name=tb_log_name)
+    except KeyboardInterrupt:
+        return True
+    except BaseException:
+        _remove_empty_tree(out / "tb")
+        if created:
+            _remove_empty_tree(out)
+        raise
+    return False
+
+
+def _close(env: Any) -> None:
+    try:
+        env.close()
+    except (BrokenPipeError, EOFError, ConnectionError):  # workers already gone after Ctrl-C
+        pass
+
+
+def _summary(*, model: Any, metrics: ShieldMetricsCallback, wall: float, cfg: TrainConfig, algo: str,
+             scenario: str, shield: bool, settings: Any, seed: int, n_envs: int, timesteps: int,
+             interrupted: bool, command: str | None) -> dict[str, Any]:
+    """The content of ``train_summary.json`` (module docstring)."""
+    return {
+        "timesteps": int(model.num_timesteps),
+        **metrics.summary(),
+        "wall_s": wall,
+        "fps": model.num_timesteps / wall if wall > 0 else 0.0,
+        "env_steps_per_s": metrics.steps / wall if wall > 0 else 0.0,
+        "action_repeat": cfg.action_repeat,
+        "algo": algo,
+        "scenario": scenario,
+        "shield": bool(shield),
+        "tau": settings.tau if settings is not None else None,
+        "intervention_penalty": settings.intervention_penalty if settings is not None else None,
+        "shield_config": settings.to_dict() if settings is not None else None,
+        "seed": int(seed),
+        "n_envs": int(n_envs),
+        "requested_timesteps": int(timesteps),
+        "interrupted": interrupted,
+        "config": cfg.to_dict(),
+        "command": command if command is not None else " ".join(shlex.quote(a) for a in sys.argv),
+    }
+
+
 def train(
     *,
     algo: str,
@@ -83,11 +185,11 @@ def train(
     Parameters
     ----------
     algo : str
-        ``ppo``, ``sac`` or ``td3``.
+        ``ppo``, ``sac`` or ``td3`` (:data:`aca_gym.constants.ALGOS`).
     timesteps : int
         Env steps to train for (>= 1).
     out : str or Path
-        Output folder (created).
+        Output folder (created; checked to be writable before anything runs).
     shield : bool
         Train behind the ACA shield.
     n_envs : int
@@ -101,7 +203,7 @@ def train(
     shield_config : optional
         Shield config name or path.
     progress : bool
-        SB3's progress bar.
+        SB3's progress bar (needs ``rich``, a dependency).
     command : str, optional
         The command line to record in the summary (``sys.argv`` if None).
 
@@ -110,63 +212,24 @@ def train(
     dict
         The content of ``train_summary.json``; ``interrupted`` is true after Ctrl-C.
     """
-    if not isinstance(timesteps, int) or timesteps < 1:
-        raise ValueError(f"timesteps must be an integer >= 1, got {timesteps!r}")
-    if not isinstance(n_envs, int) or n_envs < 1:
-        raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
-    if intervention_penalty is not None and not shield and intervention_penalty > 0:
-        raise ValueError("--intervention-penalty needs the shield (it penalises du); drop --no-shield")
+    out = _check_train_inputs(timesteps, n_envs, shield, intervention_penalty, out, progress)
     cfg = load_train_config(algo, config)
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {out} exists and is not a folder")
     settings = shield_settings(shield_config, tau=tau, intervention_penalty=intervention_penalty) if shield else None
-    env = make_training_env(scenario, shield=shield, shield_config=settings,
-                            episode_seconds=cfg.episode_seconds, n_envs=n_envs, seed=seed,
-                            action_repeat=cfg.action_repeat)
-    if cfg.normalize_observations or cfg.normalize_reward:
-        from stable_baselines3.common.vec_env import VecNormalize
-
-        env = VecNormalize(env, norm_obs=cfg.normalize_observations, norm_reward=cfg.normalize_reward,
-                           gamma=cfg.gamma)
-    out.mkdir(parents=True, exist_ok=True)
-    metrics = ShieldMetricsCallback()
-    callbacks: list[Any] = [metrics]
-    if cfg.checkpoint_every > 0:
-        callbacks.append(AtomicCheckpointCallback(cfg.checkpoint_every, out / "checkpoints", cfg.action_repeat))
-    model = build_model(cfg, env, seed, str(out / "tb"))
-    interrupted = False
-    start = time.perf_counter()
+    env = _vec_env(cfg, scenario, shield, settings, n_envs, seed)
     try:
-        model.learn(total_timesteps=timesteps, callback=callbacks, progress_bar=progress,
-                    tb_log_name=f"{algo}_{'shield' if shield else 'noshield'}")
-    except KeyboardInterrupt:
-        interrupted = True
-    wall = time.perf_counter() - start
-    save_model(model, out / "model.zip", cfg.action_repeat)
-    try:
-        env.close()
-    except (BrokenPipeError, EOFError, ConnectionError):  # workers already gone after Ctrl-C
-        pass
-    summary = {
-        "timesteps": int(model.num_timesteps),
-        **metrics.summary(),
-        "wall_s": wall,
-        "fps": model.num_timesteps / wall if wall > 0 else 0.0,
-        "env_steps_per_s": metrics.steps / wall if wall > 0 else 0.0,
-        "action_repeat": cfg.action_repeat,
-        "algo": algo,
-        "scenario": scenario,
-        "shield": bool(shield),
-        "tau": settings.tau if settings is not None else None,
-        "intervention_penalty": settings.intervention_penalty if settings is not None else None,
-        "shield_config": settings.to_dict() if settings is not None else None,
-        "seed": int(seed),
-        "n_envs": int(n_envs),
-        "requested_timesteps": int(timesteps),
-        "interrupted": interrupted,
-        "config": cfg.to_dict(),
-        "command": command if command is not None else " ".join(shlex.quote(a) for a in sys.argv),
-    }
+        metrics, callbacks = _callbacks(cfg, out)
+        model = build_model(cfg, env, seed, str(out / "tb"))
+        created = not out.exists()
+        out.mkdir(parents=True, exist_ok=True)
+        start = time.perf_counter()
+        interrupted = _learn(model, timesteps, callbacks, progress, f"{algo}_{'shield' if shield else 'noshield'}",
+                             out, created)
+        wall = time.perf_counter() - start
+        save_model(model, out / "model.zip", cfg.action_repeat)
+    finally:
+        _close(env)
+    summary = _summary(model=model, metrics=metrics, wall=wall, cfg=cfg, algo=algo, scenario=scenario,
+                       shield=shield, settings=settings, seed=seed, n_envs=n_envs, timesteps=timesteps,
+                       interrupted=interrupted, command=command)
     write_json_atomic(out / "train_summary.json", summary)
     return summary

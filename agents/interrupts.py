@@ -1,0 +1,48 @@
+"""Ctrl-C between steps: SIGINT is deferred while episodes are flown, so it never lands inside compiled code.
+
+A KeyboardInterrupt raised inside a numba or torch call can surface as ``SystemError: ... returned a
+result with an exception set``.  :class:`DeferredInterrupt` replaces the SIGINT handler by one that only
+sets a flag; the episode loop calls :meth:`DeferredInterrupt.check` between steps, which raises
+KeyboardInterrupt there, in plain Python.  A second Ctrl-C raises at once (the user insists).  The old
+handler is restored on exit.  Outside the main thread (where handlers cannot be set) it does nothing.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from types import FrameType, TracebackType
+from typing import Any
+
+__all__ = ["DeferredInterrupt"]
+
+
+class DeferredInterrupt:
+    """Context manager deferring SIGINT to the next :meth:`check` (see the module docstring)."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._old: Any = None
+        self._installed = False
+
+    def _handler(self, signum: int, frame: FrameType | None) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __enter__(self) -> DeferredInterrupt:
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGINT, self._handler)
+            self._installed = True
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        if self._installed:
+            signal.signal(signal.SIGINT, self._old)
+            self._installed = False
+
+    def check(self) -> None:
+        """Raise KeyboardInterrupt if Ctrl-C was pressed since entering."""
+        if self.requested:
+            raise KeyboardInterrupt
