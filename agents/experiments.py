@@ -24,27 +24,35 @@ Section V-D (``aca-gym experiment NAME``)
     ``wall-protrusion``: along a wall out of which a box protrudes; ``floor-protrusion``: low and descending
     toward a long low box on the floor; ``edge``: head-on at a vertical edge of a pillar.  Each is flown with
     and without the shield from the same start with the same operator script; reported: collisions, minimum
-    clearance, du statistics, intervention rate, and a measurement specific to the experiment.
+    clearance, du statistics, intervention rate, and a measurement specific to the experiment.  The
+    measurements read the walls and the obstacle from the room flown (``EpisodeRecord.room``, the
+    scenario's), and the ``boundary`` script flies at that room's corners.
+
+Library errors name the parameter (``taus``, ``speed``, ``distance``, ``seconds``, ``plot``, ``json_path``,
+``name``); output paths are checked before anything flies.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from aca_gym.agents.evaluation import EpisodeRecord, run_episode
 from aca_gym.agents.factory import make_env, shield_settings
 from aca_gym.agents.operators import ScriptedLegs
+from aca_gym.atomic import write_json_atomic
+from aca_gym.constants import CONTROL_DT, EXPERIMENT_NAMES, TAU_SWEEP_TAUS
+from aca_gym.metrics import summarize
+from aca_gym.room import RoomConfig
+from aca_gym.scenario import ScenarioConfig
 from aca_gym.shields import ACAShield, FixedFacets
 
-from aca_gym import CONTROL_DT
-from aca_gym.atomic import write_json_atomic
-from aca_gym.metrics import summarize
-
 __all__ = ["halfspace_facets", "tau_sweep", "response_metrics", "format_tau_table", "EXPERIMENTS",
-           "run_experiment", "format_experiment"]
+           "experiment_legs", "run_experiment", "format_experiment"]
 
 #: Band (m) around the final position for the settling time, and the swing (m) that counts as a reversal.
 SETTLING_BAND = 0.05
@@ -134,8 +142,88 @@ def _classify(results: list[dict[str, Any]]) -> float | None:
     return critical
 
 
+def _check_output(name: str, path: str | Path | None, suffixes: Sequence[str] = ()) -> Path | None:
+    """``path`` as a Path if a file can be written there, else ValueError naming the parameter ``name``."""
+    if path is None:
+        return None
+    target = Path(path)
+    if suffixes and target.suffix.lower() not in suffixes:
+        raise ValueError(f"{name} = {str(target)!r}: the file must end in {', '.join(suffixes)}")
+    if target.is_dir():
+        raise ValueError(f"{name} = {str(target)!r} is a directory, not a file")
+    parent = next(p for p in target.absolute().parents if p.exists())
+    if not parent.is_dir():
+        raise ValueError(f"{name} = {str(target)!r}: {parent} is a file, not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ValueError(f"{name} = {str(target)!r}: {parent} is not writable")
+    return target
+
+
+def _check_sweep(taus: Sequence[float], speed: float | None, distance: float, seconds: float,
+                 plot: str | Path | None, json_path: str | Path | None
+                 ) -> tuple[list[float], float, Path | None, Path | None]:
+    """The validated horizons (s), pitch command (fraction of tilt_max) and output paths.
+
+    Raises ValueError naming the parameter.
+    """
+    from aca_gym.agents.plots import PLOT_SUFFIXES
+
+    horizons = [float(t) for t in taus]
+    if not horizons or any(not t > 0 for t in horizons):
+        raise ValueError(f"taus must be positive horizons (s), got {horizons}")
+    pitch = 1.0 if speed is None else float(speed)
+    if not 0.0 < pitch <= 1.0:
+        raise ValueError(f"speed = {speed} must lie in (0, 1] (a fraction of tilt_max)")
+    for name, value, unit in (("distance", distance, "m"), ("seconds", seconds, "s")):
+        if not float(value) > 0:
+            raise ValueError(f"{name} = {value} {unit} must be > 0")
+    return horizons, pitch, _check_output("plot", plot, PLOT_SUFFIXES), _check_output("json_path", json_path)
+
+
+def _fly_virtual_wall(cfg: Any, scenario: str, radius: float, pitch: float, distance: float,
+                      seconds: float) -> tuple[np.ndarray, np.ndarray, EpisodeRecord]:
+    """One flight from rest at full (or ``pitch``) stick toward a wall the shield alone sees.
+
+    Returns the times (s), the position along the wall normal (m from the start) and the episode record.
+    """
+    start = np.array([1.0, 3.0, 1.5])
+    wall_x = start[0] + radius + distance
+    room = {"size": [wall_x + 12.0, 6.0, 3.0], "obstacles": []}
+    env = make_env(scenario, shield=False, room=room, episode_seconds=seconds, terminate_on_collision=False)
+    shield = ACAShield(env, config=cfg, obstacles=FixedFacets(halfspace_facets([wall_x, 0, 0], [-1, 0, 0])))
+    try:
+        operator = ScriptedLegs(room, env.unwrapped.command_limits,
+                                [{"seconds": seconds, "command": [0.0, 0.0, pitch]}])
+        rec = run_episode(shield, operator, seed=0, options={"position": start.tolist(), "velocity": [0.0, 0.0, 0.0],
+                                                             "goal": [start[0], 1.0, 1.5]})
+    finally:
+        shield.close()
+    t = np.arange(rec.positions.shape[0]) * CONTROL_DT
+    return t, rec.positions[:, 0] - start[0], rec
+
+
+def _sweep_entry(tau: float, t: np.ndarray, x: np.ndarray, rec: EpisodeRecord, distance: float) -> dict[str, Any]:
+    """The metrics of one tau's flight (plus its trajectory under ``t`` and ``x``)."""
+    return {"tau": tau, **response_metrics(t, x, contact=distance),
+            "intervention_rate": rec.intervened_steps / max(rec.steps, 1), "fallbacks": rec.fallback_steps,
+            "delta_u_norm": summarize(rec.delta_u_norms), "t": t, "x": x}
+
+
+def _write_sweep(out: dict[str, Any], results: list[dict[str, Any]], distance: float, plot: Path | None,
+                 json_path: Path | None) -> None:
+    """The figure and the JSON (with every 5th sample of the trajectories), each written atomically."""
+    if plot is not None:
+        from aca_gym.agents.plots import plot_tau_sweep
+
+        plot_tau_sweep(results, plot, wall_offset=distance)
+    if json_path is not None:
+        write_json_atomic(json_path, {**out, "trajectories": [
+            {"tau": r["tau"], "t": r["t"][::5].round(3).tolist(), "x": r["x"][::5].round(4).tolist()}
+            for r in results]})
+
+
 def tau_sweep(
-    taus: Sequence[float] = (0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.5),
+    taus: Sequence[float] = TAU_SWEEP_TAUS,
     *,
     speed: float | None = None,
     distance: float = 8.0,
@@ -154,70 +242,38 @@ def tau_sweep(
     speed : float, optional
         The operator's pitch command as a fraction of tilt_max in (0, 1]; full stick if None.
     distance : float
-        Clearance (m) between the sphere and the wall at the start.
+        Clearance (m) between the sphere and the wall at the start, > 0.
     seconds : float
-        Flight time per tau (s).
+        Flight time per tau (s), > 0.
     shield_config : optional
         Shield config; the paper's literal filter by default.
     scenario : str
         Scenario whose vehicle flies (its room is replaced by a long empty one).
     plot, json_path : path, optional
-        Write the figure / the JSON result (atomically).
-    """
-    taus = [float(t) for t in taus]
-    if not taus or any(not t > 0 for t in taus):
-        raise ValueError(f"--taus must be positive horizons (s), got {taus}")
-    pitch = 1.0 if speed is None else float(speed)
-    if not 0.0 < pitch <= 1.0:
-        raise ValueError(f"--speed = {speed} must lie in (0, 1] (a fraction of tilt_max)")
-    if not distance > 0 or not seconds > 0:
-        raise ValueError(f"--distance ({distance} m) and --seconds ({seconds} s) must be > 0")
-    if plot is not None:
-        from aca_gym.agents.plots import check_plot_path
+        Write the figure / the JSON result (atomically); both checked before anything flies.
 
-        check_plot_path(plot)
+    Raises
+    ------
+    ValueError
+        Naming the parameter (``taus``, ``speed``, ``distance``, ``seconds``, ``plot``, ``json_path``).
+    """
+    horizons, pitch, plot_path, json_file = _check_sweep(taus, speed, distance, seconds, plot, json_path)
     base = shield_settings(shield_config)
-    results = []
-    for tau in taus:
-        cfg = base.replace(tau=tau)
-        probe = make_env(scenario, shield=False)
-        radius = float(probe.unwrapped.robot_radius)
-        probe.close()
-        start = np.array([1.0, 3.0, 1.5])
-        wall_x = start[0] + radius + distance
-        room = {"size": [wall_x + 12.0, 6.0, 3.0], "obstacles": []}
-        env = make_env(scenario, shield=False, room=room, episode_seconds=seconds, terminate_on_collision=False)
-        shield = ACAShield(env, config=cfg, obstacles=FixedFacets(halfspace_facets([wall_x, 0, 0], [-1, 0, 0])))
-        operator = ScriptedLegs(room, env.unwrapped.command_limits,
-                                [{"seconds": seconds, "command": [0.0, 0.0, pitch]}])
-        rec = run_episode(shield, operator, seed=0,
-                          options={"position": start.tolist(), "velocity": [0.0, 0.0, 0.0],
-                                   "goal": [start[0], 1.0, 1.5]})
-        shield.close()
-        t = np.arange(rec.positions.shape[0]) * CONTROL_DT
-        x = rec.positions[:, 0] - start[0]
-        metrics = response_metrics(t, x, contact=distance)
-        results.append({"tau": tau, **metrics, "intervention_rate": rec.intervened_steps / max(rec.steps, 1),
-                        "fallbacks": rec.fallback_steps, "delta_u_norm": summarize(rec.delta_u_norms),
-                        "t": t, "x": x})
-    critical = _classify(results)
+    probe = make_env(scenario, shield=False)
+    radius = float(probe.unwrapped.robot_radius)
+    probe.close()
+    results = [_sweep_entry(tau, *_fly_virtual_wall(base.replace(tau=tau), scenario, radius, pitch, distance,
+                                                    seconds), distance) for tau in horizons]
     out = {
         "experiment": "tau-sweep",
         "shield_config": base.to_dict(),
         "distance": distance,
         "pitch_command": pitch,
         "seconds": seconds,
-        "critically_damped_tau": critical,
+        "critically_damped_tau": _classify(results),
         "results": [{k: v for k, v in r.items() if k not in ("t", "x")} for r in results],
     }
-    if plot is not None:
-        from aca_gym.agents.plots import plot_tau_sweep
-
-        plot_tau_sweep(results, plot, wall_offset=distance)
-    if json_path is not None:
-        write_json_atomic(json_path, {**out, "trajectories": [
-            {"tau": r["tau"], "t": r["t"][::5].round(3).tolist(), "x": r["x"][::5].round(4).tolist()}
-            for r in results]})
+    _write_sweep(out, results, distance, plot_path, json_file)
     return out
 
 
@@ -239,66 +295,129 @@ def format_tau_table(result: dict[str, Any]) -> str:
 
 
 # ------------------------------------------------------------------------------------------ Section V-D
-def _corner_legs(z: float = 1.5, seconds: float = 3.0) -> list[dict[str, Any]]:
-    return [{"seconds": seconds, "at": [cx, cy, z]} for cx, cy in ((0.0, 0.0), (6.0, 0.0), (6.0, 5.0), (0.0, 5.0))]
+#: The oblique flight slides along a wall while its centre is within this distance (m) of it and still at
+#: least ``_OBLIQUE_AHEAD`` (m) from the wall ahead.
+_OBLIQUE_NEAR = 0.6
+_OBLIQUE_AHEAD = 1.5
+#: Wall protrusion: the approach and the passing are measured within this distance (m) of the box along the
+#: wall; the flight has passed the box once its centre is ``_PASSED`` (m) beyond it.
+_ALONG_BOX = 0.5
+_PASSED = 0.6
 
 
-def _oblique_direction(angle_deg: float) -> list[float]:
+def _leg_ends(legs: Sequence[Mapping[str, Any]]) -> np.ndarray:
+    """The control step at which each leg ends (as :class:`ScriptedLegs` counts them)."""
+    return np.cumsum([round(leg["seconds"] / CONTROL_DT) for leg in legs])
+
+
+def _obstacle_corners(room: RoomConfig) -> np.ndarray:
+    """The 8 corners (8, 3) (m) of the scenario's one obstacle."""
+    if len(room.obstacles) != 1:
+        raise ValueError(f"this experiment's scenario must have exactly one obstacle, has {len(room.obstacles)}")
+    return room.obstacles[0].corners()
+
+
+def _box_bounds(room: RoomConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The lowest and highest corner (m) of the scenario's one obstacle."""
+    corners = _obstacle_corners(room)
+    return corners.min(axis=0), corners.max(axis=0)
+
+
+def _corner_legs(room: RoomConfig, z: float = 1.5, seconds: float = 3.0) -> list[dict[str, Any]]:
+    """Full tilt at each of the room's four corners in turn (at height ``z`` m), ``seconds`` each."""
+    lx, ly = room.size[0], room.size[1]
+    return [{"seconds": seconds, "at": [cx, cy, z]} for cx, cy in ((0.0, 0.0), (lx, 0.0), (lx, ly), (0.0, ly))]
+
+
+def _toward(angle_deg: float) -> list[float]:
+    """A horizontal direction ``(cos a, sin a)`` at ``angle_deg`` from +x."""
     a = np.deg2rad(angle_deg)
-    return [float(np.cos(a)), float(np.sin(a))]  # +x along the y = 5 wall, +y into it
+    return [float(np.cos(a)), float(np.sin(a))]
 
 
-#: name -> scenario, start (m), operator legs, and what is specific to measure.
-EXPERIMENTS: dict[str, dict[str, Any]] = {
+def _measure_boundary(rec: EpisodeRecord, legs: Sequence[Mapping[str, Any]]) -> dict[str, float]:
+    """Horizontal distance (m) to each leg's corner at the end of the leg."""
+    p = rec.positions
+    ends = _leg_ends(legs)
+    return {f"distance_to_corner_{i + 1}": float(np.linalg.norm(p[min(e, len(p) - 1), :2]
+                                                                 - np.array(leg["at"][:2])))
+            for i, (e, leg) in enumerate(zip(ends, legs, strict=True))}
+
+
+def _measure_oblique(rec: EpisodeRecord, legs: Sequence[Mapping[str, Any]]) -> dict[str, float]:
+    """Sliding along the +y wall: steps near it before the +x wall, mean tangential / normal speed (m/s)."""
+    p = rec.positions
+    v = np.diff(p, axis=0) / CONTROL_DT
+    lx, ly = rec.room.size[0], rec.room.size[1]
+    near = np.flatnonzero((ly - p[1:, 1] < _OBLIQUE_NEAR) & (p[1:, 0] < lx - _OBLIQUE_AHEAD))
+    return {"sliding_steps": int(near.size),
+            "tangential_speed_while_sliding": float(np.mean(v[near, 0])) if near.size else 0.0,
+            "normal_speed_while_sliding": float(np.mean(v[near, 1])) if near.size else 0.0}
+
+
+def _measure_wall_protrusion(rec: EpisodeRecord, legs: Sequence[Mapping[str, Any]]) -> dict[str, float]:
+    """The centre's x (m) before, while passing (least) and after the box, flying +y; whether it got past."""
+    p = rec.positions
+    lo, hi = _box_bounds(rec.room)
+    before = p[p[:, 1] < lo[1] - _ALONG_BOX]
+    passing = (p[:, 1] > lo[1] - _ALONG_BOX) & (p[:, 1] < hi[1] + _ALONG_BOX)
+    after = p[p[:, 1] > hi[1] + _PASSED]
+    return {"x_before": float(before[:, 0].mean()) if before.size else float("nan"),
+            "x_min_passing": float(p[passing, 0].min()) if np.any(passing) else float("nan"),
+            "x_after": float(after[:, 0].mean()) if after.size else float("nan"),
+            "passed": bool(after.size > 0)}
+
+
+def _measure_floor_protrusion(rec: EpisodeRecord, legs: Sequence[Mapping[str, Any]]) -> dict[str, float]:
+    """The centre's least height (m) over the box, flying +x; whether it got past the box."""
+    p = rec.positions
+    lo, hi = _box_bounds(rec.room)
+    over = (p[:, 0] > lo[0]) & (p[:, 0] < hi[0])
+    return {"z_min_over_box": float(p[over, 2].min()) if np.any(over) else float("nan"),
+            "flew_over": bool(np.any(p[:, 0] > hi[0]))}
+
+
+def _measure_edge(rec: EpisodeRecord, legs: Sequence[Mapping[str, Any]]) -> dict[str, float]:
+    """How close (m, horizontally) the centre came to the pillar's vertical edge nearest the start."""
+    p = rec.positions
+    corners = _obstacle_corners(rec.room)[:, :2]
+    edge = corners[np.argmin(np.linalg.norm(corners - p[0, :2], axis=1))]
+    return {"closest_to_edge": float(np.min(np.hypot(p[:, 0] - edge[0], p[:, 1] - edge[1])))}
+
+
+#: name -> scenario, start and goal (m), operator legs (a list, or a function of the scenario's room), what
+#: it is about, and the measurement specific to it (a function of the record and the legs flown).
+_SPECS: dict[str, dict[str, Any]] = {
     "boundary": {"scenario": "paper_boundary", "start": [3.0, 2.5, 1.5], "goal": [3.0, 2.5, 2.6],
-                 "legs": _corner_legs(),
+                 "legs": _corner_legs, "measure": _measure_boundary,
                  "about": "at each of the four corners of the empty room in turn (3 s each)"},
     "oblique": {"scenario": "paper_boundary", "start": [0.5, 4.0, 1.5], "goal": [1.0, 1.0, 1.5],
-                "legs": [{"seconds": 6.0, "direction": _oblique_direction(30.0)}],
+                "legs": [{"seconds": 6.0, "direction": _toward(30.0)}], "measure": _measure_oblique,
                 "about": "full tilt into the y = 5 m wall at 30 deg; the tangential (+x) part should survive"},
     "wall-protrusion": {"scenario": "paper_wall_protrusion", "start": [4.2, 0.6, 1.5], "goal": [1.0, 4.0, 1.5],
                         "legs": [{"seconds": 5.0, "direction": [float(np.sin(np.deg2rad(10))),
                                                                float(np.cos(np.deg2rad(10)))]}],
+                        "measure": _measure_wall_protrusion,
                         "about": "along the x = 6 m wall (+y, 10 deg toward it) past a box protruding from it"},
     "floor-protrusion": {"scenario": "paper_floor_protrusion", "start": [1.0, 2.5, 1.3], "goal": [1.0, 0.5, 2.5],
                          "legs": [{"seconds": 5.0, "direction": [1.0, 0.0], "vz": -0.4}],
+                         "measure": _measure_floor_protrusion,
                          "about": "full tilt +x while descending toward a long low box on the floor"},
     "edge": {"scenario": "paper_edge", "start": [1.0, 2.5, 1.5], "goal": [1.0, 0.8, 1.5],
-             "legs": [{"seconds": 5.0, "direction": [1.0, 0.0]}],
+             "legs": [{"seconds": 5.0, "direction": [1.0, 0.0]}], "measure": _measure_edge,
              "about": "head-on (+x) at the vertical edge of a pillar turned by 45 deg"},
 }
+#: The Section V-D experiments, in the order of :data:`aca_gym.constants.EXPERIMENT_NAMES`.
+EXPERIMENTS: dict[str, dict[str, Any]] = {name: _SPECS[name] for name in EXPERIMENT_NAMES}
 
 
-def _specific(name: str, rec: EpisodeRecord, limits: np.ndarray) -> dict[str, float]:
-    """The measurement each experiment is about (shielded or not)."""
-    p = rec.positions
-    v = np.diff(p, axis=0) / CONTROL_DT
-    if name == "oblique":
-        # Sliding: centre within 0.6 m of the y = 5 wall, and still 1.5 m or more from the x = 6 wall ahead.
-        near = np.flatnonzero((5.0 - p[1:, 1] < 0.6) & (p[1:, 0] < 4.5))
-        return {"sliding_steps": int(near.size),
-                "tangential_speed_while_sliding": float(np.mean(v[near, 0])) if near.size else 0.0,
-                "normal_speed_while_sliding": float(np.mean(v[near, 1])) if near.size else 0.0}
-    if name == "wall-protrusion":
-        before = p[p[:, 1] < 1.5]
-        after = p[p[:, 1] > 3.6]
-        return {"x_before": float(before[:, 0].mean()) if before.size else float("nan"),
-                "x_min_passing": float(p[(p[:, 1] > 1.5) & (p[:, 1] < 3.5), 0].min())
-                if np.any((p[:, 1] > 1.5) & (p[:, 1] < 3.5)) else float("nan"),
-                "x_after": float(after[:, 0].mean()) if after.size else float("nan"),
-                "passed": bool(after.size > 0)}
-    if name == "floor-protrusion":
-        over = (p[:, 0] > 2.7) & (p[:, 0] < 3.3)
-        return {"z_min_over_box": float(p[over, 2].min()) if np.any(over) else float("nan"),
-                "flew_over": bool(np.any(p[:, 0] > 3.3))}
-    if name == "boundary":
-        ends = np.cumsum([round(leg["seconds"] / CONTROL_DT) for leg in EXPERIMENTS["boundary"]["legs"]])
-        corners = [(0.0, 0.0), (6.0, 0.0), (6.0, 5.0), (0.0, 5.0)]
-        dist = [float(np.linalg.norm(p[min(e, len(p) - 1), :2] - np.array(c))) for e, c in zip(ends, corners)]
-        return {f"distance_to_corner_{i + 1}": d for i, d in enumerate(dist)}
-    # edge: how close the centre came to the edge line (x = 3.5 - 0.4 * sqrt 2, y = 2.5)
-    edge_x = 3.5 - 0.4 * np.sqrt(2.0)
-    return {"closest_to_edge": float(np.min(np.hypot(p[:, 0] - edge_x, p[:, 1] - 2.5)))}
+def experiment_legs(name: str, room: RoomConfig | None = None) -> list[dict[str, Any]]:
+    """The operator script of experiment ``name`` in ``room`` (default: its scenario's room)."""
+    spec = EXPERIMENTS[name]
+    legs = spec["legs"]
+    if callable(legs):
+        legs = legs(room if room is not None else ScenarioConfig.load(spec["scenario"]).room)
+    return [dict(leg) for leg in legs]
 
 
 def run_experiment(
@@ -322,27 +441,34 @@ def run_experiment(
     tau : float, optional
         Shield horizon (s).
     seconds : float, optional
-        Total flight time (s); the legs are cut or the last one held.
+        Total flight time (s), > 0; the legs are cut or the last one held.
     plot, json_path : optional
-        Figure of operator vs shielded commands and the path; JSON of the result.
-    """
-    if name not in EXPERIMENTS:
-        raise ValueError(f"unknown experiment {name!r}; known: {', '.join(EXPERIMENTS)}")
-    if plot is not None:
-        from aca_gym.agents.plots import check_plot_path
+        Figure of operator vs shielded commands and the path; JSON of the result.  Both checked before
+        anything flies.
 
-        check_plot_path(plot)
+    Raises
+    ------
+    ValueError
+        Naming the parameter (``name``, ``seconds``, ``plot``, ``json_path``).
+    """
+    from aca_gym.agents.plots import PLOT_SUFFIXES
+
+    if name not in EXPERIMENTS:
+        raise ValueError(f"name = {name!r} is not an experiment; known: {', '.join(EXPERIMENTS)}")
+    plot_path = _check_output("plot", plot, PLOT_SUFFIXES)
+    json_file = _check_output("json_path", json_path)
     spec = EXPERIMENTS[name]
-    total = float(seconds) if seconds is not None else float(sum(leg["seconds"] for leg in spec["legs"]))
+    legs = experiment_legs(name)
+    total = float(seconds) if seconds is not None else float(sum(leg["seconds"] for leg in legs))
     if not total > 0:
-        raise ValueError(f"--seconds = {seconds} must be > 0")
+        raise ValueError(f"seconds = {seconds} must be > 0")
     settings = shield_settings(shield_config, tau=tau)
     runs, records = [], {}
     for shielded in (True, False):
         env = make_env(spec["scenario"], shield=shielded, shield_config=settings, episode_seconds=total)
         try:
             limits = np.asarray(env.unwrapped.command_limits, dtype=np.float64)
-            operator = ScriptedLegs(env.unwrapped.room, limits, spec["legs"])
+            operator = ScriptedLegs(env.unwrapped.room, limits, legs)
             rec = run_episode(env, operator, seed, options={"position": spec["start"], "velocity": [0, 0, 0],
                                                             "goal": spec["goal"]})
         finally:
@@ -352,16 +478,16 @@ def run_experiment(
             "shield": shielded, "steps": rec.steps, "collision": rec.collision,
             "min_clearance": rec.min_clearance,
             "intervention_rate": rec.intervened_steps / max(rec.steps, 1), "fallbacks": rec.fallback_steps,
-            "delta_u_norm": summarize(rec.delta_u_norms), **_specific(name, rec, limits),
+            "delta_u_norm": summarize(rec.delta_u_norms), **spec["measure"](rec, legs),
         })
     result = {"experiment": name, "about": spec["about"], "scenario": spec["scenario"], "start": spec["start"],
               "seconds": total, "tau": settings.tau, "runs": runs}
-    if plot is not None:
+    if plot_path is not None:
         from aca_gym.agents.plots import plot_commands
 
-        plot_commands(records[True], limits, plot, title=f"{name}: {spec['about']} (shield on)")
-    if json_path is not None:
-        write_json_atomic(json_path, result)
+        plot_commands(records[True], limits, plot_path, title=f"{name}: {spec['about']} (shield on)")
+    if json_file is not None:
+        write_json_atomic(json_file, result)
     return result
 
 

@@ -3,8 +3,19 @@
 import numpy as np
 import pytest
 
-from aca_gym.agents.experiments import halfspace_facets, response_metrics, run_experiment, tau_sweep
+from aca_gym.agents import experiments
+from aca_gym.agents.evaluation import EpisodeRecord
+from aca_gym.agents.experiments import (
+    EXPERIMENTS,
+    experiment_legs,
+    halfspace_facets,
+    response_metrics,
+    run_experiment,
+    tau_sweep,
+)
+from aca_gym.constants import EXPERIMENT_NAMES, TAU_SWEEP_TAUS
 from aca_gym.geometry import facet_normals
+from aca_gym.room import RoomConfig
 
 
 def test_halfspace_facets_normal_and_plane():
@@ -51,5 +62,72 @@ def test_experiment_shield_prevents_the_crash(name, tmp_path):
 
 
 def test_unknown_experiment_names_the_known_ones():
-    with pytest.raises(ValueError, match="boundary"):
+    with pytest.raises(ValueError, match="name = 'moon'.*boundary"):
         run_experiment("moon")
+
+
+def test_experiments_and_default_taus_come_from_the_constants():
+    assert tuple(EXPERIMENTS) == EXPERIMENT_NAMES
+    assert tuple(tau_sweep.__defaults__[0]) == TAU_SWEEP_TAUS
+
+
+def _record(room, positions):
+    return EpisodeRecord(seed=0, room=RoomConfig.coerce(room), positions=np.asarray(positions, dtype=np.float64))
+
+
+def test_the_measurements_read_the_geometry_of_the_room_flown():
+    """The same path measured in two rooms: the numbers follow the room's walls and its box."""
+    x = np.linspace(0.5, 7.5, 200)
+    path = np.stack([x, np.full_like(x, 2.5), 1.0 + 0.1 * np.sin(x)], axis=1)
+    box = {"half_extents": [0.3, 2.0, 0.25], "yaw": 0.0}
+    near = _record({"size": [8, 5, 3], "obstacles": [{**box, "center": [3.0, 2.5, 0.25]}]}, path)
+    far = _record({"size": [8, 5, 3], "obstacles": [{**box, "center": [6.0, 2.5, 0.25]}]}, path)
+    over_near = EXPERIMENTS["floor-protrusion"]["measure"](near, [])
+    over_far = EXPERIMENTS["floor-protrusion"]["measure"](far, [])
+    assert over_near["z_min_over_box"] == pytest.approx(np.min(path[(x > 2.7) & (x < 3.3), 2]))
+    assert over_far["z_min_over_box"] == pytest.approx(np.min(path[(x > 5.7) & (x < 6.3), 2]))
+    assert over_near["flew_over"] and over_far["flew_over"]
+    # the pillar's edge nearest the start: a 45 deg pillar centred at x = 5 puts it at x = 5 - 0.4 sqrt 2
+    pillar = _record({"size": [8, 5, 3], "obstacles": [{"center": [5.0, 2.5, 1.5], "half_extents": [0.4, 0.4, 1.5],
+                                                        "yaw": np.pi / 4}]},
+                     [[1.0, 2.0, 1.5], [4.0, 2.0, 1.5]])
+    assert experiments._measure_edge(pillar, [])["closest_to_edge"] == pytest.approx(np.hypot(
+        5.0 - 0.4 * np.sqrt(2.0) - 4.0, 0.5))
+
+
+def test_boundary_legs_fly_at_the_rooms_corners():
+    legs = experiment_legs("boundary", RoomConfig.coerce({"size": [8.0, 4.0, 3.0]}))
+    assert [leg["at"][:2] for leg in legs] == [[0.0, 0.0], [8.0, 0.0], [8.0, 4.0], [0.0, 4.0]]
+    assert [leg["at"][:2] for leg in experiment_legs("boundary")][2] == [6.0, 5.0]  # paper_boundary: 6 x 5 m
+    path = np.zeros((601, 3))
+    path[150:] = [7.0, 0.0, 1.5]  # at the end of leg 2 (step 300), 1 m short of (8, 0)
+    measured = EXPERIMENTS["boundary"]["measure"](_record({"size": [8.0, 4.0, 3.0]}, path), legs)
+    assert measured["distance_to_corner_2"] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"taus": ()}, "^taus"), ({"taus": (1.0, -0.5)}, "^taus"), ({"speed": 1.5}, "^speed"),
+    ({"distance": 0.0}, "^distance"), ({"seconds": -1.0}, "^seconds"), ({"plot": "fig.txt"}, "^plot"),
+])
+def test_tau_sweep_errors_name_the_parameter_not_a_cli_flag(kwargs, match):
+    with pytest.raises(ValueError, match=match) as err:
+        tau_sweep(**kwargs)
+    assert "--" not in str(err.value)
+
+
+def test_output_paths_are_checked_before_anything_flies(tmp_path, monkeypatch):
+    def no_flying(*args, **kwargs):
+        raise AssertionError("flew before checking the output paths")
+
+    monkeypatch.setattr(experiments, "make_env", no_flying)
+    blocker = tmp_path / "a_file.csv"
+    blocker.write_text("x")
+    for call in (lambda **kw: tau_sweep((1.0,), **kw), lambda **kw: run_experiment("edge", **kw)):
+        with pytest.raises(ValueError, match=r"^json_path = .*a_file\.csv is a file"):
+            call(json_path=blocker / "out.json")
+        with pytest.raises(ValueError, match=r"^json_path = .* is a directory"):
+            call(json_path=tmp_path)
+        with pytest.raises(ValueError, match=r"^plot = .*must end in"):
+            call(plot=tmp_path / "fig.json")
+    with pytest.raises(ValueError, match="^seconds"):
+        run_experiment("edge", seconds=0.0)
