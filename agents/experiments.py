@@ -34,7 +34,6 @@ Library errors name the parameter (``taus``, ``speed``, ``distance``, ``seconds`
 
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -44,7 +43,7 @@ import numpy as np
 from aca_gym.agents.evaluation import EpisodeRecord, run_episode
 from aca_gym.agents.factory import make_env, shield_settings
 from aca_gym.agents.operators import ScriptedLegs
-from aca_gym.atomic import write_json_atomic
+from aca_gym.atomic import check_output_path, write_json_atomic
 from aca_gym.constants import CONTROL_DT, EXPERIMENT_NAMES, TAU_SWEEP_TAUS
 from aca_gym.metrics import summarize
 from aca_gym.room import RoomConfig
@@ -142,21 +141,17 @@ def _classify(results: list[dict[str, Any]]) -> float | None:
     return critical
 
 
-def _check_output(name: str, path: str | Path | None, suffixes: Sequence[str] = ()) -> Path | None:
-    """``path`` as a Path if a file can be written there, else ValueError naming the parameter ``name``."""
+def _check_output(name: str, path: str | Path | None) -> Path | None:
+    """``path`` as a Path if the file can be written (a plot: with a figure suffix), else ValueError naming
+    the parameter ``name`` and the path."""
     if path is None:
         return None
-    target = Path(path)
-    if suffixes and target.suffix.lower() not in suffixes:
-        raise ValueError(f"{name} = {str(target)!r}: the file must end in {', '.join(suffixes)}")
-    if target.is_dir():
-        raise ValueError(f"{name} = {str(target)!r} is a directory, not a file")
-    parent = next(p for p in target.absolute().parents if p.exists())
-    if not parent.is_dir():
-        raise ValueError(f"{name} = {str(target)!r}: {parent} is a file, not a directory")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise ValueError(f"{name} = {str(target)!r}: {parent} is not writable")
-    return target
+    from aca_gym.agents.plots import check_plot_path
+
+    try:
+        return check_plot_path(path) if name == "plot" else check_output_path(path)
+    except ValueError as exc:
+        raise ValueError(f"{name} = {str(path)!r}: {exc}") from None
 
 
 def _check_sweep(taus: Sequence[float], speed: float | None, distance: float, seconds: float,
@@ -166,8 +161,6 @@ def _check_sweep(taus: Sequence[float], speed: float | None, distance: float, se
 
     Raises ValueError naming the parameter.
     """
-    from aca_gym.agents.plots import PLOT_SUFFIXES
-
     horizons = [float(t) for t in taus]
     if not horizons or any(not t > 0 for t in horizons):
         raise ValueError(f"taus must be positive horizons (s), got {horizons}")
@@ -177,7 +170,7 @@ def _check_sweep(taus: Sequence[float], speed: float | None, distance: float, se
     for name, value, unit in (("distance", distance, "m"), ("seconds", seconds, "s")):
         if not float(value) > 0:
             raise ValueError(f"{name} = {value} {unit} must be > 0")
-    return horizons, pitch, _check_output("plot", plot, PLOT_SUFFIXES), _check_output("json_path", json_path)
+    return horizons, pitch, _check_output("plot", plot), _check_output("json_path", json_path)
 
 
 def _fly_virtual_wall(cfg: Any, scenario: str, radius: float, pitch: float, distance: float,
@@ -451,11 +444,9 @@ def run_experiment(
     ValueError
         Naming the parameter (``name``, ``seconds``, ``plot``, ``json_path``).
     """
-    from aca_gym.agents.plots import PLOT_SUFFIXES
-
     if name not in EXPERIMENTS:
         raise ValueError(f"name = {name!r} is not an experiment; known: {', '.join(EXPERIMENTS)}")
-    plot_path = _check_output("plot", plot, PLOT_SUFFIXES)
+    plot_path = _check_output("plot", plot)
     json_file = _check_output("json_path", json_path)
     spec = EXPERIMENTS[name]
     legs = experiment_legs(name)

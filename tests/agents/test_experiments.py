@@ -125,7 +125,7 @@ def test_output_paths_are_checked_before_anything_flies(tmp_path, monkeypatch):
     for call in (lambda **kw: tau_sweep((1.0,), **kw), lambda **kw: run_experiment("edge", **kw)):
         with pytest.raises(ValueError, match=r"^json_path = .*a_file\.csv is a file"):
             call(json_path=blocker / "out.json")
-        with pytest.raises(ValueError, match=r"^json_path = .* is a directory"):
+        with pytest.raises(ValueError, match=r"^json_path = .* is a folder"):
             call(json_path=tmp_path)
         with pytest.raises(ValueError, match=r"^plot = .*must end in"):
             call(plot=tmp_path / "fig.json")
