@@ -14,6 +14,7 @@ from gymnasium.utils import EzPickle
 
 from aca_gym.config import check_finite_vector
 from aca_gym.constants import ACTION_TOLERANCE, CONTROL_DT, GRAVITY
+from aca_gym.disturbances import DisturbanceConfig
 from aca_gym.room import RoomConfig
 from aca_gym.scenario import ScenarioConfig
 from aca_gym.vehicle import VehicleConfig
@@ -23,7 +24,8 @@ from .render import Camera, add_goal_marker, available_render_modes, gui_problem
 from .room_builder import ROOM_GROUP, RoomBuilder
 from .sensors import RaySensor, cube_ray_directions
 from .spawn import draw_free_point, region_has_free_point, spawn_box
-from .vehicle import Quadrotor, controller_wrench, write_state
+from .disturbances import Disturbances
+from .vehicle import Quadrotor, controller_wrench, disturbed_wrench, write_state
 
 __all__ = ["ACARoomEnv"]
 
@@ -125,15 +127,19 @@ class ACARoomEnv(gym.Env, EzPickle):
         ray_range: float | None = None,
         render_width: int = 480,
         render_height: int = 360,
+        disturbances: DisturbanceConfig | Mapping[str, Any] | None = None,
     ) -> None:
         EzPickle.__init__(self, scenario, room, render_mode, vehicle, terminate_on_collision, ray_range,
-                          render_width, render_height)
+                          render_width, render_height, disturbances)
         self._check_arguments(render_mode, terminate_on_collision, render_width, render_height)
         self.metadata = {**ACARoomEnv.metadata, "render_modes": available_render_modes()}
         self.render_mode = render_mode
         self.terminate_on_collision = bool(terminate_on_collision)
-        self.scenario = self._resolve_scenario(scenario, room, ray_range)
+        self.scenario = self._resolve_scenario(scenario, room, ray_range, disturbances)
         self.vehicle = VehicleConfig.load(vehicle if vehicle is not None else self.scenario.vehicle)
+        #: The faults applied (the scenario's ``disturbances`` block, or the constructor's argument).
+        self.disturbances = self.scenario.disturbances
+        self._faults = Disturbances(self.disturbances, self.vehicle, CONTROL_DT)
         self._set_protocol_attributes()
         self._set_spawn_regions()
         self.action_space = spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
@@ -161,10 +167,12 @@ class ACARoomEnv(gym.Env, EzPickle):
             raise TypeError(f"terminate_on_collision must be True or False, got {terminate_on_collision!r}")
 
     @staticmethod
-    def _resolve_scenario(scenario: Any, room: Any, ray_range: float | None) -> ScenarioConfig:
+    def _resolve_scenario(scenario: Any, room: Any, ray_range: float | None, disturbances: Any) -> ScenarioConfig:
         """The scenario (:meth:`ScenarioConfig.load`) with the constructor's overrides applied."""
         config = ScenarioConfig.load(scenario)
         changes: dict[str, Any] = {}
+        if disturbances is not None:
+            changes["disturbances"] = DisturbanceConfig.load(disturbances)
         if room is not None:
             changes.update(room=RoomConfig.coerce(room).to_dict(), start_region=None, goal_region=None,
                            random_obstacles=None)
@@ -207,8 +215,14 @@ class ACARoomEnv(gym.Env, EzPickle):
     def _build_world(self) -> None:
         """The room's bodies, the vehicle and the range sensor."""
         self._builder = RoomBuilder(self._client)
-        self.quadrotor = Quadrotor(self.vehicle, self._client)
+        self.quadrotor = Quadrotor(self.vehicle, self._client, body_mass=self._faults.body_mass)
         self._sensor = RaySensor(self._client, self.ray_directions, self.ray_range, collision_mask=ROOM_GROUP)
+        quad = self.quadrotor
+        if self._faults.physical:
+            self._wrench, self._wrench_args = disturbed_wrench, (quad.params, quad.mixer, quad.allocation,
+                                                                  self._faults.faults)
+        else:
+            self._wrench, self._wrench_args = controller_wrench, (quad.params, quad.mixer, quad.allocation)
         self._set_room(self.scenario.room)
 
     def _set_up_rendering(self, width: int, height: int) -> None:
@@ -222,7 +236,9 @@ class ACARoomEnv(gym.Env, EzPickle):
     def _allocate_buffers(self) -> None:
         """The per-episode state, reused by every step."""
         self.goal = np.zeros(3)
-        self._state = np.zeros(12)
+        self._true_state = np.zeros(12)
+        # The state shown to the policy and the shield: the truth itself unless there is state noise.
+        self._state = np.zeros(12) if self._faults.noisy else self._true_state
         self._obs64 = np.zeros(15 + len(self.ray_directions))
         self._kinematics: tuple = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         self._goal_distance = 0.0
@@ -248,6 +264,12 @@ class ACARoomEnv(gym.Env, EzPickle):
         v, w = np.full(3, self.speed_bound), np.full(3, self.rate_bound)
         low = np.concatenate([np.full(3, -r), -v, np.full(3, -np.pi), -w, -(size + 2 * r), np.zeros(n)])
         high = np.concatenate([size + r, v, np.full(3, np.pi), w, size + 2 * r, np.full(n, self.ray_range)])
+        if self._faults.noisy:  # the noisy state (and goal - p) may leave the true state's bounds
+            margin = self._faults.observation_margin()
+            low[:12] -= margin
+            high[:12] += margin
+            low[12:15] -= margin[:3]
+            high[12:15] += margin[:3]
         return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
     @property
@@ -301,6 +323,8 @@ class ACARoomEnv(gym.Env, EzPickle):
         velocity = options.get("velocity", np.zeros(3))
         self.goal = goal
         self.quadrotor.reset(position, velocity)
+        if self._faults.active:
+            self._faults.reset(seed)
         self._read_kinematics()
         clearance = self._geometry.signed_distance(*self._kinematics[0]) - self.robot_radius
         self._goal_distance = self._distance_to_goal()
@@ -315,7 +339,11 @@ class ACARoomEnv(gym.Env, EzPickle):
             raise RuntimeError("call reset() before step()")
         a0, a1, a2 = self._check_action(action)
         limits = self.command_limits
-        clearance = self._simulate(a0 * limits[0], a1 * limits[1], a2 * limits[2])
+        command = (a0 * limits[0], a1 * limits[1], a2 * limits[2])
+        if self._faults.active:
+            command = self._faults.actuate(command)
+            self._faults.begin_cycle()
+        clearance = self._simulate(*command)
         collision = clearance <= 0.0
         distance = self._distance_to_goal()
         success = (not collision) and distance <= self.scenario.goal_tolerance
@@ -375,17 +403,17 @@ class ACARoomEnv(gym.Env, EzPickle):
     def _simulate(self, u1: float, u2: float, u3: float) -> float:
         """Run the physics substeps of one control cycle; return the least clearance (m) after any substep."""
         cid, body = self._client, self.quadrotor.body_id
-        quad, geo = self.quadrotor, self._geometry
-        params, mixer, allocation = quad.params, quad.mixer, quad.allocation
+        geo = self._geometry
+        wrench, args = self._wrench, self._wrench_args
         size, centers, halves, cos_yaw, sin_yaw = geo.size, geo.centers, geo.halves, geo.cos_yaw, geo.sin_yaw
         apply_force, apply_torque, step = p.applyExternalForce, p.applyExternalTorque, p.stepSimulation
         get_pose, get_velocity, world = p.getBasePositionAndOrientation, p.getBaseVelocity, p.WORLD_FRAME
         pos, orn, lin, ang = self._kinematics
         least = math.inf
         for _ in range(self.vehicle.substeps):
-            wrench = controller_wrench(*orn, *lin, *ang, u1, u2, u3, params, mixer, allocation)
-            apply_force(body, -1, wrench[:3], pos, world, physicsClientId=cid)
-            apply_torque(body, -1, wrench[3:], world, physicsClientId=cid)
+            resultant = wrench(*orn, *lin, *ang, u1, u2, u3, *args)
+            apply_force(body, -1, resultant[:3], pos, world, physicsClientId=cid)
+            apply_torque(body, -1, resultant[3:], world, physicsClientId=cid)
             step(physicsClientId=cid)
             pos, orn = get_pose(body, physicsClientId=cid)
             lin, ang = get_velocity(body, physicsClientId=cid)
@@ -393,7 +421,7 @@ class ACARoomEnv(gym.Env, EzPickle):
             if d < least:
                 least = d
         self._kinematics = (pos, orn, lin, ang)
-        write_state(self._state, *pos, *orn, *lin, *ang)
+        self._write_state(pos, orn, lin, ang)
         return least - self.robot_radius
 
     def _read_kinematics(self) -> None:
@@ -401,10 +429,16 @@ class ACARoomEnv(gym.Env, EzPickle):
         pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=cid)
         lin, ang = p.getBaseVelocity(body, physicsClientId=cid)
         self._kinematics = (pos, orn, lin, ang)
-        write_state(self._state, *pos, *orn, *lin, *ang)
+        self._write_state(pos, orn, lin, ang)
+
+    def _write_state(self, pos, orn, lin, ang) -> None:
+        """The true state from PyBullet's kinematics, and the shown state from it."""
+        write_state(self._true_state, *pos, *orn, *lin, *ang)
+        if self._faults.noisy:
+            self._faults.observe(self._true_state, self._state)
 
     def _distance_to_goal(self) -> float:
-        s, g = self._state, self.goal
+        s, g = self._true_state, self.goal
         return math.sqrt((g[0] - s[0]) ** 2 + (g[1] - s[1]) ** 2 + (g[2] - s[2]) ** 2)
 
     def _reward(self, distance: float, collision: bool, success: bool, action_sq: float) -> float:
@@ -426,11 +460,13 @@ class ACARoomEnv(gym.Env, EzPickle):
     def _info(self, collision: bool, clearance: float, success: bool) -> dict[str, Any]:
         return {
             "state": self._state.copy(),
+            "true_state": self._true_state.copy(),
             "collision": bool(collision),
             "clearance": float(clearance),
             "is_success": bool(success),
             "cost": 1.0 if collision else 0.0,
             "goal_distance": float(self._goal_distance),
+            "disturbances": self._faults.info(),
         }
 
     # ------------------------------------------------------------------ reset helpers

@@ -31,11 +31,12 @@ import numba
 import numpy as np
 from ._pybullet import pybullet as p
 
-from aca_gym.vehicle import GRAVITY, VehicleConfig
+from aca_gym.constants import GRAVITY
+from aca_gym.vehicle import VehicleConfig
 
 from .room_builder import ROOM_GROUP, VEHICLE_GROUP
 
-__all__ = ["Quadrotor", "controller_wrench", "controller_thrusts", "write_state", "LEVEL"]
+__all__ = ["Quadrotor", "controller_wrench", "disturbed_wrench", "controller_thrusts", "write_state", "LEVEL"]
 
 #: Quaternion (x, y, z, w) of the level attitude.
 LEVEL = (0.0, 0.0, 0.0, 1.0)
@@ -118,11 +119,31 @@ def controller_wrench(qx, qy, qz, qw, vx, vy, vz, ox, oy, oz, u1, u2, u3, params
         ``(Fx, Fy, Fz, tau_x, tau_y, tau_z)`` in the world frame.
     """
     f0, f1, f2, f3, R = _thrusts(qx, qy, qz, qw, vz, ox, oy, oz, u1, u2, u3, params, mixer)
+    return _resultant(f0, f1, f2, f3, R, vx, vy, vz, allocation, params[_KDRAG] * params[_MASS])
+
+
+@numba.njit(cache=True)
+def disturbed_wrench(qx, qy, qz, qw, vx, vy, vz, ox, oy, oz, u1, u2, u3, params, mixer, allocation, faults):
+    """:func:`controller_wrench` of a vehicle that differs from the nominal one the controller assumes.
+
+    ``faults`` (8,): each rotor's true thrust per commanded thrust (4, no unit), the true drag coefficient
+    (N s/m, i.e. ``drag_scale * k_drag * m``), and an external world-frame force (3, N) through the centre.
+    With gains 1, the nominal drag and no force it equals :func:`controller_wrench`.
+    """
+    f0, f1, f2, f3, R = _thrusts(qx, qy, qz, qw, vz, ox, oy, oz, u1, u2, u3, params, mixer)
+    fx, fy, fz, tx, ty, tz = _resultant(f0 * faults[0], f1 * faults[1], f2 * faults[2], f3 * faults[3], R,
+                                        vx, vy, vz, allocation, faults[4])
+    return fx + faults[5], fy + faults[6], fz + faults[7], tx, ty, tz
+
+
+@numba.njit(cache=True, inline="always")
+def _resultant(f0, f1, f2, f3, R, vx, vy, vz, allocation, drag):
+    """World-frame force (N) and torque (N m) of rotor thrusts ``f`` (N) at attitude ``R`` plus the linear drag
+    ``-drag v`` (``drag`` in N s/m)."""
     thrust = f0 + f1 + f2 + f3
     bx = allocation[1, 0] * f0 + allocation[1, 1] * f1 + allocation[1, 2] * f2 + allocation[1, 3] * f3
     by = allocation[2, 0] * f0 + allocation[2, 1] * f1 + allocation[2, 2] * f2 + allocation[2, 3] * f3
     bz = allocation[3, 0] * f0 + allocation[3, 1] * f1 + allocation[3, 2] * f2 + allocation[3, 3] * f3
-    drag = params[_KDRAG] * params[_MASS]
     return (R[2] * thrust - drag * vx, R[5] * thrust - drag * vy, R[8] * thrust - drag * vz,
             R[0] * bx + R[1] * by + R[2] * bz, R[3] * bx + R[4] * by + R[5] * bz,
             R[6] * bx + R[7] * by + R[8] * bz)
@@ -161,11 +182,16 @@ class Quadrotor:
         Body, rotors, drag, gains and limits.
     client : int
         PyBullet physics client id.
+    body_mass : float, optional
+        Mass (kg) of the simulated body, default ``config.mass``; the controller always assumes
+        ``config.mass`` (a heavier true vehicle is ``body_mass > config.mass``).  The inertia stays
+        ``config.inertia`` (extra mass at the centre).
     """
 
-    def __init__(self, config: VehicleConfig, client: int) -> None:
+    def __init__(self, config: VehicleConfig, client: int, body_mass: float | None = None) -> None:
         self.config = config
         self.client = client
+        self.body_mass = float(config.mass if body_mass is None else body_mass)
         positions, signs = rotor_layout(config)
         self.rotor_positions = positions
         # allocation @ thrusts = (T, tau_x, tau_y, tau_z) with tau = sum(p_i x f_i e_z) + drag torques.
@@ -193,7 +219,7 @@ class Quadrotor:
             visualFrameOrientations=[list(LEVEL)] * n,
             physicsClientId=cid,
         )
-        body = p.createMultiBody(baseMass=cfg.mass, baseCollisionShapeIndex=collision,
+        body = p.createMultiBody(baseMass=self.body_mass, baseCollisionShapeIndex=collision,
                                  baseVisualShapeIndex=visual, basePosition=[0.0, 0.0, 0.0],
                                  physicsClientId=cid)
         p.changeVisualShape(body, -1, rgbaColor=[0.15, 0.3, 0.85, 1.0], physicsClientId=cid)
