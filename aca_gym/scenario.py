@@ -7,8 +7,10 @@ Loaded from ``configs/scenarios/<name>.yaml`` (keys equal the fields of :class:`
 
 Start positions and goals are drawn uniformly from ``start_region`` / ``goal_region`` (the whole room when
 omitted), rejecting points whose bounding sphere would lie within ``spawn_margin`` of any surface.  With
-``random_obstacles`` set (the ``cluttered`` scenario) the obstacles are redrawn on every reset and added to
-the ``room``'s fixed obstacles.
+``random_obstacles`` set (the ``cluttered`` scenario) boxes are redrawn on every reset and added to the
+``room``'s fixed obstacles; ``random_structures`` (the ``stress_*`` scenarios; :mod:`aca_gym.structures`)
+add tables, overhangs, thin slabs, slits, pockets, stacks and corridors the same way.  The env takes each
+episode's room from :meth:`ScenarioConfig.draw_room` whenever :attr:`ScenarioConfig.redrawn` is true.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import numpy as np
 from aca_gym.config import Config, param
 from aca_gym.disturbances import DisturbanceConfig
 from aca_gym.room import ObstacleConfig, RoomConfig
+from aca_gym.structures import StructureConfig, coerce_structures, footprint
 
 __all__ = ["RegionConfig", "RandomObstaclesConfig", "ScenarioConfig"]
 
@@ -147,11 +150,6 @@ class ScenarioConfig(Config):
     progress_weight: float = param(1.0, unit="1/m", low=0.0, doc="reward per m of approach to the goal")
     success_bonus: float = param(10.0, unit="-", low=0.0, doc="reward on reaching the goal")
     collision_penalty: float = param(10.0, unit="-", low=0.0, doc="reward subtracted on a collision step")
-    disturbances: DisturbanceConfig = param(
-        default_factory=DisturbanceConfig,
-        convert=lambda value, label: {} if value is None else value,
-        doc="faults the env applies (aca_gym.disturbances; empty or absent: none)",
-    )
     control_cost_weight: float = param(
         0.01, unit="-", low=0.0, doc="per-step cost times |action|^2 (normalised action)"
     )
@@ -159,6 +157,18 @@ class ScenarioConfig(Config):
         default_factory=DisturbanceConfig,
         convert=lambda value, label: {} if value is None else value,
         doc="faults the env applies (aca_gym.disturbances; empty or absent: none)",
+    )
+    random_structures: tuple[StructureConfig, ...] = param(
+        default_factory=tuple,
+        convert=coerce_structures,
+        doc="structures redrawn every reset (aca_gym.structures; each a mapping with a 'kind')",
+    )
+    structure_spacing: float = param(
+        0.8,
+        unit="m",
+        low=0.0,
+        high=10.0,
+        doc="least gap along x or y between a random structure's footprint and every obstacle placed before it",
     )
 
     def _validate(self) -> None:
@@ -170,6 +180,36 @@ class ScenarioConfig(Config):
                 region.check_inside(self.room.size, label)
         if self.random_obstacles is not None:
             self.random_obstacles.check_fits(self.room.size)
+        for i, structure in enumerate(self.random_structures):
+            structure.check_fits(self.room.size, f"ScenarioConfig.random_structures[{i}]")
+
+    @property
+    def redrawn(self) -> bool:
+        """Whether :meth:`draw_room` depends on the generator (random obstacles or random structures)."""
+        return self.random_obstacles is not None or bool(self.random_structures)
+
+    def draw_room(self, rng: np.random.Generator) -> RoomConfig:
+        """This episode's room: the fixed obstacles, then the random boxes, then the random structures.
+
+        Without random parts it is ``self.room`` and ``rng`` is not used.  Each structure keeps
+        ``structure_spacing`` (m) from the footprints of every obstacle placed before it.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The episode's generator (the env passes ``self.np_random``): same state, same room.
+        """
+        if not self.redrawn:
+            return self.room
+        size = self.room.size
+        obstacles = self.room.obstacles
+        if self.random_obstacles is not None:
+            obstacles = obstacles + self.random_obstacles.draw(size, rng)
+        if self.random_structures:
+            occupied = [footprint(ob) for ob in obstacles]
+            for structure in self.random_structures:
+                obstacles = obstacles + structure.draw(size, rng, occupied, self.structure_spacing)
+        return RoomConfig(size=size, obstacles=obstacles)
 
     @classmethod
     def load(cls, source: ScenarioConfig | str | Path | Any = None) -> ScenarioConfig:

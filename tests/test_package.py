@@ -1,5 +1,7 @@
 """Package-level behaviour: registration, config loading, shared geometry and metrics."""
 
+import itertools
+
 import gymnasium
 import numpy as np
 import pytest
@@ -57,10 +59,11 @@ def test_clearance_exact_values():
         ({"size": [6, 5, -3]}, "RoomConfig.size"),
         ({"size": [6, 5]}, "RoomConfig.size"),
         ({"sise": [6, 5, 3]}, "unknown key 'sise'"),
-        ({"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 2.8], "half_extents": [0.5, 0.5, 0.5]}]},
-         "reaches outside the room"),
-        ({"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 1], "half_extents": [0.5, -0.5, 0.5]}]},
-         "half_extents"),
+        (
+            {"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 2.8], "half_extents": [0.5, 0.5, 0.5]}]},
+            "reaches outside the room",
+        ),
+        ({"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 1], "half_extents": [0.5, -0.5, 0.5]}]}, "half_extents"),
     ],
 )
 def test_bad_room_names_the_field(room, message):
@@ -77,7 +80,7 @@ def test_binomial_upper_bound_rule_of_three_and_monotone():
     assert binomial_upper_bound(0, 300) == pytest.approx(1 - 0.05 ** (1 / 300))
     assert binomial_upper_bound(0, 300) < 3 / 300
     bounds = [binomial_upper_bound(k, 100) for k in range(0, 101, 10)]
-    assert all(a < b for a, b in zip(bounds, bounds[1:]))
+    assert all(a < b for a, b in itertools.pairwise(bounds))
     assert binomial_upper_bound(5, 100) == pytest.approx(0.1022533776, rel=1e-8)  # scipy beta.ppf(.95, 6, 95)
     with pytest.raises(ValueError, match="successes"):
         binomial_upper_bound(5, 3)

@@ -3,17 +3,23 @@
 import numpy as np
 import pytest
 import yaml
+from aca_gym.envs.room_env import ACARoomEnv
 
 from aca_gym.config import available_configs
-from aca_gym.envs.room_env import ACARoomEnv
 from aca_gym.scenario import ScenarioConfig
 from aca_gym.vehicle import VehicleConfig
 
 
 def test_bundled_vehicles_and_scenarios():
     assert set(available_configs("vehicles")) >= {"ardrone2", "crazyflie"}
-    assert set(available_configs("scenarios")) >= {"default", "paper_boundary", "paper_wall_protrusion",
-                                                  "paper_floor_protrusion", "paper_edge", "cluttered"}
+    assert set(available_configs("scenarios")) >= {
+        "default",
+        "paper_boundary",
+        "paper_wall_protrusion",
+        "paper_floor_protrusion",
+        "paper_edge",
+        "cluttered",
+    }
     ardrone = VehicleConfig.load("ardrone2")
     assert ardrone.mass == pytest.approx(0.42) and ardrone.tilt_max == 0.4 and ardrone.vz_max == 1.0
     assert ardrone.substeps == 5
@@ -21,8 +27,7 @@ def test_bundled_vehicles_and_scenarios():
     assert crazy.mass == pytest.approx(0.027) and 0.06 <= crazy.radius <= 0.1 and crazy.substeps == 10
 
 
-@pytest.mark.parametrize("name", ["default", "paper_boundary", "paper_wall_protrusion", "paper_floor_protrusion",
-                                  "paper_edge", "cluttered"])
+@pytest.mark.parametrize("name", available_configs("scenarios"))
 def test_every_scenario_builds_with_both_vehicles(name):
     for vehicle in ("ardrone2", "crazyflie"):
         env = ACARoomEnv(name, vehicle=vehicle)
@@ -86,9 +91,11 @@ def test_bad_scenario_values_name_the_field(tmp_path, change, message):
 
 
 def test_start_region_inside_an_obstacle_is_rejected(tmp_path):
-    path = _scenario(tmp_path,
-                     room={"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 1.5], "half_extents": [1, 1, 1]}]},
-                     start_region={"low": [2.5, 2.0, 1.0], "high": [3.5, 3.0, 2.0]})
+    path = _scenario(
+        tmp_path,
+        room={"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 1.5], "half_extents": [1, 1, 1]}]},
+        start_region={"low": [2.5, 2.0, 1.0], "high": [3.5, 3.0, 2.0]},
+    )
     with pytest.raises(ValueError, match="ScenarioConfig.start_region .* inside or against an obstacle"):
         ACARoomEnv(path)
 
