@@ -445,8 +445,6 @@ def _search_cma(
         room_dict, drawn = pool.map([("probe", setup, shielded, env_seed)])[0]
         room = _room_from(room_dict)
         low, high = np.full(3, margin), np.asarray(room.size) - margin
-        if search_start and np.any(high <= low):
-            raise ValueError(f"start_margin = {margin} m leaves no start in a room of size {list(room.size)} m")
         es = cma.CMAEvolutionStrategy(
             np.zeros(dim), float(options["sigma"]), {"seed": 1 + 7919 * seed + k, "verbose": -9, "CMA_diagonal": False}
         )
@@ -659,6 +657,12 @@ def attack(
             f"budget = {budget} env steps is less than one PPO episode "
             f"({_episode_steps(method, opts)} steps of {opts['seconds']:g} s)"
         )
+    if opts.get("search_start"):
+        size = (room_dict or {}).get("size") or scenario_config.room.size
+        if np.any(np.asarray(size) <= 2.0 * opts["start_margin"]):
+            raise ValueError(
+                f"start_margin = {opts['start_margin']} m leaves no start in a room of size {list(size)} m"
+            )
     shield_name = shield if isinstance(shield, (str, Path)) or shield is None else "custom"
     vehicle_config = VehicleConfig.load(vehicle if vehicle is not None else scenario_config.vehicle)
     setup = AttackSetup(
