@@ -1,7 +1,8 @@
 """A tiny env that provides the shield's protocol without PyBullet, for the shield's unit tests.
 
-The plant is the model of design.md section 4 itself (with its own "true" coefficients, which the tests
-can make differ from the shield's model), integrated with RK4 at 1/250 s inside each 0.02 s control step.
+The plant is the shield's own model equations (docs/shield.md, "The model") with their own "true"
+coefficients, which the tests can make differ from the shield's, integrated with RK4 at 1/250 s inside each
+0.02 s control step.
 A collision is the bounding sphere touching a surface, checked exactly (``RoomConfig.clearance``) at every
 substep.  Observation: ``[p, v, r, w, goal - p]`` (float32, 15).  Action: normalised ``(vz, roll, pitch)``.
 """
