@@ -81,7 +81,9 @@ def test_evaluate_unshielded_json_and_csv_contract(tmp_path, capsys):
                  "--episode-seconds", "4", "--json", str(js), "--csv", str(cs), "--no-progress"]) == 0
     out = capsys.readouterr().out
     assert "reckless-corner" in out and "ucb95" in out
-    runs = json.loads(js.read_text())["runs"]
+    data = json.loads(js.read_text())
+    assert data["interrupted"] is False
+    runs = data["runs"]
     assert len(runs) == 1
     run = runs[0]
     assert RUN_KEYS <= set(run)
@@ -202,3 +204,99 @@ def test_pretrained_agent_reaches_goals_under_the_shield_5_episodes(capsys, tmp_
                  "--no-progress"]) == 0
     run = json.loads(js.read_text())["runs"][0]
     assert run["collision_episodes"] == 0 and run["success_rate"] >= 0.8
+
+
+# ------------------------------------------------------------------ the default paths (progress bars on)
+def test_train_with_its_default_progress_bar(tmp_path):
+    """``aca-gym train`` as a user types it: no --no-progress (SB3's rich progress bar)."""
+    cfg = tmp_path / "ppo.yaml"
+    cfg.write_text("algo: ppo\nn_steps: 64\nbatch_size: 32\nn_epochs: 1\nepisode_seconds: 1.0\ncheckpoint_every: 0\n")
+    out = tmp_path / "run"
+    proc = run_cli("train", "--algo", "ppo", "--timesteps", "128", "--out", str(out), "--config", str(cfg))
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert (out / "model.zip").is_file() and json.loads((out / "train_summary.json").read_text())["timesteps"] >= 128
+
+
+def test_evaluate_with_its_default_progress_bar(tmp_path):
+    js = tmp_path / "ev.json"
+    proc = run_cli("evaluate", "--policy", "hover", "--episodes", "2", "--episode-seconds", "0.3", "--json", str(js))
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr and "hover" in proc.stdout
+    assert json.loads(js.read_text())["runs"][0]["episodes"] == 2
+
+
+# ------------------------------------------------------------------ malformed YAML: one line, exit 2
+@pytest.mark.parametrize("args", [
+    ["evaluate", "--policy", "hover", "--episodes", "1", "--config", "bad.yaml"],
+    ["evaluate", "--policy", "hover", "--episodes", "1", "--scenario", "bad.yaml"],
+    ["train", "--algo", "ppo", "--timesteps", "10", "--out", "run", "--shield-config", "bad.yaml"],
+    ["train", "--algo", "ppo", "--timesteps", "10", "--out", "run", "--config", "bad.yaml"],
+    ["tau-sweep", "--taus", "1.0", "--config", "bad.yaml"],
+])
+def test_malformed_yaml_is_one_line_naming_file_and_line(args, tmp_path):
+    (tmp_path / "bad.yaml").write_text("tau: 1.0\nmargin: [0.1\nfallback: : x\n")
+    proc = subprocess.run([sys.executable, "-m", "aca_gym.cli", *args], capture_output=True, text=True,
+                          timeout=120, cwd=tmp_path)
+    assert proc.returncode == 2
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert "bad.yaml" in lines[0] and "line" in lines[0] and "Traceback" not in proc.stderr
+    assert not (tmp_path / "run").exists()
+
+
+# ------------------------------------------------------------------ output paths checked before the run
+@pytest.mark.parametrize("args, fragment", [
+    (["evaluate", "--json", "out/ev.csv/x.json"], "--json"),
+    (["evaluate", "--csv", "out"], "--csv"),
+    (["evaluate", "--plot", "out/ev.csv/p.png"], "--plot"),
+    (["evaluate", "--video", "out/ev.csv/v.gif"], "--video"),
+    (["train", "--algo", "ppo", "--timesteps", "10", "--out", "out/ev.csv/sub"], "--out"),
+    (["train", "--algo", "ppo", "--timesteps", "10", "--out", "out/ev.csv"], "--out"),
+    (["tau-sweep", "--taus", "1.0", "--json", "out"], "--json"),
+    (["experiment", "edge", "--plot", "out/ev.csv/e.png"], "--plot"),
+])
+def test_bad_output_paths_fail_before_the_run_naming_the_path(args, fragment, tmp_path):
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "ev.csv").write_text("a file\n")
+    if args[0] == "evaluate":
+        args = [*args, "--policy", "hover", "--episodes", "100000"]  # would run for minutes
+    proc = subprocess.run([sys.executable, "-m", "aca_gym.cli", *args], capture_output=True, text=True,
+                          timeout=60, cwd=tmp_path)
+    assert proc.returncode == 2
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and fragment in lines[0], proc.stderr
+    path = args[args.index(fragment) + 1]
+    assert path in lines[0] and "/." not in lines[0], "names the user's path, never a temporary file"
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["ev.csv"]
+
+
+def test_an_unwritable_output_folder_is_reported_before_the_run(tmp_path):
+    proc = run_cli("evaluate", "--policy", "hover", "--episodes", "100000", "--json", "/proc/aca_gym_test/x.json")
+    assert proc.returncode == 2 and "/proc" in proc.stderr and "not writable" in proc.stderr, proc.stderr
+
+
+# ------------------------------------------------------------------ Ctrl-C during evaluate
+@pytest.mark.parametrize("attempt", range(2))
+def test_ctrl_c_during_evaluate_keeps_the_finished_episodes(tmp_path, attempt):
+    """SIGINT mid-run: exit 130, the table, the JSON (interrupted) with every finished episode; no traceback
+    (SIGINT is deferred to a step boundary, never raised inside numba)."""
+    import signal
+    import time
+
+    js, cs = tmp_path / "ev.json", tmp_path / "ev.csv"
+    proc = subprocess.Popen([sys.executable, "-m", "aca_gym.cli", "evaluate", "--policy", "reckless-wall",
+                             "--episodes", "100000", "--episode-seconds", "0.4", "--json", str(js), "--csv", str(cs),
+                             "--compare"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(10.0 + 1.7 * attempt)  # imports, env, then several episodes
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert "interrupted" in stderr and "Traceback" not in stderr and "SystemError" not in stderr
+    data = json.loads(js.read_text())
+    assert data["interrupted"] is True
+    episodes = data["runs"][0]["episodes"]
+    assert 1 <= episodes < 100000 and data["runs"][0]["shield"] is True
+    assert "reckless-wall" in stdout and f" {episodes} " in stdout.splitlines()[1]
+    assert list(csv.DictReader(cs.open()))[0]["episodes"] == str(episodes)
+    assert not list(tmp_path.glob(".*")), "written atomically: no temporary file left"

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from aca_gym.agents.evaluation import evaluate, summarize_run
 from aca_gym.agents.factory import make_env
 from aca_gym.agents.operators import operator_names
@@ -71,3 +70,53 @@ def test_episodes_must_be_positive():
     with pytest.raises(ValueError, match="episodes"):
         evaluate(env, load_policy("hover", env), episodes=0)
     env.close()
+
+
+def test_clearances_that_round_to_zero_print_without_a_sign():
+    from aca_gym.agents.evaluation import EpisodeRecord, format_table
+    from aca_gym.agents.runs import format_episode_line
+
+    rec = EpisodeRecord(seed=0, steps=3, min_clearance=-0.0002, delta_u_norms=np.zeros(3))
+    run = summarize_run([rec], policy="p", scenario="s", shield=False, seed=0)
+    table = format_table([run])
+    assert "-0.000" not in table and table.splitlines()[1].split()[-2] == "0.000"
+    line = format_episode_line(rec, 0)
+    assert "-0.000" not in line and "min clearance   0.000 m" in line
+    assert format_table([{**run, "min_clearance": -0.0123}]).splitlines()[1].split()[-2] == "-0.012"
+
+
+def test_step_tally_counts_control_steps_behind_action_repeat():
+    """One tally for plain steps, shielded steps and ActionRepeat's aggregated substeps."""
+    from aca_gym.agents.evaluation import StepTally
+    from aca_gym.agents.wrappers import ActionRepeat
+
+    env = ActionRepeat(make_env("paper_boundary", shield=True, episode_seconds=4.0), 4)
+    env.reset(seed=0, options={"position": [5.0, 2.5, 1.5]})
+    direct = StepTally()
+    for _ in range(5):  # full pitch at the wall 1 m away: the shield intervenes
+        *_, info = env.step(np.array([0.0, 0.0, 1.0], dtype=np.float32))
+        du = direct.add(info)
+        assert du == info["substeps"]["delta_u_norm_sum"]
+    env.close()
+    assert direct.steps == 20 and 0 < direct.intervened <= 20 and direct.delta_u_norm_sum > 0
+    plain = StepTally()
+    plain.add({"collision": True, "clearance": -0.01, "shield": {"intervened": True, "fallback": False,
+                                                                 "delta_u_norm": 0.5}})
+    plain.add({"collision": False, "clearance": 0.2, "is_success": True})
+    assert (plain.steps, plain.intervened, plain.fallback, plain.delta_u_norm_sum) == (2, 1, 0, 0.5)
+    assert plain.collision and plain.success and plain.min_clearance == -0.01
+
+
+def test_run_episode_stops_at_max_steps_and_a_deferred_ctrl_c_stops_between_steps():
+    from aca_gym.agents.evaluation import EvaluationInterrupted, run_episode
+    from aca_gym.agents.interrupts import DeferredInterrupt
+
+    env = make_env("default", shield=False)
+    policy = load_policy("hover", env)
+    assert run_episode(env, policy, 0, max_steps=7).steps == 7
+    with DeferredInterrupt() as interrupt:
+        interrupt.requested = True  # as the SIGINT handler does
+        with pytest.raises(KeyboardInterrupt):
+            run_episode(env, policy, 0, interrupt=interrupt)
+    env.close()
+    assert isinstance(EvaluationInterrupted([]), KeyboardInterrupt)

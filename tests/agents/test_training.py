@@ -3,9 +3,9 @@
 import json
 
 import pytest
-
 from aca_gym.agents.policies import detect_algo, load_sb3_model
 from aca_gym.agents.training import train
+
 from aca_gym.train_config import PPOConfig, load_train_config
 
 SUMMARY_KEYS = {"timesteps", "episodes", "collision_episodes_during_training", "intervention_rate", "wall_s", "fps"}
@@ -97,3 +97,23 @@ def test_same_seed_same_training_run(tmp_path):
     a, b = (load_sb3_model(tmp_path / f"r{i}" / "model.zip") for i in range(2))
     for (name, pa), (_, pb) in zip(a.policy.state_dict().items(), b.policy.state_dict().items()):
         assert (pa == pb).all(), name
+
+
+def test_a_run_that_fails_early_leaves_no_empty_tb_folder(tmp_path):
+    """The folders SB3 makes before an error (tb/...) are removed; a file in them is kept."""
+    from aca_gym.agents.training import _learn
+
+    class Failing:
+        def learn(self, **kwargs):
+            (tmp_path / "run" / "tb" / "ppo_shield_1").mkdir(parents=True)
+            raise RuntimeError("no progress bar")
+
+    out = tmp_path / "run"
+    with pytest.raises(RuntimeError, match="no progress bar"):
+        _learn(Failing(), 10, [], True, "ppo_shield", out, created=True)
+    assert not out.exists()
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(RuntimeError):
+        _learn(Failing(), 10, [], True, "ppo_shield", out, created=False)
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
