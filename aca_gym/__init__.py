@@ -1,7 +1,8 @@
 """aca-gym: automatic collision avoidance for tele-operated quadrotors, as Gymnasium research software.
 
 Importing this package registers ``ACARoom-v0`` (a string entry point: PyBullet is imported only when the
-env is made).  See README.md, docs/api.md (the public API), docs/shield.md (the model and the filter) and docs/env.md.
+env is made).  See README.md, docs/api.md (the public API), docs/shield.md (the model and the filter)
+and docs/env.md.
 """
 
 from __future__ import annotations

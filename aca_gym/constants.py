@@ -5,8 +5,16 @@ This module imports nothing heavy, so the CLI can use it to build its parser.
 
 from __future__ import annotations
 
-__all__ = ["GRAVITY", "CONTROL_HZ", "CONTROL_DT", "EPISODE_SECONDS", "ACTION_TOLERANCE", "ALGOS",
-           "EXPERIMENT_NAMES", "TAU_SWEEP_TAUS"]
+__all__ = [
+    "GRAVITY",
+    "CONTROL_HZ",
+    "CONTROL_DT",
+    "EPISODE_SECONDS",
+    "ACTION_TOLERANCE",
+    "ALGOS",
+    "EXPERIMENT_NAMES",
+    "TAU_SWEEP_TAUS",
+]
 
 #: Gravitational acceleration (m/s^2); PyBullet's gravity is ``(0, 0, -GRAVITY)``.
 GRAVITY = 9.81
