@@ -329,3 +329,39 @@ def test_dropped_env_releases_its_physics_client():
     del env
     gc.collect()
     assert not p.getConnectionInfo(physicsClientId=client)["isConnected"]
+
+
+def test_a_redrawn_scenario_gets_its_room_from_draw_room_with_the_envs_generator():
+    env = ACARoomEnv("cluttered")
+    for seed in (0, 3):
+        env.reset(seed=seed)
+        # The room is the first draw of the episode's generator (np_random as seeded by reset).
+        assert env.room == env.scenario.draw_room(np.random.Generator(np.random.PCG64(seed)))
+    env.close()
+
+
+@pytest.mark.parametrize("scenario", ["stress_overhang", "stress_pockets", "stress_slits"])
+def test_stress_scenarios_redraw_their_room_on_every_reset(scenario):
+    env = ACARoomEnv(scenario)
+    assert env.scenario.redrawn
+    rooms = []
+    for seed in range(4):
+        env.reset(seed=seed)
+        rooms.append(env.room)
+        assert env.room.clearance(env.state[:3], env.robot_radius) > env.scenario.spawn_margin
+    assert len(set(rooms)) == 4
+    env.reset(seed=2)
+    assert env.room == rooms[2]
+    env.close()
+
+
+def test_room_argument_fixes_the_room_of_a_redrawn_scenario():
+    room = {"size": [8.0, 5.0, 3.0], "obstacles": []}
+    env = ACARoomEnv("stress_overhang", room=room)
+    assert not env.scenario.redrawn
+    ends = {"position": [1.0, 2.5, 1.0], "goal": [7.0, 2.5, 1.0]}
+    env.reset(seed=0, options=ends)
+    first = env.room
+    env.reset(seed=1, options=ends)
+    assert env.room == first and env.room.obstacles == ()
+    env.close()
