@@ -175,9 +175,7 @@ class ACARoomEnv(gym.Env, EzPickle):
             changes["disturbances"] = DisturbanceConfig.load(disturbances)
         if room is not None:
             changes.update(room=RoomConfig.coerce(room).to_dict(), start_region=None, goal_region=None,
-                           random_obstacles=None)
-            if hasattr(config, "random_structures"):
-                changes["random_structures"] = ()
+                           random_obstacles=None, random_structures=())
         if ray_range is not None:
             changes["ray_range"] = ray_range
         return config.replace(**changes) if changes else config
@@ -194,7 +192,7 @@ class ACARoomEnv(gym.Env, EzPickle):
 
     def _set_spawn_regions(self) -> None:
         """The boxes starts and goals are drawn from; with a fixed room, each must hold a free point."""
-        self._redrawn = self._scenario_is_redrawn()
+        self._redrawn = self.scenario.redrawn
         self._spawn_clearance = self.robot_radius + self.scenario.spawn_margin
         self._spawn_boxes = tuple(
             spawn_box(region, self.scenario.room.size, self._spawn_clearance, label)
@@ -202,10 +200,6 @@ class ACARoomEnv(gym.Env, EzPickle):
                                   (self.scenario.goal_region, "ScenarioConfig.goal_region"))
         )
         self._check_spawn_regions()
-
-    def _scenario_is_redrawn(self) -> bool:
-        """Whether every reset draws a new room (``ScenarioConfig.redrawn``)."""
-        return bool(getattr(self.scenario, "redrawn", self.scenario.random_obstacles is not None))
 
     def _connect(self, render_mode: str | None) -> int:
         """A fresh PyBullet client (GUI for ``"human"``) set up for this vehicle's physics rate."""
@@ -528,13 +522,7 @@ class ACARoomEnv(gym.Env, EzPickle):
         """The room of this episode and its geometry: the current one, or a fresh draw when redrawn."""
         if not self._redrawn:
             return self.room, self._geometry
-        draw_room = getattr(self.scenario, "draw_room", None)
-        if draw_room is not None:
-            room = draw_room(self.np_random)
-        else:  # a ScenarioConfig without draw_room: random boxes only
-            base = self.scenario.room
-            drawn = self.scenario.random_obstacles.draw(base.size, self.np_random)
-            room = RoomConfig(size=base.size, obstacles=base.obstacles + drawn)
+        room = self.scenario.draw_room(self.np_random)
         return room, RoomGeometry(room)
 
     def _blocked_option(self, options: dict[str, np.ndarray], geometry: RoomGeometry) -> str | None:
