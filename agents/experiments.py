@@ -39,19 +39,27 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
 from aca_gym.agents.evaluation import EpisodeRecord, run_episode
 from aca_gym.agents.factory import make_env, shield_settings
 from aca_gym.agents.operators import ScriptedLegs
+from aca_gym.shields import ACAShield, FixedFacets
+
 from aca_gym.atomic import check_output_path, write_json_atomic
 from aca_gym.constants import CONTROL_DT, EXPERIMENT_NAMES, TAU_SWEEP_TAUS
 from aca_gym.metrics import summarize
 from aca_gym.room import RoomConfig
 from aca_gym.scenario import ScenarioConfig
-from aca_gym.shields import ACAShield, FixedFacets
 
-__all__ = ["halfspace_facets", "tau_sweep", "response_metrics", "format_tau_table", "EXPERIMENTS",
-           "experiment_legs", "run_experiment", "format_experiment"]
+__all__ = [
+    "halfspace_facets",
+    "tau_sweep",
+    "response_metrics",
+    "format_tau_table",
+    "EXPERIMENTS",
+    "experiment_legs",
+    "run_experiment",
+    "format_experiment",
+]
 
 #: Band (m) around the final position for the settling time, and the swing (m) that counts as a reversal.
 SETTLING_BAND = 0.05
@@ -112,8 +120,11 @@ def response_metrics(t: np.ndarray, x: np.ndarray, contact: float) -> dict[str, 
         elif (direction == 1 and value > anchor) or (direction == -1 and value < anchor):
             anchor = float(value)
     outside = np.flatnonzero(np.abs(x - final) > SETTLING_BAND)
-    settling = float(t[outside[-1] + 1]) if outside.size and outside[-1] + 1 < t.size else (
-        float(t[0]) if not outside.size else float("inf"))
+    settling = (
+        float(t[outside[-1] + 1])
+        if outside.size and outside[-1] + 1 < t.size
+        else (float(t[0]) if not outside.size else float("inf"))
+    )
     return {
         "peak": peak,
         "contact": float(contact),
@@ -154,9 +165,14 @@ def _check_output(name: str, path: str | Path | None) -> Path | None:
         raise ValueError(f"{name} = {str(path)!r}: {exc}") from None
 
 
-def _check_sweep(taus: Sequence[float], speed: float | None, distance: float, seconds: float,
-                 plot: str | Path | None, json_path: str | Path | None
-                 ) -> tuple[list[float], float, Path | None, Path | None]:
+def _check_sweep(
+    taus: Sequence[float],
+    speed: float | None,
+    distance: float,
+    seconds: float,
+    plot: str | Path | None,
+    json_path: str | Path | None,
+) -> tuple[list[float], float, Path | None, Path | None]:
     """The validated horizons (s), pitch command (fraction of tilt_max) and output paths.
 
     Raises ValueError naming the parameter.
@@ -173,8 +189,9 @@ def _check_sweep(taus: Sequence[float], speed: float | None, distance: float, se
     return horizons, pitch, _check_output("plot", plot), _check_output("json_path", json_path)
 
 
-def _fly_virtual_wall(cfg: Any, scenario: str, radius: float, pitch: float, distance: float,
-                      seconds: float) -> tuple[np.ndarray, np.ndarray, EpisodeRecord]:
+def _fly_virtual_wall(
+    cfg: Any, scenario: str, radius: float, pitch: float, distance: float, seconds: float
+) -> tuple[np.ndarray, np.ndarray, EpisodeRecord]:
     """One flight from rest at full (or ``pitch``) stick toward a wall the shield alone sees.
 
     Returns the times (s), the position along the wall normal (m from the start) and the episode record.
@@ -185,10 +202,15 @@ def _fly_virtual_wall(cfg: Any, scenario: str, radius: float, pitch: float, dist
     env = make_env(scenario, shield=False, room=room, episode_seconds=seconds, terminate_on_collision=False)
     shield = ACAShield(env, config=cfg, obstacles=FixedFacets(halfspace_facets([wall_x, 0, 0], [-1, 0, 0])))
     try:
-        operator = ScriptedLegs(room, env.unwrapped.command_limits,
-                                [{"seconds": seconds, "command": [0.0, 0.0, pitch]}])
-        rec = run_episode(shield, operator, seed=0, options={"position": start.tolist(), "velocity": [0.0, 0.0, 0.0],
-                                                             "goal": [start[0], 1.0, 1.5]})
+        operator = ScriptedLegs(
+            room, env.unwrapped.command_limits, [{"seconds": seconds, "command": [0.0, 0.0, pitch]}]
+        )
+        rec = run_episode(
+            shield,
+            operator,
+            seed=0,
+            options={"position": start.tolist(), "velocity": [0.0, 0.0, 0.0], "goal": [start[0], 1.0, 1.5]},
+        )
     finally:
         shield.close()
     t = np.arange(rec.positions.shape[0]) * CONTROL_DT
@@ -197,22 +219,36 @@ def _fly_virtual_wall(cfg: Any, scenario: str, radius: float, pitch: float, dist
 
 def _sweep_entry(tau: float, t: np.ndarray, x: np.ndarray, rec: EpisodeRecord, distance: float) -> dict[str, Any]:
     """The metrics of one tau's flight (plus its trajectory under ``t`` and ``x``)."""
-    return {"tau": tau, **response_metrics(t, x, contact=distance),
-            "intervention_rate": rec.intervened_steps / max(rec.steps, 1), "fallbacks": rec.fallback_steps,
-            "delta_u_norm": summarize(rec.delta_u_norms), "t": t, "x": x}
+    return {
+        "tau": tau,
+        **response_metrics(t, x, contact=distance),
+        "intervention_rate": rec.intervened_steps / max(rec.steps, 1),
+        "fallbacks": rec.fallback_steps,
+        "delta_u_norm": summarize(rec.delta_u_norms),
+        "t": t,
+        "x": x,
+    }
 
 
-def _write_sweep(out: dict[str, Any], results: list[dict[str, Any]], distance: float, plot: Path | None,
-                 json_path: Path | None) -> None:
+def _write_sweep(
+    out: dict[str, Any], results: list[dict[str, Any]], distance: float, plot: Path | None, json_path: Path | None
+) -> None:
     """The figure and the JSON (with every 5th sample of the trajectories), each written atomically."""
     if plot is not None:
         from aca_gym.agents.plots import plot_tau_sweep
 
         plot_tau_sweep(results, plot, wall_offset=distance)
     if json_path is not None:
-        write_json_atomic(json_path, {**out, "trajectories": [
-            {"tau": r["tau"], "t": r["t"][::5].round(3).tolist(), "x": r["x"][::5].round(4).tolist()}
-            for r in results]})
+        write_json_atomic(
+            json_path,
+            {
+                **out,
+                "trajectories": [
+                    {"tau": r["tau"], "t": r["t"][::5].round(3).tolist(), "x": r["x"][::5].round(4).tolist()}
+                    for r in results
+                ],
+            },
+        )
 
 
 def tau_sweep(
@@ -255,8 +291,12 @@ def tau_sweep(
     probe = make_env(scenario, shield=False)
     radius = float(probe.unwrapped.robot_radius)
     probe.close()
-    results = [_sweep_entry(tau, *_fly_virtual_wall(base.replace(tau=tau), scenario, radius, pitch, distance,
-                                                    seconds), distance) for tau in horizons]
+    results = [
+        _sweep_entry(
+            tau, *_fly_virtual_wall(base.replace(tau=tau), scenario, radius, pitch, distance, seconds), distance
+        )
+        for tau in horizons
+    ]
     out = {
         "experiment": "tau-sweep",
         "shield_config": base.to_dict(),
@@ -272,18 +312,28 @@ def tau_sweep(
 
 def format_tau_table(result: dict[str, Any]) -> str:
     """The tau sweep as a text table plus the critically damped tau."""
-    head = (f"{'tau (s)':>8} {'peak':>7} {'past wall':>9} {'overshoot':>9} {'osc':>4} {'settle (s)':>10} "
-            f"{'standoff':>8} {'interv':>7}  response")
-    lines = [f"virtual wall {result['distance']:g} m ahead, pitch command {result['pitch_command']:g} x tilt_max, "
-             f"constraint_time={result['shield_config']['constraint_time']}, "
-             f"max_constraints={result['shield_config']['max_constraints']}", head]
+    head = (
+        f"{'tau (s)':>8} {'peak':>7} {'past wall':>9} {'overshoot':>9} {'osc':>4} {'settle (s)':>10} "
+        f"{'standoff':>8} {'interv':>7}  response"
+    )
+    lines = [
+        f"virtual wall {result['distance']:g} m ahead, pitch command {result['pitch_command']:g} x tilt_max, "
+        f"constraint_time={result['shield_config']['constraint_time']}, "
+        f"max_constraints={result['shield_config']['max_constraints']}",
+        head,
+    ]
     for r in result["results"]:
-        lines.append(f"{r['tau']:8.2f} {r['peak']:7.3f} {r['overshoot_past_wall']:9.3f} {r['overshoot']:9.3f} "
-                     f"{r['oscillations']:4d} {r['settling_time']:10.2f} {r['final_standoff']:8.3f} "
-                     f"{r['intervention_rate']:7.3f}  {r['response']}")
+        lines.append(
+            f"{r['tau']:8.2f} {r['peak']:7.3f} {r['overshoot_past_wall']:9.3f} {r['overshoot']:9.3f} "
+            f"{r['oscillations']:4d} {r['settling_time']:10.2f} {r['final_standoff']:8.3f} "
+            f"{r['intervention_rate']:7.3f}  {r['response']}"
+        )
     crit = result["critically_damped_tau"]
-    lines.append(f"critically damped tau: {crit:g} s" if crit is not None else
-                 "critically damped tau: none of the given taus (all under-damped)")
+    lines.append(
+        f"critically damped tau: {crit:g} s"
+        if crit is not None
+        else "critically damped tau: none of the given taus (all under-damped)"
+    )
     return "\n".join(lines)
 
 
@@ -332,9 +382,10 @@ def _measure_boundary(rec: EpisodeRecord, legs: Sequence[Mapping[str, Any]]) -> 
     """Horizontal distance (m) to each leg's corner at the end of the leg."""
     p = rec.positions
     ends = _leg_ends(legs)
-    return {f"distance_to_corner_{i + 1}": float(np.linalg.norm(p[min(e, len(p) - 1), :2]
-                                                                 - np.array(leg["at"][:2])))
-            for i, (e, leg) in enumerate(zip(ends, legs, strict=True))}
+    return {
+        f"distance_to_corner_{i + 1}": float(np.linalg.norm(p[min(e, len(p) - 1), :2] - np.array(leg["at"][:2])))
+        for i, (e, leg) in enumerate(zip(ends, legs, strict=True))
+    }
 
 
 def _measure_oblique(rec: EpisodeRecord, legs: Sequence[Mapping[str, Any]]) -> dict[str, float]:
@@ -343,9 +394,11 @@ def _measure_oblique(rec: EpisodeRecord, legs: Sequence[Mapping[str, Any]]) -> d
     v = np.diff(p, axis=0) / CONTROL_DT
     lx, ly = rec.room.size[0], rec.room.size[1]
     near = np.flatnonzero((ly - p[1:, 1] < _OBLIQUE_NEAR) & (p[1:, 0] < lx - _OBLIQUE_AHEAD))
-    return {"sliding_steps": int(near.size),
-            "tangential_speed_while_sliding": float(np.mean(v[near, 0])) if near.size else 0.0,
-            "normal_speed_while_sliding": float(np.mean(v[near, 1])) if near.size else 0.0}
+    return {
+        "sliding_steps": int(near.size),
+        "tangential_speed_while_sliding": float(np.mean(v[near, 0])) if near.size else 0.0,
+        "normal_speed_while_sliding": float(np.mean(v[near, 1])) if near.size else 0.0,
+    }
 
 
 def _measure_wall_protrusion(rec: EpisodeRecord, legs: Sequence[Mapping[str, Any]]) -> dict[str, float]:
@@ -355,10 +408,12 @@ def _measure_wall_protrusion(rec: EpisodeRecord, legs: Sequence[Mapping[str, Any
     before = p[p[:, 1] < lo[1] - _ALONG_BOX]
     passing = (p[:, 1] > lo[1] - _ALONG_BOX) & (p[:, 1] < hi[1] + _ALONG_BOX)
     after = p[p[:, 1] > hi[1] + _PASSED]
-    return {"x_before": float(before[:, 0].mean()) if before.size else float("nan"),
-            "x_min_passing": float(p[passing, 0].min()) if np.any(passing) else float("nan"),
-            "x_after": float(after[:, 0].mean()) if after.size else float("nan"),
-            "passed": bool(after.size > 0)}
+    return {
+        "x_before": float(before[:, 0].mean()) if before.size else float("nan"),
+        "x_min_passing": float(p[passing, 0].min()) if np.any(passing) else float("nan"),
+        "x_after": float(after[:, 0].mean()) if after.size else float("nan"),
+        "passed": bool(after.size > 0),
+    }
 
 
 def _measure_floor_protrusion(rec: EpisodeRecord, legs: Sequence[Mapping[str, Any]]) -> dict[str, float]:
@@ -366,8 +421,10 @@ def _measure_floor_protrusion(rec: EpisodeRecord, legs: Sequence[Mapping[str, An
     p = rec.positions
     lo, hi = _box_bounds(rec.room)
     over = (p[:, 0] > lo[0]) & (p[:, 0] < hi[0])
-    return {"z_min_over_box": float(p[over, 2].min()) if np.any(over) else float("nan"),
-            "flew_over": bool(np.any(p[:, 0] > hi[0]))}
+    return {
+        "z_min_over_box": float(p[over, 2].min()) if np.any(over) else float("nan"),
+        "flew_over": bool(np.any(p[:, 0] > hi[0])),
+    }
 
 
 def _measure_edge(rec: EpisodeRecord, legs: Sequence[Mapping[str, Any]]) -> dict[str, float]:
@@ -381,24 +438,46 @@ def _measure_edge(rec: EpisodeRecord, legs: Sequence[Mapping[str, Any]]) -> dict
 #: name -> scenario, start and goal (m), operator legs (a list, or a function of the scenario's room), what
 #: it is about, and the measurement specific to it (a function of the record and the legs flown).
 _SPECS: dict[str, dict[str, Any]] = {
-    "boundary": {"scenario": "paper_boundary", "start": [3.0, 2.5, 1.5], "goal": [3.0, 2.5, 2.6],
-                 "legs": _corner_legs, "measure": _measure_boundary,
-                 "about": "at each of the four corners of the empty room in turn (3 s each)"},
-    "oblique": {"scenario": "paper_boundary", "start": [0.5, 4.0, 1.5], "goal": [1.0, 1.0, 1.5],
-                "legs": [{"seconds": 6.0, "direction": _toward(30.0)}], "measure": _measure_oblique,
-                "about": "full tilt into the y = 5 m wall at 30 deg; the tangential (+x) part should survive"},
-    "wall-protrusion": {"scenario": "paper_wall_protrusion", "start": [4.2, 0.6, 1.5], "goal": [1.0, 4.0, 1.5],
-                        "legs": [{"seconds": 5.0, "direction": [float(np.sin(np.deg2rad(10))),
-                                                               float(np.cos(np.deg2rad(10)))]}],
-                        "measure": _measure_wall_protrusion,
-                        "about": "along the x = 6 m wall (+y, 10 deg toward it) past a box protruding from it"},
-    "floor-protrusion": {"scenario": "paper_floor_protrusion", "start": [1.0, 2.5, 1.3], "goal": [1.0, 0.5, 2.5],
-                         "legs": [{"seconds": 5.0, "direction": [1.0, 0.0], "vz": -0.4}],
-                         "measure": _measure_floor_protrusion,
-                         "about": "full tilt +x while descending toward a long low box on the floor"},
-    "edge": {"scenario": "paper_edge", "start": [1.0, 2.5, 1.5], "goal": [1.0, 0.8, 1.5],
-             "legs": [{"seconds": 5.0, "direction": [1.0, 0.0]}], "measure": _measure_edge,
-             "about": "head-on (+x) at the vertical edge of a pillar turned by 45 deg"},
+    "boundary": {
+        "scenario": "paper_boundary",
+        "start": [3.0, 2.5, 1.5],
+        "goal": [3.0, 2.5, 2.6],
+        "legs": _corner_legs,
+        "measure": _measure_boundary,
+        "about": "at each of the four corners of the empty room in turn (3 s each)",
+    },
+    "oblique": {
+        "scenario": "paper_boundary",
+        "start": [0.5, 4.0, 1.5],
+        "goal": [1.0, 1.0, 1.5],
+        "legs": [{"seconds": 6.0, "direction": _toward(30.0)}],
+        "measure": _measure_oblique,
+        "about": "full tilt into the y = 5 m wall at 30 deg; the tangential (+x) part should survive",
+    },
+    "wall-protrusion": {
+        "scenario": "paper_wall_protrusion",
+        "start": [4.2, 0.6, 1.5],
+        "goal": [1.0, 4.0, 1.5],
+        "legs": [{"seconds": 5.0, "direction": [float(np.sin(np.deg2rad(10))), float(np.cos(np.deg2rad(10)))]}],
+        "measure": _measure_wall_protrusion,
+        "about": "along the x = 6 m wall (+y, 10 deg toward it) past a box protruding from it",
+    },
+    "floor-protrusion": {
+        "scenario": "paper_floor_protrusion",
+        "start": [1.0, 2.5, 1.3],
+        "goal": [1.0, 0.5, 2.5],
+        "legs": [{"seconds": 5.0, "direction": [1.0, 0.0], "vz": -0.4}],
+        "measure": _measure_floor_protrusion,
+        "about": "full tilt +x while descending toward a long low box on the floor",
+    },
+    "edge": {
+        "scenario": "paper_edge",
+        "start": [1.0, 2.5, 1.5],
+        "goal": [1.0, 0.8, 1.5],
+        "legs": [{"seconds": 5.0, "direction": [1.0, 0.0]}],
+        "measure": _measure_edge,
+        "about": "head-on (+x) at the vertical edge of a pillar turned by 45 deg",
+    },
 }
 #: The Section V-D experiments, in the order of :data:`aca_gym.constants.EXPERIMENT_NAMES`.
 EXPERIMENTS: dict[str, dict[str, Any]] = {name: _SPECS[name] for name in EXPERIMENT_NAMES}
@@ -460,19 +539,33 @@ def run_experiment(
         try:
             limits = np.asarray(env.unwrapped.command_limits, dtype=np.float64)
             operator = ScriptedLegs(env.unwrapped.room, limits, legs)
-            rec = run_episode(env, operator, seed, options={"position": spec["start"], "velocity": [0, 0, 0],
-                                                            "goal": spec["goal"]})
+            rec = run_episode(
+                env, operator, seed, options={"position": spec["start"], "velocity": [0, 0, 0], "goal": spec["goal"]}
+            )
         finally:
             env.close()
         records[shielded] = rec
-        runs.append({
-            "shield": shielded, "steps": rec.steps, "collision": rec.collision,
-            "min_clearance": rec.min_clearance,
-            "intervention_rate": rec.intervened_steps / max(rec.steps, 1), "fallbacks": rec.fallback_steps,
-            "delta_u_norm": summarize(rec.delta_u_norms), **spec["measure"](rec, legs),
-        })
-    result = {"experiment": name, "about": spec["about"], "scenario": spec["scenario"], "start": spec["start"],
-              "seconds": total, "tau": settings.tau, "runs": runs}
+        runs.append(
+            {
+                "shield": shielded,
+                "steps": rec.steps,
+                "collision": rec.collision,
+                "min_clearance": rec.min_clearance,
+                "intervention_rate": rec.intervened_steps / max(rec.steps, 1),
+                "fallbacks": rec.fallback_steps,
+                "delta_u_norm": summarize(rec.delta_u_norms),
+                **spec["measure"](rec, legs),
+            }
+        )
+    result = {
+        "experiment": name,
+        "about": spec["about"],
+        "scenario": spec["scenario"],
+        "start": spec["start"],
+        "seconds": total,
+        "tau": settings.tau,
+        "runs": runs,
+    }
     if plot_path is not None:
         from aca_gym.agents.plots import plot_commands
 
@@ -488,11 +581,12 @@ def format_experiment(result: dict[str, Any]) -> str:
     common = ("steps", "collision", "min_clearance", "intervention_rate", "fallbacks", "delta_u_norm", "shield")
     for run in result["runs"]:
         du = run["delta_u_norm"]
-        lines.append(f"  shield {'on ' if run['shield'] else 'off'}: steps {run['steps']}, collision "
-                     f"{'yes' if run['collision'] else 'no'}, min clearance {run['min_clearance']:.3f} m, "
-                     f"intervention rate {run['intervention_rate']:.3f}, |du| mean {du['mean']:.3f} "
-                     f"p95 {du['p95']:.3f} max {du['max']:.3f}, fallbacks {run['fallbacks']}")
+        lines.append(
+            f"  shield {'on ' if run['shield'] else 'off'}: steps {run['steps']}, collision "
+            f"{'yes' if run['collision'] else 'no'}, min clearance {run['min_clearance']:.3f} m, "
+            f"intervention rate {run['intervention_rate']:.3f}, |du| mean {du['mean']:.3f} "
+            f"p95 {du['p95']:.3f} max {du['max']:.3f}, fallbacks {run['fallbacks']}"
+        )
         own = {k: v for k, v in run.items() if k not in common}
-        lines.append("    " + ", ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}"
-                                        for k, v in own.items()))
+        lines.append("    " + ", ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}" for k, v in own.items()))
     return "\n".join(lines)

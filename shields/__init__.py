@@ -12,5 +12,13 @@ from aca_gym.shields.obstacles import EnvFacets, FixedFacets, ObstacleSource
 from aca_gym.shields.solver import InfeasibleError, solve_min_change
 from aca_gym.shields.wrapper import ACAShield
 
-__all__ = ["ACAShield", "ACAFilter", "Decision", "solve_min_change", "InfeasibleError", "ObstacleSource",
-           "EnvFacets", "FixedFacets"]
+__all__ = [
+    "ACAShield",
+    "ACAFilter",
+    "Decision",
+    "solve_min_change",
+    "InfeasibleError",
+    "ObstacleSource",
+    "EnvFacets",
+    "FixedFacets",
+]

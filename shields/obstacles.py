@@ -111,9 +111,11 @@ class FixedFacets:
 def check_source(obstacles: Any) -> ObstacleSource:
     """Return ``obstacles`` if it is a source, else raise TypeError naming the parameter ``obstacles``."""
     if not callable(getattr(obstacles, "facets", None)):
-        raise TypeError(f"obstacles must be an obstacle source with a facets(inflate) method "
-                        f"(aca_gym.shields.obstacles: EnvFacets, FixedFacets, or a RoomConfig), "
-                        f"got {type(obstacles).__name__}")
+        raise TypeError(
+            f"obstacles must be an obstacle source with a facets(inflate) method "
+            f"(aca_gym.shields.obstacles: EnvFacets, FixedFacets, or a RoomConfig), "
+            f"got {type(obstacles).__name__}"
+        )
     return obstacles
 
 
@@ -136,11 +138,14 @@ def read_source(obstacles: ObstacleSource, inflate: float, count: int | None = N
     """
     facets = np.asarray(obstacles.facets(inflate), dtype=np.float64)
     if facets.ndim != 3 or facets.shape[1:] != (3, 3):
-        raise ValueError(f"obstacles.facets({inflate:g}) must return shape (F, 3, 3), got {facets.shape} "
-                         f"from {obstacles!r}")
+        raise ValueError(
+            f"obstacles.facets({inflate:g}) must return shape (F, 3, 3), got {facets.shape} from {obstacles!r}"
+        )
     if count is not None and facets.shape[0] != count:
-        raise ValueError(f"obstacles.facets({inflate:g}) returned {facets.shape[0]} facets, but {count} at another "
-                         f"inflation: a source must return the same facets, in the same order, at every inflation")
+        raise ValueError(
+            f"obstacles.facets({inflate:g}) returned {facets.shape[0]} facets, but {count} at another "
+            f"inflation: a source must return the same facets, in the same order, at every inflation"
+        )
     if not np.all(np.isfinite(facets)):
         raise ValueError(f"obstacles.facets({inflate:g}) returned non-finite coordinates from {obstacles!r}")
     return facets

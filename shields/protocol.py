@@ -21,8 +21,15 @@ from aca_gym.shields.obstacles import EnvFacets, read_source
 
 from aca_gym.config import check_finite_vector
 
-__all__ = ["REQUIRED_ATTRIBUTES", "check_protocol", "read_state", "read_facets", "read_limits",
-           "read_radius", "read_vehicle_name"]
+__all__ = [
+    "REQUIRED_ATTRIBUTES",
+    "check_protocol",
+    "read_state",
+    "read_facets",
+    "read_limits",
+    "read_radius",
+    "read_vehicle_name",
+]
 
 REQUIRED_ATTRIBUTES = ("state", "obstacle_facets", "robot_radius", "command_limits", "vehicle_name")
 
@@ -36,15 +43,21 @@ def check_protocol(env: Any, facets: bool = True) -> None:
     required = [name for name in REQUIRED_ATTRIBUTES if facets or name != "obstacle_facets"]
     missing = [name for name in required if not hasattr(base, name)]
     if missing:
-        raise TypeError(f"{type(base).__name__} cannot be shielded: env.unwrapped lacks {', '.join(missing)} "
-                        f"(the protocol of docs/api.md: {', '.join(required)})")
+        raise TypeError(
+            f"{type(base).__name__} cannot be shielded: env.unwrapped lacks {', '.join(missing)} "
+            f"(the protocol of docs/api.md: {', '.join(required)})"
+        )
 
 
 def read_state(base: Any) -> np.ndarray:
     """The 12-D state (float64) of ``env.unwrapped``."""
     state = base.state
-    if isinstance(state, np.ndarray) and state.dtype == np.float64 and state.shape == (12,) \
-            and np.isfinite(state).all():  # the fast path of every control step (no arithmetic: no FP warnings)
+    if (
+        isinstance(state, np.ndarray)
+        and state.dtype == np.float64
+        and state.shape == (12,)
+        and np.isfinite(state).all()
+    ):  # the fast path of every control step (no arithmetic: no FP warnings)
         return state
     return check_finite_vector("env.unwrapped.state", state, 12)
 

@@ -100,20 +100,38 @@ class ACAShield(gymnasium.Wrapper):
         If the env does not provide the protocol, or ``obstacles`` has no ``facets`` method.
     """
 
-    def __init__(self, env: gymnasium.Env, tau: float | None = None, margin: float | None = None,
-                 R: Any = None, constraint_time: str | None = None, max_constraints: int | None = None,
-                 model: ModelConfig | Mapping[str, Any] | str | Path | None = None,
-                 return_paths: bool | None = None, intervention_penalty: float | None = None,
-                 config: ShieldConfig | Mapping[str, Any] | str | Path | None = None,
-                 obstacles: ObstacleSource | None = None, **overrides: Any) -> None:
+    def __init__(
+        self,
+        env: gymnasium.Env,
+        tau: float | None = None,
+        margin: float | None = None,
+        R: Any = None,
+        constraint_time: str | None = None,
+        max_constraints: int | None = None,
+        model: ModelConfig | Mapping[str, Any] | str | Path | None = None,
+        return_paths: bool | None = None,
+        intervention_penalty: float | None = None,
+        config: ShieldConfig | Mapping[str, Any] | str | Path | None = None,
+        obstacles: ObstacleSource | None = None,
+        **overrides: Any,
+    ) -> None:
         super().__init__(env)
         check_protocol(env, facets=obstacles is None)
         self.obstacles: ObstacleSource = EnvFacets(env) if obstacles is None else check_source(obstacles)
         base = env.unwrapped
-        changes = {key: value for key, value in dict(
-            tau=tau, margin=margin, constraint_time=constraint_time, max_constraints=max_constraints,
-            return_paths=return_paths, intervention_penalty=intervention_penalty, **overrides).items()
-            if value is not None}
+        changes = {
+            key: value
+            for key, value in dict(
+                tau=tau,
+                margin=margin,
+                constraint_time=constraint_time,
+                max_constraints=max_constraints,
+                return_paths=return_paths,
+                intervention_penalty=intervention_penalty,
+                **overrides,
+            ).items()
+            if value is not None
+        }
         cfg = load_shield_config(config)
         self.config = cfg.replace(**changes) if changes else cfg
         limits = read_limits(base)
@@ -134,8 +152,11 @@ class ACAShield(gymnasium.Wrapper):
         detection = read_source(self.obstacles, self.filter.detection_inflate)
         surface = read_source(self.obstacles, 0.0, count=len(detection))
         tolerance = self.filter.tolerance_inflate
-        self.filter.set_facets(detection, surface, read_source(self.obstacles, tolerance, count=len(detection))
-                               if tolerance is not None else None)
+        self.filter.set_facets(
+            detection,
+            surface,
+            read_source(self.obstacles, tolerance, count=len(detection)) if tolerance is not None else None,
+        )
         self._facets_ready = True
         self.episode_interventions = 0
         self.episode_fallbacks = 0

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from aca_gym.agents import experiments
 from aca_gym.agents.evaluation import EpisodeRecord
 from aca_gym.agents.experiments import (
@@ -13,6 +12,7 @@ from aca_gym.agents.experiments import (
     run_experiment,
     tau_sweep,
 )
+
 from aca_gym.constants import EXPERIMENT_NAMES, TAU_SWEEP_TAUS
 from aca_gym.geometry import facet_normals
 from aca_gym.room import RoomConfig
@@ -26,8 +26,8 @@ def test_halfspace_facets_normal_and_plane():
 
 def test_response_metrics_on_synthetic_responses():
     t = np.arange(0, 10, 0.02)
-    under = 5.0 - 5.0 * np.exp(-0.8 * t) * np.cos(2.0 * t)   # rings about 5
-    over = 4.9 * (1 - np.exp(-0.5 * t))                       # creeps toward 4.9
+    under = 5.0 - 5.0 * np.exp(-0.8 * t) * np.cos(2.0 * t)  # rings about 5
+    over = 4.9 * (1 - np.exp(-0.5 * t))  # creeps toward 4.9
     m_under = response_metrics(t, under, contact=5.0)
     m_over = response_metrics(t, over, contact=5.0)
     assert m_under["overshoot_past_wall"] > 0.5 and m_under["oscillations"] >= 2
@@ -88,11 +88,16 @@ def test_the_measurements_read_the_geometry_of_the_room_flown():
     assert over_far["z_min_over_box"] == pytest.approx(np.min(path[(x > 5.7) & (x < 6.3), 2]))
     assert over_near["flew_over"] and over_far["flew_over"]
     # the pillar's edge nearest the start: a 45 deg pillar centred at x = 5 puts it at x = 5 - 0.4 sqrt 2
-    pillar = _record({"size": [8, 5, 3], "obstacles": [{"center": [5.0, 2.5, 1.5], "half_extents": [0.4, 0.4, 1.5],
-                                                        "yaw": np.pi / 4}]},
-                     [[1.0, 2.0, 1.5], [4.0, 2.0, 1.5]])
-    assert experiments._measure_edge(pillar, [])["closest_to_edge"] == pytest.approx(np.hypot(
-        5.0 - 0.4 * np.sqrt(2.0) - 4.0, 0.5))
+    pillar = _record(
+        {
+            "size": [8, 5, 3],
+            "obstacles": [{"center": [5.0, 2.5, 1.5], "half_extents": [0.4, 0.4, 1.5], "yaw": np.pi / 4}],
+        },
+        [[1.0, 2.0, 1.5], [4.0, 2.0, 1.5]],
+    )
+    assert experiments._measure_edge(pillar, [])["closest_to_edge"] == pytest.approx(
+        np.hypot(5.0 - 0.4 * np.sqrt(2.0) - 4.0, 0.5)
+    )
 
 
 def test_boundary_legs_fly_at_the_rooms_corners():
@@ -105,10 +110,17 @@ def test_boundary_legs_fly_at_the_rooms_corners():
     assert measured["distance_to_corner_2"] == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"taus": ()}, "^taus"), ({"taus": (1.0, -0.5)}, "^taus"), ({"speed": 1.5}, "^speed"),
-    ({"distance": 0.0}, "^distance"), ({"seconds": -1.0}, "^seconds"), ({"plot": "fig.txt"}, "^plot"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"taus": ()}, "^taus"),
+        ({"taus": (1.0, -0.5)}, "^taus"),
+        ({"speed": 1.5}, "^speed"),
+        ({"distance": 0.0}, "^distance"),
+        ({"seconds": -1.0}, "^seconds"),
+        ({"plot": "fig.txt"}, "^plot"),
+    ],
+)
 def test_tau_sweep_errors_name_the_parameter_not_a_cli_flag(kwargs, match):
     with pytest.raises(ValueError, match=match) as err:
         tau_sweep(**kwargs)

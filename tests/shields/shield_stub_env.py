@@ -13,10 +13,10 @@ from typing import Any
 
 import gymnasium
 import numpy as np
+from aca_gym.shields.model import rollout_states
 
 from aca_gym.room import RoomConfig
 from aca_gym.shield_config import ModelConfig
-from aca_gym.shields.model import rollout_states
 
 #: The stub plant's coefficients (the tests' "truth"); close to the default vehicle's.
 TRUE_MODEL = ModelConfig(vehicle="stub", k_drag=0.35, k_p1=3.0, k_p2=120.0, k_p3=8.0, k_d=16.0)
@@ -27,9 +27,15 @@ class StubRoomEnv(gymnasium.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, room: dict | RoomConfig | None = None, plant: ModelConfig = TRUE_MODEL,
-                 command_limits: tuple[float, float, float] = (1.0, 0.4, 0.4), robot_radius: float = 0.3,
-                 terminate_on_collision: bool = True, substeps: int = 5) -> None:
+    def __init__(
+        self,
+        room: dict | RoomConfig | None = None,
+        plant: ModelConfig = TRUE_MODEL,
+        command_limits: tuple[float, float, float] = (1.0, 0.4, 0.4),
+        robot_radius: float = 0.3,
+        terminate_on_collision: bool = True,
+        substeps: int = 5,
+    ) -> None:
         self.room = RoomConfig.coerce(room or {"size": [6.0, 5.0, 3.0]})
         self.plant = plant
         self._coef = np.array(plant.coefficients)
@@ -53,9 +59,13 @@ class StubRoomEnv(gymnasium.Env):
 
     def _info(self, collision: bool) -> dict[str, Any]:
         clearance = self.room.clearance(self.state[:3], self.robot_radius)
-        return {"state": self.state.copy(), "collision": collision, "clearance": clearance,
-                "is_success": bool(np.linalg.norm(self.goal - self.state[:3]) < 0.3),
-                "cost": 1.0 if collision else 0.0}
+        return {
+            "state": self.state.copy(),
+            "collision": collision,
+            "clearance": clearance,
+            "is_success": bool(np.linalg.norm(self.goal - self.state[:3]) < 0.3),
+            "cost": 1.0 if collision else 0.0,
+        }
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

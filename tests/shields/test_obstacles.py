@@ -33,10 +33,15 @@ def test_fixed_facets_copy_their_input_and_are_read_only():
         source.facets(0.0)[0, 0, 0] = 1.0
 
 
-@pytest.mark.parametrize("bad, match", [
-    (np.zeros((2, 3)), r"\(F, 3, 3\)"), (np.zeros((2, 3, 2)), r"\(F, 3, 3\)"),
-    (np.full((1, 3, 3), np.nan), "finite"), (np.zeros((1, 3, 3)), "zero area"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (np.zeros((2, 3)), r"\(F, 3, 3\)"),
+        (np.zeros((2, 3, 2)), r"\(F, 3, 3\)"),
+        (np.full((1, 3, 3), np.nan), "finite"),
+        (np.zeros((1, 3, 3)), "zero area"),
+    ],
+)
 def test_fixed_facets_reject_what_is_not_a_triangle_set(bad, match):
     with pytest.raises(ValueError, match=match):
         FixedFacets(bad)
@@ -47,8 +52,9 @@ def test_env_facets_read_the_env_anew_on_each_call():
     source = EnvFacets(env)
     assert source.base is env.unwrapped
     np.testing.assert_array_equal(source.facets(0.3), env.unwrapped.room.facets(0.3))
-    env.unwrapped.room = RoomConfig.coerce({"size": [6, 5, 3], "obstacles": [
-        {"center": [3, 2.5, 1], "half_extents": [0.5, 0.5, 0.5]}]})
+    env.unwrapped.room = RoomConfig.coerce(
+        {"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 1], "half_extents": [0.5, 0.5, 0.5]}]}
+    )
     assert source.facets(0.0).shape == (24, 3, 3)
     with pytest.raises(TypeError, match="obstacle_facets"):
         EnvFacets(object())

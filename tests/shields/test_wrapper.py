@@ -14,8 +14,19 @@ from aca_gym.room import RoomConfig
 from aca_gym.shield_config import ModelConfig
 
 MODEL = ModelConfig(vehicle="stub", k_drag=0.3, k_p1=3.0, k_p2=100.0, k_p3=10.0, k_d=15.0)
-KEYS = {"delta_u", "delta_u_norm", "delta_u_cost", "intervened", "fallback", "action", "constraints",
-        "active_constraints", "time_to_collision", "episode_interventions", "episode_fallbacks"}
+KEYS = {
+    "delta_u",
+    "delta_u_norm",
+    "delta_u_cost",
+    "intervened",
+    "fallback",
+    "action",
+    "constraints",
+    "active_constraints",
+    "time_to_collision",
+    "episode_interventions",
+    "episode_fallbacks",
+}
 
 
 def _shielded(**kwargs):
@@ -42,8 +53,9 @@ def test_intervention_reports_du_in_physical_units_and_applies_it():
     assert sh["intervened"] and sh["constraints"] >= 1 and 0 < sh["time_to_collision"] < 1.25
     applied = env.unwrapped.last_action
     assert applied.dtype == np.float32 and np.all(np.abs(applied) <= 1)
-    np.testing.assert_allclose(applied * env.unwrapped.command_limits, action * env.unwrapped.command_limits
-                               + sh["delta_u"], atol=1e-6)
+    np.testing.assert_allclose(
+        applied * env.unwrapped.command_limits, action * env.unwrapped.command_limits + sh["delta_u"], atol=1e-6
+    )
     assert sh["delta_u"][2] < 0 and sh["predicted_path"].shape == (64, 3)
     assert sh["delta_u_norm"] == pytest.approx(np.linalg.norm(sh["delta_u"]))
 
@@ -61,7 +73,8 @@ def test_facets_are_re_read_on_every_reset():
     env.reset(seed=0)
     assert len(env.filter.facets) == 12
     env.unwrapped.room = env.unwrapped.room.from_dict(
-        {"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 1], "half_extents": [0.5, 0.5, 0.5]}]})
+        {"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 1], "half_extents": [0.5, 0.5, 0.5]}]}
+    )
     env.reset(seed=0)
     assert len(env.filter.facets) == 24
     np.testing.assert_allclose(env.filter.facets.triangles, env.unwrapped.room.facets(0.3 + env.config.margin))
@@ -91,15 +104,26 @@ def test_same_seed_same_episode_bit_for_bit():
             obs, *_ = env.step(rng.uniform(-1, 1, 3).astype(np.float32))
             out.append(obs)
         return np.array(out)
+
     assert np.array_equal(run(), run())
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"tau": -1.0}, "tau"), ({"tau": 20.0}, "tau"), ({"margin": -0.1}, "margin"),
-    ({"constraint_time": "end"}, "constraint_time"), ({"max_constraints": 0}, "max_constraints"),
-    ({"R": [1.0, -1.0, 1.0]}, "R"), ({"R": [[1, 2, 3]]}, "R"), ({"intervention_penalty": -1.0}, "intervention_penalty"),
-    ({"step": 0.05}, "step"), ({"fallback": "pray"}, "fallback"), ({"config": "no_such_shield"}, "available"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"tau": -1.0}, "tau"),
+        ({"tau": 20.0}, "tau"),
+        ({"margin": -0.1}, "margin"),
+        ({"constraint_time": "end"}, "constraint_time"),
+        ({"max_constraints": 0}, "max_constraints"),
+        ({"R": [1.0, -1.0, 1.0]}, "R"),
+        ({"R": [[1, 2, 3]]}, "R"),
+        ({"intervention_penalty": -1.0}, "intervention_penalty"),
+        ({"step": 0.05}, "step"),
+        ({"fallback": "pray"}, "fallback"),
+        ({"config": "no_such_shield"}, "available"),
+    ],
+)
 def test_bad_arguments_raise_value_error_naming_the_parameter(kwargs, match):
     with pytest.raises(ValueError, match=match):
         _shielded(**kwargs)
@@ -159,7 +183,12 @@ def test_bundled_configs_default_equals_the_dataclass_and_paper_is_literal():
     assert load_shield_config("default") == ShieldConfig()
     paper = load_shield_config("paper")
     assert (paper.constraint_time, paper.max_constraints, paper.normal, paper.margin_mode, paper.fallback) == (
-        "tau", 3, "facet", "offset", "last")
+        "tau",
+        3,
+        "facet",
+        "offset",
+        "last",
+    )
     env = _shielded(config="paper", tau=0.75)
     assert env.config.tau == 0.75 and env.config.max_constraints == 3  # keywords override the config
 
@@ -167,9 +196,11 @@ def test_bundled_configs_default_equals_the_dataclass_and_paper_is_literal():
 def test_the_shield_package_never_imports_the_env_package():
     import subprocess
 
-    code = ("import sys, aca_gym.shields, aca_gym.shields.identify; "
-            "bad = [m for m in sys.modules if m.startswith(('aca_gym.envs', 'aca_gym.agents', 'pybullet'))]; "
-            "print(bad); sys.exit(1 if bad else 0)")
+    code = (
+        "import sys, aca_gym.shields, aca_gym.shields.identify; "
+        "bad = [m for m in sys.modules if m.startswith(('aca_gym.envs', 'aca_gym.agents', 'pybullet'))]; "
+        "print(bad); sys.exit(1 if bad else 0)"
+    )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
 
@@ -214,8 +245,7 @@ def test_default_source_is_the_env_and_gives_the_same_episode_as_an_explicit_one
         rng = np.random.default_rng(5)
         rows = []
         for k in range(200):
-            action = np.array([0.0, 0.0, 1.0], dtype=np.float32) if k < 60 else rng.uniform(-1, 1, 3).astype(
-                np.float32)
+            action = np.array([0.0, 0.0, 1.0], dtype=np.float32) if k < 60 else rng.uniform(-1, 1, 3).astype(np.float32)
             *_, info = shield.step(action)
             rows.append(np.concatenate([info["shield"]["delta_u"], info["state"]]))
         return shield, np.array(rows)
@@ -274,8 +304,11 @@ def test_bad_obstacle_sources_name_obstacles():
     for bad in (object(), _wall(3.0), "room"):
         with pytest.raises(TypeError, match="obstacles"):
             ACAShield(make_stub(), model=MODEL, obstacles=bad)
-    for source, match in ((_BadShape(), r"obstacles\.facets.*\(F, 3, 3\)"), (_Inconsistent(), "obstacles.*same facets"),
-                          (_NotFinite(), "obstacles.*non-finite")):
+    for source, match in (
+        (_BadShape(), r"obstacles\.facets.*\(F, 3, 3\)"),
+        (_Inconsistent(), "obstacles.*same facets"),
+        (_NotFinite(), "obstacles.*non-finite"),
+    ):
         env = ACAShield(make_stub(), model=MODEL, obstacles=source)
         with pytest.raises(ValueError, match=match):
             env.reset(seed=0)
@@ -289,8 +322,11 @@ class _StartAtOne(gymnasium.Wrapper):
 
 
 def _wall_env_fn():
-    return ACAShield(_StartAtOne(make_stub(max_steps=50, room={"size": [12.0, 5.0, 3.0]})), model=MODEL,
-                     obstacles=FixedFacets(_wall(3.0)))
+    return ACAShield(
+        _StartAtOne(make_stub(max_steps=50, room={"size": [12.0, 5.0, 3.0]})),
+        model=MODEL,
+        obstacles=FixedFacets(_wall(3.0)),
+    )
 
 
 def test_a_shield_with_a_fixed_source_is_picklable_and_runs_in_a_subproc_vec_env():
