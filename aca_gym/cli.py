@@ -108,9 +108,16 @@ def _cmd_policies(args: argparse.Namespace) -> int:
 def _cmd_rollout(args: argparse.Namespace) -> int:
     from aca_gym.agents.runs import evaluate_runs, format_episode_line
 
-    evaluate_runs(args.policy, episodes=args.episodes, seed=args.seed, scenario=args.scenario,
-                  shields=(args.shield,), episode_seconds=args.episode_seconds, algo=args.algo,
-                  on_episode=lambda rec, i: print(format_episode_line(rec, i), flush=True))
+    evaluate_runs(
+        args.policy,
+        episodes=args.episodes,
+        seed=args.seed,
+        scenario=args.scenario,
+        shields=(args.shield,),
+        episode_seconds=args.episode_seconds,
+        algo=args.algo,
+        on_episode=lambda rec, i: print(format_episode_line(rec, i), flush=True),
+    )
     return 0
 
 
@@ -124,16 +131,27 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     interrupted = False
     try:
         runs, records = evaluate_runs(
-            args.policy, episodes=args.episodes, seed=args.seed, scenario=args.scenario, shields=shields,
-            tau=args.tau, shield_config=args.config, algo=args.algo, episode_seconds=args.episode_seconds,
-            video=args.video, progress=not args.no_progress)
+            args.policy,
+            episodes=args.episodes,
+            seed=args.seed,
+            scenario=args.scenario,
+            shields=shields,
+            tau=args.tau,
+            shield_config=args.config,
+            algo=args.algo,
+            episode_seconds=args.episode_seconds,
+            video=args.video,
+            progress=not args.no_progress,
+        )
     except RunsInterrupted as exc:
         runs, records, interrupted = exc.runs, exc.records, True
     _report_runs(args, runs, records, interrupted)
     if interrupted:
         finished = sum(len(r) for r in records)
-        sys.stderr.write(f"aca-gym evaluate: interrupted; {finished} finished episodes kept"
-                         f"{' and written' if (args.json or args.csv) and runs else ''}\n")
+        sys.stderr.write(
+            f"aca-gym evaluate: interrupted; {finished} finished episodes kept"
+            f"{' and written' if (args.json or args.csv) and runs else ''}\n"
+        )
         return EXIT_INTERRUPTED
     return 0
 
@@ -163,13 +181,31 @@ def _cmd_train(args: argparse.Namespace) -> int:
     _check_outputs(out=args.out)
     if args.no_shield and args.intervention_penalty:
         raise CommandError("--intervention-penalty needs the shield (it penalises du); drop --no-shield")
-    summary = train(algo=args.algo, timesteps=args.timesteps, out=args.out, shield=not args.no_shield,
-                    scenario=args.scenario, seed=args.seed, n_envs=args.n_envs,
-                    intervention_penalty=args.intervention_penalty, config=args.config, tau=args.tau,
-                    shield_config=args.shield_config, progress=not args.no_progress,
-                    command="aca-gym " + " ".join(shlex.quote(a) for a in args.argv))
-    for key in ("timesteps", "episodes", "collision_episodes_during_training", "intervention_rate",
-                "success_rate_last_episodes", "wall_s", "fps", "interrupted"):
+    summary = train(
+        algo=args.algo,
+        timesteps=args.timesteps,
+        out=args.out,
+        shield=not args.no_shield,
+        scenario=args.scenario,
+        seed=args.seed,
+        n_envs=args.n_envs,
+        intervention_penalty=args.intervention_penalty,
+        config=args.config,
+        tau=args.tau,
+        shield_config=args.shield_config,
+        progress=not args.no_progress,
+        command="aca-gym " + " ".join(shlex.quote(a) for a in args.argv),
+    )
+    for key in (
+        "timesteps",
+        "episodes",
+        "collision_episodes_during_training",
+        "intervention_rate",
+        "success_rate_last_episodes",
+        "wall_s",
+        "fps",
+        "interrupted",
+    ):
         print(f"{key:36s} {summary[key]}")
     print(f"wrote {args.out}/model.zip and {args.out}/train_summary.json")
     if summary["interrupted"]:
@@ -182,8 +218,15 @@ def _cmd_tau_sweep(args: argparse.Namespace) -> int:
     from aca_gym.agents.experiments import format_tau_table, tau_sweep
 
     _check_outputs(json=args.json, plot=args.plot)
-    result = tau_sweep(taus=args.taus, speed=args.speed, distance=args.distance, seconds=args.seconds,
-                       shield_config=args.config, plot=args.plot, json_path=args.json)
+    result = tau_sweep(
+        taus=args.taus,
+        speed=args.speed,
+        distance=args.distance,
+        seconds=args.seconds,
+        shield_config=args.config,
+        plot=args.plot,
+        json_path=args.json,
+    )
     print(format_tau_table(result))
     return 0
 
@@ -192,8 +235,15 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     from aca_gym.agents.experiments import format_experiment, run_experiment
 
     _check_outputs(json=args.json, plot=args.plot)
-    result = run_experiment(args.name, seed=args.seed, tau=args.tau, shield_config=args.config,
-                            seconds=args.seconds, plot=args.plot, json_path=args.json)
+    result = run_experiment(
+        args.name,
+        seed=args.seed,
+        tau=args.tau,
+        shield_config=args.config,
+        seconds=args.seconds,
+        plot=args.plot,
+        json_path=args.json,
+    )
     print(format_experiment(result))
     return 0
 
@@ -216,21 +266,34 @@ IDENTIFY_HELP = "identify the shield's model coefficients from flight data (writ
 
 # ---------------------------------------------------------------------------------------------- parser
 def _add_policy_args(p: argparse.ArgumentParser, episodes: int) -> None:
-    p.add_argument("--policy", required=True, metavar="NAME|PATH.zip",
-                   help="a scripted policy (aca-gym policies), 'pretrained' or an SB3 model zip")
-    p.add_argument("--algo", choices=ALGOS, default=None,
-                   help="algorithm of a model zip (read from the file if omitted)")
+    p.add_argument(
+        "--policy",
+        required=True,
+        metavar="NAME|PATH.zip",
+        help="a scripted policy (aca-gym policies), 'pretrained' or an SB3 model zip",
+    )
+    p.add_argument(
+        "--algo", choices=ALGOS, default=None, help="algorithm of a model zip (read from the file if omitted)"
+    )
     p.add_argument("--episodes", type=_int_at_least(1), default=episodes, help=f"episodes (default {episodes})")
     p.add_argument("--seed", type=_int_at_least(0), default=0, help="episode i uses seed S + i (default 0)")
     p.add_argument("--scenario", default="default", help="bundled scenario name or YAML path (default: default)")
-    p.add_argument("--episode-seconds", type=_positive_float, default=None, metavar="S",
-                   help="flight time before truncation (default: the env's 30 s)")
+    p.add_argument(
+        "--episode-seconds",
+        type=_positive_float,
+        default=None,
+        metavar="S",
+        help="flight time before truncation (default: the env's 30 s)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``aca-gym`` argument parser (every subcommand registered; nothing heavy imported)."""
-    parser = _Parser(prog="aca-gym", description="ACA shield for tele-operated quadrotors: PyBullet env, "
-                     "shield, agents and the paper's experiments.")
+    parser = _Parser(
+        prog="aca-gym",
+        description="ACA shield for tele-operated quadrotors: PyBullet env, "
+        "shield, agents and the paper's experiments.",
+    )
     parser.add_argument("--version", action="store_true", help="print the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
@@ -242,20 +305,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--shield", action="store_true", help="fly behind the ACA shield (default: unshielded)")
     p.set_defaults(func=_cmd_rollout)
 
-    p = sub.add_parser("evaluate", help="evaluate a policy with/without the shield: collisions and du table",
-                       description="Columns: policy, scenario, shield, eps (episodes), coll (collision episodes), "
-                       "rate (collision rate), ucb95 (its one-sided 95%% Clopper-Pearson upper bound), succ "
-                       "(success rate), return (mean), interv (share of steps with du != 0), du_mean/du_p95/"
-                       "du_max (|du| over all steps, physical units), min_clr (minimum clearance, m), fallbk "
-                       "(fallback steps).")
+    p = sub.add_parser(
+        "evaluate",
+        help="evaluate a policy with/without the shield: collisions and du table",
+        description="Columns: policy, scenario, shield, eps (episodes), coll (collision episodes), "
+        "rate (collision rate), ucb95 (its one-sided 95%% Clopper-Pearson upper bound), succ "
+        "(success rate), return (mean), interv (share of steps with du != 0), du_mean/du_p95/"
+        "du_max (|du| over all steps, physical units), min_clr (minimum clearance, m), fallbk "
+        "(fallback steps).",
+    )
     _add_policy_args(p, episodes=20)
     p.add_argument("--no-shield", action="store_true", help="evaluate without the shield")
     p.add_argument("--compare", action="store_true", help="evaluate with and without the shield on the same seeds")
     p.add_argument("--tau", type=_positive_float, default=None, help="shield horizon (s), overrides the config")
-    p.add_argument("--config", default=None, metavar="YAML|NAME",
-                   help="shield config (default: configs/shields/default.yaml)")
-    p.add_argument("--json", default=None, metavar="PATH",
-                   help='write {"runs": [...], "interrupted": bool} (atomically)')
+    p.add_argument(
+        "--config", default=None, metavar="YAML|NAME", help="shield config (default: configs/shields/default.yaml)"
+    )
+    p.add_argument(
+        "--json", default=None, metavar="PATH", help='write {"runs": [...], "interrupted": bool} (atomically)'
+    )
     p.add_argument("--csv", default=None, metavar="PATH", help="write one CSV row per run (atomically)")
     p.add_argument("--plot", default=None, metavar="PATH.png", help="trajectories over the room and du over time")
     p.add_argument("--video", default=None, metavar="PATH.mp4|gif", help="record the first episode (rgb_array)")
@@ -270,8 +338,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", default="default")
     p.add_argument("--seed", type=_int_at_least(0), default=0)
     p.add_argument("--n-envs", type=_int_at_least(1), default=1, help="> 1 uses SubprocVecEnv")
-    p.add_argument("--intervention-penalty", type=_non_negative_float, default=None, metavar="L",
-                   help="lambda: reward -= lambda du^T R du (default: the shield config's)")
+    p.add_argument(
+        "--intervention-penalty",
+        type=_non_negative_float,
+        default=None,
+        metavar="L",
+        help="lambda: reward -= lambda du^T R du (default: the shield config's)",
+    )
     p.add_argument("--tau", type=_positive_float, default=None, help="shield horizon (s)")
     p.add_argument("--shield-config", default=None, metavar="YAML|NAME", help="shield config")
     p.add_argument("--config", default=None, metavar="YAML", help="hyper-parameters (default configs/train/ALGO.yaml)")
@@ -283,15 +356,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_identify)
 
     p = sub.add_parser("tau-sweep", help="Fig. 4: fly head-on at a virtual wall for several tau")
-    p.add_argument("--taus", type=_positive_float, nargs="+", default=list(TAU_SWEEP_TAUS),
-                   help=f"horizons (s; default {' '.join(f'{t:g}' for t in TAU_SWEEP_TAUS)})")
-    p.add_argument("--speed", type=_positive_float, default=None,
-                   help="operator command: full pitch unless given, as a fraction of tilt_max in (0, 1]")
-    p.add_argument("--distance", type=_positive_float, default=8.0,
-                   help="start distance to the wall (m; long enough to reach top speed)")
+    p.add_argument(
+        "--taus",
+        type=_positive_float,
+        nargs="+",
+        default=list(TAU_SWEEP_TAUS),
+        help=f"horizons (s; default {' '.join(f'{t:g}' for t in TAU_SWEEP_TAUS)})",
+    )
+    p.add_argument(
+        "--speed",
+        type=_positive_float,
+        default=None,
+        help="operator command: full pitch unless given, as a fraction of tilt_max in (0, 1]",
+    )
+    p.add_argument(
+        "--distance",
+        type=_positive_float,
+        default=8.0,
+        help="start distance to the wall (m; long enough to reach top speed)",
+    )
     p.add_argument("--seconds", type=_positive_float, default=10.0, help="flight time per tau (s)")
-    p.add_argument("--config", default="paper", metavar="YAML|NAME",
-                   help="shield config (default: the paper's filter, configs/shields/paper.yaml)")
+    p.add_argument(
+        "--config",
+        default="paper",
+        metavar="YAML|NAME",
+        help="shield config (default: the paper's filter, configs/shields/paper.yaml)",
+    )
     p.add_argument("--plot", default=None, metavar="PATH.png")
     p.add_argument("--json", default=None, metavar="PATH")
     p.set_defaults(func=_cmd_tau_sweep)
@@ -301,8 +391,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_int_at_least(0), default=0)
     p.add_argument("--tau", type=_positive_float, default=None)
     p.add_argument("--config", default=None, metavar="YAML|NAME", help="shield config (default: default)")
-    p.add_argument("--seconds", type=_positive_float, default=None,
-                   help="flight time (s; default: the length of the experiment's operator script)")
+    p.add_argument(
+        "--seconds",
+        type=_positive_float,
+        default=None,
+        help="flight time (s; default: the length of the experiment's operator script)",
+    )
     p.add_argument("--plot", default=None, metavar="PATH.png")
     p.add_argument("--json", default=None, metavar="PATH")
     p.set_defaults(func=_cmd_experiment)
@@ -355,6 +449,7 @@ def _one_line(exc: BaseException) -> str:
     if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
         return f"{exc.filename}: {exc.strerror}"
     return " ".join(str(exc).split()) or type(exc).__name__
+
 
 if __name__ == "__main__":
     sys.exit(main())

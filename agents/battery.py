@@ -19,12 +19,10 @@ from aca_gym.agents.operators import make_operator, operator_names
 import aca_gym  # noqa: F401  (registers ACARoom-v0)
 from aca_gym.metrics import binomial_upper_bound
 
-__all__ = ["SCENARIOS", "VARIANTS", "EPISODE_SECONDS", "BatteryResult", "make_env", "fly_operator",
-           "run_battery"]
+__all__ = ["SCENARIOS", "VARIANTS", "EPISODE_SECONDS", "BatteryResult", "make_env", "fly_operator", "run_battery"]
 
 #: The battery's scenarios.
-SCENARIOS = ("paper_boundary", "paper_wall_protrusion", "paper_floor_protrusion", "paper_edge", "cluttered",
-             "default")
+SCENARIOS = ("paper_boundary", "paper_wall_protrusion", "paper_floor_protrusion", "paper_edge", "cluttered", "default")
 #: Named shield variants (``ACAShield`` keyword arguments) measured against each other (docs/shield.md).
 VARIANTS: dict[str, dict[str, Any]] = {
     "default": {"config": "default"},
@@ -89,11 +87,13 @@ class BatteryResult:
     def line(self, label: str) -> str:
         """One line of totals, labelled ``label``."""
         steps = max(self.steps, 1)
-        return (f"{label:10s} collisions {self.collision_episodes:4d} / {self.episodes:4d} episodes  "
-                f"95% UCB {self.upper_bound:.4f}  min clearance {self.min_clearance:+.3f} m  "
-                f"mean |du| {self.mean_du_norm:.4f}  interventions {self.interventions / steps:.3f}  "
-                f"fallbacks {self.fallbacks / steps:.4f}  beeline goals "
-                f"{self.beeline_successes}/{self.beeline_episodes}")
+        return (
+            f"{label:10s} collisions {self.collision_episodes:4d} / {self.episodes:4d} episodes  "
+            f"95% UCB {self.upper_bound:.4f}  min clearance {self.min_clearance:+.3f} m  "
+            f"mean |du| {self.mean_du_norm:.4f}  interventions {self.interventions / steps:.3f}  "
+            f"fallbacks {self.fallbacks / steps:.4f}  beeline goals "
+            f"{self.beeline_successes}/{self.beeline_episodes}"
+        )
 
 
 def make_env(scenario: str, shield: dict[str, Any] | None) -> gymnasium.Env:
@@ -114,8 +114,7 @@ def make_env(scenario: str, shield: dict[str, Any] | None) -> gymnasium.Env:
     return ACAShield(env, **shield)
 
 
-def fly_operator(env: gymnasium.Env, operator_name: str, seed: int,
-                 seconds: float = EPISODE_SECONDS) -> EpisodeRecord:
+def fly_operator(env: gymnasium.Env, operator_name: str, seed: int, seconds: float = EPISODE_SECONDS) -> EpisodeRecord:
     """One seeded episode of a scripted operator, at most ``seconds`` (s) of flight.
 
     Parameters
@@ -136,9 +135,14 @@ def fly_operator(env: gymnasium.Env, operator_name: str, seed: int,
     return run_episode(env, operator, seed, max_steps=max(1, int(round(seconds / base.control_dt))))
 
 
-def run_battery(shield: dict[str, Any] | None, episodes_per_pair: int, seed: int = 0,
-                operators: list[str] | None = None, scenarios: tuple[str, ...] = SCENARIOS,
-                seconds: float = EPISODE_SECONDS) -> BatteryResult:
+def run_battery(
+    shield: dict[str, Any] | None,
+    episodes_per_pair: int,
+    seed: int = 0,
+    operators: list[str] | None = None,
+    scenarios: tuple[str, ...] = SCENARIOS,
+    seconds: float = EPISODE_SECONDS,
+) -> BatteryResult:
     """Every operator x scenario pair, ``episodes_per_pair`` seeded episodes each (seeds seed, seed + 1, ...).
 
     Parameters

@@ -26,13 +26,24 @@ from aca_gym.agents.interrupts import DeferredInterrupt
 
 from aca_gym.metrics import binomial_upper_bound, format_fixed, summarize
 
-__all__ = ["Policy", "StepTally", "EpisodeRecord", "EvaluationInterrupted", "run_episode", "evaluate",
-           "summarize_run", "format_table", "CSV_COLUMNS", "csv_row"]
+__all__ = [
+    "Policy",
+    "StepTally",
+    "EpisodeRecord",
+    "EvaluationInterrupted",
+    "run_episode",
+    "evaluate",
+    "summarize_run",
+    "format_table",
+    "CSV_COLUMNS",
+    "csv_row",
+]
 
 
 class Policy(Protocol):
-    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True) -> tuple[np.ndarray, Any]: ...
+    def predict(
+        self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, Any]: ...
 
 
 @dataclass
@@ -84,8 +95,12 @@ class StepTally:
 
     def substeps(self) -> dict[str, Any]:
         """The counts as ``ActionRepeat``'s ``info["substeps"]``: steps, intervened, fallback, delta_u_norm_sum."""
-        return {"steps": self.steps, "intervened": self.intervened, "fallback": self.fallback,
-                "delta_u_norm_sum": self.delta_u_norm_sum}
+        return {
+            "steps": self.steps,
+            "intervened": self.intervened,
+            "fallback": self.fallback,
+            "delta_u_norm_sum": self.delta_u_norm_sum,
+        }
 
 
 @dataclass
@@ -127,9 +142,17 @@ def _is_operator(policy: Any) -> bool:
     return isinstance(policy, Operator)
 
 
-def run_episode(env: Any, policy: Policy, seed: int, *, deterministic: bool = True,
-                record_frames: bool = False, options: dict[str, Any] | None = None,
-                max_steps: int | None = None, interrupt: DeferredInterrupt | None = None) -> EpisodeRecord:
+def run_episode(
+    env: Any,
+    policy: Policy,
+    seed: int,
+    *,
+    deterministic: bool = True,
+    record_frames: bool = False,
+    options: dict[str, Any] | None = None,
+    max_steps: int | None = None,
+    interrupt: DeferredInterrupt | None = None,
+) -> EpisodeRecord:
     """Fly one episode of ``env`` with ``policy`` from ``env.reset(seed=seed)``.
 
     Parameters
@@ -188,9 +211,16 @@ def run_episode(env: Any, policy: Policy, seed: int, *, deterministic: bool = Tr
     return rec
 
 
-def evaluate(env: Any, policy: Policy, episodes: int, seed: int = 0, *, deterministic: bool = True,
-             video_episodes: int = 0, on_episode: Callable[[EpisodeRecord], None] | None = None
-             ) -> list[EpisodeRecord]:
+def evaluate(
+    env: Any,
+    policy: Policy,
+    episodes: int,
+    seed: int = 0,
+    *,
+    deterministic: bool = True,
+    video_episodes: int = 0,
+    on_episode: Callable[[EpisodeRecord], None] | None = None,
+) -> list[EpisodeRecord]:
     """Fly ``episodes`` episodes with seeds ``seed, seed + 1, ...``; return their records.
 
     Parameters
@@ -215,8 +245,14 @@ def evaluate(env: Any, policy: Policy, episodes: int, seed: int = 0, *, determin
         try:
             for i in range(int(episodes)):
                 interrupt.check()
-                rec = run_episode(env, policy, seed + i, deterministic=deterministic,
-                                  record_frames=i < video_episodes, interrupt=interrupt)
+                rec = run_episode(
+                    env,
+                    policy,
+                    seed + i,
+                    deterministic=deterministic,
+                    record_frames=i < video_episodes,
+                    interrupt=interrupt,
+                )
                 records.append(rec)
                 if on_episode is not None:
                     on_episode(rec)
@@ -225,8 +261,9 @@ def evaluate(env: Any, policy: Policy, episodes: int, seed: int = 0, *, determin
     return records
 
 
-def summarize_run(records: list[EpisodeRecord], *, policy: str, scenario: str, shield: bool,
-                  seed: int, **extra: Any) -> dict[str, Any]:
+def summarize_run(
+    records: list[EpisodeRecord], *, policy: str, scenario: str, shield: bool, seed: int, **extra: Any
+) -> dict[str, Any]:
     """The ``--json`` row of a run (keys in the module docstring), plus ``extra`` keys (e.g. ``tau``)."""
     n = len(records)
     if n == 0:
@@ -255,9 +292,25 @@ def summarize_run(records: list[EpisodeRecord], *, policy: str, scenario: str, s
 
 
 #: Columns of the ``--csv`` file (``delta_u_norm`` flattened).
-CSV_COLUMNS = ("policy", "scenario", "shield", "episodes", "seed", "collision_episodes", "collision_rate",
-               "collision_rate_ucb95", "success_rate", "mean_return", "steps", "intervention_rate",
-               "delta_u_norm_mean", "delta_u_norm_p95", "delta_u_norm_max", "min_clearance", "fallbacks")
+CSV_COLUMNS = (
+    "policy",
+    "scenario",
+    "shield",
+    "episodes",
+    "seed",
+    "collision_episodes",
+    "collision_rate",
+    "collision_rate_ucb95",
+    "success_rate",
+    "mean_return",
+    "steps",
+    "intervention_rate",
+    "delta_u_norm_mean",
+    "delta_u_norm_p95",
+    "delta_u_norm_max",
+    "min_clearance",
+    "fallbacks",
+)
 
 
 def csv_row(run: dict[str, Any]) -> dict[str, Any]:
@@ -291,6 +344,7 @@ def format_table(runs: list[dict[str, Any]]) -> str:
     """A fixed-width text table, one row per run (columns: see ``aca-gym evaluate --help``)."""
     lines = [" ".join(f"{h:>{w}}" if i > 2 else f"{h:<{w}}" for i, (h, w, _) in enumerate(_TABLE))]
     for run in runs:
-        lines.append(" ".join(f"{fmt(run):>{w}}" if i > 2 else f"{fmt(run):<{w}}"
-                              for i, (_, w, fmt) in enumerate(_TABLE)))
+        lines.append(
+            " ".join(f"{fmt(run):>{w}}" if i > 2 else f"{fmt(run):<{w}}" for i, (_, w, fmt) in enumerate(_TABLE))
+        )
     return "\n".join(lines)

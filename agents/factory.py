@@ -7,13 +7,14 @@ One function serves evaluation, training (through :func:`env_factory`, a picklab
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import gymnasium as gym
 
 import aca_gym  # noqa: F401  (registers ACARoom-v0)
-from aca_gym import CONTROL_DT
+from aca_gym.constants import CONTROL_DT
 
 __all__ = ["make_env", "env_factory", "shield_settings"]
 
@@ -23,7 +24,7 @@ def shield_settings(
     tau: float | None = None,
     intervention_penalty: float | None = None,
 ) -> Any:
-    """The shield's settings: a :class:`~aca_gym.shield_config.ShieldConfig` (bundled name or YAML path) with overrides.
+    """The shield's settings: ``ShieldConfig.load(config)`` (the one config loader) with overrides.
 
     Parameters
     ----------
@@ -34,9 +35,9 @@ def shield_settings(
     intervention_penalty : float, optional
         lambda (reward -= lambda du^T R du) overriding the config's.
     """
-    from aca_gym.shield_config import load_shield_config
+    from aca_gym.shield_config import ShieldConfig
 
-    cfg = load_shield_config(config)
+    cfg = ShieldConfig.load(config)
     changes = {k: v for k, v in (("tau", tau), ("intervention_penalty", intervention_penalty)) if v is not None}
     return cfg.replace(**changes) if changes else cfg
 

@@ -36,8 +36,9 @@ class DeferredInterrupt:
             self._installed = True
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         if self._installed:
             signal.signal(signal.SIGINT, self._old)
             self._installed = False

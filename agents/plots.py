@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from aca_gym import CONTROL_DT
 from aca_gym.atomic import atomic_path, check_output_path
+from aca_gym.constants import CONTROL_DT
 
 __all__ = ["plot_episodes", "plot_commands", "plot_tau_sweep", "check_plot_path"]
 
@@ -73,8 +73,9 @@ def _draw_room(ax_top: Any, ax_side: Any, room: Any) -> None:
         ax.set_ylabel(labels[1])
 
 
-def plot_episodes(runs: Sequence[tuple[str, Sequence[Any]]], path: str | Path, *, title: str = "",
-                  max_episodes: int = 10) -> Path:
+def plot_episodes(
+    runs: Sequence[tuple[str, Sequence[Any]]], path: str | Path, *, title: str = "", max_episodes: int = 10
+) -> Path:
     """Trajectories (top and side views over the room) and |du| over time.
 
     Parameters

@@ -15,9 +15,19 @@ from aca_gym.agents.safe_load import load_model, zip_algo
 
 from aca_gym.constants import ALGOS
 
-__all__ = ["ALGOS", "PRETRAINED", "policy_catalog", "pretrained_path", "load_policy", "detect_algo",
-           "load_sb3_model", "check_policy",
-           "sidecar_path", "obs_norm_dict", "TrainedPolicy"]
+__all__ = [
+    "ALGOS",
+    "PRETRAINED",
+    "policy_catalog",
+    "pretrained_path",
+    "load_policy",
+    "detect_algo",
+    "load_sb3_model",
+    "check_policy",
+    "sidecar_path",
+    "obs_norm_dict",
+    "TrainedPolicy",
+]
 
 #: The name of the committed agent (``agents/pretrained/model.zip``).
 PRETRAINED = "pretrained"
@@ -58,8 +68,12 @@ def sidecar_path(model_path: str | Path) -> Path:
 
 def obs_norm_dict(vec_normalize: Any) -> dict[str, Any]:
     """The observation statistics of an SB3 ``VecNormalize`` as plain JSON data."""
-    return {"mean": vec_normalize.obs_rms.mean.tolist(), "var": vec_normalize.obs_rms.var.tolist(),
-            "epsilon": float(vec_normalize.epsilon), "clip_obs": float(vec_normalize.clip_obs)}
+    return {
+        "mean": vec_normalize.obs_rms.mean.tolist(),
+        "var": vec_normalize.obs_rms.var.tolist(),
+        "epsilon": float(vec_normalize.epsilon),
+        "clip_obs": float(vec_normalize.clip_obs),
+    }
 
 
 class TrainedPolicy:
@@ -90,21 +104,25 @@ class TrainedPolicy:
             self.scale = np.sqrt(np.asarray(obs_norm["var"], dtype=np.float64) + float(obs_norm["epsilon"]))
             self.clip = float(obs_norm["clip_obs"])
             if self.mean.shape != model.observation_space.shape:
-                raise ValueError(f"observation statistics of shape {self.mean.shape} do not fit the model's "
-                                 f"observations {model.observation_space.shape}")
+                raise ValueError(
+                    f"observation statistics of shape {self.mean.shape} do not fit the model's "
+                    f"observations {model.observation_space.shape}"
+                )
         self._held: np.ndarray | None = None
         self._count = 0
 
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, Any]:
         if episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0]):
             self._held, self._count = None, 0
         if self._held is None or self._count % self.action_repeat == 0:
             obs = np.asarray(observation, dtype=np.float64)
             if self.obs_norm is not None:
                 obs = np.clip((obs - self.mean) / self.scale, -self.clip, self.clip)
-            self._held, state = self.model.predict(obs.astype(np.float32), state=state,
-                                                   episode_start=episode_start, deterministic=deterministic)
+            self._held, state = self.model.predict(
+                obs.astype(np.float32), state=state, episode_start=episode_start, deterministic=deterministic
+            )
         self._count += 1
         return self._held, state
 
@@ -154,8 +172,9 @@ def check_policy(name: str, algo: str | None = None) -> Path | None:
         if not path.is_file():
             raise ValueError(f"model file {path} does not exist")
     else:
-        raise ValueError(f"unknown policy {name!r}; known: {', '.join(OPERATORS)}, {PRETRAINED} or a "
-                         f"PATH.zip (see aca-gym policies)")
+        raise ValueError(
+            f"unknown policy {name!r}; known: {', '.join(OPERATORS)}, {PRETRAINED} or a PATH.zip (see aca-gym policies)"
+        )
     if algo is not None and algo not in ALGOS:
         raise ValueError(f"unknown algo {algo!r}; known: {', '.join(ALGOS)}")
     stored = detect_algo(path)

@@ -27,8 +27,15 @@ from aca_gym.atomic import atomic_path, check_output_path, write_json_atomic, wr
 from aca_gym.config import config_file
 from aca_gym.metrics import format_fixed
 
-__all__ = ["evaluate_runs", "RunsInterrupted", "write_runs_json", "write_runs_csv", "write_video",
-           "check_video_path", "format_episode_line"]
+__all__ = [
+    "evaluate_runs",
+    "RunsInterrupted",
+    "write_runs_json",
+    "write_runs_csv",
+    "write_video",
+    "check_video_path",
+    "format_episode_line",
+]
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 
@@ -69,13 +76,16 @@ def write_video(path: str | Path, frames: Sequence[Any], fps: float = 50.0) -> P
 
 def format_episode_line(rec: EpisodeRecord, index: int) -> str:
     """``episode i  seed s  steps n  collision yes/no  min clearance m  return r`` (aca-gym rollout)."""
-    return (f"episode {index:3d}  seed {rec.seed:6d}  steps {rec.steps:5d}  collision "
-            f"{'yes' if rec.collision else 'no ':3s}  success {'yes' if rec.success else 'no ':3s}  "
-            f"min clearance {format_fixed(rec.min_clearance, 3, 7)} m  return {rec.episode_return:9.2f}")
+    return (
+        f"episode {index:3d}  seed {rec.seed:6d}  steps {rec.steps:5d}  collision "
+        f"{'yes' if rec.collision else 'no ':3s}  success {'yes' if rec.success else 'no ':3s}  "
+        f"min clearance {format_fixed(rec.min_clearance, 3, 7)} m  return {rec.episode_return:9.2f}"
+    )
 
 
-def _check_run_inputs(policy: str, episodes: Any, seed: Any, scenario: str, algo: str | None,
-                      video: str | Path | None) -> None:
+def _check_run_inputs(
+    policy: str, episodes: Any, seed: Any, scenario: str, algo: str | None, video: str | Path | None
+) -> None:
     """Every input of :func:`evaluate_runs` that can be checked before an env exists."""
     if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
         raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
@@ -90,8 +100,7 @@ def _check_run_inputs(policy: str, episodes: Any, seed: Any, scenario: str, algo
 class _Progress:
     """The per-episode hook of a run: a tqdm bar on stderr (opened on first use) and the caller's hook."""
 
-    def __init__(self, enabled: bool, total: int, desc: str,
-                 on_episode: Callable[[EpisodeRecord, int], None] | None):
+    def __init__(self, enabled: bool, total: int, desc: str, on_episode: Callable[[EpisodeRecord, int], None] | None):
         self.enabled, self.total, self.desc, self.on_episode = enabled, total, desc, on_episode
         self.bar: Any = None
         self.records: list[EpisodeRecord] = []
@@ -109,8 +118,9 @@ class _Progress:
         self.records.append(rec)
         if self.bar is not None:
             self.bar.update(1)
-            self.bar.set_postfix_str(f"shield {'on' if self.shielded else 'off'}, collisions "
-                                     f"{sum(r.collision for r in self.records)}")
+            self.bar.set_postfix_str(
+                f"shield {'on' if self.shielded else 'off'}, collisions {sum(r.collision for r in self.records)}"
+            )
         if self.on_episode is not None:
             self.on_episode(rec, len(self.records) - 1)
 
@@ -119,11 +129,27 @@ class _Progress:
             self.bar.close()
 
 
-def _fly_run(policy: str, *, scenario: str, shielded: bool, settings: Any, algo: str | None, seed: int,
-             episodes: int, episode_seconds: float | None, record: bool, progress: _Progress) -> list[EpisodeRecord]:
+def _fly_run(
+    policy: str,
+    *,
+    scenario: str,
+    shielded: bool,
+    settings: Any,
+    algo: str | None,
+    seed: int,
+    episodes: int,
+    episode_seconds: float | None,
+    record: bool,
+    progress: _Progress,
+) -> list[EpisodeRecord]:
     """One run: build the env and the policy, fly ``episodes`` episodes, close the env."""
-    env = make_env(scenario, shield=shielded, shield_config=settings, episode_seconds=episode_seconds,
-                   render_mode="rgb_array" if record else None)
+    env = make_env(
+        scenario,
+        shield=shielded,
+        shield_config=settings,
+        episode_seconds=episode_seconds,
+        render_mode="rgb_array" if record else None,
+    )
     try:
         agent = load_policy(policy, env, algo=algo, seed=seed)
         progress.start_run(shielded)
@@ -192,14 +218,31 @@ def evaluate_runs(
     try:
         for k, shielded in enumerate(shields):
             try:
-                records = _fly_run(policy, scenario=scenario, shielded=shielded, settings=settings, algo=algo,
-                                   seed=seed, episodes=episodes, episode_seconds=episode_seconds,
-                                   record=video is not None and k == 0, progress=hook)
+                records = _fly_run(
+                    policy,
+                    scenario=scenario,
+                    shielded=shielded,
+                    settings=settings,
+                    algo=algo,
+                    seed=seed,
+                    episodes=episodes,
+                    episode_seconds=episode_seconds,
+                    record=video is not None and k == 0,
+                    progress=hook,
+                )
             except EvaluationInterrupted as exc:
                 records, interrupted = exc.records, True
             if records:
-                runs.append(summarize_run(records, policy=policy, scenario=scenario, shield=shielded, seed=seed,
-                                          tau=settings.tau if shielded else None))
+                runs.append(
+                    summarize_run(
+                        records,
+                        policy=policy,
+                        scenario=scenario,
+                        shield=shielded,
+                        seed=seed,
+                        tau=settings.tau if shielded else None,
+                    )
+                )
                 all_records.append(records)
             if interrupted:
                 break

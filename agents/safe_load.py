@@ -31,10 +31,18 @@ from aca_gym.constants import ALGOS
 __all__ = ["read_model_data", "zip_algo", "safe_custom_objects", "load_model"]
 
 #: The module of each algorithm's ``MlpPolicy`` as stored in ``data["policy_class"]["__module__"]``.
-_POLICY_MODULES = {"ppo": "stable_baselines3.common.policies", "sac": "stable_baselines3.sac.policies",
-                   "td3": "stable_baselines3.td3.policies"}
-_PLACEHOLDERS: dict[str, Any] = {"learning_rate": 0.0, "lr_schedule": 0.0, "clip_range": 0.2,
-                                 "clip_range_vf": None, "train_freq": (1, "step")}
+_POLICY_MODULES = {
+    "ppo": "stable_baselines3.common.policies",
+    "sac": "stable_baselines3.sac.policies",
+    "td3": "stable_baselines3.td3.policies",
+}
+_PLACEHOLDERS: dict[str, Any] = {
+    "learning_rate": 0.0,
+    "lr_schedule": 0.0,
+    "clip_range": 0.2,
+    "clip_range_vf": None,
+    "train_freq": (1, "step"),
+}
 
 
 def _is_pickled(item: Any) -> bool:
@@ -73,8 +81,10 @@ def zip_algo(path: str | Path, data: dict[str, Any] | None = None) -> str:
     for algo, expected in _POLICY_MODULES.items():
         if module == expected:
             return algo
-    raise ValueError(f"cannot tell the algorithm of {path} (policy module {module!r}); aca-gym loads the "
-                     f"MlpPolicy of {', '.join(ALGOS)} only")
+    raise ValueError(
+        f"cannot tell the algorithm of {path} (policy module {module!r}); aca-gym loads the "
+        f"MlpPolicy of {', '.join(ALGOS)} only"
+    )
 
 
 def _array(text: Any) -> np.ndarray | None:
@@ -94,15 +104,18 @@ def _check_box(path: Any, what: str, stored: Any, space: Any, *, bounds: bool) -
         raise ValueError(f"{path}: its {what} space is not a gymnasium Box ({kind!r})")
     shape = tuple(stored.get("_shape") or ())
     if shape != tuple(space.shape) or str(stored.get("dtype")) != str(space.dtype):
-        raise ValueError(f"{path} expects {what} of shape {shape} ({stored.get('dtype')}), the env gives "
-                         f"{tuple(space.shape)} ({space.dtype}) (trained on another scenario or vehicle?)")
+        raise ValueError(
+            f"{path} expects {what} of shape {shape} ({stored.get('dtype')}), the env gives "
+            f"{tuple(space.shape)} ({space.dtype}) (trained on another scenario or vehicle?)"
+        )
     if bounds:
         for key in ("low", "high"):
             values = _array(stored.get(key))
             expected = np.asarray(getattr(space, key), dtype=np.float64).reshape(-1)
             if values is None or values.shape != expected.shape or not np.allclose(values, expected):
-                raise ValueError(f"{path}: its {what} bounds ({key} {stored.get(key)!r}) differ from the env's "
-                                 f"({expected.tolist()})")
+                raise ValueError(
+                    f"{path}: its {what} bounds ({key} {stored.get(key)!r}) differ from the env's ({expected.tolist()})"
+                )
 
 
 def _box(path: Any, what: str, stored: Any) -> Any:
@@ -138,8 +151,10 @@ def safe_custom_objects(path: str | Path, data: dict[str, Any], algo: str, env: 
     import stable_baselines3 as sb3
 
     if _is_pickled(data.get("policy_kwargs")):
-        raise ValueError(f"{path}: its policy_kwargs are pickled (custom classes); aca-gym loads only models "
-                         f"whose policy_kwargs are plain JSON")
+        raise ValueError(
+            f"{path}: its policy_kwargs are pickled (custom classes); aca-gym loads only models "
+            f"whose policy_kwargs are plain JSON"
+        )
     if env is None:
         observation_space = _box(path, "observation", data.get("observation_space"))
         action_space = _box(path, "action", data.get("action_space"))

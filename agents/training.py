@@ -35,16 +35,28 @@ from aca_gym.train_config import TD3Config, TrainConfig, load_train_config
 __all__ = ["train", "build_model", "make_training_env"]
 
 
-def make_training_env(scenario: str, *, shield: bool, shield_config: Any, episode_seconds: float,
-                      n_envs: int, seed: int, action_repeat: int = 1) -> Any:
+def make_training_env(
+    scenario: str,
+    *,
+    shield: bool,
+    shield_config: Any,
+    episode_seconds: float,
+    n_envs: int,
+    seed: int,
+    action_repeat: int = 1,
+) -> Any:
     """The vectorised training env: ``DummyVecEnv`` for one env, ``SubprocVecEnv`` for more."""
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    factory = env_factory(scenario, shield=shield, shield_config=shield_config, episode_seconds=episode_seconds,
-                          action_repeat=action_repeat)
-    return make_vec_env(factory, n_envs=n_envs, seed=seed,
-                        vec_env_cls=SubprocVecEnv if n_envs > 1 else DummyVecEnv)
+    factory = env_factory(
+        scenario,
+        shield=shield,
+        shield_config=shield_config,
+        episode_seconds=episode_seconds,
+        action_repeat=action_repeat,
+    )
+    return make_vec_env(factory, n_envs=n_envs, seed=seed, vec_env_cls=SubprocVecEnv if n_envs > 1 else DummyVecEnv)
 
 
 def build_model(cfg: TrainConfig, env: Any, seed: int, tensorboard_log: str | None) -> Any:
@@ -64,8 +76,9 @@ def build_model(cfg: TrainConfig, env: Any, seed: int, tensorboard_log: str | No
     return cls(cfg.policy, env, seed=seed, verbose=0, device="cpu", tensorboard_log=tensorboard_log, **kwargs)
 
 
-def _check_train_inputs(timesteps: Any, n_envs: Any, shield: bool, intervention_penalty: float | None,
-                        out: str | Path, progress: bool) -> Path:
+def _check_train_inputs(
+    timesteps: Any, n_envs: Any, shield: bool, intervention_penalty: float | None, out: str | Path, progress: bool
+) -> Path:
     """Every input of :func:`train` that can be checked before an env exists; returns ``out`` as a Path."""
     if not isinstance(timesteps, int) or isinstance(timesteps, bool) or timesteps < 1:
         raise ValueError(f"timesteps must be an integer >= 1, got {timesteps!r}")
@@ -78,20 +91,27 @@ def _check_train_inputs(timesteps: Any, n_envs: Any, shield: bool, intervention_
             import rich  # noqa: F401  (SB3's progress bar is tqdm.rich)
             import tqdm  # noqa: F401
         except ImportError as exc:
-            raise ValueError(f"progress=True needs the rich and tqdm packages ({exc}); install them or "
-                             f"train with progress=False") from None
+            raise ValueError(
+                f"progress=True needs the rich and tqdm packages ({exc}); install them or train with progress=False"
+            ) from None
     return check_output_path(out, folder=True)
 
 
 def _vec_env(cfg: TrainConfig, scenario: str, shield: bool, settings: Any, n_envs: int, seed: int) -> Any:
     """The training env of :func:`make_training_env`, in ``VecNormalize`` when the config asks for it."""
-    env = make_training_env(scenario, shield=shield, shield_config=settings, episode_seconds=cfg.episode_seconds,
-                            n_envs=n_envs, seed=seed, action_repeat=cfg.action_repeat)
+    env = make_training_env(
+        scenario,
+        shield=shield,
+        shield_config=settings,
+        episode_seconds=cfg.episode_seconds,
+        n_envs=n_envs,
+        seed=seed,
+        action_repeat=cfg.action_repeat,
+    )
     if cfg.normalize_observations or cfg.normalize_reward:
         from stable_baselines3.common.vec_env import VecNormalize
 
-        env = VecNormalize(env, norm_obs=cfg.normalize_observations, norm_reward=cfg.normalize_reward,
-                           gamma=cfg.gamma)
+        env = VecNormalize(env, norm_obs=cfg.normalize_observations, norm_reward=cfg.normalize_reward, gamma=cfg.gamma)
     return env
 
 
@@ -115,8 +135,9 @@ def _remove_empty_tree(folder: Path) -> None:
         folder.rmdir()
 
 
-def _learn(model: Any, timesteps: int, callbacks: list[Any], progress: bool, tb_log_name: str,
-           out: Path, created: bool) -> bool:
+def _learn(
+    model: Any, timesteps: int, callbacks: list[Any], progress: bool, tb_log_name: str, out: Path, created: bool
+) -> bool:
     """``model.learn``; returns whether it was interrupted by Ctrl-C.  On any other error the empty folders
     the run made (``tb/``, and ``out`` if this run created it) are removed before the error propagates."""
     try:
@@ -138,9 +159,22 @@ def _close(env: Any) -> None:
         pass
 
 
-def _summary(*, model: Any, metrics: ShieldMetricsCallback, wall: float, cfg: TrainConfig, algo: str,
-             scenario: str, shield: bool, settings: Any, seed: int, n_envs: int, timesteps: int,
-             interrupted: bool, command: str | None) -> dict[str, Any]:
+def _summary(
+    *,
+    model: Any,
+    metrics: ShieldMetricsCallback,
+    wall: float,
+    cfg: TrainConfig,
+    algo: str,
+    scenario: str,
+    shield: bool,
+    settings: Any,
+    seed: int,
+    n_envs: int,
+    timesteps: int,
+    interrupted: bool,
+    command: str | None,
+) -> dict[str, Any]:
     """The content of ``train_summary.json`` (module docstring)."""
     return {
         "timesteps": int(model.num_timesteps),
@@ -222,14 +256,27 @@ def train(
         created = not out.exists()
         out.mkdir(parents=True, exist_ok=True)
         start = time.perf_counter()
-        interrupted = _learn(model, timesteps, callbacks, progress, f"{algo}_{'shield' if shield else 'noshield'}",
-                             out, created)
+        interrupted = _learn(
+            model, timesteps, callbacks, progress, f"{algo}_{'shield' if shield else 'noshield'}", out, created
+        )
         wall = time.perf_counter() - start
         save_model(model, out / "model.zip", cfg.action_repeat)
     finally:
         _close(env)
-    summary = _summary(model=model, metrics=metrics, wall=wall, cfg=cfg, algo=algo, scenario=scenario,
-                       shield=shield, settings=settings, seed=seed, n_envs=n_envs, timesteps=timesteps,
-                       interrupted=interrupted, command=command)
+    summary = _summary(
+        model=model,
+        metrics=metrics,
+        wall=wall,
+        cfg=cfg,
+        algo=algo,
+        scenario=scenario,
+        shield=shield,
+        settings=settings,
+        seed=seed,
+        n_envs=n_envs,
+        timesteps=timesteps,
+        interrupted=interrupted,
+        command=command,
+    )
     write_json_atomic(out / "train_summary.json", summary)
     return summary

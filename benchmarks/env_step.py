@@ -19,7 +19,6 @@ import platform
 import time
 
 import numpy as np
-
 from aca_gym.envs.room_env import ACARoomEnv
 
 
@@ -66,9 +65,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.quick:
         args.steps, args.repeats, args.resets = 1000, 3, 200
     control_dt = 0.02
-    results: dict[str, object] = {"machine": platform.processor() or platform.machine(),
-                                  "load_average": os.getloadavg()[0],
-                                  "steps_per_repeat": args.steps, "repeats": args.repeats}
+    results: dict[str, object] = {
+        "machine": platform.processor() or platform.machine(),
+        "load_average": os.getloadavg()[0],
+        "steps_per_repeat": args.steps,
+        "repeats": args.repeats,
+    }
     for scenario in ("default", "paper_boundary", "cluttered"):
         runs = np.array([steps_per_second(scenario, args.steps, seed=r) for r in range(args.repeats)])
         rates = runs[:, 0]
@@ -77,8 +79,11 @@ def main(argv: list[str] | None = None) -> int:
         results[f"{scenario}_steps_per_cpu_s"] = float(np.median(runs[:, 1]))
         results[f"{scenario}_real_time_factor"] = rate * control_dt
         results[f"{scenario}_steps_per_s_min_max"] = [float(rates.min()), float(rates.max())]
-    for scenario, label in (("paper_boundary", "empty"), ("default", "fixed_obstacles"),
-                            ("cluttered", "random_obstacles")):
+    for scenario, label in (
+        ("paper_boundary", "empty"),
+        ("default", "fixed_obstacles"),
+        ("cluttered", "random_obstacles"),
+    ):
         results[f"reset_ms_{label}"] = 1e3 * reset_seconds(scenario, args.resets)
     if args.json:
         print(json.dumps(results, indent=2))
@@ -86,13 +91,17 @@ def main(argv: list[str] | None = None) -> int:
     print(f"ACARoom-v0 speed ({args.repeats} x {args.steps} random-action steps per scenario, medians)")
     for scenario in ("default", "paper_boundary", "cluttered"):
         lo, hi = results[f"{scenario}_steps_per_s_min_max"]
-        print(f"  {scenario:16s} {results[f'{scenario}_steps_per_s']:8.0f} steps/s  "
-              f"(min {lo:.0f}, max {hi:.0f})  real-time factor {results[f'{scenario}_real_time_factor']:6.1f}  "
-              f"[{results[f'{scenario}_steps_per_cpu_s']:.0f} steps per CPU s]")
+        print(
+            f"  {scenario:16s} {results[f'{scenario}_steps_per_s']:8.0f} steps/s  "
+            f"(min {lo:.0f}, max {hi:.0f})  real-time factor {results[f'{scenario}_real_time_factor']:6.1f}  "
+            f"[{results[f'{scenario}_steps_per_cpu_s']:.0f} steps per CPU s]"
+        )
     for label in ("empty", "fixed_obstacles", "random_obstacles"):
         print(f"  reset, {label:17s} {results[f'reset_ms_{label}']:6.3f} ms (median of {args.resets})")
-    print(f"  targets: >= 5000 steps/s, reset <= 2 ms   (load average now {os.getloadavg()[0]:.1f} on "
-          f"{os.cpu_count()} cores: other processes slow the wall-clock numbers)")
+    print(
+        f"  targets: >= 5000 steps/s, reset <= 2 ms   (load average now {os.getloadavg()[0]:.1f} on "
+        f"{os.cpu_count()} cores: other processes slow the wall-clock numbers)"
+    )
     return 0
 
 

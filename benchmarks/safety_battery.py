@@ -24,8 +24,12 @@ from aca_gym.agents.battery import VARIANTS, run_battery
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=21, help="episodes per operator-scenario pair "
-                        "(default 21: 8 operators x 6 scenarios x 21 = 1,008)")
+    parser.add_argument(
+        "--episodes",
+        type=int,
+        default=21,
+        help="episodes per operator-scenario pair (default 21: 8 operators x 6 scenarios x 21 = 1,008)",
+    )
     parser.add_argument("--variants", nargs="+", default=["default"], choices=sorted(VARIANTS))
     parser.add_argument("--margins", nargs="*", type=float, default=[], help="also run default at these margins")
     parser.add_argument("--unshielded", action="store_true", help="also run without the shield")

@@ -16,12 +16,12 @@ import time
 
 import gymnasium
 import numpy as np
+from aca_gym.shields import ACAShield
+from aca_gym.shields.filter import ACAFilter
 
 import aca_gym  # noqa: F401
 from aca_gym.geometry import box_facets, room_facets
 from aca_gym.shield_config import ShieldConfig, load_model_config
-from aca_gym.shields import ACAShield
-from aca_gym.shields.filter import ACAFilter
 
 LIMITS = np.array([1.0, 0.4, 0.4])
 RADIUS = 0.3
@@ -58,8 +58,9 @@ def _boxes(n_boxes: int, rng: np.random.Generator) -> list[tuple[np.ndarray, np.
 
 def _scene(boxes):
     size = np.array([40.0, 40.0, 6.0])
-    return lambda inflate: np.concatenate([room_facets(size, inflate)]
-                                          + [box_facets(c, h, yaw, inflate) for c, h, yaw in boxes])
+    return lambda inflate: np.concatenate(
+        [room_facets(size, inflate)] + [box_facets(c, h, yaw, inflate) for c, h, yaw in boxes]
+    )
 
 
 def _filter(facets) -> ACAFilter:
@@ -73,12 +74,15 @@ def warm_up() -> None:
     """Compile (or load from numba's cache) every kernel the timed regions use, outside them."""
     from aca_gym.room import RoomConfig
 
-    room = RoomConfig.from_dict({"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 1.5],
-                                                                     "half_extents": [0.4, 0.4, 0.4]}]})
+    room = RoomConfig.from_dict(
+        {"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 1.5], "half_extents": [0.4, 0.4, 0.4]}]}
+    )
     f = ACAFilter(load_model_config("ardrone2"), ShieldConfig(), LIMITS, RADIUS)
     f.set_facets(room.facets(f.detection_inflate), room.facets(0.0), room.facets(f.tolerance_inflate))
-    for x, u in ((_state([1.5, 2.5, 1.5], [3, 0, 0]), [0.0, 0.0, 0.4]), (_state([5.6, 4.6, 0.4], [1, 1, -1]),
-                                                                         [-1.0, -0.4, 0.4])):
+    for x, u in (
+        (_state([1.5, 2.5, 1.5], [3, 0, 0]), [0.0, 0.0, 0.4]),
+        (_state([5.6, 4.6, 0.4], [1, 1, -1]), [-1.0, -0.4, 0.4]),
+    ):
         f.decide(x, np.array(u))
         f._fallback(x, np.array(u), None, [np.array([-1.0, 0.0, 0.0])])
 
@@ -90,13 +94,16 @@ def decision_times(reps: int) -> dict[str, float]:
         "no predicted collision": (_state([3, 2.5, 1.5], [0.5, 0.2, 0]), np.array([0.0, 0.1, 0.1])),
         "intervention: head-on wall at 3 m/s": (_state([4.0, 2.5, 1.5], [3.0, 0, 0]), np.array([0.0, 0.0, 0.4])),
         "intervention: pressing into a wall at rest": (_state([5.6, 2.5, 1.5], [0.0, 0, 0]), np.array([0.0, 0.0, 0.4])),
-        "intervention: floor-wall-wall corner": (_state([5.0, 4.0, 0.8], [1.5, 1.2, -0.5]), np.array([-1.0, -0.4, 0.4])),
+        "intervention: floor-wall-wall corner": (
+            _state([5.0, 4.0, 0.8], [1.5, 1.2, -0.5]),
+            np.array([-1.0, -0.4, 0.4]),
+        ),
     }
     out = {}
     for name, (x, u) in cases.items():
         d = f.decide(x, u)
         assert d.intervened == name.startswith("intervention"), name
-        out[name] = _median_us(lambda: f.decide(x, u), reps)
+        out[name] = _median_us(lambda x=x, u=u: f.decide(x, u), reps)
         out[name + " [constraints]"] = d.constraints
     return out
 
@@ -110,7 +117,10 @@ def facet_scaling(reps: int) -> dict[int, tuple[float, float]]:
         free = (_state([9.0, 10.5, 3.0], [0.5, 0, 0]), np.array([0.0, 0.0, 0.0]))
         hit = (_state([11.0, 10.5, 3.0], [2.5, 0, 0]), np.array([0.0, 0.0, 0.4]))
         assert not f.decide(*free).intervened and f.decide(*hit).intervened
-        out[len(f.facets)] = (_median_us(lambda: f.decide(*free), reps), _median_us(lambda: f.decide(*hit), reps))
+        out[len(f.facets)] = (
+            _median_us(lambda f=f, free=free: f.decide(*free), reps),
+            _median_us(lambda f=f, hit=hit: f.decide(*hit), reps),
+        )
     return out
 
 
@@ -120,10 +130,16 @@ def in_flight_times(seconds: float) -> dict[str, tuple[int, float, float]]:
     from aca_gym.agents.operators import make_operator
 
     free, hit, fall = [], [], []
-    for scenario, name, seed in [("paper_boundary", "reckless-wall", 0), ("paper_boundary", "reckless-corner", 1),
-                                 ("paper_boundary", "reckless-random", 2), ("paper_wall_protrusion", "reckless-oblique", 3),
-                                 ("paper_edge", "reckless-obstacle", 4), ("cluttered", "reckless-beeline", 5),
-                                 ("default", "reckless-random", 6), ("paper_floor_protrusion", "reckless-floor", 7)]:
+    for scenario, name, seed in [
+        ("paper_boundary", "reckless-wall", 0),
+        ("paper_boundary", "reckless-corner", 1),
+        ("paper_boundary", "reckless-random", 2),
+        ("paper_wall_protrusion", "reckless-oblique", 3),
+        ("paper_edge", "reckless-obstacle", 4),
+        ("cluttered", "reckless-beeline", 5),
+        ("default", "reckless-random", 6),
+        ("paper_floor_protrusion", "reckless-floor", 7),
+    ]:
         env = ACAShield(gymnasium.make("ACARoom-v0", scenario=scenario, max_episode_steps=10**6))
         obs, _ = env.reset(seed=seed)
         base = env.unwrapped
@@ -144,8 +160,10 @@ def in_flight_times(seconds: float) -> dict[str, tuple[int, float, float]]:
             if term or trunc:
                 break
         env.close()
-    return {label: (len(v), float(np.median(v)) if v else float("nan"), float(np.percentile(v, 95)) if v else float("nan"))
-            for label, v in (("pass-through", free), ("intervention", hit), ("fallback", fall))}
+    return {
+        label: (len(v), float(np.median(v)) if v else float("nan"), float(np.percentile(v, 95)) if v else float("nan"))
+        for label, v in (("pass-through", free), ("intervention", hit), ("fallback", fall))
+    }
 
 
 def env_rate(steps: int, repeats: int = 5) -> tuple[float, float]:
@@ -195,8 +213,10 @@ def main() -> None:
     for label, (n, med, p95) in in_flight_times(4.0 if args.quick else 10.0).items():
         print(f"  {label:14s} {n:6d} {med:8.1f} {p95:8.1f}")
     plain, shielded = env_rate(1000 if args.quick else 5000)
-    print(f"env steps/s (random operator, paper_boundary, medians of 5 alternating runs): unshielded {plain:.0f}, "
-          f"shielded {shielded:.0f}, ratio {shielded / plain:.2f}")
+    print(
+        f"env steps/s (random operator, paper_boundary, medians of 5 alternating runs): unshielded {plain:.0f}, "
+        f"shielded {shielded:.0f}, ratio {shielded / plain:.2f}"
+    )
 
 
 if __name__ == "__main__":

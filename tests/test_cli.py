@@ -10,15 +10,28 @@ import pytest
 
 from aca_gym.cli import main
 
-RUN_KEYS = {"policy", "scenario", "shield", "episodes", "seed", "collision_episodes", "collision_rate",
-            "collision_rate_ucb95", "success_rate", "mean_return", "steps", "intervention_rate",
-            "delta_u_norm", "min_clearance", "fallbacks"}
+RUN_KEYS = {
+    "policy",
+    "scenario",
+    "shield",
+    "episodes",
+    "seed",
+    "collision_episodes",
+    "collision_rate",
+    "collision_rate_ucb95",
+    "success_rate",
+    "mean_return",
+    "steps",
+    "intervention_rate",
+    "delta_u_norm",
+    "min_clearance",
+    "fallbacks",
+}
 
 
 def run_cli(*args):
     """Run ``python -m aca_gym.cli`` in a subprocess (exit code and streams as a user sees them)."""
-    return subprocess.run([sys.executable, "-m", "aca_gym.cli", *args], capture_output=True, text=True,
-                          timeout=300)
+    return subprocess.run([sys.executable, "-m", "aca_gym.cli", *args], capture_output=True, text=True, timeout=300)
 
 
 def test_help_lists_every_subcommand():
@@ -36,8 +49,9 @@ def test_policies_lists_operators_and_pretrained(capsys):
 
 
 def test_rollout_prints_one_line_per_episode(capsys):
-    assert main(["rollout", "--policy", "reckless-wall", "--episodes", "2", "--seed", "3",
-                 "--episode-seconds", "3"]) == 0
+    assert (
+        main(["rollout", "--policy", "reckless-wall", "--episodes", "2", "--seed", "3", "--episode-seconds", "3"]) == 0
+    )
     lines = [l for l in capsys.readouterr().out.splitlines() if l.startswith("episode")]
     assert len(lines) == 2
     for line in lines:
@@ -54,20 +68,24 @@ def test_rollout_streams_carry_no_pybullet_banner():
     assert "pybullet build time" not in proc.stdout and "pybullet build time" not in proc.stderr
 
 
-@pytest.mark.parametrize("args, fragment", [
-    (["evaluate", "--policy", "reckless-moon", "--episodes", "1"], "unknown policy 'reckless-moon'"),
-    (["evaluate", "--policy", "hover", "--episodes", "-3"], "--episodes"),
-    (["evaluate", "--policy", "/nonexistent/model.zip", "--episodes", "1", "--no-shield"], "does not exist"),
-    (["evaluate", "--policy", "hover", "--episodes", "1", "--scenario", "no_such_room"], "no_such_room"),
-    (["evaluate", "--policy", "hover", "--episodes", "1", "--plot", "out.txt"], "--plot"),
-    (["train", "--algo", "a2c", "--timesteps", "10", "--out", "x"], "--algo"),
-    (["evaluate", "--policy", "fake.zip", "--episodes", "1"], "not a stable-baselines3 model zip"),
-    (["train", "--algo", "ppo", "--timesteps", "10", "--out", "x", "--config", "missing.yaml"], "missing.yaml"),
-])
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (["evaluate", "--policy", "reckless-moon", "--episodes", "1"], "unknown policy 'reckless-moon'"),
+        (["evaluate", "--policy", "hover", "--episodes", "-3"], "--episodes"),
+        (["evaluate", "--policy", "/nonexistent/model.zip", "--episodes", "1", "--no-shield"], "does not exist"),
+        (["evaluate", "--policy", "hover", "--episodes", "1", "--scenario", "no_such_room"], "no_such_room"),
+        (["evaluate", "--policy", "hover", "--episodes", "1", "--plot", "out.txt"], "--plot"),
+        (["train", "--algo", "a2c", "--timesteps", "10", "--out", "x"], "--algo"),
+        (["evaluate", "--policy", "fake.zip", "--episodes", "1"], "not a stable-baselines3 model zip"),
+        (["train", "--algo", "ppo", "--timesteps", "10", "--out", "x", "--config", "missing.yaml"], "missing.yaml"),
+    ],
+)
 def test_bad_input_exits_nonzero_with_one_clear_line(args, fragment, tmp_path):
     (tmp_path / "fake.zip").write_text("not a zip")
-    proc = subprocess.run([sys.executable, "-m", "aca_gym.cli", *args], capture_output=True, text=True,
-                          timeout=120, cwd=tmp_path)
+    proc = subprocess.run(
+        [sys.executable, "-m", "aca_gym.cli", *args], capture_output=True, text=True, timeout=120, cwd=tmp_path
+    )
     assert proc.returncode == 2
     err_lines = [l for l in proc.stderr.splitlines() if l.strip()]
     assert len(err_lines) == 1, proc.stderr
@@ -77,8 +95,28 @@ def test_bad_input_exits_nonzero_with_one_clear_line(args, fragment, tmp_path):
 
 def test_evaluate_unshielded_json_and_csv_contract(tmp_path, capsys):
     js, cs = tmp_path / "runs.json", tmp_path / "runs.csv"
-    assert main(["evaluate", "--policy", "reckless-corner", "--episodes", "2", "--seed", "5", "--no-shield",
-                 "--episode-seconds", "4", "--json", str(js), "--csv", str(cs), "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                "--policy",
+                "reckless-corner",
+                "--episodes",
+                "2",
+                "--seed",
+                "5",
+                "--no-shield",
+                "--episode-seconds",
+                "4",
+                "--json",
+                str(js),
+                "--csv",
+                str(cs),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "reckless-corner" in out and "ucb95" in out
     data = json.loads(js.read_text())
@@ -98,9 +136,30 @@ def test_evaluate_unshielded_json_and_csv_contract(tmp_path, capsys):
 
 def test_evaluate_compare_same_seeds_with_plot(tmp_path, capsys):
     js = tmp_path / "cmp.json"
-    assert main(["evaluate", "--policy", "reckless-wall", "--episodes", "2", "--seed", "4", "--compare",
-                 "--scenario", "paper_boundary", "--episode-seconds", "3", "--json", str(js),
-                 "--plot", str(tmp_path / "p.png"), "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                "--policy",
+                "reckless-wall",
+                "--episodes",
+                "2",
+                "--seed",
+                "4",
+                "--compare",
+                "--scenario",
+                "paper_boundary",
+                "--episode-seconds",
+                "3",
+                "--json",
+                str(js),
+                "--plot",
+                str(tmp_path / "p.png"),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     table = capsys.readouterr().out.splitlines()
     assert len([l for l in table if l.startswith("reckless-wall")]) == 2
     on, off = json.loads(js.read_text())["runs"]
@@ -117,8 +176,24 @@ def test_evaluate_video_records_the_first_episode(tmp_path, suffix):
     import imageio.v2 as imageio
 
     video = tmp_path / f"v{suffix}"
-    assert main(["evaluate", "--policy", "reckless-wall", "--no-shield", "--episodes", "2", "--episode-seconds",
-                 "0.6", "--video", str(video), "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                "--policy",
+                "reckless-wall",
+                "--no-shield",
+                "--episodes",
+                "2",
+                "--episode-seconds",
+                "0.6",
+                "--video",
+                str(video),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     frames = imageio.mimread(video)
     assert len(frames) >= 2 and frames[0].ndim == 3
     assert any(not np.array_equal(frames[0], f) for f in frames[1:]), "the vehicle moves in the video"
@@ -133,20 +208,53 @@ def test_evaluate_rejects_compare_with_no_shield_and_an_unknown_video_suffix(tmp
 
 def test_train_cli_writes_model_and_summary(tmp_path, capsys):
     cfg = tmp_path / "ppo.yaml"
-    cfg.write_text("algo: ppo\nn_steps: 128\nbatch_size: 64\nn_epochs: 1\nepisode_seconds: 2.0\n"
-                   "checkpoint_every: 0\naction_repeat: 2\n")
+    cfg.write_text(
+        "algo: ppo\nn_steps: 128\nbatch_size: 64\nn_epochs: 1\nepisode_seconds: 2.0\n"
+        "checkpoint_every: 0\naction_repeat: 2\n"
+    )
     out = tmp_path / "run"
-    assert main(["train", "--algo", "ppo", "--timesteps", "256", "--out", str(out), "--config", str(cfg),
-                 "--seed", "3", "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--algo",
+                "ppo",
+                "--timesteps",
+                "256",
+                "--out",
+                str(out),
+                "--config",
+                str(cfg),
+                "--seed",
+                "3",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     summary = json.loads((out / "train_summary.json").read_text())
-    assert {"timesteps", "episodes", "collision_episodes_during_training", "intervention_rate", "wall_s",
-            "fps"} <= set(summary)
+    assert {"timesteps", "episodes", "collision_episodes_during_training", "intervention_rate", "wall_s", "fps"} <= set(
+        summary
+    )
     assert summary["collision_episodes_during_training"] == 0 and summary["env_steps"] >= 2 * 256 - 2
     assert summary["command"].startswith("aca-gym train --algo ppo")
     assert json.loads((out / "model.policy.json").read_text())["action_repeat"] == 2
     # The model runs back through evaluate, with its action repeat.
-    assert main(["evaluate", "--policy", str(out / "model.zip"), "--episodes", "1", "--episode-seconds", "1",
-                 "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                "--policy",
+                str(out / "model.zip"),
+                "--episodes",
+                "1",
+                "--episode-seconds",
+                "1",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     assert str(out / "model.zip") in capsys.readouterr().out
 
 
@@ -155,7 +263,8 @@ def test_tau_sweep_and_experiment_cli_json(tmp_path, capsys):
     data = json.loads((tmp_path / "tau.json").read_text())
     assert [r["tau"] for r in data["results"]] == [0.75, 1.75]
     assert {"overshoot_past_wall", "oscillations", "settling_time", "final_standoff", "response"} <= set(
-        data["results"][0])
+        data["results"][0]
+    )
     assert "critically damped tau" in capsys.readouterr().out
     assert main(["experiment", "edge", "--json", str(tmp_path / "edge.json")]) == 0
     edge = json.loads((tmp_path / "edge.json").read_text())
@@ -165,8 +274,9 @@ def test_tau_sweep_and_experiment_cli_json(tmp_path, capsys):
 
 def test_identify_is_wired(tmp_path):
     out = tmp_path / "model.yaml"
-    proc = run_cli("identify", "--flights", "2", "--test-flights", "1", "--seconds", "4", "--horizon", "0.5",
-                   "--out", str(out))
+    proc = run_cli(
+        "identify", "--flights", "2", "--test-flights", "1", "--seconds", "4", "--horizon", "0.5", "--out", str(out)
+    )
     assert proc.returncode == 0, proc.stderr
     assert out.is_file() and "k_drag" in out.read_text()
     proc = run_cli("identify", "--flights", "2")
@@ -181,9 +291,26 @@ def test_ctrl_c_during_training_saves_the_model(tmp_path):
     out = tmp_path / "run"
     cfg = tmp_path / "ppo.yaml"
     cfg.write_text("algo: ppo\nn_steps: 128\nbatch_size: 64\nn_epochs: 1\ncheckpoint_every: 0\n")
-    proc = subprocess.Popen([sys.executable, "-m", "aca_gym.cli", "train", "--algo", "ppo", "--timesteps",
-                             "10000000", "--out", str(out), "--config", str(cfg), "--no-progress"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "aca_gym.cli",
+            "train",
+            "--algo",
+            "ppo",
+            "--timesteps",
+            "10000000",
+            "--out",
+            str(out),
+            "--config",
+            str(cfg),
+            "--no-progress",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 120
     while not list((out / "tb").rglob("events.out.tfevents.*")) and time.monotonic() < deadline:
         time.sleep(0.2)
@@ -200,8 +327,23 @@ def test_ctrl_c_during_training_saves_the_model(tmp_path):
 def test_pretrained_agent_reaches_goals_under_the_shield_5_episodes(capsys, tmp_path):
     """The committed agent, 5 seeded episodes with the shield: no collision, at least 4 successes."""
     js = tmp_path / "pre.json"
-    assert main(["evaluate", "--policy", "pretrained", "--episodes", "5", "--seed", "10000", "--json", str(js),
-                 "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                "--policy",
+                "pretrained",
+                "--episodes",
+                "5",
+                "--seed",
+                "10000",
+                "--json",
+                str(js),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     run = json.loads(js.read_text())["runs"][0]
     assert run["collision_episodes"] == 0 and run["success_rate"] >= 0.8
 
@@ -227,17 +369,21 @@ def test_evaluate_with_its_default_progress_bar(tmp_path):
 
 
 # ------------------------------------------------------------------ malformed YAML: one line, exit 2
-@pytest.mark.parametrize("args", [
-    ["evaluate", "--policy", "hover", "--episodes", "1", "--config", "bad.yaml"],
-    ["evaluate", "--policy", "hover", "--episodes", "1", "--scenario", "bad.yaml"],
-    ["train", "--algo", "ppo", "--timesteps", "10", "--out", "run", "--shield-config", "bad.yaml"],
-    ["train", "--algo", "ppo", "--timesteps", "10", "--out", "run", "--config", "bad.yaml"],
-    ["tau-sweep", "--taus", "1.0", "--config", "bad.yaml"],
-])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["evaluate", "--policy", "hover", "--episodes", "1", "--config", "bad.yaml"],
+        ["evaluate", "--policy", "hover", "--episodes", "1", "--scenario", "bad.yaml"],
+        ["train", "--algo", "ppo", "--timesteps", "10", "--out", "run", "--shield-config", "bad.yaml"],
+        ["train", "--algo", "ppo", "--timesteps", "10", "--out", "run", "--config", "bad.yaml"],
+        ["tau-sweep", "--taus", "1.0", "--config", "bad.yaml"],
+    ],
+)
 def test_malformed_yaml_is_one_line_naming_file_and_line(args, tmp_path):
     (tmp_path / "bad.yaml").write_text("tau: 1.0\nmargin: [0.1\nfallback: : x\n")
-    proc = subprocess.run([sys.executable, "-m", "aca_gym.cli", *args], capture_output=True, text=True,
-                          timeout=120, cwd=tmp_path)
+    proc = subprocess.run(
+        [sys.executable, "-m", "aca_gym.cli", *args], capture_output=True, text=True, timeout=120, cwd=tmp_path
+    )
     assert proc.returncode == 2
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
     assert len(lines) == 1, proc.stderr
@@ -246,23 +392,27 @@ def test_malformed_yaml_is_one_line_naming_file_and_line(args, tmp_path):
 
 
 # ------------------------------------------------------------------ output paths checked before the run
-@pytest.mark.parametrize("args, fragment", [
-    (["evaluate", "--json", "out/ev.csv/x.json"], "--json"),
-    (["evaluate", "--csv", "out"], "--csv"),
-    (["evaluate", "--plot", "out/ev.csv/p.png"], "--plot"),
-    (["evaluate", "--video", "out/ev.csv/v.gif"], "--video"),
-    (["train", "--algo", "ppo", "--timesteps", "10", "--out", "out/ev.csv/sub"], "--out"),
-    (["train", "--algo", "ppo", "--timesteps", "10", "--out", "out/ev.csv"], "--out"),
-    (["tau-sweep", "--taus", "1.0", "--json", "out"], "--json"),
-    (["experiment", "edge", "--plot", "out/ev.csv/e.png"], "--plot"),
-])
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (["evaluate", "--json", "out/ev.csv/x.json"], "--json"),
+        (["evaluate", "--csv", "out"], "--csv"),
+        (["evaluate", "--plot", "out/ev.csv/p.png"], "--plot"),
+        (["evaluate", "--video", "out/ev.csv/v.gif"], "--video"),
+        (["train", "--algo", "ppo", "--timesteps", "10", "--out", "out/ev.csv/sub"], "--out"),
+        (["train", "--algo", "ppo", "--timesteps", "10", "--out", "out/ev.csv"], "--out"),
+        (["tau-sweep", "--taus", "1.0", "--json", "out"], "--json"),
+        (["experiment", "edge", "--plot", "out/ev.csv/e.png"], "--plot"),
+    ],
+)
 def test_bad_output_paths_fail_before_the_run_naming_the_path(args, fragment, tmp_path):
     (tmp_path / "out").mkdir()
     (tmp_path / "out" / "ev.csv").write_text("a file\n")
     if args[0] == "evaluate":
         args = [*args, "--policy", "hover", "--episodes", "100000"]  # would run for minutes
-    proc = subprocess.run([sys.executable, "-m", "aca_gym.cli", *args], capture_output=True, text=True,
-                          timeout=60, cwd=tmp_path)
+    proc = subprocess.run(
+        [sys.executable, "-m", "aca_gym.cli", *args], capture_output=True, text=True, timeout=60, cwd=tmp_path
+    )
     assert proc.returncode == 2
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and fragment in lines[0], proc.stderr
@@ -285,9 +435,28 @@ def test_ctrl_c_during_evaluate_keeps_the_finished_episodes(tmp_path, attempt):
     import time
 
     js, cs = tmp_path / "ev.json", tmp_path / "ev.csv"
-    proc = subprocess.Popen([sys.executable, "-m", "aca_gym.cli", "evaluate", "--policy", "reckless-wall",
-                             "--episodes", "100000", "--episode-seconds", "0.4", "--json", str(js), "--csv", str(cs),
-                             "--compare"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "aca_gym.cli",
+            "evaluate",
+            "--policy",
+            "reckless-wall",
+            "--episodes",
+            "100000",
+            "--episode-seconds",
+            "0.4",
+            "--json",
+            str(js),
+            "--csv",
+            str(cs),
+            "--compare",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     time.sleep(10.0 + 1.7 * attempt)  # imports, env, then several episodes
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=120)

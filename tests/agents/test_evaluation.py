@@ -30,8 +30,9 @@ def test_reckless_operators_crash_an_unshielded_vehicle_4_episodes(name):
 @pytest.mark.parametrize("name", ["reckless-wall", "reckless-corner", "reckless-floor"])
 def test_shield_stops_the_crashes_3_episodes(name):
     """3 seeded episodes of 6 s with the shield (and the same seeds without): 0 vs >= 2 collisions."""
-    runs, _ = evaluate_runs(name, episodes=3, seed=7, scenario="paper_boundary", shields=(True, False),
-                            episode_seconds=6.0)
+    runs, _ = evaluate_runs(
+        name, episodes=3, seed=7, scenario="paper_boundary", shields=(True, False), episode_seconds=6.0
+    )
     shielded, unshielded = runs
     assert shielded["shield"] is True and unshielded["shield"] is False
     assert shielded["collision_episodes"] == 0
@@ -48,7 +49,7 @@ def test_same_seed_same_episode_bit_for_bit():
         return rec
 
     a, b = run(), run()
-    for ra, rb in zip(a, b):
+    for ra, rb in zip(a, b, strict=True):
         np.testing.assert_array_equal(ra.positions, rb.positions)
         np.testing.assert_array_equal(ra.applied, rb.applied)
         assert ra.episode_return == rb.episode_return
@@ -100,8 +101,9 @@ def test_step_tally_counts_control_steps_behind_action_repeat():
     env.close()
     assert direct.steps == 20 and 0 < direct.intervened <= 20 and direct.delta_u_norm_sum > 0
     plain = StepTally()
-    plain.add({"collision": True, "clearance": -0.01, "shield": {"intervened": True, "fallback": False,
-                                                                 "delta_u_norm": 0.5}})
+    plain.add(
+        {"collision": True, "clearance": -0.01, "shield": {"intervened": True, "fallback": False, "delta_u_norm": 0.5}}
+    )
     plain.add({"collision": False, "clearance": 0.2, "is_success": True})
     assert (plain.steps, plain.intervened, plain.fallback, plain.delta_u_norm_sum) == (2, 1, 0, 0.5)
     assert plain.collision and plain.success and plain.min_clearance == -0.01

@@ -26,8 +26,9 @@ def _save(tmp_path, algo: str):
     import stable_baselines3 as sb3
 
     env = make_env("default", shield=False)
-    model = getattr(sb3, algo.upper())("MlpPolicy", env, seed=0, device="cpu",
-                                       **({"learning_starts": 0, "buffer_size": 100} if algo != "ppo" else {}))
+    model = getattr(sb3, algo.upper())(
+        "MlpPolicy", env, seed=0, device="cpu", **({"learning_starts": 0, "buffer_size": 100} if algo != "ppo" else {})
+    )
     path = tmp_path / f"{algo}.zip"
     model.save(path)
     obs, _ = env.reset(seed=1)

@@ -6,6 +6,7 @@ import pytest
 from aca_gym.agents.policies import detect_algo, load_sb3_model
 from aca_gym.agents.training import train
 
+from aca_gym.constants import ALGOS
 from aca_gym.train_config import PPOConfig, load_train_config
 
 SUMMARY_KEYS = {"timesteps", "episodes", "collision_episodes_during_training", "intervention_rate", "wall_s", "fps"}
@@ -14,10 +15,12 @@ SUMMARY_KEYS = {"timesteps", "episodes", "collision_episodes_during_training", "
 def test_ppo_under_the_shield_has_no_collision_episodes_1536_steps(tmp_path):
     """1,536 env steps of PPO (an untrained, random-acting policy) under the shield: 0 collision episodes."""
     cfg = tmp_path / "ppo.yaml"
-    cfg.write_text("algo: ppo\nn_steps: 256\nbatch_size: 64\nn_epochs: 1\nepisode_seconds: 4.0\n"
-                   "checkpoint_every: 1000\n")
-    summary = train(algo="ppo", timesteps=1536, out=tmp_path / "run", shield=True, scenario="default",
-                    seed=1, config=cfg)
+    cfg.write_text(
+        "algo: ppo\nn_steps: 256\nbatch_size: 64\nn_epochs: 1\nepisode_seconds: 4.0\ncheckpoint_every: 1000\n"
+    )
+    summary = train(
+        algo="ppo", timesteps=1536, out=tmp_path / "run", shield=True, scenario="default", seed=1, config=cfg
+    )
     assert SUMMARY_KEYS <= set(summary)
     assert summary["timesteps"] >= 1536 and summary["episodes"] >= 3
     assert summary["collision_episodes_during_training"] == 0
@@ -33,8 +36,9 @@ def test_ppo_under_the_shield_has_no_collision_episodes_1536_steps(tmp_path):
 def test_unshielded_learner_collides_2048_steps(tmp_path):
     """2,048 env steps of PPO without the shield: the (untrained) learner has collision episodes."""
     cfg = tmp_path / "ppo.yaml"
-    cfg.write_text("algo: ppo\nn_steps: 512\nbatch_size: 128\nn_epochs: 1\nepisode_seconds: 10.0\n"
-                   "checkpoint_every: 0\n")
+    cfg.write_text(
+        "algo: ppo\nn_steps: 512\nbatch_size: 128\nn_epochs: 1\nepisode_seconds: 10.0\ncheckpoint_every: 0\n"
+    )
     summary = train(algo="ppo", timesteps=2048, out=tmp_path / "ppo", shield=False, config=cfg, seed=0)
     assert summary["collision_episodes_during_training"] >= 1
     assert summary["intervention_rate"] == 0.0 and summary["shield"] is False
@@ -43,8 +47,10 @@ def test_unshielded_learner_collides_2048_steps(tmp_path):
 @pytest.mark.parametrize("algo", ["sac", "td3"])
 def test_off_policy_algorithms_train_and_load_back(algo, tmp_path):
     cfg = tmp_path / f"{algo}.yaml"
-    cfg.write_text(f"algo: {algo}\nnet_arch: [16, 16]\nlearning_starts: 100\nbatch_size: 16\n"
-                   "buffer_size: 1000\nepisode_seconds: 2.0\ncheckpoint_every: 0\n")
+    cfg.write_text(
+        f"algo: {algo}\nnet_arch: [16, 16]\nlearning_starts: 100\nbatch_size: 16\n"
+        "buffer_size: 1000\nepisode_seconds: 2.0\ncheckpoint_every: 0\n"
+    )
     summary = train(algo=algo, timesteps=250, out=tmp_path / algo, shield=True, config=cfg, seed=2)
     assert summary["timesteps"] == 250 and summary["collision_episodes_during_training"] == 0
     model = load_sb3_model(tmp_path / algo / "model.zip")
@@ -52,7 +58,7 @@ def test_off_policy_algorithms_train_and_load_back(algo, tmp_path):
 
 
 def test_bundled_train_configs_load_and_reject_bad_values(tmp_path):
-    for algo in ("ppo", "sac", "td3"):
+    for algo in ALGOS:
         cfg = load_train_config(algo)
         assert cfg.algo == algo and "policy_kwargs" in cfg.sb3_kwargs()
     bad = tmp_path / "bad.yaml"
@@ -77,8 +83,7 @@ def test_intervention_penalty_needs_the_shield(tmp_path):
 def test_two_envs_use_subprocesses_and_count_every_episode(tmp_path):
     """--n-envs 2: SubprocVecEnv; episodes of both workers counted, still 0 collisions under the shield."""
     cfg = tmp_path / "ppo.yaml"
-    cfg.write_text("algo: ppo\nn_steps: 128\nbatch_size: 64\nn_epochs: 1\nepisode_seconds: 1.0\n"
-                   "checkpoint_every: 0\n")
+    cfg.write_text("algo: ppo\nn_steps: 128\nbatch_size: 64\nn_epochs: 1\nepisode_seconds: 1.0\ncheckpoint_every: 0\n")
     summary = train(algo="ppo", timesteps=512, out=tmp_path / "run", shield=True, config=cfg, seed=5, n_envs=2)
     assert summary["n_envs"] == 2 and summary["timesteps"] >= 512
     assert summary["episodes"] >= 2 * (256 // 50)  # 1 s episodes = 50 steps per worker
@@ -88,14 +93,12 @@ def test_two_envs_use_subprocesses_and_count_every_episode(tmp_path):
 def test_same_seed_same_training_run(tmp_path):
     """Two PPO runs of 256 steps with seed 3: identical episode counts and identical network weights."""
     cfg = tmp_path / "ppo.yaml"
-    cfg.write_text("algo: ppo\nn_steps: 128\nbatch_size: 64\nn_epochs: 2\nepisode_seconds: 1.0\n"
-                   "checkpoint_every: 0\n")
-    runs = [train(algo="ppo", timesteps=256, out=tmp_path / f"r{i}", shield=True, config=cfg, seed=3)
-            for i in range(2)]
+    cfg.write_text("algo: ppo\nn_steps: 128\nbatch_size: 64\nn_epochs: 2\nepisode_seconds: 1.0\ncheckpoint_every: 0\n")
+    runs = [train(algo="ppo", timesteps=256, out=tmp_path / f"r{i}", shield=True, config=cfg, seed=3) for i in range(2)]
     assert runs[0]["episodes"] == runs[1]["episodes"]
     assert runs[0]["intervention_rate"] == runs[1]["intervention_rate"]
     a, b = (load_sb3_model(tmp_path / f"r{i}" / "model.zip") for i in range(2))
-    for (name, pa), (_, pb) in zip(a.policy.state_dict().items(), b.policy.state_dict().items()):
+    for (name, pa), (_, pb) in zip(a.policy.state_dict().items(), b.policy.state_dict().items(), strict=True):
         assert (pa == pb).all(), name
 
 

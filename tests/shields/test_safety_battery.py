@@ -102,23 +102,24 @@ def test_into_each_corner_stops(seed):
     bare.close()
 
 
-@pytest.mark.parametrize("x0, angle_deg", [(4.0, 5), (4.0, 10), (4.0, 20), (4.2, 5), (4.2, 10), (4.2, 20),
-                                           (4.4, 5), (4.4, 10)])
+@pytest.mark.parametrize(
+    "x0, angle_deg", [(4.0, 5), (4.0, 10), (4.0, 20), (4.2, 5), (4.2, 10), (4.2, 20), (4.4, 5), (4.4, 10)]
+)
 def test_wall_protrusion_evasive_move_then_back_along_the_wall(x0, angle_deg):
     """Fig. 6: along the x = 6 m wall (+y, turned toward it) past the box protruding from it
     (x in [4.8, 6], y in [2, 3]); 8 episodes."""
     a = np.deg2rad(angle_deg)
     command = _full_stick_toward(np.sin(a), np.cos(a))
-    states, collided, _ = _fly("paper_wall_protrusion", (x0, 0.6, 1.5), lambda k: command, 250, shield=True,
-                               goal=(1.0, 4.0, 1.5))
+    states, collided, _ = _fly(
+        "paper_wall_protrusion", (x0, 0.6, 1.5), lambda k: command, 250, shield=True, goal=(1.0, 4.0, 1.5)
+    )
     assert not collided
     passing = (states[:, 1] > 1.7) & (states[:, 1] < 3.3)
     after = states[:, 1] > 3.6
     assert passing.any() and after.any()  # it got past the protrusion
     assert states[passing, 0].max() <= 4.8 - 0.3  # evasive: kept clear of the box's side
     assert states[after, 0].max() >= 5.3  # and came back to the wall after it
-    assert _fly("paper_wall_protrusion", (x0, 0.6, 1.5), lambda k: command, 250, shield=False,
-                goal=(1.0, 4.0, 1.5))[1]
+    assert _fly("paper_wall_protrusion", (x0, 0.6, 1.5), lambda k: command, 250, shield=False, goal=(1.0, 4.0, 1.5))[1]
 
 
 @pytest.mark.parametrize("z0", [1.0, 1.1, 1.2, 1.3, 1.5])
