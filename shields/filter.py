@@ -12,7 +12,8 @@ Given the state x (12,) and the operator's command u (3,) in physical units:
    the nearest point of the true surface, ``normal="surface"``, see :mod:`aca_gym.shields.collision`):
    G(t) = dp/du by central differences, the constraint
    ``n^T (p̂(t*) + G(t*) (du - du_prev)) >= c`` i.e. ``a = G(t*)^T n``,
-   ``b = c - n^T p̂(t*) + a^T du_prev`` with c = n^T p_col (+ margin in the paper's "offset" mode), where t* is ``tau`` (the paper's) or the
+   ``b = c - n^T p̂(t*) + a^T du_prev`` with c = n^T p_col (+ margin in the paper's "offset" mode),
+   where t* is ``tau`` (the paper's) or the
    deepest point of the path behind the hit facet (``constraint_time="deepest"``);
 4. solve min du^T R du subject to every constraint so far and the command bounds (exactly,
    :mod:`aca_gym.shields.solver`), re-extrapolate under u + du and repeat, at most ``max_constraints`` times;
@@ -27,13 +28,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from aca_gym.shields.collision import FacetSet
+from aca_gym.shields.model import (
+    horizon_steps,
+    model_coefficients,
+    perturbed_positions,
+    rollout_positions,
+    rollout_states,
+)
+from aca_gym.shields.solver import InfeasibleError, solve_min_change_unchecked
 from numba import njit
 
 from aca_gym.config import check_finite_vector
 from aca_gym.shield_config import ModelConfig, ShieldConfig
-from aca_gym.shields.collision import FacetSet
-from aca_gym.shields.model import horizon_steps, perturbed_positions, rollout_positions, rollout_states
-from aca_gym.shields.solver import InfeasibleError, solve_min_change_unchecked
 
 __all__ = ["ACAFilter", "Decision", "default_weight", "check_weight"]
 
@@ -48,8 +55,18 @@ def _hit_point(path: np.ndarray, k: int, s: float, facet_normal: np.ndarray, off
 
 
 @njit(cache=True)
-def _violation(path: np.ndarray, k: int, p_col: np.ndarray, normal: np.ndarray, inside: bool, depth: float,
-               margin: float, offset_mode: bool, deepest: bool, slack: float):
+def _violation(
+    path: np.ndarray,
+    k: int,
+    p_col: np.ndarray,
+    normal: np.ndarray,
+    inside: bool,
+    depth: float,
+    margin: float,
+    offset_mode: bool,
+    deepest: bool,
+    slack: float,
+):
     """(t index, c - n^T p(t*)): where the constraint is placed and by how much the path misses it.
 
     c = n^T p_col + margin (offset mode); n^T p_col + min(margin, depth) for a start inside the layer
@@ -72,6 +89,7 @@ def _violation(path: np.ndarray, k: int, p_col: np.ndarray, normal: np.ndarray, 
                 lowest = h
                 t_idx = i
     return t_idx, c - (normal[0] * path[t_idx, 0] + normal[1] * path[t_idx, 1] + normal[2] * path[t_idx, 2])
+
 
 _DEEPER_TOLERANCE = 1e-3  # m: a start inside the inflation layer is a hit once the path goes this much deeper
 _SHALLOW = 0.2  # fraction of the margin a last iterate may enter and still be applied (not the fallback)
@@ -115,8 +133,9 @@ def check_weight(R: object, command_limits: np.ndarray) -> np.ndarray:
             raise ValueError(f"R = {arr.tolist()}: a diagonal weight must be 3 finite numbers in (0, inf)")
         return np.diag(arr)
     if arr.shape != (3, 3) or not np.all(np.isfinite(arr)) or not np.allclose(arr, arr.T):
-        raise ValueError(f"R must be a positive diagonal (3,) or a symmetric positive-definite (3, 3) matrix, "
-                         f"got {arr.tolist()}")
+        raise ValueError(
+            f"R must be a positive diagonal (3,) or a symmetric positive-definite (3, 3) matrix, got {arr.tolist()}"
+        )
     if np.linalg.eigvalsh(arr).min() <= 0:
         raise ValueError(f"R must be positive definite (eigenvalues in (0, inf)), got {arr.tolist()}")
     return arr
@@ -137,10 +156,20 @@ class ACAFilter:
         Bounding sphere radius r (m); the depth of the inflation layer (see the collision module).
     weight : array_like, optional
         R, see :func:`check_weight`.
+    tilt_compensation : bool, optional
+        The model's structure (:mod:`aca_gym.shields.model`); default: the model config's
+        ``tilt_compensation`` (absent: the paper's Eq. 13).
     """
 
-    def __init__(self, model: ModelConfig, config: ShieldConfig, command_limits: np.ndarray,
-                 robot_radius: float, weight: object = None) -> None:
+    def __init__(
+        self,
+        model: ModelConfig,
+        config: ShieldConfig,
+        command_limits: np.ndarray,
+        robot_radius: float,
+        weight: object = None,
+        tilt_compensation: bool | None = None,
+    ) -> None:
         limits = check_finite_vector("command_limits", command_limits, 3)
         if np.any(limits <= 0):
             raise ValueError(f"command_limits = {limits.tolist()} must be positive")
@@ -153,12 +182,15 @@ class ACAFilter:
         #: The facets this filter expects are grown by this much (m): r + margin, or r (``margin_mode``).
         self.detection_inflate = self.robot_radius + (config.margin if config.margin_mode == "inflate" else 0.0)
         #: Facets grown by this much (m) bound what a last iterate may enter (None: no tolerance, fallback).
-        self.tolerance_inflate = (self.robot_radius + (1.0 - _SHALLOW) * config.margin
-                                  if config.margin_mode == "inflate" and config.margin > 0 else None)
+        self.tolerance_inflate = (
+            self.robot_radius + (1.0 - _SHALLOW) * config.margin
+            if config.margin_mode == "inflate" and config.margin > 0
+            else None
+        )
         self.tolerance_facets: FacetSet | None = None
         self.R = check_weight(weight, limits)
         self.L = np.linalg.cholesky(self.R)
-        self.coef = np.array(model.coefficients, dtype=np.float64)
+        self.coef = model_coefficients(model, tilt_compensation)
         self.n_steps, self.dt = horizon_steps(config.tau, config.step)
         self.fd = config.fd_step * limits
         self.facets = FacetSet(np.zeros((0, 3, 3)))
@@ -167,8 +199,9 @@ class ACAFilter:
         self.fallbacks = 0
 
     # ------------------------------------------------------------------ setup
-    def set_facets(self, facets: np.ndarray, surface: np.ndarray | None = None,
-                   tolerance: np.ndarray | None = None) -> None:
+    def set_facets(
+        self, facets: np.ndarray, surface: np.ndarray | None = None, tolerance: np.ndarray | None = None
+    ) -> None:
         """Use these facets (F, 3, 3) (m), grown by :attr:`detection_inflate`, from now on; the true
         ``surface`` facets (same order) for the Minkowski normals of ``normal="surface"``; and the facets
         grown by :attr:`tolerance_inflate` for the acceptance of a last iterate (``margin_mode="inflate"``)."""
@@ -183,16 +216,27 @@ class ACAFilter:
     def _hit(self, path: np.ndarray) -> tuple[int, float, int]:
         return self.facets.first_hit(path, self.detection_inflate, _DEEPER_TOLERANCE)
 
-    def _constraint(self, state: np.ndarray, command: np.ndarray, du: np.ndarray, path: np.ndarray,
-                    k: int, s: float, j: int) -> tuple[np.ndarray, float, np.ndarray]:
+    def _constraint(
+        self, state: np.ndarray, command: np.ndarray, du: np.ndarray, path: np.ndarray, k: int, s: float, j: int
+    ) -> tuple[np.ndarray, float, np.ndarray]:
         """The halfspace (a, b) on du of one hit, linearised at ``command`` (= u + du), and its normal."""
         facet_normal = self.facets.normals[j]
         inside, p_col = _hit_point(path, k, s, facet_normal, self.facets.offsets[j])
         depth = float(self.facets.offsets[j] - facet_normal @ path[0])
 
         def placed(normal: np.ndarray) -> tuple[int, float]:
-            return _violation(path, k, p_col, normal, inside, depth, self.config.margin,
-                              self.config.margin_mode == "offset", self.config.constraint_time == "deepest", _SLACK)
+            return _violation(
+                path,
+                k,
+                p_col,
+                normal,
+                inside,
+                depth,
+                self.config.margin,
+                self.config.margin_mode == "offset",
+                self.config.constraint_time == "deepest",
+                _SLACK,
+            )
 
         normal = facet_normal
         if self.config.normal == "surface" and not self.facets.enclosure[j]:
@@ -282,8 +326,16 @@ class ACAFilter:
         except InfeasibleError:
             return du, 0
 
-    def _decision(self, command: np.ndarray, applied: np.ndarray, fallback: bool, constraints: int,
-                  active: int, ttc: float, path: np.ndarray) -> Decision:
+    def _decision(
+        self,
+        command: np.ndarray,
+        applied: np.ndarray,
+        fallback: bool,
+        constraints: int,
+        active: int,
+        ttc: float,
+        path: np.ndarray,
+    ) -> Decision:
         du = applied - command
         return Decision(applied, du, float(du @ self.R @ du), True, fallback, constraints, active, ttc, path)
 
@@ -295,11 +347,9 @@ class ACAFilter:
         horizontal part of the sum of their normals), both (the sum of the two unit directions), level.
         A direction ``d`` maps to pitch = tilt_max d_x / |d|_inf, roll = -tilt_max d_y / |d|_inf (pitch
         tilts thrust toward +x, roll toward -y; the larger component at full stick).  Vertical: 0 (hold
-        altitude); full speed against the vertical velocity (braking it at full authority); full speed
-        along the hit normals when they face mostly up or down (away from a floor or a ceiling).  No climb
-        or descent for its own sake: the model under-predicts altitude under tilt, so a climb toward an
-        overhang looks safer than it is, and offering a full climb and descent to every choice gained
-        nothing on the 1,008-episode battery (docs/shield.md).
+        altitude); full speed against any vertical velocity (no dead band: a slow drift toward a ceiling
+        or floor is braked at full authority too); full speed along the hit normals when they face mostly
+        up or down (away from a floor or a ceiling).  No climb or descent for its own sake.
         """
         vz_max, tilt = self.limits[0], self.limits[1]
 
@@ -311,7 +361,7 @@ class ACAFilter:
         n_sum = np.sum(normals, axis=0) if normals else np.zeros(3)
         away = unit(n_sum[:2])
         verticals = [0.0]
-        if abs(state[5]) > 0.05:
+        if state[5] != 0.0:
             verticals.append(-float(np.sign(state[5])) * vz_max)  # brake the vertical motion at full authority
         n_len = float(np.linalg.norm(n_sum))
         if n_len > 1e-9 and abs(n_sum[2]) > 0.5 * n_len:
@@ -322,51 +372,67 @@ class ACAFilter:
             roll, pitch = (-tilt * direction[1] / norm, tilt * direction[0] / norm) if norm > 1e-9 else (0.0, 0.0)
             for vz in verticals:
                 cand = np.array([vz, roll, pitch])
-                # At rest, or when braking and escaping point the same way, choices coincide: each command is
-                # rolled out once (the first of equal candidates is the one the ranking would keep anyway).
+                # Choices coincide at rest, or when braking and escaping point the same way: each distinct
+                # command is rolled out once (the first of equal candidates is the one the ranking keeps).
                 if not any(np.array_equal(cand, seen) for seen in out):
                     out.append(cand)
         return out
 
-    def _predict_braking(self, state: np.ndarray, command: np.ndarray) -> np.ndarray:
-        """Predicted positions (N + 1, 3) (m) of a fallback candidate as the re-planning would fly it.
+    def _predict_braking(self, state: np.ndarray, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Predicted states (N + 1, 12) of a fallback candidate as the re-planning flies it, and its positions.
 
         A candidate whose tilt opposes the horizontal velocity is held only until that velocity is
-        cancelled, then levelled (its vertical command kept): held for all of tau, a full brake would be
-        predicted to accelerate back the other way and hit the surface behind, and level hover, which does
-        not brake, would rank better (the two held-out touches in docs/shield.md).  Other candidates are
-        held for the whole horizon.
+        cancelled, then levelled (its vertical command kept), because the next cycles re-plan from there:
+        held for all of tau, a full brake would be predicted to accelerate back the other way into the
+        surface behind it.  Other candidates are held for the whole horizon.
         """
+        states = rollout_states(state, command, self.coef, self.dt, self.n_steps)
         v_h = state[3:5]
         accel_dir = np.array([command[2], -command[1]])  # pitch tilts thrust to +x, roll to -y
-        if float(v_h @ accel_dir) >= 0.0 or not np.any(accel_dir):
-            return self.predict(state, command)
-        states = rollout_states(state, command, self.coef, self.dt, self.n_steps)
-        along = states[:, 3:5] @ v_h
-        reversed_at = np.flatnonzero(along <= 0.0)
-        if reversed_at.size == 0:
-            return states[:, :3]
-        k = int(reversed_at[0])
-        level = np.array([command[0], 0.0, 0.0])
-        rest = rollout_positions(states[k], level, self.coef, self.dt, self.n_steps - k)
-        return np.concatenate([states[:k, :3], rest], axis=0)
+        if float(v_h @ accel_dir) < 0.0 and np.any(accel_dir):
+            reversed_at = np.flatnonzero(states[:, 3:5] @ v_h <= 0.0)
+            if reversed_at.size:
+                k = int(reversed_at[0])
+                level = np.array([command[0], 0.0, 0.0])
+                rest = rollout_states(states[k], level, self.coef, self.dt, self.n_steps - k)
+                states = np.concatenate([states[:k], rest], axis=0)
+        return states, np.ascontiguousarray(states[:, :3])
 
-    def _fallback(self, state: np.ndarray, command: np.ndarray, last: np.ndarray | None,
-                  normals: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        """The candidate whose predicted path is free and changes the command least; if none is free, the
-        one whose predicted path keeps the largest clearance from the true surface (ties: the smaller
-        change).  Candidates: :meth:`brake_candidates` and the last iterate u + du (when the problem was
-        feasible)."""
+    def _brake_exists(self, state: np.ndarray, normals: list[np.ndarray]) -> bool:
+        """Whether some braking candidate from ``state`` is predicted free (a path that enters no inflated facet)."""
+        return any(
+            self._hit(self._predict_braking(state, cand)[1])[2] < 0 for cand in self.brake_candidates(state, normals)
+        )
+
+    def _fallback(
+        self, state: np.ndarray, command: np.ndarray, last: np.ndarray | None, normals: list[np.ndarray]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """A verified braking command, else the safest one.
+
+        Candidates: :meth:`brake_candidates` and the last iterate u + du (when the problem was feasible),
+        each predicted by :meth:`_predict_braking`.  Applied is, in this order of preference:
+
+        1. the least change (du^T R du) among the *verified* candidates: the predicted path is free, and
+           from the state predicted one control cycle later a braking candidate is still predicted free
+           (recursive feasibility: no command is applied after which no brake is known to exist);
+        2. the least change among the free candidates;
+        3. the candidate whose predicted path keeps the largest exact clearance from the true surface
+           (ties: the smaller change).
+        """
         candidates = self.brake_candidates(state, normals)
         if last is not None:
             candidates.append(last)
-        best = None
+        rated = []
         for cand in candidates:
-            path = self._predict_braking(state, cand)
+            states, path = self._predict_braking(state, cand)
             free = self._hit(path)[2] < 0
-            clearance = self.facets.clearance(path) if not free else np.inf
+            clearance = np.inf if free else self.facets.clearance(path)
             du = cand - command
-            key = (not free, -clearance, float(du @ self.R @ du))
-            if best is None or key < best[0]:
-                best = (key, cand, path)
-        return best[1], best[2]
+            rated.append((not free, -clearance, float(du @ self.R @ du), len(rated), cand, states, path))
+        rated.sort(key=lambda r: r[:4])
+        for entry in rated:
+            if entry[0]:
+                break  # the rest are not free
+            if self._brake_exists(entry[5][1], normals):
+                return entry[4], entry[6]
+        return rated[0][4], rated[0][6]

@@ -9,15 +9,17 @@ Procedure (``aca-gym identify --vehicle ardrone2 --out configs/models/ardrone2.y
 2. Log the state x_k and physical command u_k of every 0.02 s control cycle.  State derivatives are
    ``(x_{k+1} - x_k) / dt``, regressed at the midpoint state ``(x_k + x_{k+1}) / 2`` under ``u_k``
    (second-order accurate: u is constant over the cycle).
-3. Least squares, one linear problem per group of equations (b = R(r) e_z, the thrust direction):
+3. Least squares, one linear problem per group of equations (b = R(r) e_z, the thrust direction, and
+   q = b / max(b_z, 0.5) for the tilt-compensated collective, :mod:`aca_gym.shields.model`):
 
-   * ``v' + g e_z - g b = -k_drag v + k_p1 (u1 - v_z) b`` (all three rows together) -> k_drag, k_p1;
+   * Eq. 13: ``v' + g e_z - g b = -k_drag v + k_p1 (u1 - v_z) b`` (all three rows together) -> k_drag, k_p1;
+   * tilt-compensated: ``v' + g e_z - g q = -k_drag (v - v_z q) + k_p1 (u1 - v_z) q`` -> k_drag, k_p1;
    * ``w'_x = k_p2 (u2 - r_x) - k_d w_x``, ``w'_y = k_p2 (u3 - r_y) - k_d w_y`` (together) -> k_p2, k_d;
    * ``w'_z = -k_p3 w_z`` -> k_p3.
 
 4. Report R^2 per equation (training flights) and the error |p̂(tau) - p(tau)| of the model's RK4
    prediction on held-out flights, from every cycle at which the command then stays constant for tau.
-5. Write the model YAML atomically (coefficients, the fit report and the command line).
+5. Write the model YAML atomically (structure, coefficients, the fit report and the command line).
 
 The functions below take any env that provides the shield protocol (:mod:`aca_gym.shields.protocol`),
 so the tests identify a stub plant whose true coefficients are known.
@@ -29,23 +31,45 @@ import argparse
 import json
 import shlex
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import yaml
+from aca_gym.shields.model import MIN_COS_TILT, model_coefficients, rollout_positions
 
 from aca_gym.atomic import write_text_atomic
 from aca_gym.shield_config import FitReport, ModelConfig
-from aca_gym.shields.model import rollout_positions
 
-__all__ = ["FlightLog", "ExcitationPolicy", "fly", "fit_model", "prediction_errors", "identify",
-           "write_model_yaml", "add_arguments", "run", "IDENTIFICATION_ROOM"]
+__all__ = [
+    "FlightLog",
+    "ExcitationPolicy",
+    "fly",
+    "fit_model",
+    "prediction_errors",
+    "identify",
+    "write_model_yaml",
+    "add_arguments",
+    "run",
+    "IDENTIFICATION_ROOM",
+    "STRUCTURES",
+    "with_structure",
+]
 
 #: The room flights are logged in: large and empty, so that excitation is not cut short by walls.
 IDENTIFICATION_ROOM = {"size": [60.0, 60.0, 30.0], "obstacles": []}
 _GRAVITY = 9.81
+#: The model structures ``aca-gym identify --structure`` fits: name -> tilt_compensation.
+STRUCTURES = {"tilt-compensated": True, "eq13": False}
+
+
+def with_structure(model: ModelConfig, tilt_compensation: bool) -> ModelConfig:
+    """``model`` with its ``tilt_compensation`` set, where the model config has that field (else unchanged)."""
+    if hasattr(model, "tilt_compensation"):
+        return model.replace(tilt_compensation=bool(tilt_compensation))
+    return model
 
 
 @dataclass
@@ -70,8 +94,7 @@ class ExcitationPolicy:
         Range (s) of the hold durations.
     """
 
-    def __init__(self, centre: np.ndarray, seed: int, hold: tuple[float, float] = (0.1, 1.5),
-                 dt: float = 0.02) -> None:
+    def __init__(self, centre: np.ndarray, seed: int, hold: tuple[float, float] = (0.1, 1.5), dt: float = 0.02) -> None:
         self.centre = np.asarray(centre, dtype=np.float64)
         self.rng = np.random.default_rng(seed)
         self.hold = hold
@@ -98,8 +121,9 @@ class ExcitationPolicy:
         return self._action.astype(np.float32)
 
 
-def fly(env: Any, policy: Callable[[np.ndarray], np.ndarray], seconds: float, seed: int,
-        position: np.ndarray) -> FlightLog:
+def fly(
+    env: Any, policy: Callable[[np.ndarray], np.ndarray], seconds: float, seed: int, position: np.ndarray
+) -> FlightLog:
     """Log one flight of ``seconds`` (s) from ``position`` (m) under ``policy(state) -> normalised action``."""
     base = env.unwrapped
     env.reset(seed=seed, options={"position": list(map(float, position)), "velocity": [0.0, 0.0, 0.0]})
@@ -115,7 +139,7 @@ def fly(env: Any, policy: Callable[[np.ndarray], np.ndarray], seconds: float, se
         _, _, terminated, truncated, _ = env.step(action)
         states[k + 1] = base.state
         if terminated or truncated:
-            return FlightLog(states[:k + 2].copy(), commands[:k + 1].copy(), dt)
+            return FlightLog(states[: k + 2].copy(), commands[: k + 1].copy(), dt)
     return FlightLog(states, commands, dt)
 
 
@@ -124,11 +148,12 @@ def _thrust_directions(r: np.ndarray) -> np.ndarray:
     th = np.linalg.norm(r, axis=1)
     small = th < 1e-8
     safe = np.where(small, 1.0, th)
-    s = np.where(small, 1.0 - th ** 2 / 6.0, np.sin(safe) / safe)
+    s = np.where(small, 1.0 - th**2 / 6.0, np.sin(safe) / safe)
     c = np.cos(th)
-    c1 = np.where(small, 0.5 - th ** 2 / 24.0, (1.0 - c) / safe ** 2)
-    return np.stack([s * r[:, 1] + c1 * r[:, 2] * r[:, 0], -s * r[:, 0] + c1 * r[:, 2] * r[:, 1],
-                     c + c1 * r[:, 2] ** 2], axis=1)
+    c1 = np.where(small, 0.5 - th**2 / 24.0, (1.0 - c) / safe**2)
+    return np.stack(
+        [s * r[:, 1] + c1 * r[:, 2] * r[:, 0], -s * r[:, 0] + c1 * r[:, 2] * r[:, 1], c + c1 * r[:, 2] ** 2], axis=1
+    )
 
 
 def _regressors(logs: list[FlightLog]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -146,8 +171,12 @@ def _r2(y: np.ndarray, fit: np.ndarray) -> float:
     return 1.0 - float(np.sum((y - fit) ** 2)) / total if total > 0 else 0.0
 
 
-def fit_model(logs: list[FlightLog], vehicle: str, gravity: float = _GRAVITY) -> tuple[ModelConfig, dict[str, float]]:
+def fit_model(
+    logs: list[FlightLog], vehicle: str, gravity: float = _GRAVITY, tilt_compensation: bool = False
+) -> tuple[ModelConfig, dict[str, float]]:
     """Least-squares coefficients (see the module docstring) and R^2 per equation on ``logs``.
+
+    ``tilt_compensation`` selects the structure fitted (the collective divided by cos(tilt), or Eq. 13).
 
     Returns
     -------
@@ -160,24 +189,42 @@ def fit_model(logs: list[FlightLog], vehicle: str, gravity: float = _GRAVITY) ->
     if x.shape[0] < 50:
         raise ValueError(f"fit_model needs at least 50 logged cycles, got {x.shape[0]}")
     b = _thrust_directions(x[:, 6:9])
+    if tilt_compensation:
+        b = b / np.maximum(b[:, 2:3], MIN_COS_TILT)
     v = x[:, 3:6]
     e = (u[:, 0] - v[:, 2])[:, None] * b
+    drag = v - v[:, 2:3] * b if tilt_compensation else v  # the compensated loop cancels the vertical drag
     y_v = dx[:, 3:6] + np.array([0.0, 0.0, gravity]) - gravity * b
-    X_v = np.stack([-v.reshape(-1), e.reshape(-1)], axis=1)
+    X_v = np.stack([-drag.reshape(-1), e.reshape(-1)], axis=1)
     (k_drag, k_p1), *_ = np.linalg.lstsq(X_v, y_v.reshape(-1), rcond=None)
     w, r = x[:, 9:12], x[:, 6:9]
-    X_w = np.concatenate([np.stack([u[:, 1] - r[:, 0], -w[:, 0]], axis=1),
-                          np.stack([u[:, 2] - r[:, 1], -w[:, 1]], axis=1)])
+    X_w = np.concatenate(
+        [np.stack([u[:, 1] - r[:, 0], -w[:, 0]], axis=1), np.stack([u[:, 2] - r[:, 1], -w[:, 1]], axis=1)]
+    )
     y_w = np.concatenate([dx[:, 9], dx[:, 10]])
     (k_p2, k_d), *_ = np.linalg.lstsq(X_w, y_w, rcond=None)
     wz2 = float(w[:, 2] @ w[:, 2])
     k_p3 = float(-(w[:, 2] @ dx[:, 11]) / wz2) if wz2 > 1e-12 else 0.0
-    model = ModelConfig(vehicle=vehicle, k_drag=max(float(k_drag), 0.0), k_p1=max(float(k_p1), 0.0),
-                        k_p2=max(float(k_p2), 0.0), k_p3=max(k_p3, 0.0), k_d=max(float(k_d), 0.0), gravity=gravity)
+    model = ModelConfig(
+        vehicle=vehicle,
+        k_drag=max(float(k_drag), 0.0),
+        k_p1=max(float(k_p1), 0.0),
+        k_p2=max(float(k_p2), 0.0),
+        k_p3=max(k_p3, 0.0),
+        k_d=max(float(k_d), 0.0),
+        gravity=gravity,
+    )
     # R^2 of each equation with the fitted coefficients.
-    fit_v = -model.k_drag * v + model.k_p1 * e + gravity * b - np.array([0.0, 0.0, gravity])
-    fit_w = np.stack([model.k_p2 * (u[:, 1] - r[:, 0]) - model.k_d * w[:, 0],
-                      model.k_p2 * (u[:, 2] - r[:, 1]) - model.k_d * w[:, 1], -model.k_p3 * w[:, 2]], axis=1)
+    model = with_structure(model, tilt_compensation)
+    fit_v = -model.k_drag * drag + model.k_p1 * e + gravity * b - np.array([0.0, 0.0, gravity])
+    fit_w = np.stack(
+        [
+            model.k_p2 * (u[:, 1] - r[:, 0]) - model.k_d * w[:, 0],
+            model.k_p2 * (u[:, 2] - r[:, 1]) - model.k_d * w[:, 1],
+            -model.k_p3 * w[:, 2],
+        ],
+        axis=1,
+    )
     names = ("vx", "vy", "vz", "wx", "wy", "wz")
     fits = np.concatenate([fit_v, fit_w], axis=1)
     ys = dx[:, 3:12][:, [0, 1, 2, 6, 7, 8]]
@@ -185,9 +232,19 @@ def fit_model(logs: list[FlightLog], vehicle: str, gravity: float = _GRAVITY) ->
     return model, r2
 
 
-def prediction_errors(logs: list[FlightLog], model: ModelConfig, horizon: float) -> np.ndarray:
-    """|p̂(tau) - p(tau)| (m) from every cycle after which the command stays constant for ``horizon`` (s)."""
-    coef = np.array(model.coefficients)
+def prediction_errors(
+    logs: list[FlightLog],
+    model: ModelConfig,
+    horizon: float,
+    tilt_compensation: bool | None = None,
+    axes: slice = slice(0, 3),
+) -> np.ndarray:
+    """|p̂(tau) - p(tau)| (m) from every cycle after which the command stays constant for ``horizon`` (s).
+
+    ``tilt_compensation`` overrides the model's structure; ``axes`` selects the position components
+    compared (default all three; ``slice(2, 3)``: the vertical error).
+    """
+    coef = model_coefficients(model, tilt_compensation)
     errors = []
     for log in logs:
         n = int(round(horizon / log.dt))
@@ -199,12 +256,20 @@ def prediction_errors(logs: list[FlightLog], model: ModelConfig, horizon: float)
             run[k] = run[k + 1] + 1 if same[k] else 1
         for k in np.flatnonzero(run >= n)[::5]:  # every 5th start: nearly independent samples
             pred = rollout_positions(log.states[k], log.commands[k], coef, log.dt, n)[-1]
-            errors.append(float(np.linalg.norm(pred - log.states[k + n, :3])))
+            errors.append(float(np.linalg.norm((pred - log.states[k + n, :3])[axes])))
     return np.asarray(errors)
 
 
-def identify(env: Any, flights: int = 24, test_flights: int = 8, seconds: float = 20.0, seed: int = 0,
-             horizon: float = 1.25, command: str = "") -> ModelConfig:
+def identify(
+    env: Any,
+    flights: int = 24,
+    test_flights: int = 8,
+    seconds: float = 20.0,
+    seed: int = 0,
+    horizon: float = 1.25,
+    command: str = "",
+    tilt_compensation: bool = True,
+) -> ModelConfig:
     """Fly, fit and evaluate; return the model with its :class:`FitReport`.
 
     Parameters
@@ -222,6 +287,8 @@ def identify(env: Any, flights: int = 24, test_flights: int = 8, seconds: float 
         tau (s) of the held-out prediction error.
     command : str
         The command line, recorded in the model.
+    tilt_compensation : bool
+        Fit the tilt-compensated structure (default) or the paper's Eq. 13.
     """
     if flights < 1 or test_flights < 1:
         raise ValueError(f"flights = {flights} and test_flights = {test_flights} must both be >= 1")
@@ -229,25 +296,46 @@ def identify(env: Any, flights: int = 24, test_flights: int = 8, seconds: float 
         raise ValueError(f"seconds = {seconds} s must exceed horizon = {horizon} s")
     base = env.unwrapped
     centre = np.array(base.room.size, dtype=np.float64) / 2.0 if hasattr(base, "room") else np.zeros(3)
-    logs = [fly(env, ExcitationPolicy(centre, seed + i), seconds, seed + i, centre)
-            for i in range(flights + test_flights)]
+    logs = [
+        fly(env, ExcitationPolicy(centre, seed + i), seconds, seed + i, centre) for i in range(flights + test_flights)
+    ]
     train, test = logs[:flights], logs[flights:]
-    model, r2 = fit_model(train, vehicle=str(base.vehicle_name))
-    errors = prediction_errors(test, model, horizon)
+    model, r2 = fit_model(train, vehicle=str(base.vehicle_name), tilt_compensation=tilt_compensation)
+    errors = prediction_errors(test, model, horizon, tilt_compensation)
     if errors.size == 0:
         raise ValueError("no held-out cycle had a command held for the horizon; use longer flights")
-    report = FitReport(**r2, samples=int(sum(len(log.commands) for log in train)), train_flights=flights,
-                       test_flights=test_flights, horizon=horizon, p_tau_error_mean=float(errors.mean()),
-                       p_tau_error_p95=float(np.percentile(errors, 95)), p_tau_error_max=float(errors.max()))
+    report = FitReport(
+        **r2,
+        samples=int(sum(len(log.commands) for log in train)),
+        train_flights=flights,
+        test_flights=test_flights,
+        horizon=horizon,
+        p_tau_error_mean=float(errors.mean()),
+        p_tau_error_p95=float(np.percentile(errors, 95)),
+        p_tau_error_max=float(errors.max()),
+    )
     return model.replace(fit=report.to_dict(), command=command)
 
 
-def write_model_yaml(model: ModelConfig, path: str | Path) -> Path:
-    """Write ``model`` to ``path`` atomically as a ``configs/models`` YAML (with a header comment)."""
-    header = (f"# Shield model of the {model.vehicle} vehicle, identified from flight data (shields/identify.py).\n"
-              f"# Units: k_drag, k_p1, k_p3, k_d in 1/s; k_p2 in 1/s^2; gravity in m/s^2.\n"
-              f"# Produced by: {model.command or '(unknown)'}\n")
-    return write_text_atomic(path, header + yaml.safe_dump(model.to_dict(), sort_keys=False))
+def write_model_yaml(model: ModelConfig, path: str | Path, tilt_compensation: bool | None = None) -> Path:
+    """Write ``model`` to ``path`` atomically as a ``configs/models`` YAML (with a header comment).
+
+    ``tilt_compensation`` (default: the model's, absent = Eq. 13) is written as that key after ``vehicle``
+    (for Eq. 13 only where the model config has the field).
+    """
+    if tilt_compensation is None:
+        tilt_compensation = bool(getattr(model, "tilt_compensation", False))
+    header = (
+        f"# Shield model of the {model.vehicle} vehicle, identified from flight data (shields/identify.py).\n"
+        f"# Structure: {'tilt-compensated collective' if tilt_compensation else 'the paper Eq. 13'}.\n"
+        f"# Units: k_drag, k_p1, k_p3, k_d in 1/s; k_p2 in 1/s^2; gravity in m/s^2.\n"
+        f"# Produced by: {model.command or '(unknown)'}\n"
+    )
+    data = model.to_dict()
+    if tilt_compensation or hasattr(model, "tilt_compensation"):
+        # Without the key a model config reads as Eq. 13, so a tilt-compensated fit always carries it.
+        data = {"vehicle": data.pop("vehicle"), "tilt_compensation": bool(tilt_compensation), **data}
+    return write_text_atomic(path, header + yaml.safe_dump(data, sort_keys=False))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -259,6 +347,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seconds", type=float, default=20.0, help="length of each flight in s (default 20)")
     parser.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
     parser.add_argument("--horizon", type=float, default=1.25, help="tau of the held-out p(tau) error, s")
+    parser.add_argument(
+        "--structure",
+        choices=sorted(STRUCTURES),
+        default="tilt-compensated",
+        help="model structure: the collective divided by cos(tilt) (default) or the paper's Eq. 13",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -267,19 +361,35 @@ def run(args: argparse.Namespace) -> int:
 
     import aca_gym  # noqa: F401  (registers ACARoom-v0)
 
-    env = gymnasium.make("ACARoom-v0", room=IDENTIFICATION_ROOM, vehicle=args.vehicle,
-                         terminate_on_collision=False)
-    command = ("aca-gym identify " + " ".join(
-        f"--{k.replace('_', '-')} {shlex.quote(str(v))}" for k, v in (
-            ("vehicle", args.vehicle), ("out", args.out), ("flights", args.flights),
-            ("test_flights", args.test_flights), ("seconds", args.seconds), ("seed", args.seed),
-            ("horizon", args.horizon))))
+    env = gymnasium.make("ACARoom-v0", room=IDENTIFICATION_ROOM, vehicle=args.vehicle, terminate_on_collision=False)
+    command = "aca-gym identify " + " ".join(
+        f"--{k.replace('_', '-')} {shlex.quote(str(v))}"
+        for k, v in (
+            ("vehicle", args.vehicle),
+            ("out", args.out),
+            ("flights", args.flights),
+            ("test_flights", args.test_flights),
+            ("seconds", args.seconds),
+            ("seed", args.seed),
+            ("horizon", args.horizon),
+            ("structure", args.structure),
+        )
+    )
+    tilt_compensation = STRUCTURES[args.structure]
     try:
-        model = identify(env.unwrapped, flights=args.flights, test_flights=args.test_flights,
-                         seconds=args.seconds, seed=args.seed, horizon=args.horizon, command=command)
+        model = identify(
+            env.unwrapped,
+            flights=args.flights,
+            test_flights=args.test_flights,
+            seconds=args.seconds,
+            seed=args.seed,
+            horizon=args.horizon,
+            command=command,
+            tilt_compensation=tilt_compensation,
+        )
     finally:
         env.close()
-    path = write_model_yaml(model, args.out)
-    json.dump({"model": str(path), **model.to_dict()}, sys.stdout, indent=2)
+    path = write_model_yaml(model, args.out, tilt_compensation)
+    json.dump({"model": str(path), "tilt_compensation": tilt_compensation, **model.to_dict()}, sys.stdout, indent=2)
     sys.stdout.write("\n")
     return 0

@@ -4,12 +4,21 @@ State ``x = [p (m), v (m/s), r (rotation vector, rad), w (rad/s)]`` (12,), comma
 ``u = [u1 vertical velocity (m/s), u2 roll (rad), u3 pitch (rad)]`` (3,)::
 
     p' = v
-    v' = -k_drag v + R(r) [0, 0, g + k_p1 (u1 - v_z)]^T - [0, 0, g]^T
+    v' = -k_drag v + R(r) [0, 0, a]^T - [0, 0, g]^T
     r' = w
     w' = [k_p2 (u2 - r_x) - k_d w_x,  k_p2 (u3 - r_y) - k_d w_y,  -k_p3 w_z]
 
-``R(r) = exp([r])`` (Rodrigues); only its third column (the thrust direction) is needed.  The coefficient
-vector ``coef`` is ``(k_drag, k_p1, k_p2, k_p3, k_d, g)`` (``ModelConfig.coefficients``).
+with the collective thrust per unit mass ``a`` of one of two structures:
+
+* the paper's Eq. 13 (with gravity restored): ``a = g + k_p1 (u1 - v_z)``;
+* tilt-compensated (``tilt_compensation``): ``a = (g + k_p1 (u1 - v_z) + k_drag v_z) / cos(tilt)``, the
+  collective of an onboard vertical-velocity loop that divides by the cosine of the tilt (floored at 0.5)
+  and cancels the vertical drag, so that ``v_z' = k_p1 (u1 - v_z)`` at any tilt.
+
+``R(r) = exp([r])`` (Rodrigues); only its third column (the thrust direction, whose z component is
+cos(tilt)) is needed.  The coefficient vector ``coef`` is ``(k_drag, k_p1, k_p2, k_p3, k_d, g)`` (Eq. 13)
+or ``(k_drag, k_p1, k_p2, k_p3, k_d, g, 1.0)`` (tilt-compensated); :func:`model_coefficients` builds it
+from a model config.
 
 Every kernel is ``numba.njit(cache=True)``: compiled once per machine and cached on disk
 (``NUMBA_CACHE_DIR``); :func:`warm_up` compiles them outside any timed region.
@@ -22,8 +31,36 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["horizon_steps", "derivative", "rollout_states", "rollout_positions",
-           "perturbed_positions", "warm_up"]
+__all__ = [
+    "horizon_steps",
+    "derivative",
+    "rollout_states",
+    "rollout_positions",
+    "perturbed_positions",
+    "warm_up",
+    "model_coefficients",
+    "MIN_COS_TILT",
+]
+
+#: Floor (-) of cos(tilt) in the tilt-compensated collective (the onboard controller's own floor).
+MIN_COS_TILT = 0.5
+
+
+def model_coefficients(model: object, tilt_compensation: bool | None = None) -> np.ndarray:
+    """The compiled model's coefficient vector (6,) or (7,) of a model config (see the module docstring).
+
+    Parameters
+    ----------
+    model : ModelConfig
+        Provides ``coefficients`` ``(k_drag, k_p1, k_p2, k_p3, k_d, g)`` and, optionally, the boolean
+        ``tilt_compensation`` (absent: the paper's Eq. 13).
+    tilt_compensation : bool, optional
+        Overrides the model's structure.
+    """
+    if tilt_compensation is None:
+        tilt_compensation = bool(getattr(model, "tilt_compensation", False))
+    coef = [float(c) for c in model.coefficients]
+    return np.array(coef + [1.0] if tilt_compensation else coef, dtype=np.float64)
 
 
 def horizon_steps(tau: float, step: float) -> tuple[int, float]:
@@ -60,28 +97,67 @@ def _thrust_direction(rx: float, ry: float, rz: float) -> tuple[float, float, fl
 
 
 @njit(cache=True, inline="always")
-def _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g):
-    """f(x, u) on scalars (the position does not enter): returns (p', v', r', w') as 12 floats."""
+def _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp):
+    """f(x, u) on scalars (the position does not enter): returns (p', v', r', w') as 12 floats.
+
+    ``comp`` selects the collective: 0 the paper's Eq. 13, 1 tilt-compensated (module docstring)."""
     bx, by, bz = _thrust_direction(rx, ry, rz)
-    thrust = g + k_p1 * (u0 - vz)
-    return (vx, vy, vz,
-            -k_drag * vx + bx * thrust, -k_drag * vy + by * thrust, -k_drag * vz + bz * thrust - g,
-            wx, wy, wz,
-            k_p2 * (u1 - rx) - k_d * wx, k_p2 * (u2 - ry) - k_d * wy, -k_p3 * wz)
+    if comp:
+        thrust = (g + k_p1 * (u0 - vz) + k_drag * vz) / max(bz, MIN_COS_TILT)
+    else:
+        thrust = g + k_p1 * (u0 - vz)
+    return (
+        vx,
+        vy,
+        vz,
+        -k_drag * vx + bx * thrust,
+        -k_drag * vy + by * thrust,
+        -k_drag * vz + bz * thrust - g,
+        wx,
+        wy,
+        wz,
+        k_p2 * (u1 - rx) - k_d * wx,
+        k_p2 * (u2 - ry) - k_d * wy,
+        -k_p3 * wz,
+    )
+
+
+@njit(cache=True, inline="always")
+def _compensated(coef: np.ndarray) -> bool:
+    """Whether a coefficient vector selects the tilt-compensated collective (a 7th entry != 0)."""
+    return coef.shape[0] > 6 and coef[6] != 0.0
 
 
 @njit(cache=True)
 def derivative(x: np.ndarray, u: np.ndarray, coef: np.ndarray, out: np.ndarray) -> None:
     """Write f(x, u) (12,) into ``out``; see the module docstring for the equations."""
-    f = _f(x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11], u[0], u[1], u[2],
-           coef[0], coef[1], coef[2], coef[3], coef[4], coef[5])
+    f = _f(
+        x[3],
+        x[4],
+        x[5],
+        x[6],
+        x[7],
+        x[8],
+        x[9],
+        x[10],
+        x[11],
+        u[0],
+        u[1],
+        u[2],
+        coef[0],
+        coef[1],
+        coef[2],
+        coef[3],
+        coef[4],
+        coef[5],
+        _compensated(coef),
+    )
     for i in range(12):
         out[i] = f[i]
 
 
 @njit(cache=True)
-def _integrate_into(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, n_steps: int,
-                    out: np.ndarray) -> None:
+def _integrate_into(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, n_steps: int, out: np.ndarray) -> None:
     """Classical RK4 on scalars (registers, no temporaries) under the constant command ``u``.
 
     Writes the first ``out.shape[1]`` state entries (3: positions, 12: full states) at t = 0, dt, ...,
@@ -89,6 +165,7 @@ def _integrate_into(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, 
     """
     m = out.shape[1]
     k_drag, k_p1, k_p2, k_p3, k_d, g = coef[0], coef[1], coef[2], coef[3], coef[4], coef[5]
+    comp = _compensated(coef)
     u0, u1, u2 = u[0], u[1], u[2]
     x = np.empty(12)  # the state, unpacked into scalars for the loop
     for i in range(12):
@@ -100,14 +177,70 @@ def _integrate_into(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, 
     h = 0.5 * dt
     c = dt / 6.0
     for k in range(n_steps):
-        a = _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g)
-        b = _f(vx + h * a[3], vy + h * a[4], vz + h * a[5], rx + h * a[6], ry + h * a[7], rz + h * a[8],
-               wx + h * a[9], wy + h * a[10], wz + h * a[11], u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g)
-        e = _f(vx + h * b[3], vy + h * b[4], vz + h * b[5], rx + h * b[6], ry + h * b[7], rz + h * b[8],
-               wx + h * b[9], wy + h * b[10], wz + h * b[11], u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g)
-        d = _f(vx + dt * e[3], vy + dt * e[4], vz + dt * e[5], rx + dt * e[6], ry + dt * e[7],
-               rz + dt * e[8], wx + dt * e[9], wy + dt * e[10], wz + dt * e[11],
-               u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g)
+        a = _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp)
+        b = _f(
+            vx + h * a[3],
+            vy + h * a[4],
+            vz + h * a[5],
+            rx + h * a[6],
+            ry + h * a[7],
+            rz + h * a[8],
+            wx + h * a[9],
+            wy + h * a[10],
+            wz + h * a[11],
+            u0,
+            u1,
+            u2,
+            k_drag,
+            k_p1,
+            k_p2,
+            k_p3,
+            k_d,
+            g,
+            comp,
+        )
+        e = _f(
+            vx + h * b[3],
+            vy + h * b[4],
+            vz + h * b[5],
+            rx + h * b[6],
+            ry + h * b[7],
+            rz + h * b[8],
+            wx + h * b[9],
+            wy + h * b[10],
+            wz + h * b[11],
+            u0,
+            u1,
+            u2,
+            k_drag,
+            k_p1,
+            k_p2,
+            k_p3,
+            k_d,
+            g,
+            comp,
+        )
+        d = _f(
+            vx + dt * e[3],
+            vy + dt * e[4],
+            vz + dt * e[5],
+            rx + dt * e[6],
+            ry + dt * e[7],
+            rz + dt * e[8],
+            wx + dt * e[9],
+            wy + dt * e[10],
+            wz + dt * e[11],
+            u0,
+            u1,
+            u2,
+            k_drag,
+            k_p1,
+            k_p2,
+            k_p3,
+            k_d,
+            g,
+            comp,
+        )
         px += c * (a[0] + 2.0 * b[0] + 2.0 * e[0] + d[0])
         py += c * (a[1] + 2.0 * b[1] + 2.0 * e[1] + d[1])
         pz += c * (a[2] + 2.0 * b[2] + 2.0 * e[2] + d[2])
@@ -144,8 +277,9 @@ def rollout_positions(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float
 
 
 @njit(cache=True)
-def perturbed_positions(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, n_steps: int,
-                        h: np.ndarray) -> np.ndarray:
+def perturbed_positions(
+    x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, n_steps: int, h: np.ndarray
+) -> np.ndarray:
     """Central-difference sensitivity G(t) = dp/du (n_steps + 1, 3, 3) of the path at every step.
 
     ``G[k, :, j] = (p(t_k; u + h_j e_j) - p(t_k; u - h_j e_j)) / (2 h_j)``, from 6 rollouts.
@@ -177,3 +311,7 @@ def warm_up() -> None:
     rollout_states(x, u, coef, 0.02, 2)
     rollout_positions(x, u, coef, 0.02, 2)
     perturbed_positions(x, u, coef, 0.02, 2, np.full(3, 1e-3))
+    compensated = np.append(coef, 1.0)
+    rollout_states(x, u, compensated, 0.02, 2)
+    rollout_positions(x, u, compensated, 0.02, 2)
+    perturbed_positions(x, u, compensated, 0.02, 2, np.full(3, 1e-3))

@@ -4,17 +4,50 @@ import argparse
 
 import numpy as np
 import pytest
+from aca_gym.shields import identify
+from aca_gym.shields.model import model_coefficients
 from shield_stub_env import TRUE_MODEL, StubRoomEnv
 
 from aca_gym.config import available_configs
 from aca_gym.shield_config import ModelConfig, load_model_config
-from aca_gym.shields import identify
+
+
+def _stub(tilt_compensation: bool) -> StubRoomEnv:
+    """The stub plant with the Eq. 13 or the tilt-compensated collective (the 7th coefficient entry)."""
+    env = StubRoomEnv(room=identify.IDENTIFICATION_ROOM, terminate_on_collision=False)
+    if tilt_compensation:
+        env._coef = model_coefficients(TRUE_MODEL, tilt_compensation=True)
+    return env
+
+
+@pytest.mark.parametrize("tilt_compensation", [False, True])
+def test_each_structure_identifies_its_own_plant_and_not_the_other(tilt_compensation):
+    """Each structure recovers a plant of its own structure; the other structure fits its vertical channel
+    worse (R^2 of v_z') and predicts p(tau) worse on held-out flights."""
+    env = _stub(tilt_compensation)
+    own = identify.identify(env, flights=4, test_flights=2, seconds=12.0, seed=3, tilt_compensation=tilt_compensation)
+    other = identify.identify(
+        env, flights=4, test_flights=2, seconds=12.0, seed=3, tilt_compensation=not tilt_compensation
+    )
+    for name in ("k_drag", "k_p1", "k_p2", "k_d"):
+        assert getattr(own, name) == pytest.approx(getattr(TRUE_MODEL, name), rel=0.02), name
+    assert own.fit.r2_vz > 0.99 and own.fit.p_tau_error_max < 0.02
+    assert other.fit.r2_vz < own.fit.r2_vz and other.fit.p_tau_error_max > 5 * own.fit.p_tau_error_max
+
+
+def test_tilt_compensated_yaml_carries_its_structure(tmp_path):
+    env = _stub(True)
+    model = identify.identify(env, flights=2, test_flights=1, seconds=6.0, seed=1)
+    text = identify.write_model_yaml(model, tmp_path / "m.yaml", tilt_compensation=True).read_text()
+    assert "tilt_compensation: true" in text and "tilt-compensated" in text
 
 
 def test_identification_recovers_the_plant_of_the_model_structure(tmp_path):
-    """The stub's plant has exactly the model's structure: the fit must find its coefficients."""
+    """The stub's plant has exactly the model's structure (Eq. 13): the fit must find its coefficients."""
     env = StubRoomEnv(room=identify.IDENTIFICATION_ROOM, terminate_on_collision=False)
-    model = identify.identify(env, flights=4, test_flights=2, seconds=12.0, seed=3, command="test")
+    model = identify.identify(
+        env, flights=4, test_flights=2, seconds=12.0, seed=3, command="test", tilt_compensation=False
+    )
     for name in ("k_drag", "k_p1", "k_p2", "k_d"):
         assert getattr(model, name) == pytest.approx(getattr(TRUE_MODEL, name), rel=0.02), name
     fit = model.fit
@@ -49,6 +82,8 @@ def test_cli_arguments_and_bad_counts():
     identify.add_arguments(parser)
     args = parser.parse_args(["--vehicle", "crazyflie", "--out", "x.yaml"])
     assert args.vehicle == "crazyflie" and args.flights == 24 and args.test_flights == 8
+    assert args.structure == "tilt-compensated"
+    assert parser.parse_args(["--out", "x.yaml", "--structure", "eq13"]).structure == "eq13"
     env = StubRoomEnv(room=identify.IDENTIFICATION_ROOM, terminate_on_collision=False)
     with pytest.raises(ValueError, match="flights"):
         identify.identify(env, flights=0)
