@@ -18,7 +18,7 @@ import ctypes
 import os
 import sys
 import tempfile
-from typing import Iterator
+from collections.abc import Iterator
 
 __all__ = ["pybullet", "connect_quietly"]
 

@@ -20,8 +20,14 @@ __all__ = ["RoomGeometry", "signed_distance"]
 
 @numba.njit(cache=True, nogil=True)
 def signed_distance(
-    px: float, py: float, pz: float, size: np.ndarray, centers: np.ndarray, halves: np.ndarray,
-    cos_yaw: np.ndarray, sin_yaw: np.ndarray,
+    px: float,
+    py: float,
+    pz: float,
+    size: np.ndarray,
+    centers: np.ndarray,
+    halves: np.ndarray,
+    cos_yaw: np.ndarray,
+    sin_yaw: np.ndarray,
 ) -> float:
     """Exact signed distance (m) from point ``(px, py, pz)`` to the nearest surface of the room.
 
@@ -59,8 +65,7 @@ def signed_distance(
     return d
 
 
-_WALL_NAMES = ("the wall x = 0", "the wall x = Lx", "the wall y = 0", "the wall y = Ly", "the floor",
-               "the ceiling")
+_WALL_NAMES = ("the wall x = 0", "the wall x = Lx", "the wall y = 0", "the wall y = Ly", "the floor", "the ceiling")
 
 
 class RoomGeometry:

@@ -72,8 +72,9 @@ class Disturbances:
         gains = np.full(4, config.thrust_scale)
         gains[config.failed_rotor] *= 1.0 - config.motor_failure
         #: ``disturbed_wrench``'s fault vector (8,): rotor gains (4), drag (N s/m), external force (3, N).
-        self.faults = np.concatenate([gains, [config.drag_scale * vehicle.drag_coefficient * vehicle.mass],
-                                      config.wind])
+        self.faults = np.concatenate(
+            [gains, [config.drag_scale * vehicle.drag_coefficient * vehicle.mass], config.wind]
+        )
         self._wind = np.array(config.wind, dtype=np.float64)
         self._gust_cycles = max(1, round(config.gust_period / control_dt))
         #: The gust's current force (N, world frame, horizontal).
@@ -100,7 +101,7 @@ class Disturbances:
         return self._queue.popleft()
 
     def begin_cycle(self) -> None:
-        """Advance one control cycle: redraw the gust when its period is over; update the external force."""
+        """Advance one control cycle: when the gust's period is over, redraw it (and the external force)."""
         if self._cycle and self._cycle % self._gust_cycles == 0:
             self._draw_gust()
         self._cycle += 1

@@ -62,8 +62,13 @@ def available_render_modes() -> list[str]:
 def add_goal_marker(client: int, radius: float) -> int:
     """A green sphere with no collision shape (rays and contacts ignore it); returns its body id."""
     vis = p.createVisualShape(p.GEOM_SPHERE, radius=radius, rgbaColor=[0.1, 0.8, 0.2, 1.0], physicsClientId=client)
-    return p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=vis,
-                             basePosition=[0.0, 0.0, -10.0], physicsClientId=client)
+    return p.createMultiBody(
+        baseMass=0.0,
+        baseCollisionShapeIndex=-1,
+        baseVisualShapeIndex=vis,
+        basePosition=[0.0, 0.0, -10.0],
+        physicsClientId=client,
+    )
 
 
 class Camera:
@@ -86,11 +91,18 @@ class Camera:
         target = [lx / 2.0, ly / 2.0, 0.3 * lz]
         eye = [lx / 2.0, -0.55 * ly, lz + 0.9 * max(lx, ly)]
         self.view = p.computeViewMatrix(eye, target, [0.0, 0.0, 1.0], physicsClientId=client)
-        self.projection = p.computeProjectionMatrixFOV(fov=55.0, aspect=self.width / self.height, nearVal=0.1,
-                                                       farVal=10.0 * max(size), physicsClientId=client)
+        self.projection = p.computeProjectionMatrixFOV(
+            fov=55.0, aspect=self.width / self.height, nearVal=0.1, farVal=10.0 * max(size), physicsClientId=client
+        )
 
     def frame(self) -> np.ndarray:
         """The current view as an RGB array ``(height, width, 3)`` of uint8."""
-        _, _, rgba, _, _ = p.getCameraImage(self.width, self.height, self.view, self.projection,
-                                            renderer=p.ER_TINY_RENDERER, physicsClientId=self.client)
+        _, _, rgba, _, _ = p.getCameraImage(
+            self.width,
+            self.height,
+            self.view,
+            self.projection,
+            renderer=p.ER_TINY_RENDERER,
+            physicsClientId=self.client,
+        )
         return np.asarray(rgba, dtype=np.uint8).reshape(self.height, self.width, 4)[:, :, :3].copy()

@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import math
 
-from ._pybullet import pybullet as p
-
 from aca_gym.room import ObstacleConfig, RoomConfig
+
+from ._pybullet import pybullet as p
 
 __all__ = ["RoomBuilder", "WALL_THICKNESS"]
 
@@ -87,17 +87,22 @@ class RoomBuilder:
             # A body without a visual shape would be drawn from its collision shape: hidden boxes get a
             # fully transparent one instead (TinyRenderer skips alpha 0).
             colour = list(rgba) if visual else [1.0, 1.0, 1.0, 0.0]
-            vis = p.createVisualShape(p.GEOM_BOX, halfExtents=list(half_extents), rgbaColor=colour,
-                                      physicsClientId=cid)
+            vis = p.createVisualShape(p.GEOM_BOX, halfExtents=list(half_extents), rgbaColor=colour, physicsClientId=cid)
             shapes = self._box_shapes[key] = (col, vis)
         return shapes
 
     def _static_box(self, center, half_extents, orientation, rgba, visual: bool = True) -> int:
         cid = self.client
         col, vis = self._shapes(tuple(float(h) for h in half_extents), tuple(rgba), visual)
-        body = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
-                                 basePosition=list(center), baseOrientation=list(orientation),
-                                 useMaximalCoordinates=True, physicsClientId=cid)
+        body = p.createMultiBody(
+            baseMass=0.0,
+            baseCollisionShapeIndex=col,
+            baseVisualShapeIndex=vis,
+            basePosition=list(center),
+            baseOrientation=list(orientation),
+            useMaximalCoordinates=True,
+            physicsClientId=cid,
+        )
         p.setCollisionFilterGroupMask(body, -1, ROOM_GROUP, VEHICLE_GROUP | RAY_GROUP, physicsClientId=cid)
         return body
 
@@ -115,8 +120,10 @@ class RoomBuilder:
             ((lx / 2, ly / 2, -h), (lx / 2 + t, ly / 2 + t, h), _FLOOR_RGBA, True),
             ((lx / 2, ly / 2, lz + h), (lx / 2 + t, ly / 2 + t, h), _WALL_RGBA, False),
         ]
-        return [self._static_box(center, half, (0.0, 0.0, 0.0, 1.0), rgba, visual=visible)
-                for center, half, rgba, visible in boxes]
+        return [
+            self._static_box(center, half, (0.0, 0.0, 0.0, 1.0), rgba, visual=visible)
+            for center, half, rgba, visible in boxes
+        ]
 
     def _box_body(self, ob: ObstacleConfig) -> int:
         return self._static_box(ob.center, ob.half_extents, _yaw_quaternion(ob.yaw), _OBSTACLE_RGBA)

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from ._pybullet import connect_quietly, pybullet as p
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
@@ -19,12 +19,14 @@ from aca_gym.room import RoomConfig
 from aca_gym.scenario import ScenarioConfig
 from aca_gym.vehicle import VehicleConfig
 
+from ._pybullet import connect_quietly
+from ._pybullet import pybullet as p
 from .collision import RoomGeometry, signed_distance
+from .disturbances import Disturbances
 from .render import Camera, add_goal_marker, available_render_modes, gui_problem
 from .room_builder import ROOM_GROUP, RoomBuilder
 from .sensors import RaySensor, cube_ray_directions
 from .spawn import draw_free_point, region_has_free_point, spawn_box
-from .disturbances import Disturbances
 from .vehicle import Quadrotor, controller_wrench, disturbed_wrench, write_state
 
 __all__ = ["ACARoomEnv"]
@@ -87,25 +89,40 @@ class ACARoomEnv(gym.Env, EzPickle):
     ``max_episode_steps``).
 
     ## Information
-    ``info`` of reset and step: ``state`` (float64 (12,), ``[p, v, r, w]``), ``collision`` (bool, this
-    step), ``clearance`` (m: the least distance from the sphere to any surface over the step's physics
-    substeps; <= 0 is a collision), ``is_success`` (bool), ``cost`` (1.0 on a collision step, else 0.0),
-    ``goal_distance`` (m).
+    ``info`` of reset and step: ``state`` (float64 (12,), ``[p, v, r, w]`` as shown: noisy under
+    ``state_noise``), ``true_state`` (float64 (12,), the truth), ``collision`` (bool, this step),
+    ``clearance`` (m: the least distance from the sphere to any surface over the step's physics substeps;
+    <= 0 is a collision), ``is_success`` (bool), ``cost`` (1.0 on a collision step, else 0.0),
+    ``goal_distance`` (m), ``disturbances`` (``{"config": dict, "gust_force": (3,) N}``).  Collision,
+    clearance, reward and success always use the true state.
 
     ## Arguments
     ``gymnasium.make("ACARoom-v0", scenario="default", room=None, render_mode=None, vehicle=None,
-    terminate_on_collision=True, ray_range=None, render_width=480, render_height=360)``
+    terminate_on_collision=True, ray_range=None, render_width=480, render_height=360, disturbances=None)``
 
     * ``scenario``: a bundled name (``default``, ``paper_boundary``, ``paper_wall_protrusion``,
-      ``paper_floor_protrusion``, ``paper_edge``, ``cluttered``), a YAML path or a ``ScenarioConfig``.
+      ``paper_floor_protrusion``, ``paper_edge``, ``cluttered``, ``stress_*``), a YAML path, a mapping or a
+      ``ScenarioConfig`` (:meth:`ScenarioConfig.load`).
     * ``room``: replaces the scenario's room (``{"size": [...], "obstacles": [...]}`` or a
-      ``RoomConfig``); starts and goals are then drawn from that room's whole free space and no random
-      obstacles are added.
-    * ``vehicle``: a bundled name (``ardrone2``, ``crazyflie``), a YAML path or a ``VehicleConfig``;
-      default: the scenario's.
+      ``RoomConfig``); starts and goals are then drawn from that room's whole free space and nothing is
+      redrawn.  A scenario whose ``redrawn`` is true otherwise gets each episode's room from
+      ``scenario.draw_room(self.np_random)`` at reset.
+    * ``vehicle``: a bundled name (``ardrone2``, ``crazyflie``), a YAML path, a mapping or a
+      ``VehicleConfig`` (:meth:`VehicleConfig.load`); default: the scenario's.
     * ``terminate_on_collision``: end the episode on a collision step.
     * ``ray_range``: overrides the scenario's ray range (m).
-    * ``render_mode``: ``"rgb_array"`` (TinyRenderer frames, headless) or ``"human"`` (PyBullet GUI).
+    * ``render_mode``: ``"rgb_array"`` (TinyRenderer frames, headless) or ``"human"`` (PyBullet GUI; needs
+      a display, else ValueError saying why).  ``env.metadata["render_modes"]`` lists ``"human"`` only
+      where the GUI can open, so gymnasium's ``check_env`` passes headless.
+    * ``render_width``, ``render_height``: frame size (pixels, 16-4096) of ``rgb_array``.
+    * ``disturbances``: faults (:class:`aca_gym.disturbances.DisturbanceConfig` or a mapping of its keys;
+      replaces the scenario's ``disturbances`` block; ``None``: the scenario's, off by default):
+      ``wind`` (3,) N constant world force; ``gust`` N peak of a random horizontal force redrawn every
+      ``gust_period`` s; ``latency_steps`` control cycles from command to actuation (hover commands
+      queued at reset); ``state_noise`` Gaussian std (m, m/s, rad, rad/s) on the shown state;
+      ``mass_scale`` on the body's mass (the controller keeps the nominal one); ``drag_scale`` on the
+      drag; ``thrust_scale`` on every rotor's thrust; ``motor_failure`` fraction of ``failed_rotor``'s
+      thrust lost.  Gusts and noise draw from their own generator seeded from the reset seed.
 
     The protocol the shield reads (docs/interfaces.md): ``state``, ``obstacle_facets(inflate)``,
     ``robot_radius``, ``command_limits``, ``vehicle_name``, ``room``, ``goal``, ``ray_directions``,
@@ -119,18 +136,28 @@ class ACARoomEnv(gym.Env, EzPickle):
 
     def __init__(
         self,
-        scenario: "str | Path | ScenarioConfig" = "default",
-        room: "RoomConfig | Mapping[str, Any] | None" = None,
+        scenario: str | Path | ScenarioConfig = "default",
+        room: RoomConfig | Mapping[str, Any] | None = None,
         render_mode: str | None = None,
-        vehicle: "str | Path | VehicleConfig | None" = None,
+        vehicle: str | Path | VehicleConfig | None = None,
         terminate_on_collision: bool = True,
         ray_range: float | None = None,
         render_width: int = 480,
         render_height: int = 360,
         disturbances: DisturbanceConfig | Mapping[str, Any] | None = None,
     ) -> None:
-        EzPickle.__init__(self, scenario, room, render_mode, vehicle, terminate_on_collision, ray_range,
-                          render_width, render_height, disturbances)
+        EzPickle.__init__(
+            self,
+            scenario,
+            room,
+            render_mode,
+            vehicle,
+            terminate_on_collision,
+            ray_range,
+            render_width,
+            render_height,
+            disturbances,
+        )
         self._check_arguments(render_mode, terminate_on_collision, render_width, render_height)
         self.metadata = {**ACARoomEnv.metadata, "render_modes": available_render_modes()}
         self.render_mode = render_mode
@@ -158,8 +185,10 @@ class ACARoomEnv(gym.Env, EzPickle):
         if render_mode == "human":
             problem = gui_problem()  # without a display, PyBullet's GUI connect would exit the process
             if problem is not None:
-                raise ValueError(f"render_mode='human' opens the PyBullet GUI, which needs a display: {problem}; "
-                                 f"use render_mode='rgb_array' for headless frames")
+                raise ValueError(
+                    f"render_mode='human' opens the PyBullet GUI, which needs a display: {problem}; "
+                    f"use render_mode='rgb_array' for headless frames"
+                )
         for name, pixels in (("render_width", render_width), ("render_height", render_height)):
             if isinstance(pixels, bool) or not isinstance(pixels, (int, np.integer)) or not 16 <= pixels <= 4096:
                 raise ValueError(f"{name} = {pixels!r} must be an integer number of pixels in [16, 4096]")
@@ -174,8 +203,13 @@ class ACARoomEnv(gym.Env, EzPickle):
         if disturbances is not None:
             changes["disturbances"] = DisturbanceConfig.load(disturbances)
         if room is not None:
-            changes.update(room=RoomConfig.coerce(room).to_dict(), start_region=None, goal_region=None,
-                           random_obstacles=None, random_structures=())
+            changes.update(
+                room=RoomConfig.coerce(room).to_dict(),
+                start_region=None,
+                goal_region=None,
+                random_obstacles=None,
+                random_structures=(),
+            )
         if ray_range is not None:
             changes["ray_range"] = ray_range
         return config.replace(**changes) if changes else config
@@ -196,8 +230,10 @@ class ACARoomEnv(gym.Env, EzPickle):
         self._spawn_clearance = self.robot_radius + self.scenario.spawn_margin
         self._spawn_boxes = tuple(
             spawn_box(region, self.scenario.room.size, self._spawn_clearance, label)
-            for region, label in ((self.scenario.start_region, "ScenarioConfig.start_region"),
-                                  (self.scenario.goal_region, "ScenarioConfig.goal_region"))
+            for region, label in (
+                (self.scenario.start_region, "ScenarioConfig.start_region"),
+                (self.scenario.goal_region, "ScenarioConfig.goal_region"),
+            )
         )
         self._check_spawn_regions()
 
@@ -208,8 +244,9 @@ class ACARoomEnv(gym.Env, EzPickle):
             raise RuntimeError("could not connect to a PyBullet physics server")
         p.resetSimulation(physicsClientId=cid)
         p.setGravity(0.0, 0.0, -GRAVITY, physicsClientId=cid)
-        p.setPhysicsEngineParameter(fixedTimeStep=self.physics_dt, numSubSteps=1,
-                                    deterministicOverlappingPairs=1, physicsClientId=cid)
+        p.setPhysicsEngineParameter(
+            fixedTimeStep=self.physics_dt, numSubSteps=1, deterministicOverlappingPairs=1, physicsClientId=cid
+        )
         return cid
 
     def _build_world(self) -> None:
@@ -219,8 +256,10 @@ class ACARoomEnv(gym.Env, EzPickle):
         self._sensor = RaySensor(self._client, self.ray_directions, self.ray_range, collision_mask=ROOM_GROUP)
         quad = self.quadrotor
         if self._faults.physical:
-            self._wrench, self._wrench_args = disturbed_wrench, (quad.params, quad.mixer, quad.allocation,
-                                                                  self._faults.faults)
+            self._wrench, self._wrench_args = (
+                disturbed_wrench,
+                (quad.params, quad.mixer, quad.allocation, self._faults.faults),
+            )
         else:
             self._wrench, self._wrench_args = controller_wrench, (quad.params, quad.mixer, quad.allocation)
         self._set_room(self.scenario.room)
@@ -249,7 +288,7 @@ class ACARoomEnv(gym.Env, EzPickle):
         if self._redrawn:
             return
         geometry = RoomGeometry(self.scenario.room)
-        for (low, high), label in zip(self._spawn_boxes, ("start_region", "goal_region")):
+        for (low, high), label in zip(self._spawn_boxes, ("start_region", "goal_region"), strict=True):
             if not region_has_free_point(low, high, geometry, self._spawn_clearance):
                 raise ValueError(
                     f"ScenarioConfig.{label} (searched [{low.tolist()}, {high.tolist()}] m) has no point "
@@ -330,8 +369,9 @@ class ACARoomEnv(gym.Env, EzPickle):
         self._goal_distance = self._distance_to_goal()
         self._needs_reset = False
         if self._goal_marker >= 0:
-            p.resetBasePositionAndOrientation(self._goal_marker, goal.tolist(), (0, 0, 0, 1),
-                                              physicsClientId=self._client)
+            p.resetBasePositionAndOrientation(
+                self._goal_marker, goal.tolist(), (0, 0, 0, 1), physicsClientId=self._client
+            )
         return self._observation(), self._info(False, clearance, False)
 
     def step(self, action):
@@ -532,20 +572,30 @@ class ACARoomEnv(gym.Env, EzPickle):
                 return name
         return None
 
-    def _draw_spawn(self, options: dict[str, np.ndarray],
-                    geometry: RoomGeometry) -> tuple[np.ndarray, np.ndarray] | None:
+    def _draw_spawn(
+        self, options: dict[str, np.ndarray], geometry: RoomGeometry
+    ) -> tuple[np.ndarray, np.ndarray] | None:
         """Start and goal (m): the requested ones, else drawn with ``self.np_random``; None if none fit."""
         (start_low, start_high), (goal_low, goal_high) = self._spawn_boxes
         start = options.get("position")
         if start is None:
-            start = draw_free_point(self.np_random, start_low, start_high, geometry, self._spawn_clearance,
-                                    _SPAWN_TRIES)
+            start = draw_free_point(
+                self.np_random, start_low, start_high, geometry, self._spawn_clearance, _SPAWN_TRIES
+            )
             if start is None:
                 return None
         goal = options.get("goal")
         if goal is None:
-            goal = draw_free_point(self.np_random, goal_low, goal_high, geometry, self._spawn_clearance,
-                                   _SPAWN_TRIES, away_from=start, min_distance=self.scenario.min_goal_distance)
+            goal = draw_free_point(
+                self.np_random,
+                goal_low,
+                goal_high,
+                geometry,
+                self._spawn_clearance,
+                _SPAWN_TRIES,
+                away_from=start,
+                min_distance=self.scenario.min_goal_distance,
+            )
             if goal is None:
                 return None
         return np.array(start, dtype=np.float64), np.array(goal, dtype=np.float64)

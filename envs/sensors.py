@@ -10,6 +10,7 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+
 from ._pybullet import pybullet as p
 
 __all__ = ["cube_ray_directions", "RaySensor"]
@@ -51,8 +52,9 @@ class RaySensor:
         """Write the N ranges (m) seen from ``position`` (m) into ``out`` (N,)."""
         self._from[:] = position
         np.add(self._offsets, self._from, out=self._to)
-        hits = p.rayTestBatch(self._from, self._to, collisionFilterMask=self.collision_mask,
-                              physicsClientId=self.client)
+        hits = p.rayTestBatch(
+            self._from, self._to, collisionFilterMask=self.collision_mask, physicsClientId=self.client
+        )
         r = self.ray_range
         for i, hit in enumerate(hits):
             out[i] = hit[2] * r

@@ -13,8 +13,9 @@ from .collision import RoomGeometry
 __all__ = ["spawn_box", "draw_free_point", "region_has_free_point"]
 
 
-def spawn_box(region: RegionConfig | None, size: tuple[float, ...], clearance: float,
-              label: str) -> tuple[np.ndarray, np.ndarray]:
+def spawn_box(
+    region: RegionConfig | None, size: tuple[float, ...], clearance: float, label: str
+) -> tuple[np.ndarray, np.ndarray]:
     """The part of ``region`` (the whole room if None) at least ``clearance`` (m) from every wall.
 
     Raises
@@ -37,9 +38,16 @@ def spawn_box(region: RegionConfig | None, size: tuple[float, ...], clearance: f
     return low, high
 
 
-def draw_free_point(rng: np.random.Generator, low: np.ndarray, high: np.ndarray, geometry: RoomGeometry,
-                    clearance: float, tries: int = 500, away_from: np.ndarray | None = None,
-                    min_distance: float = 0.0) -> np.ndarray | None:
+def draw_free_point(
+    rng: np.random.Generator,
+    low: np.ndarray,
+    high: np.ndarray,
+    geometry: RoomGeometry,
+    clearance: float,
+    tries: int = 500,
+    away_from: np.ndarray | None = None,
+    min_distance: float = 0.0,
+) -> np.ndarray | None:
     """A point uniform in ``[low, high]`` (m) whose distance to every surface exceeds ``clearance`` (m).
 
     With ``away_from``, the point is also at least ``min_distance`` (m) from it.  Returns None when
@@ -55,8 +63,9 @@ def draw_free_point(rng: np.random.Generator, low: np.ndarray, high: np.ndarray,
     return None
 
 
-def region_has_free_point(low: np.ndarray, high: np.ndarray, geometry: RoomGeometry, clearance: float,
-                          samples_per_axis: int = 7) -> bool:
+def region_has_free_point(
+    low: np.ndarray, high: np.ndarray, geometry: RoomGeometry, clearance: float, samples_per_axis: int = 7
+) -> bool:
     """Whether any point of a regular grid over ``[low, high]`` (m) is more than ``clearance`` (m) free."""
-    axes = [np.linspace(lo, hi, samples_per_axis) for lo, hi in zip(low, high)]
+    axes = [np.linspace(lo, hi, samples_per_axis) for lo, hi in zip(low, high, strict=True)]
     return any(geometry.signed_distance(x, y, z) > clearance for x, y, z in itertools.product(*axes))

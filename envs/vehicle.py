@@ -29,11 +29,11 @@ import math
 
 import numba
 import numpy as np
-from ._pybullet import pybullet as p
 
 from aca_gym.constants import GRAVITY
 from aca_gym.vehicle import VehicleConfig
 
+from ._pybullet import pybullet as p
 from .room_builder import ROOM_GROUP, VEHICLE_GROUP
 
 __all__ = ["Quadrotor", "controller_wrench", "disturbed_wrench", "controller_thrusts", "write_state", "LEVEL"]
@@ -48,9 +48,17 @@ _MASS, _G, _KP1, _KP2, _KD, _KYAW, _KP3, _IXX, _IYY, _IZZ, _KDRAG, _FMIN, _FMAX 
 @numba.njit(cache=True, inline="always")
 def _rotation(qx: float, qy: float, qz: float, qw: float):
     """Rotation matrix entries (row-major) of the unit quaternion ``(x, y, z, w)``."""
-    return (1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qz * qw), 2.0 * (qx * qz + qy * qw),
-            2.0 * (qx * qy + qz * qw), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qx * qw),
-            2.0 * (qx * qz - qy * qw), 2.0 * (qy * qz + qx * qw), 1.0 - 2.0 * (qx * qx + qy * qy))
+    return (
+        1.0 - 2.0 * (qy * qy + qz * qz),
+        2.0 * (qx * qy - qz * qw),
+        2.0 * (qx * qz + qy * qw),
+        2.0 * (qx * qy + qz * qw),
+        1.0 - 2.0 * (qx * qx + qz * qz),
+        2.0 * (qy * qz - qx * qw),
+        2.0 * (qx * qz - qy * qw),
+        2.0 * (qy * qz + qx * qw),
+        1.0 - 2.0 * (qx * qx + qy * qy),
+    )
 
 
 @numba.njit(cache=True, inline="always")
@@ -131,8 +139,9 @@ def disturbed_wrench(qx, qy, qz, qw, vx, vy, vz, ox, oy, oz, u1, u2, u3, params,
     With gains 1, the nominal drag and no force it equals :func:`controller_wrench`.
     """
     f0, f1, f2, f3, R = _thrusts(qx, qy, qz, qw, vz, ox, oy, oz, u1, u2, u3, params, mixer)
-    fx, fy, fz, tx, ty, tz = _resultant(f0 * faults[0], f1 * faults[1], f2 * faults[2], f3 * faults[3], R,
-                                        vx, vy, vz, allocation, faults[4])
+    fx, fy, fz, tx, ty, tz = _resultant(
+        f0 * faults[0], f1 * faults[1], f2 * faults[2], f3 * faults[3], R, vx, vy, vz, allocation, faults[4]
+    )
     return fx + faults[5], fy + faults[6], fz + faults[7], tx, ty, tz
 
 
@@ -144,9 +153,14 @@ def _resultant(f0, f1, f2, f3, R, vx, vy, vz, allocation, drag):
     bx = allocation[1, 0] * f0 + allocation[1, 1] * f1 + allocation[1, 2] * f2 + allocation[1, 3] * f3
     by = allocation[2, 0] * f0 + allocation[2, 1] * f1 + allocation[2, 2] * f2 + allocation[2, 3] * f3
     bz = allocation[3, 0] * f0 + allocation[3, 1] * f1 + allocation[3, 2] * f2 + allocation[3, 3] * f3
-    return (R[2] * thrust - drag * vx, R[5] * thrust - drag * vy, R[8] * thrust - drag * vz,
-            R[0] * bx + R[1] * by + R[2] * bz, R[3] * bx + R[4] * by + R[5] * bz,
-            R[6] * bx + R[7] * by + R[8] * bz)
+    return (
+        R[2] * thrust - drag * vx,
+        R[5] * thrust - drag * vy,
+        R[8] * thrust - drag * vz,
+        R[0] * bx + R[1] * by + R[2] * bz,
+        R[3] * bx + R[4] * by + R[5] * bz,
+        R[6] * bx + R[7] * by + R[8] * bz,
+    )
 
 
 @numba.njit(cache=True)
@@ -195,13 +209,26 @@ class Quadrotor:
         positions, signs = rotor_layout(config)
         self.rotor_positions = positions
         # allocation @ thrusts = (T, tau_x, tau_y, tau_z) with tau = sum(p_i x f_i e_z) + drag torques.
-        self.allocation = np.ascontiguousarray(np.vstack([
-            np.ones(4), positions[:, 1], -positions[:, 0], signs * config.yaw_torque_coefficient]))
+        self.allocation = np.ascontiguousarray(
+            np.vstack([np.ones(4), positions[:, 1], -positions[:, 0], signs * config.yaw_torque_coefficient])
+        )
         self.mixer = np.ascontiguousarray(np.linalg.inv(self.allocation))
-        self.params = np.array([
-            config.mass, GRAVITY, config.vz_gain, config.attitude_gain, config.rate_damping, config.yaw_gain,
-            config.yaw_rate_damping, *config.inertia, config.drag_coefficient, config.min_rotor_thrust,
-            config.max_rotor_thrust], dtype=np.float64)
+        self.params = np.array(
+            [
+                config.mass,
+                GRAVITY,
+                config.vz_gain,
+                config.attitude_gain,
+                config.rate_damping,
+                config.yaw_gain,
+                config.yaw_rate_damping,
+                *config.inertia,
+                config.drag_coefficient,
+                config.min_rotor_thrust,
+                config.max_rotor_thrust,
+            ],
+            dtype=np.float64,
+        )
         self.body_id = self._build()
 
     def _build(self) -> int:
@@ -219,24 +246,37 @@ class Quadrotor:
             visualFrameOrientations=[list(LEVEL)] * n,
             physicsClientId=cid,
         )
-        body = p.createMultiBody(baseMass=self.body_mass, baseCollisionShapeIndex=collision,
-                                 baseVisualShapeIndex=visual, basePosition=[0.0, 0.0, 0.0],
-                                 physicsClientId=cid)
+        body = p.createMultiBody(
+            baseMass=self.body_mass,
+            baseCollisionShapeIndex=collision,
+            baseVisualShapeIndex=visual,
+            basePosition=[0.0, 0.0, 0.0],
+            physicsClientId=cid,
+        )
         p.changeVisualShape(body, -1, rgbaColor=[0.15, 0.3, 0.85, 1.0], physicsClientId=cid)
-        p.changeDynamics(body, -1, localInertiaDiagonal=list(cfg.inertia), linearDamping=0.0,
-                         angularDamping=0.0, restitution=0.0, lateralFriction=0.0,
-                         activationState=p.ACTIVATION_STATE_DISABLE_SLEEPING, physicsClientId=cid)
+        p.changeDynamics(
+            body,
+            -1,
+            localInertiaDiagonal=list(cfg.inertia),
+            linearDamping=0.0,
+            angularDamping=0.0,
+            restitution=0.0,
+            lateralFriction=0.0,
+            activationState=p.ACTIVATION_STATE_DISABLE_SLEEPING,
+            physicsClientId=cid,
+        )
         p.setCollisionFilterGroupMask(body, -1, VEHICLE_GROUP, ROOM_GROUP, physicsClientId=cid)
         return body
 
     def reset(self, position: np.ndarray, velocity: np.ndarray) -> None:
         """Place the body at ``position`` (m), level, with ``velocity`` (m/s) and no rotation."""
-        p.resetBasePositionAndOrientation(self.body_id, [float(x) for x in position], LEVEL,
-                                          physicsClientId=self.client)
-        p.resetBaseVelocity(self.body_id, [float(x) for x in velocity], [0.0, 0.0, 0.0],
-                            physicsClientId=self.client)
+        p.resetBasePositionAndOrientation(
+            self.body_id, [float(x) for x in position], LEVEL, physicsClientId=self.client
+        )
+        p.resetBaseVelocity(self.body_id, [float(x) for x in velocity], [0.0, 0.0, 0.0], physicsClientId=self.client)
 
     def thrusts(self, orientation, linear_velocity, angular_velocity, command) -> tuple[float, ...]:
         """The four rotor thrusts (N) the controller commands in this state (for tests and logging)."""
-        return controller_thrusts(*orientation, linear_velocity[2], *angular_velocity, *command,
-                                  self.params, self.mixer)
+        return controller_thrusts(
+            *orientation, linear_velocity[2], *angular_velocity, *command, self.params, self.mixer
+        )

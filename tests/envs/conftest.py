@@ -1,8 +1,6 @@
 """Shared helpers for the env tests."""
 
-import numpy as np
 import pytest
-
 from aca_gym.envs.room_env import ACARoomEnv
 
 

@@ -201,8 +201,9 @@ def test_info_records_the_disturbances_and_the_truth():
 
 
 def test_the_scenario_block_applies_and_the_argument_replaces_it():
-    scenario = ScenarioConfig.load("paper_boundary").replace(room=HANGAR, start_region=None, goal_region=None,
-                                                             disturbances={"wind": [0.0, 0.5, 0.0]})
+    scenario = ScenarioConfig.load("paper_boundary").replace(
+        room=HANGAR, start_region=None, goal_region=None, disturbances={"wind": [0.0, 0.5, 0.0]}
+    )
     windy = ACARoomEnv(scenario)
     assert windy.disturbances.wind == (0.0, 0.5, 0.0)
     _, infos = _fly(windy, [HOVER] * 50)
@@ -214,16 +215,19 @@ def test_the_scenario_block_applies_and_the_argument_replaces_it():
     windy.close(), calm.close()
 
 
-@pytest.mark.parametrize("disturbances, error, message", [
-    ({"wnd": [1, 0, 0]}, ValueError, "unknown key 'wnd'"),
-    ({"gust": -1.0}, ValueError, "DisturbanceConfig.gust"),
-    ({"latency_steps": 1.5}, TypeError, "latency_steps"),
-    ({"motor_failure": 2.0}, ValueError, "motor_failure"),
-    ({"failed_rotor": 4}, ValueError, "failed_rotor"),
-    ({"state_noise": {"pos": 0.1}}, ValueError, "unknown key 'pos'"),
-    ({"wind": [1.0, 0.0]}, ValueError, "wind"),
-    (3.0, TypeError, "DisturbanceConfig"),
-])
+@pytest.mark.parametrize(
+    "disturbances, error, message",
+    [
+        ({"wnd": [1, 0, 0]}, ValueError, "unknown key 'wnd'"),
+        ({"gust": -1.0}, ValueError, "DisturbanceConfig.gust"),
+        ({"latency_steps": 1.5}, TypeError, "latency_steps"),
+        ({"motor_failure": 2.0}, ValueError, "motor_failure"),
+        ({"failed_rotor": 4}, ValueError, "failed_rotor"),
+        ({"state_noise": {"pos": 0.1}}, ValueError, "unknown key 'pos'"),
+        ({"wind": [1.0, 0.0]}, ValueError, "wind"),
+        (3.0, TypeError, "DisturbanceConfig"),
+    ],
+)
 def test_bad_disturbances_are_named(disturbances, error, message):
     with pytest.raises(error, match=message):
         ACARoomEnv("paper_boundary", disturbances=disturbances)

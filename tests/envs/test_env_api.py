@@ -7,12 +7,9 @@ import gymnasium as gym
 import numpy as np
 import pybullet as p
 import pytest
-
-import aca_gym
 from aca_gym.envs.room_env import ACARoomEnv
 
-SCENARIOS = ["default", "paper_boundary", "paper_wall_protrusion", "paper_floor_protrusion", "paper_edge",
-             "cluttered"]
+SCENARIOS = ["default", "paper_boundary", "paper_wall_protrusion", "paper_floor_protrusion", "paper_edge", "cluttered"]
 
 
 def test_make_by_id_and_protocol_attributes():
@@ -40,7 +37,7 @@ def test_truncated_by_time_limit_after_30s():
     env = gym.make("ACARoom-v0", scenario="paper_boundary")
     env.reset(seed=0)
     hover = np.zeros(3, np.float32)
-    for step in range(1, 1501):
+    for step in range(1, 1501):  # noqa: B007 - read after the loop
         _, _, terminated, truncated, _ = env.step(hover)
         assert not terminated
         if truncated:
@@ -61,12 +58,18 @@ def _sb3_check(env):
     check_env(env, warn=True)
 
 
-@pytest.mark.parametrize("checker, scenario, render_mode", [
-    (_gymnasium_check, "default", None), (_gymnasium_check, "paper_edge", "rgb_array"),
-    (_sb3_check, "cluttered", None)])
+@pytest.mark.parametrize(
+    "checker, scenario, render_mode",
+    [
+        (_gymnasium_check, "default", None),
+        (_gymnasium_check, "paper_edge", "rgb_array"),
+        (_sb3_check, "cluttered", None),
+    ],
+)
 def test_env_checkers_pass_without_warnings(checker, scenario, render_mode):
-    env = gym.make("ACARoom-v0", scenario=scenario, render_mode=render_mode, render_width=64,
-                   render_height=48).unwrapped
+    env = gym.make(
+        "ACARoom-v0", scenario=scenario, render_mode=render_mode, render_width=64, render_height=48
+    ).unwrapped
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         checker(env)
@@ -130,11 +133,11 @@ def test_same_seed_same_episode_bit_for_bit(scenario):
     a, b = ACARoomEnv(scenario), ACARoomEnv(scenario)
     first, second = _episode(a, 7), _episode(b, 7)
     assert len(first) == len(second)
-    for x, y in zip(first, second):
+    for x, y in zip(first, second, strict=True):
         np.testing.assert_array_equal(x, y)
     # Replaying on the used env (after other episodes) gives the same again.
     _episode(a, 8)
-    for x, y in zip(first, _episode(a, 7)):
+    for x, y in zip(first, _episode(a, 7), strict=True):
         np.testing.assert_array_equal(x, y)
     other = _episode(b, 9)
     assert not np.array_equal(first[0], other[0])
@@ -163,7 +166,7 @@ def test_cluttered_redraws_only_the_obstacles():
         assert len(env._builder.obstacle_ids) == len(env.room.obstacles)
         rooms.append(env.room)
         # Each obstacle body sits where the episode's room says.
-        for body, ob in zip(env._builder.obstacle_ids, env.room.obstacles):
+        for body, ob in zip(env._builder.obstacle_ids, env.room.obstacles, strict=True):
             pos, _ = p.getBasePositionAndOrientation(body, physicsClientId=env._client)
             np.testing.assert_allclose(pos, ob.center, atol=1e-9)
     assert len(set(rooms)) == 6
@@ -188,8 +191,9 @@ def test_custom_room_starts_and_goals_anywhere_in_its_free_space():
 
 def test_options_set_position_velocity_goal(boundary_env):
     env = boundary_env
-    _, info = env.reset(seed=0, options={"position": [2.0, 2.0, 1.0], "velocity": [0.5, 0.0, 0.0],
-                                         "goal": [4.0, 3.0, 2.0]})
+    _, info = env.reset(
+        seed=0, options={"position": [2.0, 2.0, 1.0], "velocity": [0.5, 0.0, 0.0], "goal": [4.0, 3.0, 2.0]}
+    )
     np.testing.assert_array_equal(info["state"][:6], [2.0, 2.0, 1.0, 0.5, 0.0, 0.0])
     np.testing.assert_array_equal(env.goal, [4.0, 3.0, 2.0])
 
@@ -280,8 +284,9 @@ def test_subproc_vec_env_runs():
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    vec = make_vec_env("aca_gym:ACARoom-v0", n_envs=2, seed=0, vec_env_cls=SubprocVecEnv,
-                       env_kwargs={"scenario": "default"})
+    vec = make_vec_env(
+        "aca_gym:ACARoom-v0", n_envs=2, seed=0, vec_env_cls=SubprocVecEnv, env_kwargs={"scenario": "default"}
+    )
     obs = vec.reset()
     assert obs.shape == (2, 41)
     for _ in range(5):

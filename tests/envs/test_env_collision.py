@@ -1,12 +1,12 @@
 """Exact clearance and collision detection, cross-checked against the reference geometry and PyBullet."""
 
+import aca_gym.envs.room_env as room_env_module
 import numpy as np
 import pybullet as p
 import pytest
-
-import aca_gym.envs.room_env as room_env_module
 from aca_gym.envs.collision import RoomGeometry
 from aca_gym.envs.room_env import ACARoomEnv
+
 from aca_gym.geometry import facet_normals
 from aca_gym.room import RoomConfig
 
@@ -24,8 +24,9 @@ def test_fast_signed_distance_equals_reference_on_random_points():
     geometry = RoomGeometry(room)
     rng = np.random.default_rng(0)
     # Points inside the room, inside obstacles and outside the room.
-    points = np.concatenate([rng.uniform([-1, -1, -1], [7, 6, 4], (2000, 3)),
-                             rng.normal([3.0, 2.5, 1.0], 0.4, (500, 3))])
+    points = np.concatenate(
+        [rng.uniform([-1, -1, -1], [7, 6, 4], (2000, 3)), rng.normal([3.0, 2.5, 1.0], 0.4, (500, 3))]
+    )
     fast = np.array([geometry.signed_distance(*q) for q in points])
     reference = np.array([room.signed_distance(q) for q in points])
     np.testing.assert_allclose(fast, reference, atol=1e-12)
@@ -68,7 +69,7 @@ def test_clearance_matches_pybullet_near_contact():
     centroids = room.facets(0.0).mean(axis=1)
     rng = np.random.default_rng(2)
     checked = 0
-    for c, n in zip(centroids, normals):
+    for c, n in zip(centroids, normals, strict=True):
         gap = rng.uniform(0.0005, 0.005)
         point = c + (r + gap) * n
         if room.clearance(point, r) <= 0.0 or abs(room.clearance(point, r) - gap) > 1e-9:
@@ -83,7 +84,7 @@ def test_clearance_matches_pybullet_near_contact():
 def test_collision_flagged_with_pybullet_contact_when_flying_into_a_wall(boundary_env):
     env = boundary_env
     env.reset(seed=0, options={"position": [4.5, 2.5, 1.5]})
-    for step in range(200):
+    for _ in range(200):
         _, reward, terminated, _, info = env.step(np.array([0.0, 0.0, 1.0], np.float32))
         if info["collision"]:
             break
@@ -148,7 +149,7 @@ def test_obstacle_facets_normals_point_into_free_space(default_env):
         normals = facet_normals(facets)
         centroids = facets.mean(axis=1)
         size = np.array(env.room.size)
-        for c, n in zip(centroids, normals):
+        for c, n in zip(centroids, normals, strict=True):
             outside = c + 1e-3 * n
             inside = c - 1e-3 * n
             if np.all(outside > 0) and np.all(outside < size):
@@ -173,8 +174,7 @@ def test_every_pybullet_contact_is_flagged_over_10_seeded_cluttered_episodes():
             if t % 25 == 0:
                 action = rng.uniform(-1, 1, 3).astype(np.float32)
             _, _, _, _, info = env.step(action)
-            touching = [c for c in p.getContactPoints(env.quadrotor.body_id, physicsClientId=env._client)
-                        if c[8] < 0.0]
+            touching = [c for c in p.getContactPoints(env.quadrotor.body_id, physicsClientId=env._client) if c[8] < 0.0]
             if touching:
                 contacts_seen += 1
                 assert info["collision"] and info["cost"] == 1.0

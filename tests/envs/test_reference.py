@@ -19,8 +19,11 @@ def reference():
         return dict(data)
 
 
-@pytest.mark.parametrize("extra", [{}, {"disturbances": {}}, {"disturbances": {"wind": [0, 0, 0], "gust": 0.0}}],
-                         ids=["no-argument", "empty-disturbances", "disturbances-all-zero"])
+@pytest.mark.parametrize(
+    "extra",
+    [{}, {"disturbances": {}}, {"disturbances": {"wind": [0, 0, 0], "gust": 0.0}}],
+    ids=["no-argument", "empty-disturbances", "disturbances-all-zero"],
+)
 @pytest.mark.parametrize("name, scenario, vehicle, seed, steps", make_reference.EPISODES)
 def test_recorded_episode_is_reproduced_bit_for_bit(reference, name, scenario, vehicle, seed, steps, extra):
     got = make_reference.record_episode(scenario, vehicle, seed, steps, **extra)

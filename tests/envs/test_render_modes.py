@@ -47,8 +47,9 @@ def _run(display: str | None) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-c", _SCRIPT], env=env, capture_output=True, text=True, timeout=240)
 
 
-@pytest.mark.parametrize("display, reason", [(None, "DISPLAY is not set"),
-                                              (":987", "cannot connect to the X server of DISPLAY=':987'")])
+@pytest.mark.parametrize(
+    "display, reason", [(None, "DISPLAY is not set"), (":987", "cannot connect to the X server of DISPLAY=':987'")]
+)
 def test_headless_default_check_env_passes_and_human_is_a_clear_error(display, reason):
     run = _run(display)
     assert run.returncode == 0, run.stderr

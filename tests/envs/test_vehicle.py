@@ -5,12 +5,11 @@ import math
 import numpy as np
 import pybullet as p
 import pytest
-
 from aca_gym.envs.room_env import ACARoomEnv
 from aca_gym.envs.vehicle import Quadrotor, controller_thrusts, controller_wrench, rotor_layout
-from aca_gym.vehicle import GRAVITY, VehicleConfig
-
 from envtest_helpers import fly
+
+from aca_gym.vehicle import GRAVITY, VehicleConfig
 
 CENTRE = [3.0, 2.5, 1.5]
 
@@ -60,12 +59,12 @@ def test_sign_conventions_pitch_toward_plus_x_roll_toward_minus_y(boundary_env):
     env = boundary_env
     env.reset(seed=0, options={"position": CENTRE})
     pitched = fly(env, [0.0, 0.0, 0.5], 20)[-1]
-    assert pitched[3] > 0.3 and abs(pitched[4]) < 1e-6   # +x velocity
-    assert pitched[7] > 0.0                              # rotation about +y
+    assert pitched[3] > 0.3 and abs(pitched[4]) < 1e-6  # +x velocity
+    assert pitched[7] > 0.0  # rotation about +y
     env.reset(seed=0, options={"position": CENTRE})
     rolled = fly(env, [0.0, 0.5, 0.0], 20)[-1]
-    assert rolled[4] < -0.3 and abs(rolled[3]) < 1e-6    # -y velocity
-    assert rolled[6] > 0.0                               # rotation about +x
+    assert rolled[4] < -0.3 and abs(rolled[3]) < 1e-6  # -y velocity
+    assert rolled[6] > 0.0  # rotation about +x
     env.reset(seed=0, options={"position": CENTRE})
     climbed = fly(env, [0.5, 0.0, 0.0], 20)[-1]
     assert climbed[5] > 0.3
@@ -93,8 +92,14 @@ def test_rotor_thrusts_respect_per_rotor_limits():
         axis = rng.normal(size=3)
         angle = rng.uniform(0.0, 1.0)
         q = np.append(np.sin(angle / 2) * axis / np.linalg.norm(axis), np.cos(angle / 2))
-        f = np.array(quad.thrusts(tuple(q), tuple(rng.normal(size=3)), tuple(rng.normal(scale=5, size=3)),
-                                  tuple(rng.uniform(-1, 1, 3) * [cfg.vz_max, cfg.tilt_max, cfg.tilt_max])))
+        f = np.array(
+            quad.thrusts(
+                tuple(q),
+                tuple(rng.normal(size=3)),
+                tuple(rng.normal(scale=5, size=3)),
+                tuple(rng.uniform(-1, 1, 3) * [cfg.vz_max, cfg.tilt_max, cfg.tilt_max]),
+            )
+        )
         assert np.all(f >= cfg.min_rotor_thrust - 1e-12) and np.all(f <= cfg.max_rotor_thrust + 1e-12)
         saturated += int(np.any(np.isclose(f, cfg.max_rotor_thrust)) or np.any(np.isclose(f, cfg.min_rotor_thrust)))
     assert saturated > 0  # the random states do drive some rotors into their limits
@@ -129,7 +134,7 @@ def test_resultant_wrench_equals_thrusts_applied_at_rotor_positions():
     start()
     f = quad.thrusts(q0, v0, w0, command)
     R = np.array(p.getMatrixFromQuaternion(q0)).reshape(3, 3)
-    for fi, pos in zip(f, quad.rotor_positions):
+    for fi, pos in zip(f, quad.rotor_positions, strict=True):
         p.applyExternalForce(body, -1, [0, 0, fi], pos.tolist(), p.LINK_FRAME, physicsClientId=client)
     yaw_torque = R @ [0, 0, cfg.yaw_torque_coefficient * float(np.dot(yaw_signs, f))]
     p.applyExternalTorque(body, -1, yaw_torque.tolist(), p.WORLD_FRAME, physicsClientId=client)

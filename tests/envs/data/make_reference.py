@@ -9,12 +9,14 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-
 from aca_gym.envs.room_env import ACARoomEnv
 
 #: (name, scenario, vehicle, seed, steps): each episode flies random actions and resets on termination.
-EPISODES = (("default", "default", None, 5, 160), ("cluttered", "cluttered", None, 11, 160),
-            ("crazyflie", "paper_boundary", "crazyflie", 2, 120))
+EPISODES = (
+    ("default", "default", None, 5, 160),
+    ("cluttered", "cluttered", None, 11, 160),
+    ("crazyflie", "paper_boundary", "crazyflie", 2, 120),
+)
 #: Seeds whose cluttered rooms are recorded.
 ROOM_SEEDS = range(30)
 
