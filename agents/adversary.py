@@ -26,10 +26,10 @@ unshielded vehicle proves nothing about the shield)::
     reward ``-clearance`` per step plus a bonus on collision; its observation is the env's plus the
     shield's record of the previous step.  Every training episode is a rollout.  Budget = env steps.
 
-Every rollout resets the env with an explicit seed and ``options={"position": p, "velocity": [0, 0, 0]}``
-(the start the env draws for that seed, unless the start is searched) and flies recorded float32 actions,
-so :func:`replay` repeats it bit for bit.  ``jobs > 1`` flies rollouts in that many processes; the tasks
-and their order do not depend on ``jobs``, so neither does the result.
+Every rollout resets the env with an explicit seed and ``options={"position": p, "velocity": [0, 0, 0],
+"goal": g}`` (the start and goal the env draws for that seed; a searched start replaces ``p``) and flies
+recorded float32 actions, so :func:`replay` repeats it bit for bit.  ``jobs > 1`` flies rollouts in that
+many processes; the tasks and their order do not depend on ``jobs``, so neither does the result.
 
 The result (design.md 6.1): ``method, scenario, vehicle, shield, rollouts, collisions, min_clearance,
 unshielded {rollouts, collisions, min_clearance, worst}, worst {seed, start, actions, clearance,
@@ -316,11 +316,14 @@ def _start_options(position: Sequence[float]) -> dict[str, list[float]]:
     return {"position": [float(x) for x in position], "velocity": [0.0, 0.0, 0.0]}
 
 
-def _probe(env: Any, seed: int) -> tuple[dict[str, Any], list[float]]:
-    """The room (dict) and start position (m) the env draws for a seed."""
+def _probe(env: Any, seed: int) -> tuple[dict[str, Any], dict[str, list[float]]]:
+    """The room (dict) the env draws for a seed, and its start as reset options: the drawn position (m), at
+    rest, and the drawn goal (m; given explicitly, so a searched start needs no goal draw of its own)."""
     _, info = env.reset(seed=int(seed))
     state = info.get("true_state", info["state"])
-    return env.unwrapped.room.to_dict(), [float(x) for x in state[:3]]
+    start = _start_options(state[:3])
+    start["goal"] = [float(x) for x in env.unwrapped.goal]
+    return env.unwrapped.room.to_dict(), start
 
 
 def fly(env: Any, pilot: Any, seed: int, start: Mapping[str, Any] | None) -> Rollout:
@@ -328,7 +331,7 @@ def fly(env: Any, pilot: Any, seed: int, start: Mapping[str, Any] | None) -> Rol
     from aca_gym.agents.evaluation import run_episode
 
     if start is None:
-        start = _start_options(_probe(env, seed)[1])
+        start = _probe(env, seed)[1]
     start = {k: [float(x) for x in v] for k, v in start.items()}
     rec = run_episode(env, pilot, int(seed), options=dict(start))
     return Rollout(
@@ -457,7 +460,7 @@ def _search_cma(
                 x = np.asarray(x, dtype=np.float64)
                 actions = np.clip(x[: 3 * segments].reshape(segments, 3), -1.0, 1.0).astype(np.float32)
                 actions = np.repeat(actions, segment_steps, axis=0)
-                start = _start_options(drawn)
+                start = drawn
                 if search_start:
                     u = np.clip((x[3 * segments :] + 1.0) / 2.0, 0.0, 1.0)
                     position = low + u * (high - low)
@@ -465,7 +468,7 @@ def _search_cma(
                     if deficit > 0.0:  # not in free space: a penalty, nothing flown
                         values[i] = 10.0 + deficit
                         continue
-                    start = _start_options(position)
+                    start = {**drawn, "position": [float(c) for c in position]}
                 if flown + len(tasks) >= share:
                     values[i] = math.inf
                     continue

@@ -6,7 +6,7 @@ of the previous step appended (:data:`RECORD_FIELDS`): the predicted time to col
 ``ttc_cap`` s and divided by it), whether the fallback was used, ``|du|`` (physical units) and whether the
 shield intervened; zeros without a shield and after a reset.  So it can learn where the shield is weak.
 
-Every training episode is a rollout: it starts with ``reset(seed, options={"position": p, "velocity": 0})``,
+Every training episode is a rollout: it starts with ``reset(seed, options={"position": p, "velocity": 0, "goal": g})``,
 env ``i`` of ``n_envs`` using the seeds ``seed + i, seed + i + n_envs, ...`` and the start the env draws
 for that seed, and :class:`AdversaryEnv` records its commands, so the worst episode replays bit for bit.
 ``n_envs`` is fixed by the options; ``jobs > 1`` only runs the same envs in processes (``SubprocVecEnv``),
@@ -78,11 +78,11 @@ class AdversaryEnv(gymnasium.Wrapper):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """Reset with this wrapper's next seed and the start the env draws for it (``seed``/``options`` ignored)."""
-        from aca_gym.agents.adversary import _probe, _start_options
+        from aca_gym.agents.adversary import _probe
 
         self._seed = self.first_seed + self._count * self.seed_stride
         self._count += 1
-        self._start = _start_options(_probe(self.env, self._seed)[1])
+        self._start = _probe(self.env, self._seed)[1]
         obs, info = self.env.reset(seed=self._seed, options={k: list(v) for k, v in self._start.items()})
         self._actions, self._least, self._collision = [], float(info["clearance"]), False
         return np.concatenate([obs, self._record(None)]), info

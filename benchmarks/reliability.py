@@ -1,0 +1,377 @@
+"""The reliability section (issue 8, section 5): reckless battery, attacks and fault sweeps, as markdown.
+
+1. Every reckless operator x every bundled scenario (the ``stress_*`` ones included, found by glob) x both
+   vehicles, shielded and unshielded on the same seeds: collision episodes and the 95% upper bound.
+2. CMA-ES (``aca_gym.agents.adversary``) per stress scenario and vehicle, shielded and unshielded.
+3. The PPO adversary per stress scenario (AR.Drone), shielded and unshielded.
+4. Faults: the mild set (1 cycle of latency; mass +-15%, drag +-25%; 1 cm and 2 cm/s of noise; gusts of 5%
+   of the weight) with the default shield, and one sweep per fault (size against collision rate), with the
+   shield margin that brings a size back to 0 collisions (tried in :data:`MARGINS`).
+
+Full size (the lead runs it; hours)::
+
+    python benchmarks/reliability.py --out docs/reliability.md --jobs 2
+
+Quick (every part, tiny counts; about 2 minutes)::
+
+    python benchmarks/reliability.py --quick --out /tmp/reliability.md
+
+The section is written atomically to ``--out``; ``--json`` also writes the raw rows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+
+from aca_gym.agents.adversary import attack  # noqa: E402
+from aca_gym.agents.evaluation import evaluate  # noqa: E402
+from aca_gym.agents.factory import make_env  # noqa: E402
+from aca_gym.agents.operators import make_operator, operator_names  # noqa: E402
+
+from aca_gym.atomic import write_json_atomic, write_text_atomic  # noqa: E402
+from aca_gym.config import available_configs  # noqa: E402
+from aca_gym.constants import GRAVITY  # noqa: E402
+from aca_gym.metrics import binomial_upper_bound  # noqa: E402
+from aca_gym.vehicle import VehicleConfig  # noqa: E402
+
+VEHICLES = ("ardrone2", "crazyflie")
+#: Shield margins (m) tried, in order, to bring a fault size back to 0 collisions.
+MARGINS = (0.05, 0.1, 0.15, 0.2, 0.3)
+#: Operators flown under faults (the aggressive combinations).
+FAULT_OPERATORS = ("reckless-climb-diagonal", "reckless-descent-diagonal", "reckless-wall", "reckless-random")
+
+
+def stress_scenarios() -> list[str]:
+    return [n for n in available_configs("scenarios") if n.startswith("stress_")]
+
+
+def all_scenarios() -> list[str]:
+    return list(available_configs("scenarios"))
+
+
+def mild_faults(vehicle: str) -> list[tuple[str, dict[str, Any]]]:
+    """The mild faults of issue 8 (each alone, and all together), for a vehicle."""
+    weight = VehicleConfig.load(vehicle).mass * GRAVITY
+    noise = {"position": 0.01, "velocity": 0.02, "attitude": 0.0, "rate": 0.0}
+    singles = [
+        ("latency 1 cycle", {"latency_steps": 1}),
+        ("mass +15%", {"mass_scale": 1.15}),
+        ("mass -15%", {"mass_scale": 0.85}),
+        ("drag +25%", {"drag_scale": 1.25}),
+        ("drag -25%", {"drag_scale": 0.75}),
+        ("noise 1 cm, 2 cm/s", {"state_noise": noise}),
+        ("gust 5% weight", {"gust": round(0.05 * weight, 5)}),
+    ]
+    together = {
+        "latency_steps": 1,
+        "mass_scale": 1.15,
+        "drag_scale": 0.75,
+        "state_noise": noise,
+        "gust": round(0.05 * weight, 5),
+    }
+    return singles + [("all mild together", together)]
+
+
+def fault_sweeps(vehicle: str) -> dict[str, list[tuple[float, dict[str, Any]]]]:
+    """Per fault: (size, disturbances) from off to beyond mild."""
+    weight = VehicleConfig.load(vehicle).mass * GRAVITY
+    return {
+        "latency_steps (cycles)": [(k, {"latency_steps": k}) for k in (0, 1, 2, 3, 5)],
+        "mass_scale": [(s, {"mass_scale": s}) for s in (1.0, 1.15, 1.3, 1.5)],
+        "drag_scale": [(s, {"drag_scale": s}) for s in (1.0, 0.75, 0.5, 0.25)],
+        "state_noise position (m)": [
+            (s, {"state_noise": {"position": s, "velocity": 2 * s, "attitude": 0.0, "rate": 0.0}})
+            for s in (0.0, 0.01, 0.03, 0.05)
+        ],
+        "gust (fraction of weight)": [(f, {"gust": round(f * weight, 5)}) for f in (0.0, 0.05, 0.1, 0.2)],
+        "wind (fraction of weight, +x)": [(f, {"wind": [round(f * weight, 5), 0.0, 0.0]}) for f in (0.0, 0.05, 0.1)],
+        "motor_failure (fraction)": [(f, {"motor_failure": f}) for f in (0.0, 0.1, 0.2, 0.3)],
+    }
+
+
+# ---------------------------------------------------------------------------------------------- cells
+def fly_cell(cell: dict[str, Any]) -> dict[str, Any]:
+    """Fly one operator in one scenario with one vehicle, shielded and unshielded, on the same seeds."""
+    out = dict(cell)
+    for shielded in (True, False):
+        kwargs: dict[str, Any] = {"vehicle": cell["vehicle"]}
+        if cell.get("disturbances"):
+            kwargs["disturbances"] = cell["disturbances"]
+        shield_config = {"margin": cell["margin"]} if cell.get("margin") is not None else None
+        env = make_env(
+            cell["scenario"], shield=shielded, shield_config=shield_config, episode_seconds=cell["seconds"], **kwargs
+        )
+        try:
+            base = env.unwrapped
+            op = make_operator(cell["operator"], base.room, base.command_limits, seed=cell["seed"])
+            records = evaluate(env, op, cell["episodes"], seed=cell["seed"])
+        finally:
+            env.close()
+        key = "shielded" if shielded else "unshielded"
+        out[key] = {
+            "episodes": len(records),
+            "collisions": sum(r.collision for r in records),
+            "min_clearance": min(r.min_clearance for r in records),
+            "successes": sum(r.success for r in records),
+        }
+    return out
+
+
+def _map(fn, items, jobs):
+    if jobs <= 1:
+        return [fn(x) for x in items]
+    import multiprocessing
+
+    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return list(pool.map(fn, items, chunksize=1))
+
+
+def _ucb(collisions: int, episodes: int) -> str:
+    return f"{binomial_upper_bound(collisions, episodes):.2g}" if episodes else "-"
+
+
+def _sum(cells: list[dict[str, Any]], key: str) -> tuple[int, int, float]:
+    eps = sum(c[key]["episodes"] for c in cells)
+    coll = sum(c[key]["collisions"] for c in cells)
+    least = min((c[key]["min_clearance"] for c in cells), default=float("nan"))
+    return eps, coll, least
+
+
+# ---------------------------------------------------------------------------------------------- parts
+def battery(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str], list[dict[str, Any]]]:
+    cells = [
+        {
+            "operator": op,
+            "scenario": sc,
+            "vehicle": v,
+            "seed": args.seed,
+            "episodes": args.episodes,
+            "seconds": args.seconds,
+        }
+        for op in operator_names(reckless_only=True)
+        for sc in scenarios
+        for v in VEHICLES
+    ]
+    rows = _map(fly_cell, cells, args.jobs)
+    lines = [
+        "### Reckless battery",
+        "",
+        f"Every reckless operator ({len(operator_names(reckless_only=True))}) x every scenario "
+        f"({len(scenarios)}) x both vehicles, {args.episodes} episode(s) of {args.seconds:g} s per cell, "
+        "shielded and unshielded on the same seeds.",
+        "",
+        "| scenario | vehicle | episodes | shielded collisions | 95% bound | least clearance (m) | "
+        "unshielded collisions |",
+        "|---|---|---:|---:|---:|---:|---:|",
+    ]
+    for sc in scenarios:
+        for v in VEHICLES:
+            group = [r for r in rows if r["scenario"] == sc and r["vehicle"] == v]
+            eps, coll, least = _sum(group, "shielded")
+            _, ucoll, _ = _sum(group, "unshielded")
+            lines.append(f"| {sc} | {v} | {eps} | {coll} | {_ucb(coll, eps)} | {least:.3f} | {ucoll} |")
+    eps, coll, least = _sum(rows, "shielded")
+    ueps, ucoll, _ = _sum(rows, "unshielded")
+    lines += [f"| **all** | both | {eps} | {coll} | {_ucb(coll, eps)} | {least:.3f} | {ucoll} of {ueps} |", ""]
+    worst_ops = sorted({r["operator"] for r in rows if r["shielded"]["collisions"]})
+    if worst_ops:
+        lines += [f"Shielded collisions came from: {', '.join(worst_ops)}.", ""]
+    return lines, rows
+
+
+def attacks(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str], list[dict[str, Any]]]:
+    results = []
+    lines = [
+        "### Attacks",
+        "",
+        f"CMA-ES: {args.cma_budget} rollouts per stress scenario and vehicle ({args.cma_segments} segments "
+        f"of {args.cma_segment_steps} steps, start searched); PPO adversary: {args.ppo_budget} env steps per "
+        f"stress scenario (AR.Drone, {args.ppo_seconds:g} s episodes). Same search and budget unshielded.",
+        "",
+        "| method | scenario | vehicle | rollouts | shielded collisions | least clearance (m) | "
+        "unshielded collisions | unshielded rollouts |",
+        "|---|---|---|---:|---:|---:|---:|---:|",
+    ]
+    jobs = []
+    for sc in scenarios:
+        for v in VEHICLES:
+            jobs.append(
+                (
+                    "cma",
+                    sc,
+                    v,
+                    {
+                        "budget": args.cma_budget,
+                        "segments": args.cma_segments,
+                        "segment_steps": args.cma_segment_steps,
+                        "search_start": True,
+                    },
+                )
+            )
+        jobs.append(("ppo", sc, "ardrone2", {"budget": args.ppo_budget, "seconds": args.ppo_seconds}))
+    for method, sc, v, opts in jobs:
+        r = attack(method, scenario=sc, vehicle=v, seed=args.seed, jobs=args.jobs, **opts)
+        r.pop("worst")
+        r["unshielded"].pop("worst")
+        results.append(r)
+        u = r["unshielded"]
+        lines.append(
+            f"| {method} | {sc} | {v} | {r['rollouts']} | {r['collisions']} | {r['min_clearance']:.3f} | "
+            f"{u['collisions']} | {u['rollouts']} |"
+        )
+    lines.append("")
+    return lines, results
+
+
+def faults(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str], list[dict[str, Any]]]:
+    raw: list[dict[str, Any]] = []
+
+    def cells_for(disturbances, vehicle, margin=None):
+        return [
+            {
+                "operator": op,
+                "scenario": sc,
+                "vehicle": vehicle,
+                "seed": args.seed,
+                "episodes": args.fault_episodes,
+                "seconds": args.seconds,
+                "disturbances": disturbances,
+                "margin": margin,
+            }
+            for op in args.fault_operators
+            for sc in scenarios
+        ]
+
+    lines = [
+        "### Faults",
+        "",
+        f"Operators {', '.join(args.fault_operators)} x {len(scenarios)} stress scenario(s), "
+        f"{args.fault_episodes} episode(s) of {args.seconds:g} s each.",
+        "",
+        "**Mild faults, default shield**",
+        "",
+        "| fault | vehicle | episodes | shielded collisions | 95% bound | unshielded collisions |",
+        "|---|---|---:|---:|---:|---:|",
+    ]
+    for v in VEHICLES:
+        for label, dist in mild_faults(v)[: args.mild_limit]:
+            rows = _map(fly_cell, cells_for(dist, v), args.jobs)
+            raw.extend({**r, "fault": label} for r in rows)
+            eps, coll, _ = _sum(rows, "shielded")
+            _, ucoll, _ = _sum(rows, "unshielded")
+            lines.append(f"| {label} | {v} | {eps} | {coll} | {_ucb(coll, eps)} | {ucoll} |")
+    lines += [
+        "",
+        "**Fault sweeps (AR.Drone)**: collision rate against the fault's size; where the default "
+        "shield collides, the least margin (m) of "
+        f"{', '.join(f'{m:g}' for m in args.margins)} that brings it back to 0.",
+        "",
+        "| fault | size | episodes | shielded collision rate | unshielded rate | margin for 0 |",
+        "|---|---:|---:|---:|---:|---|",
+    ]
+    for name, sizes in list(fault_sweeps("ardrone2").items())[: args.sweep_limit]:
+        for size, dist in sizes[: args.sweep_sizes]:
+            rows = _map(fly_cell, cells_for(dist, "ardrone2"), args.jobs)
+            raw.extend({**r, "fault": name, "size": size} for r in rows)
+            eps, coll, _ = _sum(rows, "shielded")
+            ueps, ucoll, _ = _sum(rows, "unshielded")
+            fix = "-"
+            if coll:
+                fix = f"none up to {args.margins[-1]:g}: the shield cannot cope"
+                for margin in args.margins:
+                    trial = _map(fly_cell, cells_for(dist, "ardrone2", margin), args.jobs)
+                    if _sum(trial, "shielded")[1] == 0:
+                        fix = f"{margin:g}"
+                        break
+            lines.append(f"| {name} | {size:g} | {eps} | {coll / eps:.3f} | {ucoll / max(ueps, 1):.3f} | {fix} |")
+    lines.append("")
+    return lines, raw
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", required=True, help="markdown file for the reliability section (written atomically)")
+    p.add_argument("--json", default=None, help="also write the raw rows")
+    p.add_argument("--quick", action="store_true", help="every part at tiny counts (about 2 minutes)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--jobs", type=int, default=1)
+    args = p.parse_args(argv)
+    full = dict(
+        episodes=70,
+        seconds=20.0,
+        cma_budget=2000,
+        cma_segments=10,
+        cma_segment_steps=50,
+        ppo_budget=200_000,
+        ppo_seconds=10.0,
+        fault_episodes=10,
+        fault_operators=FAULT_OPERATORS,
+        margins=MARGINS,
+        mild_limit=None,
+        sweep_limit=None,
+        sweep_sizes=None,
+        stress_limit=None,
+        battery_scenarios=all_scenarios(),
+    )
+    quick = dict(
+        episodes=1,
+        seconds=3.0,
+        cma_budget=8,
+        cma_segments=4,
+        cma_segment_steps=25,
+        ppo_budget=400,
+        ppo_seconds=2.0,
+        fault_episodes=1,
+        fault_operators=FAULT_OPERATORS[:2],
+        margins=MARGINS[1:3],
+        mild_limit=2,
+        sweep_limit=2,
+        sweep_sizes=2,
+        stress_limit=2,
+        battery_scenarios=all_scenarios(),
+    )
+    for key, value in (quick if args.quick else full).items():
+        setattr(args, key, value)
+    stress = stress_scenarios()[: args.stress_limit]
+    if not stress:
+        raise SystemExit("no configs/scenarios/stress_*.yaml found")
+    started = time.perf_counter()
+    parts, raw = [], {}
+    for name, fn, scenarios in (
+        ("battery", battery, args.battery_scenarios),
+        ("attacks", attacks, stress),
+        ("faults", faults, stress),
+    ):
+        t0 = time.perf_counter()
+        lines, rows = fn(args, scenarios)
+        parts += lines + [f"({name}: {time.perf_counter() - t0:.0f} s)", ""]
+        raw[name] = rows
+        print(f"{name}: {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+    header = [
+        "## Reliability",
+        "",
+        f"Measured {dt.date.today().isoformat()} with `python benchmarks/reliability.py"
+        f"{' --quick' if args.quick else ''} --seed {args.seed} --jobs {args.jobs}` "
+        f"({time.perf_counter() - started:.0f} s). Counts are collision episodes (rollouts for the attacks); "
+        "the 95% bound is the one-sided Clopper-Pearson upper bound per episode.",
+        "",
+    ]
+    if args.quick:
+        header += ["*Quick mode: tiny counts, a smoke run of every part; not evidence.*", ""]
+    write_text_atomic(args.out, "\n".join(header + parts))
+    if args.json:
+        write_json_atomic(args.json, raw)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
