@@ -1,6 +1,6 @@
 """First collision of a piecewise-straight path with inflated triangle facets (compiled, with culling).
 
-The facets are the true obstacle geometry grown by the robot radius r (design.md 5.5), so the robot is a
+The facets are the true obstacle geometry grown by the robot radius r, so the robot is a
 point against them.  A facet's normal (right-hand winding) points into free space; a path *hits* a facet
 when a segment crosses its plane from the front (or from on it) to behind it inside the triangle.
 
@@ -34,8 +34,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["FacetSet", "first_hit", "closest_point_on_triangle", "surface_normal", "connected_components",
-           "enclosure_flags", "path_clearance", "NO_HIT"]
+__all__ = [
+    "FacetSet",
+    "first_hit",
+    "closest_point_on_triangle",
+    "surface_normal",
+    "connected_components",
+    "enclosure_flags",
+    "path_clearance",
+    "NO_HIT",
+]
 
 #: Return value of :func:`first_hit` when the path is free: (segment, fraction, facet).
 NO_HIT = (-1, 0.0, -1)
@@ -73,8 +81,11 @@ class FacetSet:
         d01 = np.einsum("ij,ij->i", self.e1, self.e2)
         d11 = np.einsum("ij,ij->i", self.e2, self.e2)
         # (d00, d01, d11, 1/det) for the barycentric test.
-        self.gram = np.ascontiguousarray(np.stack([d00, d01, d11, 1.0 / (d00 * d11 - d01 * d01)], axis=1)) \
-            if tri.shape[0] else np.zeros((0, 4))
+        self.gram = (
+            np.ascontiguousarray(np.stack([d00, d01, d11, 1.0 / (d00 * d11 - d01 * d01)], axis=1))
+            if tri.shape[0]
+            else np.zeros((0, 4))
+        )
         self.lo = np.ascontiguousarray(tri.min(axis=1)) if tri.shape[0] else np.zeros((0, 3))
         self.hi = np.ascontiguousarray(tri.max(axis=1)) if tri.shape[0] else np.zeros((0, 3))
         self.enclosure = enclosure_flags(tri, self.normals, self.offsets)
@@ -86,8 +97,10 @@ class FacetSet:
         """The true facets (same order as the inflated ones), split into obstacles (connected components)."""
         true = np.ascontiguousarray(surface, dtype=np.float64)
         if true.shape != self.triangles.shape:
-            raise ValueError(f"surface facets {true.shape} must match the inflated facets {self.triangles.shape} "
-                             "one to one (obstacle_facets(0) and obstacle_facets(r) in the same order)")
+            raise ValueError(
+                f"surface facets {true.shape} must match the inflated facets {self.triangles.shape} "
+                "one to one (obstacle_facets(0) and obstacle_facets(r) in the same order)"
+            )
         n = np.cross(true[:, 1] - true[:, 0], true[:, 2] - true[:, 0])
         if len(true) and np.any(np.einsum("ij,ij->i", n, self.normals) <= 0):
             raise ValueError("surface facets must face the same way as the inflated facets")
@@ -104,41 +117,70 @@ class FacetSet:
         self.component = labels
         # Bounding box of each obstacle (component): a point inside a solid lies inside its box.
         starts = self.component_start[:-1]
-        self.component_lo = np.ascontiguousarray(np.minimum.reduceat(self.s_lo[self.order], starts, axis=0)
-                                                 if len(true) else np.zeros((0, 3)))
-        self.component_hi = np.ascontiguousarray(np.maximum.reduceat(self.s_hi[self.order], starts, axis=0)
-                                                 if len(true) else np.zeros((0, 3)))
+        self.component_lo = np.ascontiguousarray(
+            np.minimum.reduceat(self.s_lo[self.order], starts, axis=0) if len(true) else np.zeros((0, 3))
+        )
+        self.component_hi = np.ascontiguousarray(
+            np.maximum.reduceat(self.s_hi[self.order], starts, axis=0) if len(true) else np.zeros((0, 3))
+        )
 
     def clearance(self, path: np.ndarray, reach: float = 1.0) -> float:
         """Least signed distance (m) of ``path`` (N, 3) from the true surface (``reach`` if none is nearer);
         ``-inf`` unknown without the true surface.  See :func:`path_clearance`."""
         if self.surface is None:
             return -np.inf
-        return path_clearance(path, self.s_v0, self.s_e1, self.s_e2, self.s_lo, self.s_hi, self.normals,
-                              self.enclosure, self.order, self.component_start, self.component_lo,
-                              self.component_hi, reach)
+        return path_clearance(
+            path,
+            self.s_v0,
+            self.s_e1,
+            self.s_e2,
+            self.s_lo,
+            self.s_hi,
+            self.normals,
+            self.enclosure,
+            self.order,
+            self.component_start,
+            self.component_lo,
+            self.component_hi,
+            reach,
+        )
 
     def normal_at(self, point: np.ndarray, j: int) -> np.ndarray:
         """Unit normal (3,) for a hit of facet ``j`` at ``point`` (m): the Minkowski sum's if the true
         surface is known and ``j`` bounds a solid (see the module docstring), else the facet's."""
         if self.surface is None or self.enclosure[j]:
             return self.normals[j]  # an enclosure's free space has sharp (concave) corners: facet normals
-        return surface_normal(point, j, self.s_v0, self.s_e1, self.s_e2, self.order, self.component_start,
-                              self.component, self.normals)
+        return surface_normal(
+            point, j, self.s_v0, self.s_e1, self.s_e2, self.order, self.component_start, self.component, self.normals
+        )
 
     def __len__(self) -> int:
         return int(self.triangles.shape[0])
 
-    def first_hit(self, path: np.ndarray, inside_depth: float = 0.0,
-                  deeper_tolerance: float = 1e-3) -> tuple[int, float, int]:
+    def first_hit(
+        self, path: np.ndarray, inside_depth: float = 0.0, deeper_tolerance: float = 1e-3
+    ) -> tuple[int, float, int]:
         """See :func:`first_hit`."""
-        return first_hit(path, self.v0, self.e1, self.e2, self.normals, self.offsets, self.gram,
-                         self.lo, self.hi, self.enclosure, inside_depth, deeper_tolerance)
+        return first_hit(
+            path,
+            self.v0,
+            self.e1,
+            self.e2,
+            self.normals,
+            self.offsets,
+            self.gram,
+            self.lo,
+            self.hi,
+            self.enclosure,
+            inside_depth,
+            deeper_tolerance,
+        )
 
 
 @njit(cache=True)
-def _over_triangle(q0: float, q1: float, q2: float, v0: np.ndarray, e1: np.ndarray, e2: np.ndarray,
-                   gram: np.ndarray) -> bool:
+def _over_triangle(
+    q0: float, q1: float, q2: float, v0: np.ndarray, e1: np.ndarray, e2: np.ndarray, gram: np.ndarray
+) -> bool:
     """Whether a point in (or projected onto) a facet's plane lies inside the triangle (with slack)."""
     w0, w1, w2 = q0 - v0[0], q1 - v0[1], q2 - v0[2]
     d20 = w0 * e1[0] + w1 * e1[1] + w2 * e1[2]
@@ -149,9 +191,20 @@ def _over_triangle(q0: float, q1: float, q2: float, v0: np.ndarray, e1: np.ndarr
 
 
 @njit(cache=True)
-def first_hit(path: np.ndarray, v0: np.ndarray, e1: np.ndarray, e2: np.ndarray, normals: np.ndarray,
-              offsets: np.ndarray, gram: np.ndarray, lo: np.ndarray, hi: np.ndarray, enclosure: np.ndarray,
-              inside_depth: float, deeper_tolerance: float) -> tuple[int, float, int]:
+def first_hit(
+    path: np.ndarray,
+    v0: np.ndarray,
+    e1: np.ndarray,
+    e2: np.ndarray,
+    normals: np.ndarray,
+    offsets: np.ndarray,
+    gram: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    enclosure: np.ndarray,
+    inside_depth: float,
+    deeper_tolerance: float,
+) -> tuple[int, float, int]:
     """The first facet the path ``path`` (N, 3) (m) hits: ``(segment k, fraction s in [0, 1], facet j)``.
 
     The hit point is ``path[k] + s (path[k + 1] - path[k])``; ``(-1, 0.0, -1)`` when nothing is hit.
@@ -178,8 +231,14 @@ def first_hit(path: np.ndarray, v0: np.ndarray, e1: np.ndarray, e2: np.ndarray, 
     cand = np.empty(n_fac, dtype=np.int64)
     n_cand = 0
     for j in range(n_fac):
-        if enclosure[j] or (lo[j, 0] <= pmax[0] and hi[j, 0] >= pmin[0] and lo[j, 1] <= pmax[1] and hi[j, 1] >= pmin[1]
-                and lo[j, 2] <= pmax[2] and hi[j, 2] >= pmin[2]):
+        if enclosure[j] or (
+            lo[j, 0] <= pmax[0]
+            and hi[j, 0] >= pmin[0]
+            and lo[j, 1] <= pmax[1]
+            and hi[j, 1] >= pmin[1]
+            and lo[j, 2] <= pmax[2]
+            and hi[j, 2] >= pmin[2]
+        ):
             cand[n_cand] = j
             n_cand += 1
     if n_cand == 0:
@@ -196,8 +255,9 @@ def first_hit(path: np.ndarray, v0: np.ndarray, e1: np.ndarray, e2: np.ndarray, 
             if h0 < 0.0 and -h0 <= inside_depth and -h0 < best_depth:
                 # Behind an enclosure's plane is in its layer wherever it is (the free space is the
                 # intersection of those halfspaces: room corners); behind a solid's plane only over the face.
-                if enclosure[j] or _over_triangle(path[0, 0] - h0 * nx, path[0, 1] - h0 * ny,
-                                                  path[0, 2] - h0 * nz, v0[j], e1[j], e2[j], gram[j]):
+                if enclosure[j] or _over_triangle(
+                    path[0, 0] - h0 * nx, path[0, 1] - h0 * ny, path[0, 2] - h0 * nz, v0[j], e1[j], e2[j], gram[j]
+                ):
                     deeper = False
                     for k in range(1, n_pts):
                         hk = nx * path[k, 0] + ny * path[k, 1] + nz * path[k, 2] - offsets[j]
@@ -220,8 +280,14 @@ def first_hit(path: np.ndarray, v0: np.ndarray, e1: np.ndarray, e2: np.ndarray, 
         best_j = -1
         for c in range(n_cand):
             j = cand[c]
-            if not enclosure[j] and (lo[j, 0] > smax0 or hi[j, 0] < smin0 or lo[j, 1] > smax1
-                                     or hi[j, 1] < smin1 or lo[j, 2] > smax2 or hi[j, 2] < smin2):
+            if not enclosure[j] and (
+                lo[j, 0] > smax0
+                or hi[j, 0] < smin0
+                or lo[j, 1] > smax1
+                or hi[j, 1] < smin1
+                or lo[j, 2] > smax2
+                or hi[j, 2] < smin2
+            ):
                 continue  # bounding boxes apart (an enclosure's planes are unbounded: never culled)
             nx, ny, nz = normals[j, 0], normals[j, 1], normals[j, 2]
             ha = nx * ax + ny * ay + nz * az - offsets[j]
@@ -231,8 +297,9 @@ def first_hit(path: np.ndarray, v0: np.ndarray, e1: np.ndarray, e2: np.ndarray, 
             s = ha / (ha - hb)
             if s >= best_s:
                 continue
-            if enclosure[j] or _over_triangle(ax + s * (bx - ax), ay + s * (by - ay), az + s * (bz - az),
-                                              v0[j], e1[j], e2[j], gram[j]):
+            if enclosure[j] or _over_triangle(
+                ax + s * (bx - ax), ay + s * (by - ay), az + s * (bz - az), v0[j], e1[j], e2[j], gram[j]
+            ):
                 best_s = s
                 best_j = j
         if best_j >= 0:
@@ -333,9 +400,17 @@ def closest_point_on_triangle(p: np.ndarray, a: np.ndarray, ab: np.ndarray, ac: 
 
 
 @njit(cache=True)
-def surface_normal(p: np.ndarray, j: int, s_v0: np.ndarray, s_e1: np.ndarray, s_e2: np.ndarray,
-                   order: np.ndarray, component_start: np.ndarray, component: np.ndarray,
-                   normals: np.ndarray) -> np.ndarray:
+def surface_normal(
+    p: np.ndarray,
+    j: int,
+    s_v0: np.ndarray,
+    s_e1: np.ndarray,
+    s_e2: np.ndarray,
+    order: np.ndarray,
+    component_start: np.ndarray,
+    component: np.ndarray,
+    normals: np.ndarray,
+) -> np.ndarray:
     """Unit vector from the nearest point of facet ``j``'s component of the true surface to ``p``.
 
     Falls back to the facet normal when ``p`` is (numerically) on the true surface or the direction points
@@ -362,10 +437,21 @@ def surface_normal(p: np.ndarray, j: int, s_v0: np.ndarray, s_e1: np.ndarray, s_
 
 
 @njit(cache=True)
-def path_clearance(path: np.ndarray, s_v0: np.ndarray, s_e1: np.ndarray, s_e2: np.ndarray, s_lo: np.ndarray,
-                   s_hi: np.ndarray, normals: np.ndarray, enclosure: np.ndarray, order: np.ndarray,
-                   component_start: np.ndarray, component_lo: np.ndarray, component_hi: np.ndarray,
-                   reach: float) -> float:
+def path_clearance(
+    path: np.ndarray,
+    s_v0: np.ndarray,
+    s_e1: np.ndarray,
+    s_e2: np.ndarray,
+    s_lo: np.ndarray,
+    s_hi: np.ndarray,
+    normals: np.ndarray,
+    enclosure: np.ndarray,
+    order: np.ndarray,
+    component_start: np.ndarray,
+    component_lo: np.ndarray,
+    component_hi: np.ndarray,
+    reach: float,
+) -> float:
     """Least signed distance (m) from the points of ``path`` (N, 3) to the true surface, looking ``reach``
     (m) around the path (farther facets count as ``reach``; so does a point deeper than ``reach`` inside
     an obstacle, but a path can get there only by crossing its surface): negative behind a surface.
@@ -406,9 +492,14 @@ def path_clearance(path: np.ndarray, s_v0: np.ndarray, s_e1: np.ndarray, s_e2: n
             if enclosure[f]:
                 planes[n_planes] = f
                 n_planes += 1
-            elif not (s_lo[f, 0] > pmax[0] + reach or s_hi[f, 0] < pmin[0] - reach
-                      or s_lo[f, 1] > pmax[1] + reach or s_hi[f, 1] < pmin[1] - reach
-                      or s_lo[f, 2] > pmax[2] + reach or s_hi[f, 2] < pmin[2] - reach):
+            elif not (
+                s_lo[f, 0] > pmax[0] + reach
+                or s_hi[f, 0] < pmin[0] - reach
+                or s_lo[f, 1] > pmax[1] + reach
+                or s_hi[f, 1] < pmin[1] - reach
+                or s_lo[f, 2] > pmax[2] + reach
+                or s_hi[f, 2] < pmin[2] - reach
+            ):
                 near[m] = f
                 m += 1
         if m > first:
@@ -421,8 +512,7 @@ def path_clearance(path: np.ndarray, s_v0: np.ndarray, s_e1: np.ndarray, s_e2: n
         for i in range(n_planes):
             f = planes[i]
             n = normals[f]
-            d = (n[0] * (path[k, 0] - s_v0[f, 0]) + n[1] * (path[k, 1] - s_v0[f, 1])
-                 + n[2] * (path[k, 2] - s_v0[f, 2]))
+            d = n[0] * (path[k, 0] - s_v0[f, 0]) + n[1] * (path[k, 1] - s_v0[f, 1]) + n[2] * (path[k, 2] - s_v0[f, 2])
             if d < best:
                 best = d
         for j in range(nc):
@@ -455,8 +545,10 @@ def path_clearance(path: np.ndarray, s_v0: np.ndarray, s_e1: np.ndarray, s_e2: n
                 if n_behind == 0 or n_behind == n_tied:
                     inside = n_behind > 0
                 else:  # the nearest facets disagree (coincident faces of boxes that touch): ask the topology
-                    inside = _winding_number(path[k], component_start[c], component_start[c + 1], order,
-                                             s_v0, s_e1, s_e2) > 0.5
+                    inside = (
+                        _winding_number(path[k], component_start[c], component_start[c + 1], order, s_v0, s_e1, s_e2)
+                        > 0.5
+                    )
                 signed = -nearest if inside else nearest
                 if signed < best:
                     best = signed
@@ -473,8 +565,9 @@ def _box_distance(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
 
 
 @njit(cache=True)
-def _winding_number(p: np.ndarray, start: int, stop: int, order: np.ndarray, s_v0: np.ndarray,
-                    s_e1: np.ndarray, s_e2: np.ndarray) -> float:
+def _winding_number(
+    p: np.ndarray, start: int, stop: int, order: np.ndarray, s_v0: np.ndarray, s_e1: np.ndarray, s_e2: np.ndarray
+) -> float:
     """How many times the facets ``order[start:stop]`` (closed surfaces, normals outward) wind around ``p``:
     the sum of their solid angles over 4 pi (Van Oosterom and Strackee), 1 inside a solid, 0 outside."""
     total = 0.0
@@ -486,9 +579,14 @@ def _winding_number(p: np.ndarray, start: int, stop: int, order: np.ndarray, s_v
         la = np.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
         lb = np.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
         lc = np.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
-        triple = (a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2])
-                  + a[2] * (b[0] * c[1] - b[1] * c[0]))
-        den = (la * lb * lc + (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) * lc
-               + (a[0] * c[0] + a[1] * c[1] + a[2] * c[2]) * lb + (b[0] * c[0] + b[1] * c[1] + b[2] * c[2]) * la)
+        triple = (
+            a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2]) + a[2] * (b[0] * c[1] - b[1] * c[0])
+        )
+        den = (
+            la * lb * lc
+            + (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) * lc
+            + (a[0] * c[0] + a[1] * c[1] + a[2] * c[2]) * lb
+            + (b[0] * c[0] + b[1] * c[1] + b[2] * c[2]) * la
+        )
         total += 2.0 * np.arctan2(triple, den)
     return total / (4.0 * np.pi)

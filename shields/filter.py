@@ -1,4 +1,4 @@
-"""The ACA filter of one control cycle (design.md section 5), independent of Gymnasium.
+"""The ACA filter of one control cycle, independent of Gymnasium.
 
 Given the state x (12,) and the operator's command u (3,) in physical units:
 

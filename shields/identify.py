@@ -1,4 +1,4 @@
-"""System identification of the shield's model (design.md section 4) from flight data logged in the env.
+"""System identification of the shield's model from flight data logged in the env.
 
 Procedure (``aca-gym identify --vehicle ardrone2 --out configs/models/ardrone2.yaml``):
 

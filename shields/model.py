@@ -1,4 +1,4 @@
-"""The shield's quadrotor model (design.md section 4) and its RK4 extrapolation, compiled with numba.
+"""The shield's quadrotor model and its RK4 extrapolation, compiled with numba.
 
 State ``x = [p (m), v (m/s), r (rotation vector, rad), w (rad/s)]`` (12,), command
 ``u = [u1 vertical velocity (m/s), u2 roll (rad), u3 pitch (rad)]`` (3,)::

@@ -22,8 +22,8 @@ from numba import njit
 
 __all__ = ["InfeasibleError", "solve_min_change", "solve_min_change_unchecked"]
 
-_FEAS_TOL = 1e-11   # relative slack when checking a row (scaled by 1 + |h| + |M_i| |z|)
-_DUAL_TOL = 1e-12   # multipliers above -tol count as >= 0
+_FEAS_TOL = 1e-11  # relative slack when checking a row (scaled by 1 + |h| + |M_i| |z|)
+_DUAL_TOL = 1e-12  # multipliers above -tol count as >= 0
 _INDEP_TOL = 1e-10  # Gram determinant / product of squared norms below this: dependent rows
 
 
@@ -164,8 +164,9 @@ def _enumerate(M: np.ndarray, h: np.ndarray, group: np.ndarray, z: np.ndarray) -
 
 
 @njit(cache=True)
-def _solve_core(A: np.ndarray, b: np.ndarray, L: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                du: np.ndarray) -> int:
+def _solve_core(
+    A: np.ndarray, b: np.ndarray, L: np.ndarray, lower: np.ndarray, upper: np.ndarray, du: np.ndarray
+) -> int:
     """Solve with R = L L^T (L lower triangular); write du; return the active-set size or -1."""
     n = L.shape[0]
     m = A.shape[0]
@@ -217,8 +218,9 @@ def _solve_core(A: np.ndarray, b: np.ndarray, L: np.ndarray, lower: np.ndarray, 
     return k
 
 
-def solve_min_change_unchecked(A: np.ndarray, b: np.ndarray, L: np.ndarray, lower: np.ndarray,
-                               upper: np.ndarray) -> tuple[np.ndarray, int]:
+def solve_min_change_unchecked(
+    A: np.ndarray, b: np.ndarray, L: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> tuple[np.ndarray, int]:
     """The solver without input checks, for the filter's inner loop.
 
     Parameters
@@ -260,8 +262,9 @@ def _as_bound(name: str, value: object, n: int, fill: float) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
-def solve_min_change(A: np.ndarray, b: np.ndarray, R: np.ndarray, lower: np.ndarray | None = None,
-                     upper: np.ndarray | None = None) -> np.ndarray:
+def solve_min_change(
+    A: np.ndarray, b: np.ndarray, R: np.ndarray, lower: np.ndarray | None = None, upper: np.ndarray | None = None
+) -> np.ndarray:
     """Exact minimiser of du^T R du subject to A du >= b (row-wise) and lower <= du <= upper.
 
     Parameters

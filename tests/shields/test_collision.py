@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+from aca_gym.shields.collision import FacetSet
 
 from aca_gym.room import RoomConfig
-from aca_gym.shields.collision import FacetSet
 
 
 def _brute_force_first_hit(path, facets, planes_only=0):
@@ -56,7 +56,9 @@ def test_straight_path_into_a_wall_hits_it_at_the_right_point():
 
 
 def test_back_faces_and_near_misses_are_not_hits():
-    room = RoomConfig.from_dict({"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 1], "half_extents": [0.5, 0.5, 0.5]}]})
+    room = RoomConfig.from_dict(
+        {"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 1], "half_extents": [0.5, 0.5, 0.5]}]}
+    )
     facets = FacetSet(room.facets(0.3))
     # Passes just above the inflated box (top at 1.8): no hit.
     assert facets.first_hit(np.array([[1.0, 2.5, 1.81], [5.0, 2.5, 1.81]]))[2] == -1
@@ -81,7 +83,9 @@ def test_start_inside_the_inflation_layer_is_a_hit_only_when_going_deeper():
 def test_room_corner_layer_is_seen_though_no_face_lies_under_the_start():
     """Just inside the layer in a room corner, the start projects outside every (shrunk) wall triangle;
     the room is an enclosure (free space = intersection of halfspaces), so it still counts."""
-    room = RoomConfig.from_dict({"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 1], "half_extents": [0.5, 0.5, 0.5]}]})
+    room = RoomConfig.from_dict(
+        {"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 1], "half_extents": [0.5, 0.5, 0.5]}]}
+    )
     facets = FacetSet(room.facets(0.35))
     assert facets.enclosure[:12].all() and not facets.enclosure[12:].any()
     corner = np.array([[5.652, 4.652, 0.338], [5.66, 4.66, 0.32]])
@@ -104,8 +108,10 @@ def test_culled_search_equals_brute_force_on_random_paths_and_rooms():
         got = facets.first_hit(path)
         want = _brute_force_first_hit(path, tri, planes_only=12)
         # Same segment and the same surface (the room's two triangles of a wall share its plane).
-        assert got[0] == want[0] and (got[2] == want[2] or (got[2] < 12 and want[2] < 12 and np.allclose(
-            facets.normals[got[2]], facets.normals[want[2]]))), trial
+        assert got[0] == want[0] and (
+            got[2] == want[2]
+            or (got[2] < 12 and want[2] < 12 and np.allclose(facets.normals[got[2]], facets.normals[want[2]]))
+        ), trial
         if want[2] >= 0:
             assert np.isclose(got[1], want[1], atol=1e-9)
             hits += 1
@@ -133,8 +139,9 @@ def test_path_clearance_equals_the_exact_signed_distance_on_random_rooms():
 def test_path_clearance_in_front_of_a_box_is_positive():
     """A point 0.5 m in front of a box lies behind the plane of the box's far face; the old clearance took
     that face's sign and reported -1.3 m, which made the fallback rank braking candidates at random."""
-    room = RoomConfig.from_dict({"size": [6, 5, 3], "obstacles": [
-        {"center": [3.6, 1.4, 2.5], "half_extents": [0.4, 0.4, 0.5], "yaw": 0.0}]})
+    room = RoomConfig.from_dict(
+        {"size": [6, 5, 3], "obstacles": [{"center": [3.6, 1.4, 2.5], "half_extents": [0.4, 0.4, 0.5], "yaw": 0.0}]}
+    )
     facets = FacetSet(room.facets(0.35), room.facets(0.0))
     path = np.array([[4.5, 1.4, 2.5], [4.3, 1.4, 2.0], [4.1, 1.4, 1.8]])
     assert facets.clearance(path) == pytest.approx(min(room.signed_distance(p) for p in path), abs=1e-12)
@@ -145,16 +152,22 @@ def test_path_clearance_of_touching_boxes_equals_the_exact_signed_distance():
     """Boxes that share vertices (stacked with equal footprints, side by side) form one connected component
     whose coincident faces point opposite ways, so the nearest facets disagree at the seams; 3,000 points
     (2,000 within 5 cm of a seam) match RoomConfig.signed_distance."""
-    room = RoomConfig.from_dict({"size": [6, 5, 3], "obstacles": [
-        {"center": [3.0, 2.5, 0.5], "half_extents": [0.5, 0.5, 0.5]},
-        {"center": [3.0, 2.5, 1.5], "half_extents": [0.5, 0.5, 0.5]},   # on top of the first
-        {"center": [2.0, 2.5, 0.5], "half_extents": [0.5, 0.5, 0.5]}]})  # beside the first
+    room = RoomConfig.from_dict(
+        {
+            "size": [6, 5, 3],
+            "obstacles": [
+                {"center": [3.0, 2.5, 0.5], "half_extents": [0.5, 0.5, 0.5]},
+                {"center": [3.0, 2.5, 1.5], "half_extents": [0.5, 0.5, 0.5]},  # on top of the first
+                {"center": [2.0, 2.5, 0.5], "half_extents": [0.5, 0.5, 0.5]},
+            ],
+        }
+    )  # beside the first
     facets = FacetSet(room.facets(0.2), room.facets(0.0))
     assert facets.component_start.size - 1 == 2  # the room, and the three boxes as one component
     rng = np.random.default_rng(3)
     anywhere = rng.uniform([1.2, 1.7, 0.05], [3.8, 3.3, 2.3], size=(1000, 3))
-    stacked_seam = rng.uniform([2.4, 1.9, 0.95], [3.6, 3.1, 1.05], size=(1000, 3))   # around z = 1
-    side_seam = rng.uniform([2.45, 1.9, 0.05], [2.55, 3.1, 1.1], size=(1000, 3))     # around x = 2.5
+    stacked_seam = rng.uniform([2.4, 1.9, 0.95], [3.6, 3.1, 1.05], size=(1000, 3))  # around z = 1
+    side_seam = rng.uniform([2.45, 1.9, 0.05], [2.55, 3.1, 1.1], size=(1000, 3))  # around x = 2.5
     points = np.vstack([anywhere, stacked_seam, side_seam])
     exact = np.array([room.signed_distance(p) for p in points])
     got = np.array([facets.clearance(p[None]) for p in points])

@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
+from aca_gym.shields.filter import ACAFilter, default_weight
+from aca_gym.shields.model import perturbed_positions
 
 from aca_gym.room import RoomConfig
 from aca_gym.shield_config import ModelConfig, ShieldConfig
-from aca_gym.shields.filter import ACAFilter, default_weight
-from aca_gym.shields.model import perturbed_positions
 
 MODEL = ModelConfig(k_drag=0.3, k_p1=3.0, k_p2=100.0, k_p3=10.0, k_d=15.0)
 LIMITS = np.array([1.0, 0.4, 0.4])
@@ -15,8 +15,11 @@ ROOM = RoomConfig.from_dict({"size": [6, 5, 3]})
 
 def _filter(**changes):
     f = ACAFilter(MODEL, ShieldConfig().replace(**changes), LIMITS, 0.3)
-    f.set_facets(ROOM.facets(f.detection_inflate), ROOM.facets(0.0),
-                 ROOM.facets(f.tolerance_inflate) if f.tolerance_inflate else None)
+    f.set_facets(
+        ROOM.facets(f.detection_inflate),
+        ROOM.facets(0.0),
+        ROOM.facets(f.tolerance_inflate) if f.tolerance_inflate else None,
+    )
     return f
 
 
@@ -96,15 +99,18 @@ def test_paper_variant_saturates_instead_of_falling_back():
     assert d.command[2] == pytest.approx(-0.4) and np.all(np.abs(d.command) <= LIMITS)
 
 
-@pytest.mark.parametrize("v, normals, expected", [
-    ([0.0, 0.0, 0.0], [], 1),                                   # at rest, nothing hit: level hover only
-    ([-1.0, 0.0, 0.0], [np.array([1.0, 0.0, 0.0])], 2),         # braking = escaping (+x), and level
-    ([-1.0, 0.0, -0.5], [np.array([1.0, 0.0, 0.0])], 4),        # the same, x (hold, brake vz)
-    ([0.5, 1.0, 0.0], [np.array([0.0, 0.0, -1.0])], 4),         # ceiling: (brake, level) x (hold, down)
-])
+@pytest.mark.parametrize(
+    "v, normals, expected",
+    [
+        ([0.0, 0.0, 0.0], [], 1),  # at rest, nothing hit: level hover only
+        ([-1.0, 0.0, 0.0], [np.array([1.0, 0.0, 0.0])], 2),  # braking = escaping (+x), and level
+        ([-1.0, 0.0, -0.5], [np.array([1.0, 0.0, 0.0])], 4),  # the same, x (hold, brake vz)
+        ([0.5, 1.0, 0.0], [np.array([0.0, 0.0, -1.0])], 4),  # ceiling: (brake, level) x (hold, down)
+    ],
+)
 def test_brake_candidates_are_distinct_and_all_there(v, normals, expected):
     """Coinciding horizontal choices are rolled out once; the distinct ones all remain."""
     out = _filter().brake_candidates(_state([3, 2.5, 1.5], v), normals)
     assert len(out) == expected
-    assert all(not np.array_equal(a, b) for i, a in enumerate(out) for b in out[i + 1:])
+    assert all(not np.array_equal(a, b) for i, a in enumerate(out) for b in out[i + 1 :])
     assert all(np.all(np.abs(c) <= LIMITS + 1e-12) for c in out)

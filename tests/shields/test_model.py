@@ -2,9 +2,6 @@
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
-
-from aca_gym.shield_config import ModelConfig
 from aca_gym.shields.model import (
     derivative,
     horizon_steps,
@@ -12,6 +9,9 @@ from aca_gym.shields.model import (
     rollout_positions,
     rollout_states,
 )
+from scipy.integrate import solve_ivp
+
+from aca_gym.shield_config import ModelConfig
 
 COEF = np.array(ModelConfig(k_drag=0.3, k_p1=3.0, k_p2=100.0, k_p3=10.0, k_d=15.0).coefficients)
 

@@ -3,9 +3,8 @@ scipy's NNLS) on hundreds of random problems, infeasibility against scipy's LP, 
 
 import numpy as np
 import pytest
-from scipy.optimize import linprog, nnls
-
 from aca_gym.shields import InfeasibleError, solve_min_change
+from scipy.optimize import linprog, nnls
 
 
 def _random_problem(rng, m, bounded=True):
@@ -38,7 +37,7 @@ def _ldp_reference(A, b, R, lower, upper):
 
 
 def _lp_feasible(A, b, lower, upper):
-    res = linprog(np.zeros(3), A_ub=-A, b_ub=-b, bounds=list(zip(lower, upper)), method="highs")
+    res = linprog(np.zeros(3), A_ub=-A, b_ub=-b, bounds=list(zip(lower, upper, strict=True)), method="highs")
     return res.status == 0
 
 
@@ -108,14 +107,17 @@ def test_bound_only_infeasibility_and_parallel_contradiction():
     np.testing.assert_allclose(du, [0.5, 0.5, 0.0], atol=1e-12)
 
 
-@pytest.mark.parametrize("args, match", [
-    (([[1, 0, 0]], [1], -np.eye(3)), "positive definite"),
-    (([[1, 0, 0]], [1], [[1, 2, 0], [0, 1, 0], [0, 0, 1]]), "symmetric"),
-    (([[1, 0]], [1], np.eye(3)), "A must have shape"),
-    (([[1, 0, 0]], [1, 2], np.eye(3)), "b must have shape"),
-    (([[np.nan, 0, 0]], [1], np.eye(3)), "finite"),
-    (([[1, 0, 0]], [1], np.eye(3), [0, 0], None), "lower"),
-])
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (([[1, 0, 0]], [1], -np.eye(3)), "positive definite"),
+        (([[1, 0, 0]], [1], [[1, 2, 0], [0, 1, 0], [0, 0, 1]]), "symmetric"),
+        (([[1, 0]], [1], np.eye(3)), "A must have shape"),
+        (([[1, 0, 0]], [1, 2], np.eye(3)), "b must have shape"),
+        (([[np.nan, 0, 0]], [1], np.eye(3)), "finite"),
+        (([[1, 0, 0]], [1], np.eye(3), [0, 0], None), "lower"),
+    ],
+)
 def test_bad_input_is_a_value_error_naming_it(args, match):
     with pytest.raises(ValueError, match=match):
         solve_min_change(*args)
