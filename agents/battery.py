@@ -13,13 +13,22 @@ from typing import Any
 
 import gymnasium
 import numpy as np
-from aca_gym.agents.evaluation import EpisodeRecord, run_episode
-from aca_gym.agents.operators import make_operator, operator_names
 
 import aca_gym  # noqa: F401  (registers ACARoom-v0)
+from aca_gym.agents.evaluation import EpisodeRecord, run_episode
+from aca_gym.agents.operators import make_operator, operator_names
 from aca_gym.metrics import binomial_upper_bound
 
-__all__ = ["SCENARIOS", "VARIANTS", "EPISODE_SECONDS", "BatteryResult", "make_env", "fly_operator", "run_battery"]
+__all__ = [
+    "SCENARIOS",
+    "OPERATORS",
+    "VARIANTS",
+    "EPISODE_SECONDS",
+    "BatteryResult",
+    "make_env",
+    "fly_operator",
+    "run_battery",
+]
 
 #: The battery's scenarios.
 SCENARIOS = ("paper_boundary", "paper_wall_protrusion", "paper_floor_protrusion", "paper_edge", "cluttered", "default")
@@ -37,6 +46,18 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "offset-margin": {"margin_mode": "offset"},
     "paper-fallback": {"fallback": "last"},
 }
+#: The battery's operators: the eight reckless operators its recorded counts are about (8 x 6 scenarios =
+#: 48 pairs; docs/shield.md).  Operators registered later join a battery through ``operators=``.
+OPERATORS = (
+    "reckless-wall",
+    "reckless-corner",
+    "reckless-oblique",
+    "reckless-floor",
+    "reckless-ceiling",
+    "reckless-obstacle",
+    "reckless-random",
+    "reckless-beeline",
+)
 #: Flight time (s) of one battery episode.
 EPISODE_SECONDS = 20.0
 
@@ -152,13 +173,16 @@ def run_battery(
     episodes_per_pair : int
         Episodes per (scenario, operator) pair, >= 1.
     operators : list of str, optional
-        Default: every reckless operator.
+        Default: :data:`OPERATORS`; ``operator_names(reckless_only=True)`` for every registered one.
     seconds : float
         Flight time of each episode (s).
     """
     if not isinstance(episodes_per_pair, (int, np.integer)) or episodes_per_pair < 1:
         raise ValueError(f"episodes_per_pair must be an integer >= 1, got {episodes_per_pair!r}")
-    operators = operators or operator_names(reckless_only=True)
+    operators = list(operators or OPERATORS)
+    unknown = sorted(set(operators) - set(operator_names()))
+    if unknown:
+        raise ValueError(f"operators: unknown {unknown}; known: {', '.join(operator_names())}")
     result = BatteryResult()
     for scenario in scenarios:
         env = make_env(scenario, shield)

@@ -13,10 +13,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from aca_gym.agents.evaluation import StepTally
-from aca_gym.agents.policies import obs_norm_dict, sidecar_path
 from stable_baselines3.common.callbacks import BaseCallback
 
+from aca_gym.agents.evaluation import StepTally
+from aca_gym.agents.policies import obs_norm_dict, sidecar_path
 from aca_gym.atomic import atomic_path, write_json_atomic
 
 __all__ = ["ShieldMetricsCallback", "AtomicCheckpointCallback", "save_model"]

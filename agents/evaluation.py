@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
-from aca_gym.agents.interrupts import DeferredInterrupt
 
+from aca_gym.agents.interrupts import DeferredInterrupt
 from aca_gym.metrics import binomial_upper_bound, format_fixed, summarize
 
 __all__ = [

@@ -10,9 +10,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from aca_gym.agents.operators import OPERATORS, make_operator
 from aca_gym.agents.safe_load import load_model, zip_algo
-
 from aca_gym.constants import ALGOS
 
 __all__ = [

@@ -22,7 +22,6 @@ from aca_gym.agents.evaluation import (
 )
 from aca_gym.agents.factory import make_env, shield_settings
 from aca_gym.agents.policies import check_policy, load_policy
-
 from aca_gym.atomic import atomic_path, check_output_path, write_json_atomic, write_text_atomic
 from aca_gym.config import config_file
 from aca_gym.metrics import format_fixed

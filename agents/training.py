@@ -26,9 +26,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from aca_gym.agents.callbacks import AtomicCheckpointCallback, ShieldMetricsCallback, save_model
 from aca_gym.agents.factory import env_factory, shield_settings
-
 from aca_gym.atomic import check_output_path, write_json_atomic
 from aca_gym.train_config import TD3Config, TrainConfig, load_train_config
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 import gymnasium as gym
+
 from aca_gym.agents.evaluation import StepTally
 
 __all__ = ["ActionRepeat"]

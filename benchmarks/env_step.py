@@ -19,6 +19,7 @@ import platform
 import time
 
 import numpy as np
+
 from aca_gym.envs.room_env import ACARoomEnv
 
 

@@ -38,7 +38,6 @@ from aca_gym.agents.experiments import EXPERIMENTS, run_experiment, tau_sweep  #
 from aca_gym.agents.operators import operator_names  # noqa: E402
 from aca_gym.agents.policies import pretrained_path  # noqa: E402
 from aca_gym.agents.runs import evaluate_runs  # noqa: E402
-
 from aca_gym.atomic import write_json_atomic, write_text_atomic  # noqa: E402
 from aca_gym.config import available_configs  # noqa: E402
 from aca_gym.constants import ALGOS  # noqa: E402

@@ -16,12 +16,12 @@ import time
 
 import gymnasium
 import numpy as np
-from aca_gym.shields import ACAShield
-from aca_gym.shields.filter import ACAFilter
 
 import aca_gym  # noqa: F401
 from aca_gym.geometry import box_facets, room_facets
 from aca_gym.shield_config import ShieldConfig, load_model_config
+from aca_gym.shields import ACAShield
+from aca_gym.shields.filter import ACAFilter
 
 LIMITS = np.array([1.0, 0.4, 0.4])
 RADIUS = 0.3

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from aca_gym.agents.evaluation import evaluate, summarize_run
 from aca_gym.agents.factory import make_env
 from aca_gym.agents.operators import operator_names

@@ -7,6 +7,7 @@ import zipfile
 
 import numpy as np
 import pytest
+
 from aca_gym.agents.factory import make_env
 from aca_gym.agents.policies import check_policy, load_policy
 from aca_gym.agents.safe_load import load_model, read_model_data, zip_algo

@@ -3,9 +3,9 @@
 import json
 
 import pytest
+
 from aca_gym.agents.policies import detect_algo, load_sb3_model
 from aca_gym.agents.training import train
-
 from aca_gym.constants import ALGOS
 from aca_gym.train_config import PPOConfig, load_train_config
 

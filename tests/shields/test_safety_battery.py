@@ -17,10 +17,10 @@ from __future__ import annotations
 import gymnasium
 import numpy as np
 import pytest
-from aca_gym.agents.battery import fly_operator, make_env, run_battery
-from aca_gym.shields import ACAShield
 
 import aca_gym  # noqa: F401
+from aca_gym.agents.battery import fly_operator, make_env, run_battery
+from aca_gym.shields import ACAShield
 
 BATTERY_EPISODES_PER_PAIR = 5  # x 8 operators x 6 scenarios = 240
 
