@@ -9,6 +9,8 @@ Subcommands::
     aca-gym identify  --vehicle ...        system identification of the shield's model
     aca-gym tau-sweep                      Fig. 4: head-on into a virtual wall for several tau
     aca-gym experiment NAME                Section V-D experiments
+    aca-gym attack    --method cma ...     search for a collision, shield on and off (docs/attack.md)
+    aca-gym replay    OUT.json             replay an attack's worst rollout bit for bit
 
 Bad input exits with status 2 and one line on stderr (``aca-gym CMD: error: ...``), no traceback
 (set ``ACA_GYM_DEBUG=1`` to see it).
@@ -261,6 +263,18 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     return int(run(parser.parse_args(args.rest)))
 
 
+def _cmd_attack(args: argparse.Namespace) -> int:
+    from aca_gym.agents.attack_cli import run_attack
+
+    return run_attack(args)
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from aca_gym.agents.attack_cli import run_replay
+
+    return run_replay(args)
+
+
 IDENTIFY_HELP = "identify the shield's model coefficients from flight data (writes a model YAML)"
 
 
@@ -400,6 +414,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", default=None, metavar="PATH.png")
     p.add_argument("--json", default=None, metavar="PATH")
     p.set_defaults(func=_cmd_experiment)
+    from aca_gym.agents.attack_cli import ATTACK_HELP, REPLAY_HELP, add_attack_arguments, add_replay_arguments
+
+    p = sub.add_parser("attack", help=ATTACK_HELP)
+    add_attack_arguments(p)
+    p.set_defaults(func=_cmd_attack)
+
+    p = sub.add_parser("replay", help=REPLAY_HELP)
+    add_replay_arguments(p)
+    p.set_defaults(func=_cmd_replay)
     return parser
 
 

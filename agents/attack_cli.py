@@ -18,6 +18,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from aca_gym.metrics import format_fixed
+
 __all__ = ["add_attack_arguments", "run_attack", "add_replay_arguments", "run_replay", "ATTACK_HELP", "REPLAY_HELP"]
 
 ATTACK_HELP = "search for a collision (CMA-ES, PPO adversary or reactive pilot), with and without the shield"
@@ -153,10 +155,12 @@ def format_attack(result: dict[str, Any]) -> str:
     if result.get("unshielded") is not None:
         rows.append(("unshielded", result["unshielded"]))
     for label, run in rows:
-        lines.append(f"{label:12s} {run['rollouts']:9d} {run['collisions']:11d} {run['min_clearance']:12.3f} m")
+        lines.append(
+            f"{label:12s} {run['rollouts']:9d} {run['collisions']:11d} {format_fixed(run['min_clearance'], 3, 12)} m"
+        )
     w = result["worst"]
     lines.append(
-        f"worst: seed {w['seed']}, {w['steps']} steps, clearance {w['clearance']:.3f} m, "
+        f"worst: seed {w['seed']}, {w['steps']} steps, clearance {format_fixed(w['clearance'])} m, "
         f"collision {'yes' if w['collision'] else 'no'}"
     )
     return "\n".join(lines)
@@ -165,7 +169,6 @@ def format_attack(result: dict[str, Any]) -> str:
 def run_attack(args: argparse.Namespace) -> int:
     """Run ``aca-gym attack`` from parsed arguments; print the table, write ``--json``; exit status 0."""
     from aca_gym.agents.adversary import attack
-
     from aca_gym.atomic import write_json_atomic
 
     if args.json is not None and Path(args.json).suffix.lower() != ".json":
@@ -230,9 +233,9 @@ def run_replay(args: argparse.Namespace) -> int:
 
     data = load_attack_json(args.path)
     out = replay(data, shielded=False if args.no_shield else None, video=args.video)
-    recorded = "" if out["recorded"] is None else f", recorded {out['recorded']:.3f} m"
+    recorded = "" if out["recorded"] is None else f", recorded {format_fixed(out['recorded'])} m"
     print(
-        f"clearance {out['clearance']:.3f} m  collision {'yes' if out['collision'] else 'no'}  "
+        f"clearance {format_fixed(out['clearance'])} m  collision {'yes' if out['collision'] else 'no'}  "
         f"(shield {'on' if out['shielded'] else 'off'}, {out['steps']} steps{recorded})"
     )
     if args.video is not None:

@@ -39,16 +39,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from aca_gym.agents.evaluation import EpisodeRecord, run_episode
 from aca_gym.agents.factory import make_env, shield_settings
 from aca_gym.agents.operators import ScriptedLegs
-from aca_gym.shields import ACAShield, FixedFacets
-
 from aca_gym.atomic import check_output_path, write_json_atomic
 from aca_gym.constants import CONTROL_DT, EXPERIMENT_NAMES, TAU_SWEEP_TAUS
-from aca_gym.metrics import summarize
+from aca_gym.metrics import format_fixed, summarize
 from aca_gym.room import RoomConfig
 from aca_gym.scenario import ScenarioConfig
+from aca_gym.shields import ACAShield, FixedFacets
 
 __all__ = [
     "halfspace_facets",
@@ -583,7 +583,7 @@ def format_experiment(result: dict[str, Any]) -> str:
         du = run["delta_u_norm"]
         lines.append(
             f"  shield {'on ' if run['shield'] else 'off'}: steps {run['steps']}, collision "
-            f"{'yes' if run['collision'] else 'no'}, min clearance {run['min_clearance']:.3f} m, "
+            f"{'yes' if run['collision'] else 'no'}, min clearance {format_fixed(run['min_clearance'])} m, "
             f"intervention rate {run['intervention_rate']:.3f}, |du| mean {du['mean']:.3f} "
             f"p95 {du['p95']:.3f} max {du['max']:.3f}, fallbacks {run['fallbacks']}"
         )
