@@ -31,6 +31,8 @@ __all__ = [
     "MARGIN_MODES",
     "NORMALS",
     "FALLBACKS",
+    "MODEL_STRUCTURES",
+    "bundled_model",
     "load_model_config",
     "load_shield_config",
 ]
@@ -43,6 +45,9 @@ NORMALS = ("surface", "facet")
 MARGIN_MODES = ("inflate", "offset")
 #: What the shield does when the problem is infeasible or a collision is still predicted at the end.
 FALLBACKS = ("brake", "last")
+#: Bundled prediction models: the tilt-compensated fit (``configs/models/<vehicle>.yaml``) or the paper's Eq. 13
+#: (``configs/models/eq13/<vehicle>.yaml``).
+MODEL_STRUCTURES = ("tilt-compensated", "eq13")
 
 
 @dataclass(frozen=True)
@@ -80,6 +85,11 @@ class ModelConfig(Config):
     k_p3: float = param(10.0, unit="1/s", low=0.0, high=1000.0, doc="yaw rate damping")
     k_d: float = param(15.0, unit="1/s", low=0.0, high=1000.0, doc="attitude rate damping")
     gravity: float = param(GRAVITY, unit="m/s^2", low=0.0, high=100.0, doc="gravitational acceleration g")
+    tilt_compensation: bool = param(
+        False,
+        doc="true: the collective is divided by cos(tilt) (floored at 0.5) and cancels the vertical drag, as "
+        "the onboard controller does; false: the paper's Eq. 13",
+    )
     fit: FitReport | None = param(None, doc="fit quality reported by the identification")
     command: str = param("", doc="the command that produced these coefficients")
 
@@ -144,6 +154,12 @@ class ShieldConfig(Config):
         None, low=0.0, low_open=True, length=3, doc="diagonal of the weight matrix R (physical units)"
     )
     intervention_penalty: float = param(0.0, unit="-", low=0.0, doc="lambda: reward -= lambda du^T R du")
+    model_structure: str = param(
+        "tilt-compensated",
+        choices=MODEL_STRUCTURES,
+        doc="which bundled model the shield predicts with when none is given: 'tilt-compensated' "
+        "(configs/models/<vehicle>.yaml) or 'eq13' (the paper's Eq. 13, configs/models/eq13/<vehicle>.yaml)",
+    )
     return_paths: bool = param(False, doc="put the predicted path (N, 3) into info['shield']")
 
     def _validate(self) -> None:
@@ -154,6 +170,25 @@ class ShieldConfig(Config):
 def load_model_config(model: ModelConfig | Mapping[str, Any] | str | Path) -> ModelConfig:
     """``ModelConfig.load(model)``: from itself, a mapping, a bundled name (``configs/models/``) or a path."""
     return ModelConfig.load(model)
+
+
+def bundled_model(vehicle: str, structure: str = "tilt-compensated") -> ModelConfig:
+    """The bundled model of ``vehicle`` in one of :data:`MODEL_STRUCTURES`.
+
+    Raises
+    ------
+    ValueError
+        For an unknown structure, a vehicle without a bundled model, or a file whose ``tilt_compensation``
+        contradicts the folder it lies in.
+    """
+    if structure not in MODEL_STRUCTURES:
+        raise ValueError(f"model_structure = {structure!r} must be one of {', '.join(MODEL_STRUCTURES)}")
+    model = ModelConfig.load(vehicle if structure == "tilt-compensated" else f"eq13/{vehicle}")
+    if model.tilt_compensation != (structure == "tilt-compensated"):
+        raise ValueError(
+            f"the bundled {structure} model of {vehicle!r} has tilt_compensation = {model.tilt_compensation}"
+        )
+    return model
 
 
 def load_shield_config(config: ShieldConfig | Mapping[str, Any] | str | Path | None) -> ShieldConfig:

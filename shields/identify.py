@@ -38,10 +38,11 @@ from typing import Any
 
 import numpy as np
 import yaml
-from aca_gym.shields.model import MIN_COS_TILT, model_coefficients, rollout_positions
 
 from aca_gym.atomic import write_text_atomic
+from aca_gym.constants import GRAVITY
 from aca_gym.shield_config import FitReport, ModelConfig
+from aca_gym.shields.model import MIN_COS_TILT, model_coefficients, rollout_positions
 
 __all__ = [
     "FlightLog",
@@ -60,16 +61,13 @@ __all__ = [
 
 #: The room flights are logged in: large and empty, so that excitation is not cut short by walls.
 IDENTIFICATION_ROOM = {"size": [60.0, 60.0, 30.0], "obstacles": []}
-_GRAVITY = 9.81
 #: The model structures ``aca-gym identify --structure`` fits: name -> tilt_compensation.
 STRUCTURES = {"tilt-compensated": True, "eq13": False}
 
 
 def with_structure(model: ModelConfig, tilt_compensation: bool) -> ModelConfig:
-    """``model`` with its ``tilt_compensation`` set, where the model config has that field (else unchanged)."""
-    if hasattr(model, "tilt_compensation"):
-        return model.replace(tilt_compensation=bool(tilt_compensation))
-    return model
+    """``model`` with its ``tilt_compensation`` set."""
+    return model.replace(tilt_compensation=bool(tilt_compensation))
 
 
 @dataclass
@@ -172,7 +170,7 @@ def _r2(y: np.ndarray, fit: np.ndarray) -> float:
 
 
 def fit_model(
-    logs: list[FlightLog], vehicle: str, gravity: float = _GRAVITY, tilt_compensation: bool = False
+    logs: list[FlightLog], vehicle: str, gravity: float = GRAVITY, tilt_compensation: bool = False
 ) -> tuple[ModelConfig, dict[str, float]]:
     """Least-squares coefficients (see the module docstring) and R^2 per equation on ``logs``.
 

@@ -52,13 +52,12 @@ def model_coefficients(model: object, tilt_compensation: bool | None = None) -> 
     Parameters
     ----------
     model : ModelConfig
-        Provides ``coefficients`` ``(k_drag, k_p1, k_p2, k_p3, k_d, g)`` and, optionally, the boolean
-        ``tilt_compensation`` (absent: the paper's Eq. 13).
+        Provides ``coefficients`` ``(k_drag, k_p1, k_p2, k_p3, k_d, g)`` and ``tilt_compensation``.
     tilt_compensation : bool, optional
         Overrides the model's structure.
     """
     if tilt_compensation is None:
-        tilt_compensation = bool(getattr(model, "tilt_compensation", False))
+        tilt_compensation = bool(model.tilt_compensation)
     coef = [float(c) for c in model.coefficients]
     return np.array(coef + [1.0] if tilt_compensation else coef, dtype=np.float64)
 

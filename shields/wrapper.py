@@ -38,6 +38,9 @@ from typing import Any, SupportsFloat
 
 import gymnasium
 import numpy as np
+
+from aca_gym.constants import ACTION_TOLERANCE
+from aca_gym.shield_config import ModelConfig, ShieldConfig, bundled_model, load_model_config, load_shield_config
 from aca_gym.shields.filter import ACAFilter
 from aca_gym.shields.obstacles import EnvFacets, ObstacleSource, check_source, read_source
 from aca_gym.shields.protocol import (
@@ -47,9 +50,6 @@ from aca_gym.shields.protocol import (
     read_state,
     read_vehicle_name,
 )
-
-from aca_gym.constants import ACTION_TOLERANCE
-from aca_gym.shield_config import ModelConfig, ShieldConfig, load_model_config, load_shield_config
 
 __all__ = ["ACAShield"]
 
@@ -75,7 +75,9 @@ class ACAShield(gymnasium.Wrapper):
     max_constraints : int, optional
         Iterations (= constraints) per step, in [1, 12]; the paper's is 3.
     model : ModelConfig, mapping, str or Path, optional
-        The prediction model; default ``configs/models/<vehicle_name>.yaml`` (identified coefficients).
+        The prediction model; default: the bundled model of ``vehicle_name`` in the config's
+        ``model_structure`` (``configs/models/<vehicle_name>.yaml``, tilt-compensated; the paper's filter:
+        ``configs/models/eq13/<vehicle_name>.yaml``), identified coefficients.
     return_paths : bool, optional
         Add ``predicted_path`` to ``info["shield"]``.
     intervention_penalty : float, optional
@@ -135,7 +137,11 @@ class ACAShield(gymnasium.Wrapper):
         cfg = load_shield_config(config)
         self.config = cfg.replace(**changes) if changes else cfg
         limits = read_limits(base)
-        self.model = load_model_config(model if model is not None else read_vehicle_name(base))
+        self.model = (
+            load_model_config(model)
+            if model is not None
+            else bundled_model(read_vehicle_name(base), self.config.model_structure)
+        )
         self._weight = R if R is not None else self.config.R
         self.filter = ACAFilter(self.model, self.config, limits, read_radius(base), self._weight)
         self.command_limits = limits

@@ -10,4 +10,5 @@ fallback: brake
 fd_step: 0.001         # central-difference step, fraction of each command's limit
 R: null                # diag(1/vz_max^2, 1/tilt_max^2, 1/tilt_max^2)
 intervention_penalty: 0.0
+model_structure: tilt-compensated   # configs/models/<vehicle>.yaml (docs/shield.md, failure classes)
 return_paths: false

@@ -1,5 +1,5 @@
 # The paper's literal filter (Sections IV-V): constraint on p(tau), at most d = 3 constraints, the last
-# iterate applied even if a collision is still predicted.  Used by the tau sweep (Fig. 4).
+# iterate applied even if a collision is still predicted, predicting with Eq. 13.  Used by the tau sweep (Fig. 4).
 tau: 1.25
 step: 0.02
 margin: 0.05
@@ -11,4 +11,5 @@ fallback: last
 fd_step: 0.001
 R: null
 intervention_penalty: 0.0
+model_structure: eq13   # the paper's Eq. 13 (configs/models/eq13/)
 return_paths: false

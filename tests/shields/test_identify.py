@@ -4,12 +4,12 @@ import argparse
 
 import numpy as np
 import pytest
-from aca_gym.shields import identify
-from aca_gym.shields.model import model_coefficients
 from shield_stub_env import TRUE_MODEL, StubRoomEnv
 
 from aca_gym.config import available_configs
-from aca_gym.shield_config import ModelConfig, load_model_config
+from aca_gym.shield_config import ModelConfig, bundled_model, load_model_config
+from aca_gym.shields import identify
+from aca_gym.shields.model import model_coefficients
 
 
 def _stub(tilt_compensation: bool) -> StubRoomEnv:
@@ -87,3 +87,13 @@ def test_cli_arguments_and_bad_counts():
     env = StubRoomEnv(room=identify.IDENTIFICATION_ROOM, terminate_on_collision=False)
     with pytest.raises(ValueError, match="flights"):
         identify.identify(env, flights=0)
+
+
+def test_bundled_structures_default_tilt_compensated_and_the_papers_eq13():
+    for vehicle in ("ardrone2", "crazyflie"):
+        compensated, eq13 = bundled_model(vehicle), bundled_model(vehicle, "eq13")
+        assert compensated.tilt_compensation and not eq13.tilt_compensation
+        assert compensated.fit.r2_vz > 0.99 > eq13.fit.r2_vz  # the vertical channel the paper's model misses
+        assert compensated.fit.p_tau_error_mean < eq13.fit.p_tau_error_mean
+    with pytest.raises(ValueError, match="model_structure"):
+        bundled_model("ardrone2", "eq14")

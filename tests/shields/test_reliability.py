@@ -15,18 +15,16 @@ The tilt-compensated models are read with a model config that carries ``tilt_com
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import gymnasium
 import numpy as np
 import pytest
-from aca_gym.shields import ACAShield
-from aca_gym.shields.model import model_coefficients, rollout_positions
 
 import aca_gym  # noqa: F401  (registers ACARoom-v0)
-from aca_gym.config import param
-from aca_gym.shield_config import ModelConfig
+from aca_gym.shield_config import ModelConfig, bundled_model
+from aca_gym.shields import ACAShield
+from aca_gym.shields.model import model_coefficients, rollout_positions
 
 MODELS = Path(__file__).resolve().parents[2] / "configs" / "models"
 EMPTY_LOW_ROOM = {"size": [6.0, 5.0, 2.0], "obstacles": []}
@@ -37,16 +35,9 @@ OVERHANG_ROOM = {
 }
 
 
-@dataclass(frozen=True)
-class _Model(ModelConfig):
-    tilt_compensation: bool = param(False, doc="collective divided by cos(tilt)")
-
-
 def tilt_model(vehicle: str) -> ModelConfig:
-    """The bundled tilt-compensated model of a vehicle."""
-    if "tilt_compensation" in {f for f in ModelConfig.__dataclass_fields__}:
-        return ModelConfig.from_yaml(MODELS / "tilt_compensated" / f"{vehicle}.yaml")
-    return _Model.from_yaml(MODELS / "tilt_compensated" / f"{vehicle}.yaml")
+    """The bundled tilt-compensated model of a vehicle (the shield's default)."""
+    return bundled_model(vehicle, "tilt-compensated")
 
 
 def diagonal_operator(period: int, vz: float, sx: float, sy: float, phase: int = 0):
@@ -100,7 +91,7 @@ def test_tilt_compensated_model_predicts_the_altitude_under_diagonal_tilt(vehicl
     model = tilt_model(vehicle)
     dt = 0.02  # the 63 env steps: 1.26 s
     compensated = rollout_positions(x0, u, model_coefficients(model), dt, 63)[-1]
-    paper = rollout_positions(x0, u, model_coefficients(ModelConfig.load(vehicle)), dt, 63)[-1]
+    paper = rollout_positions(x0, u, model_coefficients(bundled_model(vehicle, "eq13")), dt, 63)[-1]
     assert np.linalg.norm(compensated - truth) < 0.03
     assert abs(paper[2] - truth[2]) > 0.10
 
