@@ -28,6 +28,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
+
+from aca_gym.config import check_finite_vector
+from aca_gym.shield_config import ModelConfig, ShieldConfig
 from aca_gym.shields.collision import FacetSet
 from aca_gym.shields.model import (
     horizon_steps,
@@ -37,10 +41,6 @@ from aca_gym.shields.model import (
     rollout_states,
 )
 from aca_gym.shields.solver import InfeasibleError, solve_min_change_unchecked
-from numba import njit
-
-from aca_gym.config import check_finite_vector
-from aca_gym.shield_config import ModelConfig, ShieldConfig
 
 __all__ = ["ACAFilter", "Decision", "default_weight", "check_weight"]
 

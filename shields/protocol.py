@@ -17,9 +17,9 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from aca_gym.shields.obstacles import EnvFacets, read_source
 
 from aca_gym.config import check_finite_vector
+from aca_gym.shields.obstacles import EnvFacets, read_source
 
 __all__ = [
     "REQUIRED_ATTRIBUTES",
