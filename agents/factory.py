@@ -35,7 +35,7 @@ def shield_settings(
     intervention_penalty : float, optional
         lambda (reward -= lambda du^T R du) overriding the config's.
     """
-    from aca_gym.shield_config import ShieldConfig
+    from aca_gym.shields.config import ShieldConfig
 
     cfg = ShieldConfig.load(config)
     changes = {k: v for k, v in (("tau", tau), ("intervention_penalty", intervention_penalty)) if v is not None}

@@ -29,8 +29,8 @@ import numpy as np
 
 from aca_gym.agents.callbacks import AtomicCheckpointCallback, ShieldMetricsCallback, save_model
 from aca_gym.agents.factory import env_factory, shield_settings
+from aca_gym.agents.train_config import TD3Config, TrainConfig, load_train_config
 from aca_gym.atomic import check_output_path, write_json_atomic
-from aca_gym.train_config import TD3Config, TrainConfig, load_train_config
 
 __all__ = ["train", "build_model", "make_training_env"]
 

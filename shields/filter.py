@@ -31,8 +31,8 @@ import numpy as np
 from numba import njit
 
 from aca_gym.config import check_finite_vector
-from aca_gym.shield_config import ModelConfig, ShieldConfig
 from aca_gym.shields.collision import FacetSet
+from aca_gym.shields.config import ModelConfig, ShieldConfig
 from aca_gym.shields.model import (
     horizon_steps,
     model_coefficients,

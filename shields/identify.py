@@ -41,7 +41,7 @@ import yaml
 
 from aca_gym.atomic import write_text_atomic
 from aca_gym.constants import GRAVITY
-from aca_gym.shield_config import FitReport, ModelConfig
+from aca_gym.shields.config import FitReport, ModelConfig
 from aca_gym.shields.model import MIN_COS_TILT, model_coefficients, rollout_positions
 
 __all__ = [

@@ -40,7 +40,7 @@ import gymnasium
 import numpy as np
 
 from aca_gym.constants import ACTION_TOLERANCE
-from aca_gym.shield_config import ModelConfig, ShieldConfig, bundled_model, load_model_config, load_shield_config
+from aca_gym.shields.config import ModelConfig, ShieldConfig, bundled_model, load_model_config, load_shield_config
 from aca_gym.shields.filter import ACAFilter
 from aca_gym.shields.obstacles import EnvFacets, ObstacleSource, check_source, read_source
 from aca_gym.shields.protocol import (

@@ -1,0 +1,197 @@
+"""Configuration of the ACA shield (:class:`ShieldConfig`) and of the model it predicts with (:class:`ModelConfig`).
+
+Both are frozen, range-checked dataclasses (``aca_gym.config.Config``) loaded from YAML:
+``configs/shields/<name>.yaml`` (``default``: the variant that measured safest on the safety battery;
+``paper``: the paper's literal filter) and ``configs/models/<vehicle>.yaml`` (coefficients identified from
+flight data by ``aca-gym identify``, with the fit report and the command that produced them).
+
+The model (docs/shield.md, "The model": the paper's Eq. 12-15 with gravity restored) is::
+
+    p' = v
+    v' = -k_drag v + R(r) [0, 0, g + k_p1 (u1 - v_z)]^T - [0, 0, g]^T
+    r' = w
+    w' = [k_p2 (u2 - r_x) - k_d w_x,  k_p2 (u3 - r_y) - k_d w_y,  -k_p3 w_z]
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar
+
+from aca_gym.config import Config, param
+from aca_gym.constants import GRAVITY
+
+__all__ = [
+    "FitReport",
+    "ModelConfig",
+    "ShieldConfig",
+    "CONSTRAINT_TIMES",
+    "MARGIN_MODES",
+    "NORMALS",
+    "FALLBACKS",
+    "MODEL_STRUCTURES",
+    "bundled_model",
+    "load_model_config",
+    "load_shield_config",
+]
+
+#: Where the halfspace constraint is placed along the predicted path.
+CONSTRAINT_TIMES = ("tau", "deepest")
+#: Which normal a hit's halfspace uses: the inflated facet's, or the Minkowski sum's (nearest true point).
+NORMALS = ("surface", "facet")
+#: How the safety margin enters: a layer the path may not enter, or an offset of c only (the paper's).
+MARGIN_MODES = ("inflate", "offset")
+#: What the shield does when the problem is infeasible or a collision is still predicted at the end.
+FALLBACKS = ("brake", "last")
+#: Bundled prediction models: the tilt-compensated fit (``configs/models/<vehicle>.yaml``) or the paper's Eq. 13
+#: (``configs/models/eq13/<vehicle>.yaml``).
+MODEL_STRUCTURES = ("tilt-compensated", "eq13")
+
+
+@dataclass(frozen=True)
+class FitReport(Config):
+    """How well an identified model fits the flight data it was identified from (and held-out flights)."""
+
+    r2_vx: float = param(0.0, unit="-", high=1.0, doc="R^2 of the v_x' equation (training data)")
+    r2_vy: float = param(0.0, unit="-", high=1.0, doc="R^2 of the v_y' equation (training data)")
+    r2_vz: float = param(0.0, unit="-", high=1.0, doc="R^2 of the v_z' equation (training data)")
+    r2_wx: float = param(0.0, unit="-", high=1.0, doc="R^2 of the w_x' equation (training data)")
+    r2_wy: float = param(0.0, unit="-", high=1.0, doc="R^2 of the w_y' equation (training data)")
+    r2_wz: float = param(0.0, unit="-", high=1.0, doc="R^2 of the w_z' equation (training data)")
+    samples: int = param(0, unit="-", low=0, doc="training samples (control cycles)")
+    train_flights: int = param(0, unit="-", low=0, doc="flights used for the fit")
+    test_flights: int = param(0, unit="-", low=0, doc="held-out flights used for the prediction error")
+    horizon: float = param(1.25, unit="s", low=0.0, doc="prediction horizon of the error below")
+    p_tau_error_mean: float = param(0.0, unit="m", low=0.0, doc="mean |p(tau) predicted - flown|, held out")
+    p_tau_error_p95: float = param(0.0, unit="m", low=0.0, doc="95th percentile of that error")
+    p_tau_error_max: float = param(0.0, unit="m", low=0.0, doc="largest such error")
+
+
+@dataclass(frozen=True)
+class ModelConfig(Config):
+    """Coefficients of the shield's quadrotor model (the equations in this module's docstring).
+
+    Bundled models: ``configs/models/<vehicle>.yaml``; ``ModelConfig.load(None)`` gives the field defaults.
+    """
+
+    config_kind: ClassVar[str | None] = "models"
+
+    vehicle: str = param("ardrone2", doc="vehicle config the coefficients were identified on")
+    k_drag: float = param(0.3, unit="1/s", low=0.0, high=50.0, doc="linear drag coefficient")
+    k_p1: float = param(3.0, unit="1/s", low=0.0, high=200.0, doc="vertical velocity loop gain")
+    k_p2: float = param(100.0, unit="1/s^2", low=0.0, high=10000.0, doc="attitude stiffness")
+    k_p3: float = param(10.0, unit="1/s", low=0.0, high=1000.0, doc="yaw rate damping")
+    k_d: float = param(15.0, unit="1/s", low=0.0, high=1000.0, doc="attitude rate damping")
+    gravity: float = param(GRAVITY, unit="m/s^2", low=0.0, high=100.0, doc="gravitational acceleration g")
+    tilt_compensation: bool = param(
+        False,
+        doc="true: the collective is divided by cos(tilt) (floored at 0.5) and cancels the vertical drag, as "
+        "the onboard controller does; false: the paper's Eq. 13",
+    )
+    fit: FitReport | None = param(None, doc="fit quality reported by the identification")
+    command: str = param("", doc="the command that produced these coefficients")
+
+    @property
+    def coefficients(self) -> tuple[float, float, float, float, float, float]:
+        """``(k_drag, k_p1, k_p2, k_p3, k_d, gravity)`` in the order the compiled model expects."""
+        return (self.k_drag, self.k_p1, self.k_p2, self.k_p3, self.k_d, self.gravity)
+
+
+@dataclass(frozen=True)
+class ShieldConfig(Config):
+    """Settings of the ACA filter (docs/shield.md, "One control cycle" and "Options").
+
+    Bundled: ``configs/shields/<name>.yaml``; ``ShieldConfig.load(None)`` loads ``default``.
+    ``R`` is the diagonal of the weight matrix in physical units (1/(m/s)^2, 1/rad^2, 1/rad^2); ``None``
+    means diag(1/vz_max^2, 1/tilt_max^2, 1/tilt_max^2), so each input's full range weighs the same.
+    """
+
+    config_kind: ClassVar[str | None] = "shields"
+    default_config: ClassVar[str | None] = "default"
+
+    tau: float = param(1.25, unit="s", low=0.0, high=10.0, low_open=True, doc="time horizon of the prediction")
+    step: float = param(
+        0.02,
+        unit="s",
+        low=0.0,
+        high=0.02,
+        low_open=True,
+        doc="RK4 step of the extrapolation (the path is a segment between steps)",
+    )
+    margin: float = param(0.05, unit="m", low=0.0, high=1.0, doc="safety margin (see margin_mode)")
+    margin_mode: str = param(
+        "inflate",
+        choices=MARGIN_MODES,
+        doc="'inflate' (facets grown by r + margin: no predicted path may "
+        "enter the margin) or 'offset' (the paper's: grown by r, c += margin)",
+    )
+    constraint_time: str = param(
+        "deepest",
+        choices=CONSTRAINT_TIMES,
+        doc="'tau' (the paper's: constrain p(tau)) or 'deepest' (the deepest point of the path behind the hit facet)",
+    )
+    max_constraints: int = param(
+        12, unit="-", low=1, high=12, doc="iterations = constraints per cycle (the paper's d = 3)"
+    )
+    normal: str = param(
+        "surface",
+        choices=NORMALS,
+        doc="'surface' (from the nearest point of the true surface: the "
+        "Minkowski sum's normal) or 'facet' (the paper's: the inflated facet's)",
+    )
+    fallback: str = param(
+        "brake",
+        choices=FALLBACKS,
+        doc="'brake' (best of braking candidates, see docs/shield.md) or 'last' "
+        "(the paper's: apply the last iterate anyway)",
+    )
+    fd_step: float = param(
+        1e-3, unit="-", low=1e-7, high=0.1, doc="central-difference step for G, as a fraction of each command's limit"
+    )
+    R: tuple[float, ...] | None = param(
+        None, low=0.0, low_open=True, length=3, doc="diagonal of the weight matrix R (physical units)"
+    )
+    intervention_penalty: float = param(0.0, unit="-", low=0.0, doc="lambda: reward -= lambda du^T R du")
+    model_structure: str = param(
+        "tilt-compensated",
+        choices=MODEL_STRUCTURES,
+        doc="which bundled model the shield predicts with when none is given: 'tilt-compensated' "
+        "(configs/models/<vehicle>.yaml) or 'eq13' (the paper's Eq. 13, configs/models/eq13/<vehicle>.yaml)",
+    )
+    return_paths: bool = param(False, doc="put the predicted path (N, 3) into info['shield']")
+
+    def _validate(self) -> None:
+        if self.step > self.tau:
+            raise ValueError(f"ShieldConfig.step = {self.step:g} s must not exceed tau = {self.tau:g} s")
+
+
+def load_model_config(model: ModelConfig | Mapping[str, Any] | str | Path) -> ModelConfig:
+    """``ModelConfig.load(model)``: from itself, a mapping, a bundled name (``configs/models/``) or a path."""
+    return ModelConfig.load(model)
+
+
+def bundled_model(vehicle: str, structure: str = "tilt-compensated") -> ModelConfig:
+    """The bundled model of ``vehicle`` in one of :data:`MODEL_STRUCTURES`.
+
+    Raises
+    ------
+    ValueError
+        For an unknown structure, a vehicle without a bundled model, or a file whose ``tilt_compensation``
+        contradicts the folder it lies in.
+    """
+    if structure not in MODEL_STRUCTURES:
+        raise ValueError(f"model_structure = {structure!r} must be one of {', '.join(MODEL_STRUCTURES)}")
+    model = ModelConfig.load(vehicle if structure == "tilt-compensated" else f"eq13/{vehicle}")
+    if model.tilt_compensation != (structure == "tilt-compensated"):
+        raise ValueError(
+            f"the bundled {structure} model of {vehicle!r} has tilt_compensation = {model.tilt_compensation}"
+        )
+    return model
+
+
+def load_shield_config(config: ShieldConfig | Mapping[str, Any] | str | Path | None) -> ShieldConfig:
+    """``ShieldConfig.load(config)``: from itself, a mapping, a bundled name (``configs/shields/``), a path,
+    or None for ``default``."""
+    return ShieldConfig.load(config)
