@@ -1,6 +1,7 @@
 """Shared helpers for the env tests."""
 
 import pytest
+
 from aca_gym.envs.room_env import ACARoomEnv
 
 

@@ -1,6 +1,7 @@
 """Helpers shared by the env tests (imported by name: pytest puts this folder on sys.path)."""
 
 import numpy as np
+
 from aca_gym.envs.room_env import ACARoomEnv
 
 

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 import yaml
-from aca_gym.envs.room_env import ACARoomEnv
 
 from aca_gym.config import available_configs
+from aca_gym.envs.room_env import ACARoomEnv
 from aca_gym.scenario import ScenarioConfig
 from aca_gym.vehicle import VehicleConfig
 

@@ -3,11 +3,11 @@
 import gymnasium as gym
 import numpy as np
 import pytest
-from aca_gym.envs.room_env import ACARoomEnv
 
 import aca_gym  # noqa: F401 - registers ACARoom-v0
 from aca_gym.constants import GRAVITY
 from aca_gym.disturbances import DisturbanceConfig
+from aca_gym.envs.room_env import ACARoomEnv
 from aca_gym.scenario import ScenarioConfig
 
 HOVER = np.zeros(3, np.float32)

@@ -7,6 +7,7 @@ import gymnasium as gym
 import numpy as np
 import pybullet as p
 import pytest
+
 from aca_gym.envs.room_env import ACARoomEnv
 
 SCENARIOS = ["default", "paper_boundary", "paper_wall_protrusion", "paper_floor_protrusion", "paper_edge", "cluttered"]

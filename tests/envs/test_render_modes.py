@@ -12,6 +12,7 @@ import textwrap
 
 import numpy as np
 import pytest
+
 from aca_gym.envs import render, room_env
 from aca_gym.envs._pybullet import pybullet as p
 from aca_gym.envs.render import gui_problem

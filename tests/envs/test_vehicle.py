@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pybullet as p
 import pytest
-from aca_gym.envs.room_env import ACARoomEnv
-from aca_gym.envs.vehicle import Quadrotor, controller_thrusts, controller_wrench, rotor_layout
 from envtest_helpers import fly
 
+from aca_gym.envs.room_env import ACARoomEnv
+from aca_gym.envs.vehicle import Quadrotor, controller_thrusts, controller_wrench, rotor_layout
 from aca_gym.vehicle import GRAVITY, VehicleConfig
 
 CENTRE = [3.0, 2.5, 1.5]

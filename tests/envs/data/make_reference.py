@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+
 from aca_gym.envs.room_env import ACARoomEnv
 
 #: (name, scenario, vehicle, seed, steps): each episode flies random actions and resets on termination.
