@@ -8,25 +8,46 @@ fixed obstacles (default) and redrawn random obstacles (cluttered).
 
     python benchmarks/env_step.py              # the full run (about 30 s)
     python benchmarks/env_step.py --quick      # a short run while developing
+    python benchmarks/env_step.py --against /tmp/base   # old vs new code, alternated in this process
+
+``--against DIR`` loads the ``envs/`` package of another checkout (e.g. ``git worktree add --detach
+/tmp/base HEAD~1``) next to this one and alternates runs of the two (old, new, old, new, ...) with the
+same seeds, so that both see the same load; it prints the medians of both and their ratios, wall-clock and
+per CPU second of this process.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import os
 import platform
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 from aca_gym.envs.room_env import ACARoomEnv
 
 
-def steps_per_second(scenario: str, steps: int, seed: int = 0) -> tuple[float, float]:
+def load_env_class(checkout: str | Path, alias: str = "aca_gym_envs_other") -> type:
+    """``ACARoomEnv`` of the ``envs/`` package in another checkout, imported as the package ``alias``."""
+    init = Path(checkout) / "envs" / "__init__.py"
+    if not init.is_file():
+        raise ValueError(f"--against {checkout}: no envs/__init__.py there (give a checkout of this repository)")
+    spec = importlib.util.spec_from_file_location(alias, init, submodule_search_locations=[str(init.parent)])
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[alias] = module
+    spec.loader.exec_module(module)
+    return module.ACARoomEnv
+
+
+def steps_per_second(scenario: str, steps: int, seed: int = 0, env_class: type = ACARoomEnv) -> tuple[float, float]:
     """Steps per wall-clock second and per CPU second of this process (the latter is less sensitive to
     other processes sharing the machine)."""
-    env = ACARoomEnv(scenario)
+    env = env_class(scenario)
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1.0, 1.0, (steps, 3)).astype(np.float32)
     env.reset(seed=seed)
@@ -55,6 +76,41 @@ def reset_seconds(scenario: str, resets: int) -> float:
     return float(np.median(times))
 
 
+def compare(checkout: str, scenarios: tuple[str, ...], steps: int, repeats: int) -> dict[str, object]:
+    """Old (``checkout``) vs this code, alternated ``repeats`` times per scenario with the same seeds."""
+    old_class = load_env_class(checkout)
+    results: dict[str, object] = {"against": str(checkout), "load_average": os.getloadavg()[0]}
+    for scenario in scenarios:
+        old, new = [], []
+        for r in range(repeats):
+            old.append(steps_per_second(scenario, steps, seed=r, env_class=old_class))
+            new.append(steps_per_second(scenario, steps, seed=r))
+        old_rates, new_rates = np.array(old), np.array(new)
+        for label, rates in (("old", old_rates), ("new", new_rates)):
+            results[f"{scenario}_{label}_steps_per_s"] = float(np.median(rates[:, 0]))
+            results[f"{scenario}_{label}_steps_per_cpu_s"] = float(np.median(rates[:, 1]))
+        # Ratio of each alternated pair (same seed, neighbouring in time), then the median.
+        results[f"{scenario}_ratio_wall"] = float(np.median(new_rates[:, 0] / old_rates[:, 0]))
+        results[f"{scenario}_ratio_cpu"] = float(np.median(new_rates[:, 1] / old_rates[:, 1]))
+    results["load_average_end"] = os.getloadavg()[0]
+    return results
+
+
+def print_comparison(results: dict[str, object], scenarios: tuple[str, ...], steps: int, repeats: int) -> None:
+    print(
+        f"old ({results['against']}) vs new, alternated {repeats} x {steps} steps per scenario, medians; load "
+        f"average {results['load_average']:.1f} -> {results['load_average_end']:.1f} on {os.cpu_count()} cores"
+    )
+    head = ("old /s", "new /s", "ratio", "old /CPU s", "new /CPU s")
+    print(f"  {'scenario':16s} {head[0]:>8s} {head[1]:>8s} {head[2]:>6s}   {head[3]:>10s} {head[4]:>10s} ratio")
+    for sc in scenarios:
+        print(
+            f"  {sc:16s} {results[f'{sc}_old_steps_per_s']:8.0f} {results[f'{sc}_new_steps_per_s']:8.0f} "
+            f"{results[f'{sc}_ratio_wall']:6.3f}   {results[f'{sc}_old_steps_per_cpu_s']:10.0f} "
+            f"{results[f'{sc}_new_steps_per_cpu_s']:10.0f} {results[f'{sc}_ratio_cpu']:.3f}"
+        )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=5000, help="steps per repeat")
@@ -62,9 +118,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--resets", type=int, default=1000, help="resets timed per scenario")
     parser.add_argument("--quick", action="store_true", help="1000 steps x 3 repeats, 200 resets")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    parser.add_argument("--against", metavar="DIR", help="another checkout: alternate its env and this one")
+    parser.add_argument("--scenarios", default="default,paper_boundary,cluttered", help="comma-separated")
     args = parser.parse_args(argv)
     if args.quick:
         args.steps, args.repeats, args.resets = 1000, 3, 200
+    scenarios = tuple(s for s in args.scenarios.split(",") if s)
+    if args.against:
+        results = compare(args.against, scenarios, args.steps, args.repeats)
+        if args.json:
+            print(json.dumps(results, indent=2))
+        else:
+            print_comparison(results, scenarios, args.steps, args.repeats)
+        return 0
     control_dt = 0.02
     results: dict[str, object] = {
         "machine": platform.processor() or platform.machine(),

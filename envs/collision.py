@@ -85,6 +85,13 @@ class RoomGeometry:
         self.halves = np.ascontiguousarray(halves)
         self.cos_yaw = np.ascontiguousarray(np.cos(yaws))
         self.sin_yaw = np.ascontiguousarray(np.sin(yaws))
+        #: The same numbers as one array (1 + N, 8) for compiled kernels: row 0 is ``(Lx, Ly, Lz, 0, ...)``,
+        #: row 1 + i is obstacle i's ``(cx, cy, cz, hx, hy, hz, cos(yaw), sin(yaw))``.
+        packed = np.zeros((1 + self.centers.shape[0], 8))
+        packed[0, :3] = self.size
+        packed[1:, 0:3], packed[1:, 3:6] = self.centers, self.halves
+        packed[1:, 6], packed[1:, 7] = self.cos_yaw, self.sin_yaw
+        self.packed = packed
 
     def signed_distance(self, px: float, py: float, pz: float) -> float:
         """Exact distance (m) from a point to the nearest surface (negative inside a solid)."""

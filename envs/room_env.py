@@ -21,13 +21,14 @@ from aca_gym.vehicle import VehicleConfig
 
 from ._pybullet import connect_quietly
 from ._pybullet import pybullet as p
-from .collision import RoomGeometry, signed_distance
+from .collision import RoomGeometry
 from .disturbances import Disturbances
 from .render import Camera, add_goal_marker, available_render_modes, gui_problem
 from .room_builder import ROOM_GROUP, RoomBuilder
 from .sensors import RaySensor, cube_ray_directions
 from .spawn import draw_free_point, region_has_free_point, spawn_box
-from .vehicle import Quadrotor, controller_wrench, disturbed_wrench, write_state
+from .substep import disturbed_substep, nominal_substep, pack_vehicle
+from .vehicle import Quadrotor, write_state
 
 __all__ = ["ACARoomEnv"]
 
@@ -254,14 +255,7 @@ class ACARoomEnv(gym.Env, EzPickle):
         self._builder = RoomBuilder(self._client)
         self.quadrotor = Quadrotor(self.vehicle, self._client, body_mass=self._faults.body_mass)
         self._sensor = RaySensor(self._client, self.ray_directions, self.ray_range, collision_mask=ROOM_GROUP)
-        quad = self.quadrotor
-        if self._faults.physical:
-            self._wrench, self._wrench_args = (
-                disturbed_wrench,
-                (quad.params, quad.mixer, quad.allocation, self._faults.faults),
-            )
-        else:
-            self._wrench, self._wrench_args = controller_wrench, (quad.params, quad.mixer, quad.allocation)
+        self._vehicle_packed = pack_vehicle(self.quadrotor.params, self.quadrotor.mixer, self.quadrotor.allocation)
         self._set_room(self.scenario.room)
 
     def _set_up_rendering(self, width: int, height: int) -> None:
@@ -331,6 +325,13 @@ class ACARoomEnv(gym.Env, EzPickle):
         self._builder.build(room)
         self._geometry = RoomGeometry(room)
         self._facets: dict[float, np.ndarray] = {}
+        # The substep kernel's arguments after the state and the command (faults: the live array that
+        # Disturbances updates every cycle).
+        if self._faults.physical:
+            self._substep = disturbed_substep
+            self._substep_args = (self._vehicle_packed, self._geometry.packed, self._faults.faults)
+        else:
+            self._substep, self._substep_args = nominal_substep, (self._vehicle_packed, self._geometry.packed)
 
     # ------------------------------------------------------------------ protocol
     @property
@@ -443,21 +444,21 @@ class ACARoomEnv(gym.Env, EzPickle):
     def _simulate(self, u1: float, u2: float, u3: float) -> float:
         """Run the physics substeps of one control cycle; return the least clearance (m) after any substep."""
         cid, body = self._client, self.quadrotor.body_id
-        geo = self._geometry
-        wrench, args = self._wrench, self._wrench_args
-        size, centers, halves, cos_yaw, sin_yaw = geo.size, geo.centers, geo.halves, geo.cos_yaw, geo.sin_yaw
+        kernel, args = self._substep, self._substep_args
         apply_force, apply_torque, step = p.applyExternalForce, p.applyExternalTorque, p.stepSimulation
         get_pose, get_velocity, world = p.getBasePositionAndOrientation, p.getBaseVelocity, p.WORLD_FRAME
         pos, orn, lin, ang = self._kinematics
+        # One kernel call per state: the clearance there and the wrench for the substep that starts there
+        # (the first call's clearance belongs to the previous cycle, the last call's wrench is unused).
+        _, force, torque = kernel(*pos, *orn, *lin, *ang, u1, u2, u3, *args)
         least = math.inf
         for _ in range(self.vehicle.substeps):
-            resultant = wrench(*orn, *lin, *ang, u1, u2, u3, *args)
-            apply_force(body, -1, resultant[:3], pos, world, physicsClientId=cid)
-            apply_torque(body, -1, resultant[3:], world, physicsClientId=cid)
+            apply_force(body, -1, force, pos, world, physicsClientId=cid)
+            apply_torque(body, -1, torque, world, physicsClientId=cid)
             step(physicsClientId=cid)
             pos, orn = get_pose(body, physicsClientId=cid)
             lin, ang = get_velocity(body, physicsClientId=cid)
-            d = signed_distance(pos[0], pos[1], pos[2], size, centers, halves, cos_yaw, sin_yaw)
+            d, force, torque = kernel(*pos, *orn, *lin, *ang, u1, u2, u3, *args)
             if d < least:
                 least = d
         self._kinematics = (pos, orn, lin, ang)

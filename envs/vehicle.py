@@ -126,8 +126,7 @@ def controller_wrench(qx, qy, qz, qw, vx, vy, vz, ox, oy, oz, u1, u2, u3, params
     tuple of 6 float
         ``(Fx, Fy, Fz, tau_x, tau_y, tau_z)`` in the world frame.
     """
-    f0, f1, f2, f3, R = _thrusts(qx, qy, qz, qw, vz, ox, oy, oz, u1, u2, u3, params, mixer)
-    return _resultant(f0, f1, f2, f3, R, vx, vy, vz, allocation, params[_KDRAG] * params[_MASS])
+    return nominal_resultant(qx, qy, qz, qw, vx, vy, vz, ox, oy, oz, u1, u2, u3, params, mixer, allocation)
 
 
 @numba.njit(cache=True)
@@ -138,6 +137,19 @@ def disturbed_wrench(qx, qy, qz, qw, vx, vy, vz, ox, oy, oz, u1, u2, u3, params,
     (N s/m, i.e. ``drag_scale * k_drag * m``), and an external world-frame force (3, N) through the centre.
     With gains 1, the nominal drag and no force it equals :func:`controller_wrench`.
     """
+    return disturbed_resultant(qx, qy, qz, qw, vx, vy, vz, ox, oy, oz, u1, u2, u3, params, mixer, allocation, faults)
+
+
+@numba.njit(cache=True, inline="always")
+def nominal_resultant(qx, qy, qz, qw, vx, vy, vz, ox, oy, oz, u1, u2, u3, params, mixer, allocation):
+    """The body of :func:`controller_wrench`, inlined into the compiled functions that call it."""
+    f0, f1, f2, f3, R = _thrusts(qx, qy, qz, qw, vz, ox, oy, oz, u1, u2, u3, params, mixer)
+    return _resultant(f0, f1, f2, f3, R, vx, vy, vz, allocation, params[_KDRAG] * params[_MASS])
+
+
+@numba.njit(cache=True, inline="always")
+def disturbed_resultant(qx, qy, qz, qw, vx, vy, vz, ox, oy, oz, u1, u2, u3, params, mixer, allocation, faults):
+    """The body of :func:`disturbed_wrench`, inlined into the compiled functions that call it."""
     f0, f1, f2, f3, R = _thrusts(qx, qy, qz, qw, vz, ox, oy, oz, u1, u2, u3, params, mixer)
     fx, fy, fz, tx, ty, tz = _resultant(
         f0 * faults[0], f1 * faults[1], f2 * faults[2], f3 * faults[3], R, vx, vy, vz, allocation, faults[4]

@@ -1,12 +1,11 @@
 """Exact clearance and collision detection, cross-checked against the reference geometry and PyBullet."""
 
-import aca_gym.envs.room_env as room_env_module
 import numpy as np
 import pybullet as p
 import pytest
+
 from aca_gym.envs.collision import RoomGeometry
 from aca_gym.envs.room_env import ACARoomEnv
-
 from aca_gym.geometry import facet_normals
 from aca_gym.room import RoomConfig
 
@@ -99,25 +98,29 @@ def test_collision_flagged_with_pybullet_contact_when_flying_into_a_wall(boundar
     assert info["state"][0] + env.robot_radius >= 6.0 - 1e-4
 
 
-def test_clearance_is_checked_after_every_substep(monkeypatch, default_env):
+def test_clearance_is_checked_after_every_substep(default_env):
     """info['clearance'] is the minimum over the positions after each of the 5 substeps."""
     env = default_env
     calls = []
-    real = room_env_module.signed_distance
+    real = env._substep
 
-    def recording(px, py, pz, *arrays):
+    def recording(px, py, pz, *rest):
         calls.append((px, py, pz))
-        return real(px, py, pz, *arrays)
+        return real(px, py, pz, *rest)
 
-    monkeypatch.setattr(room_env_module, "signed_distance", recording)
     env.reset(seed=3)
+    env._substep = recording  # the kernel that returns the clearance of each state (and the next wrench)
     rng = np.random.default_rng(3)
     for _ in range(30):
         calls.clear()
+        start = tuple(env._true_state[:3])
         _, _, terminated, _, info = env.step(rng.uniform(-1, 1, 3).astype(np.float32))
-        assert len(calls) == env.vehicle.substeps == 5
-        np.testing.assert_array_equal(calls[-1], info["state"][:3])
-        reference = min(env.room.clearance(np.array(c), env.robot_radius) for c in calls)
+        # One call at the cycle's start state (its wrench drives the first substep), one after each substep.
+        assert len(calls) == 1 + env.vehicle.substeps == 6
+        assert calls[0] == start
+        after = calls[1:]
+        np.testing.assert_array_equal(after[-1], info["state"][:3])
+        reference = min(env.room.clearance(np.array(c), env.robot_radius) for c in after)
         assert info["clearance"] == pytest.approx(reference, abs=1e-12)
         if terminated:
             break
