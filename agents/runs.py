@@ -9,15 +9,18 @@ import csv
 import io
 import sys
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from aca_gym.agents.backends import EnvSpec, Executor, MapInterrupted, cached, check_backend
 from aca_gym.agents.evaluation import (
     CSV_COLUMNS,
     EpisodeRecord,
     EvaluationInterrupted,
     csv_row,
     evaluate,
+    run_episode,
     summarize_run,
 )
 from aca_gym.agents.factory import make_env, shield_settings
@@ -28,6 +31,8 @@ from aca_gym.metrics import format_fixed
 
 __all__ = [
     "evaluate_runs",
+    "EpisodeTask",
+    "fly_episode",
     "RunsInterrupted",
     "write_runs_json",
     "write_runs_csv",
@@ -157,6 +162,81 @@ def _fly_run(
         env.close()
 
 
+@dataclass(frozen=True)
+class EpisodeTask:
+    """One episode of a run, for a worker: the env to build, the policy (loaded with the run's seed) and the
+    episode's seed.  ``record`` keeps the episode's frames (the env then renders ``rgb_array``)."""
+
+    spec: EnvSpec
+    policy: str
+    algo: str | None
+    run_seed: int
+    seed: int
+    record: bool = False
+
+
+def _build_env_and_policy(task: EpisodeTask) -> tuple[Any, Any]:
+    env = task.spec.make_env()
+    try:
+        return env, load_policy(task.policy, env, algo=task.algo, seed=task.run_seed)
+    except BaseException:
+        env.close()
+        raise
+
+
+def fly_episode(task: EpisodeTask) -> EpisodeRecord:
+    """Fly one :class:`EpisodeTask` (in any process; the env and policy are built once per worker)."""
+    key = (task.spec.key(), task.policy, task.algo, task.run_seed)
+    env, agent = cached(key, lambda: _build_env_and_policy(task))
+    return run_episode(env, agent, task.seed, record_frames=task.record)
+
+
+def _run_spec(shielded: bool, settings: Any, episode_seconds: float | None, scenario: str) -> EnvSpec:
+    """The env of one run of :func:`evaluate_runs`, as :func:`_fly_run` builds it."""
+    return EnvSpec(
+        scenario=scenario, shield={"config": settings} if shielded else None, episode_seconds=episode_seconds
+    )
+
+
+def _fly_runs_on(
+    executor: Executor,
+    policy: str,
+    *,
+    scenario: str,
+    shields: Sequence[bool],
+    settings: Any,
+    algo: str | None,
+    seed: int,
+    episodes: int,
+    episode_seconds: float | None,
+    record: bool,
+    progress: _Progress,
+) -> tuple[list[list[EpisodeRecord]], bool]:
+    """Every run's episodes as tasks on ``executor``; the records per run, and whether Ctrl-C stopped it
+    (then each run holds its finished episodes, in seed order)."""
+    tasks = []
+    for k, shielded in enumerate(shields):
+        spec = _run_spec(shielded, settings, episode_seconds, scenario)
+        for i in range(episodes):
+            rec_this = record and k == 0 and i == 0
+            task_spec = replace(spec, render_mode="rgb_array") if rec_this else spec
+            tasks.append(EpisodeTask(task_spec, policy, algo, seed, seed + i, rec_this))
+
+    def arrived(index: int, rec: EpisodeRecord) -> None:
+        if index % episodes == 0:
+            progress.start_run(shields[index // episodes])
+        progress(rec)
+
+    try:
+        flat, indices, interrupted = executor.map(fly_episode, tasks, on_result=arrived), range(len(tasks)), False
+    except MapInterrupted as exc:
+        flat, indices, interrupted = exc.results, exc.indices, True
+    per_run: list[list[EpisodeRecord]] = [[] for _ in shields]
+    for index, rec in zip(indices, flat, strict=True):
+        per_run[index // episodes].append(rec)
+    return per_run, interrupted
+
+
 def evaluate_runs(
     policy: str,
     *,
@@ -171,6 +251,9 @@ def evaluate_runs(
     video: str | Path | None = None,
     progress: bool = False,
     on_episode: Callable[[EpisodeRecord, int], None] | None = None,
+    backend: str = "serial",
+    address: str | None = None,
+    jobs: int | None = None,
 ) -> tuple[list[dict[str, Any]], list[list[EpisodeRecord]]]:
     """Evaluate a policy once per entry of ``shields`` (True: shielded) on the same seeds.
 
@@ -193,7 +276,13 @@ def evaluate_runs(
     progress : bool
         Show a tqdm progress bar on stderr.
     on_episode : callable, optional
-        Called as ``on_episode(record, index)`` after every episode.
+        Called as ``on_episode(record, index)`` after every episode (in seed order on every backend).
+    backend : {"serial", "process", "ray"}
+        Where the episodes fly (:mod:`aca_gym.agents.backends`); the runs are the same on every backend.
+    address : str, optional
+        Ray cluster address (``backend="ray"``); a local Ray if None.
+    jobs : int, optional
+        Workers of the process / ray backend (default: the CPU count).
 
     Returns
     -------
@@ -209,11 +298,33 @@ def evaluate_runs(
         finished).
     """
     _check_run_inputs(policy, episodes, seed, scenario, algo, video)
+    check_backend(backend, address, jobs)
     settings = shield_settings(shield_config, tau=tau) if any(shields) else None
     runs: list[dict[str, Any]] = []
     all_records: list[list[EpisodeRecord]] = []
     hook = _Progress(progress, episodes * len(shields), f"{policy} on {scenario}", on_episode)
     interrupted = False
+    if backend != "serial":
+        try:
+            with Executor(backend, address, jobs) as executor:
+                per_run, interrupted = _fly_runs_on(
+                    executor,
+                    policy,
+                    scenario=scenario,
+                    shields=shields,
+                    settings=settings,
+                    algo=algo,
+                    seed=seed,
+                    episodes=episodes,
+                    episode_seconds=episode_seconds,
+                    record=video is not None,
+                    progress=hook,
+                )
+        finally:
+            hook.close()
+        for shielded, records in zip(shields, per_run, strict=True):
+            _add_run(runs, all_records, records, policy, scenario, shielded, seed, settings)
+        return _finish_runs(runs, all_records, video, interrupted)
     try:
         for k, shielded in enumerate(shields):
             try:
@@ -231,22 +342,35 @@ def evaluate_runs(
                 )
             except EvaluationInterrupted as exc:
                 records, interrupted = exc.records, True
-            if records:
-                runs.append(
-                    summarize_run(
-                        records,
-                        policy=policy,
-                        scenario=scenario,
-                        shield=shielded,
-                        seed=seed,
-                        tau=settings.tau if shielded else None,
-                    )
-                )
-                all_records.append(records)
+            _add_run(runs, all_records, records, policy, scenario, shielded, seed, settings)
             if interrupted:
                 break
     finally:
         hook.close()
+    return _finish_runs(runs, all_records, video, interrupted)
+
+
+def _add_run(
+    runs: list[dict[str, Any]],
+    all_records: list[list[EpisodeRecord]],
+    records: list[EpisodeRecord],
+    policy: str,
+    scenario: str,
+    shielded: bool,
+    seed: int,
+    settings: Any,
+) -> None:
+    """Append a run's summary and records (a run with no finished episode is left out)."""
+    if records:
+        tau = settings.tau if shielded else None
+        runs.append(summarize_run(records, policy=policy, scenario=scenario, shield=shielded, seed=seed, tau=tau))
+        all_records.append(records)
+
+
+def _finish_runs(
+    runs: list[dict[str, Any]], all_records: list[list[EpisodeRecord]], video: str | Path | None, interrupted: bool
+) -> tuple[list[dict[str, Any]], list[list[EpisodeRecord]]]:
+    """Write the video (if its episode finished), then return the runs or raise :class:`RunsInterrupted`."""
     if video is not None and all_records and all_records[0][0].frames:
         write_video(video, all_records[0][0].frames)
         for rec in all_records[0]:
