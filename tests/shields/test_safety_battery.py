@@ -149,17 +149,21 @@ def test_beeline_still_reaches_goals_with_the_shield(scenario):
     assert mean_du < 0.35  # measured 0.22: the prediction holds full tilt where the pilot would slow down
 
 
+@pytest.mark.parametrize("model_structure", ["tilt-compensated", "eq13"])
 @pytest.mark.parametrize("scenario, seed", [("cluttered", 15), ("cluttered", 67), ("default", 76)])
-def test_fallback_brakes_instead_of_coasting_held_out_seeds(scenario, seed):
+def test_fallback_brakes_instead_of_coasting_held_out_seeds(scenario, seed, model_structure):
     """Regression, 3 episodes of reckless-random: the seeds of the 4,800-episode held-out battery
     (benchmarks/results.py) that touched a surface.  Cluttered 15 and 67: the fallback's brake candidate
     was held for all of tau (predicted to brake and then accelerate into the surface behind, so level
     hover, which coasted in, ranked better); it is now held until the velocity is cancelled.  Default 76:
     the path clearance that ranks the candidates took its sign from any facet whose plane the point was
     behind (a box's far face), so a level climb under the hanging box ranked best; it is now signed by
-    the nearest facet."""
-    env = make_env(scenario, {})
+    the nearest facet.  The touches happened with the Eq. 13 model, whose altitude error under tilt
+    brought the vehicle into the margin layer; with it the fallback must still be exercised and brake.
+    With the tilt-compensated model (the default) the same episodes stay clear, fallback or not."""
+    env = make_env(scenario, {"model_structure": model_structure})
     ep = fly_operator(env, "reckless-random", seed)
     env.close()
     assert not ep.collision, (ep.seed, ep.min_clearance)
-    assert ep.fallback_steps > 0, "the episode exercises the fallback"
+    if model_structure == "eq13":
+        assert ep.fallback_steps > 0, "the episode exercises the fallback"
