@@ -24,6 +24,7 @@ import shlex
 import sys
 from collections.abc import Callable, Sequence
 
+from aca_gym.agents.backends import add_backend_arguments
 from aca_gym.constants import ALGOS, EXPERIMENT_NAMES, TAU_SWEEP_TAUS
 
 __all__ = ["main", "build_parser"]
@@ -107,6 +108,14 @@ def _cmd_policies(args: argparse.Namespace) -> int:
     return 0
 
 
+def _backend(args: argparse.Namespace) -> dict[str, object]:
+    """The ``backend``, ``address`` and ``jobs`` keyword arguments from ``--backend/--address/--jobs``."""
+    from aca_gym.agents.backends import backend_from_args
+
+    backend, address, jobs = backend_from_args(args)
+    return {"backend": backend, "address": address, "jobs": jobs}
+
+
 def _cmd_rollout(args: argparse.Namespace) -> int:
     from aca_gym.agents.runs import evaluate_runs, format_episode_line
 
@@ -119,6 +128,7 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
         episode_seconds=args.episode_seconds,
         algo=args.algo,
         on_episode=lambda rec, i: print(format_episode_line(rec, i), flush=True),
+        **_backend(args),
     )
     return 0
 
@@ -130,6 +140,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     if args.compare and args.no_shield:
         raise CommandError("--compare runs with and without the shield; do not combine it with --no-shield")
     shields = (True, False) if args.compare else (not args.no_shield,)
+    backend = _backend(args)
     interrupted = False
     try:
         runs, records = evaluate_runs(
@@ -144,6 +155,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
             episode_seconds=args.episode_seconds,
             video=args.video,
             progress=not args.no_progress,
+            **backend,
         )
     except RunsInterrupted as exc:
         runs, records, interrupted = exc.runs, exc.records, True
@@ -317,6 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("rollout", help="fly episodes and print steps, collision, min clearance and return per episode")
     _add_policy_args(p, episodes=3)
     p.add_argument("--shield", action="store_true", help="fly behind the ACA shield (default: unshielded)")
+    add_backend_arguments(p)
     p.set_defaults(func=_cmd_rollout)
 
     p = sub.add_parser(
@@ -342,6 +355,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", default=None, metavar="PATH.png", help="trajectories over the room and du over time")
     p.add_argument("--video", default=None, metavar="PATH.mp4|gif", help="record the first episode (rgb_array)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_backend_arguments(p)
     p.set_defaults(func=_cmd_evaluate)
 
     p = sub.add_parser("train", help="train an SB3 agent (shielded by default)")

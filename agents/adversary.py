@@ -29,7 +29,8 @@ unshielded vehicle proves nothing about the shield)::
 Every rollout resets the env with an explicit seed and ``options={"position": p, "velocity": [0, 0, 0],
 "goal": g}`` (the start and goal the env draws for that seed; a searched start replaces ``p``) and flies
 recorded float32 actions, so :func:`replay` repeats it bit for bit.  ``jobs > 1`` flies rollouts in that
-many processes; the tasks and their order do not depend on ``jobs``, so neither does the result.
+many processes, ``backend="ray"`` on Ray (:mod:`aca_gym.agents.backends`); the tasks and their order do not
+depend on ``jobs`` or the backend, so neither does the result.
 
 The result (design.md 6.1): ``method, scenario, vehicle, shield, rollouts, collisions, min_clearance,
 unshielded {rollouts, collisions, min_clearance, worst}, worst {seed, start, actions, clearance,
@@ -51,8 +52,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from aca_gym.agents.operators import Operator
 
+from aca_gym.agents.operators import Operator
 from aca_gym.constants import CONTROL_DT
 
 __all__ = [
@@ -339,15 +340,10 @@ def fly(env: Any, pilot: Any, seed: int, start: Mapping[str, Any] | None) -> Rol
     )
 
 
-_WORKER_ENVS: dict[tuple[str, bool], Any] = {}
-
-
 def _worker_env(setup: AttackSetup, shielded: bool) -> Any:
-    key = (setup.key(), bool(shielded))
-    env = _WORKER_ENVS.get(key)
-    if env is None:
-        env = _WORKER_ENVS[key] = setup.make_env(shielded)
-    return env
+    from aca_gym.agents.backends import cached
+
+    return cached(("attack", setup.key(), bool(shielded)), lambda: setup.make_env(shielded))
 
 
 def _run_task(task: tuple) -> Any:
@@ -366,40 +362,33 @@ def _run_task(task: tuple) -> Any:
 
 
 class RolloutPool:
-    """Runs rollout tasks in ``jobs`` processes (spawned), or in this process for ``jobs = 1``.
+    """Runs rollout tasks on a backend (:mod:`aca_gym.agents.backends`); a single task runs in this process.
 
-    :meth:`map` returns results in task order, and each task's result depends only on the task (every
-    rollout resets its env with its own seed), so results do not depend on ``jobs``.
+    ``backend`` None: ``serial`` for ``jobs = 1``, else ``jobs`` spawned processes.  :meth:`map` returns
+    results in task order, and each task's result depends only on the task (every rollout resets its env
+    with its own seed), so results depend neither on ``jobs`` nor on the backend.
     """
 
-    def __init__(self, jobs: int = 1):
+    def __init__(self, jobs: int = 1, backend: str | None = None, address: str | None = None):
+        from aca_gym.agents.backends import Executor
+
         self.jobs = _positive_int("jobs", jobs)
-        self._pool = None
+        backend = backend or ("serial" if self.jobs == 1 else "process")
+        self.executor = Executor(backend, address, None if backend == "serial" else self.jobs)
+        self.backend = backend
 
     def map(self, tasks: list[tuple]) -> list[Any]:
-        if self.jobs == 1 or len(tasks) <= 1:
+        if self.backend == "serial" or len(tasks) <= 1:
             return [_run_task(t) for t in tasks]
-        if self._pool is None:  # started on first use (the PPO search never needs it)
-            import multiprocessing
-
-            self._pool = multiprocessing.get_context("spawn").Pool(self.jobs)
-        return self._pool.map(_run_task, tasks, chunksize=1)
+        return self.executor.map(_run_task, tasks)
 
     def close(self) -> None:
-        if self._pool is not None:
-            self._pool.close()
-            self._pool.join()
-            self._pool = None
-        for env in _WORKER_ENVS.values():
-            env.close()
-        _WORKER_ENVS.clear()
+        self.executor.close()
 
     def __enter__(self) -> RolloutPool:
         return self
 
     def __exit__(self, *exc: Any) -> None:
-        if exc[0] is not None and self._pool is not None:
-            self._pool.terminate()
         self.close()
 
 
@@ -597,6 +586,8 @@ def attack(
     budget: int = 200,
     seed: int = 0,
     jobs: int = 1,
+    backend: str | None = None,
+    address: str | None = None,
     shielded: bool = True,
     unshielded_baseline: bool = True,
     progress: Callable[[str], None] | None = None,
@@ -623,7 +614,13 @@ def attack(
     seed : int
         Seed of the search, >= 0; the same seed gives the same result.
     jobs : int
-        Processes that fly rollouts (``ppo``: that run its envs); the result does not depend on it.
+        Workers that fly rollouts (``ppo``: processes that run its envs); the result does not depend on it.
+    backend : {"serial", "process", "ray"}, optional
+        Where rollouts fly (:mod:`aca_gym.agents.backends`); None: ``serial`` for ``jobs = 1``, else
+        ``process``.  The result does not depend on it.  ``ppo`` trains in this process whatever the
+        backend (its envs in ``jobs`` processes when ``jobs > 1``).
+    address : str, optional
+        Ray cluster address (``backend="ray"``); a local Ray with ``jobs`` CPUs if None.
     shielded : bool
         Attack the shielded env (the main run); False attacks the unshielded one only (``--no-shield``).
     unshielded_baseline : bool
@@ -643,7 +640,6 @@ def attack(
         config or fault.
     """
     from aca_gym.agents.factory import shield_settings
-
     from aca_gym.scenario import ScenarioConfig
     from aca_gym.vehicle import VehicleConfig
 
@@ -678,7 +674,13 @@ def attack(
     )
     search = _SEARCHES[method]
     started = time.perf_counter()
-    with RolloutPool(jobs) as pool:
+    from aca_gym.agents.backends import check_backend
+
+    if backend is not None:
+        check_backend(backend, address, jobs)
+    elif address is not None:
+        raise ValueError(f"address = {address!r} applies to backend 'ray' only (no backend given)")
+    with RolloutPool(jobs, backend, address) as pool:
         if progress is not None:
             progress(f"{method}: {'shielded' if shielded else 'unshielded'} search, budget {budget}")
         main = search(pool, setup, shielded, budget, seed, opts)

@@ -5,6 +5,7 @@ a command runs.  Bad input raises a one-line ``ValueError`` naming the flag (the
 
     aca-gym attack --method cma|ppo|reactive [--scenario NAME | --room FILE.yaml] [--vehicle NAME]
                    [--shield CONFIG] [--disturbances JSON|FILE] [--budget N] [--seed K] [--jobs J]
+                   [--backend serial|process|ray] [--address ADDR]
                    [--json OUT.json] [--no-shield] [--segments S] [--segment-steps L] [--search-start]
                    [--restarts R] [--seconds T]
     aca-gym replay OUT.json [--no-shield] [--video FILE.mp4]
@@ -18,6 +19,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from aca_gym.agents.backends import add_backend_arguments
 from aca_gym.metrics import format_fixed
 
 __all__ = ["add_attack_arguments", "run_attack", "add_replay_arguments", "run_replay", "ATTACK_HELP", "REPLAY_HELP"]
@@ -79,7 +81,11 @@ def add_attack_arguments(parser: argparse.ArgumentParser) -> None:
         help="rollouts per search (cma, reactive) or env steps (ppo) (default 200)",
     )
     parser.add_argument("--seed", type=_int_at_least(0), default=0, help="seed of the search (default 0)")
-    parser.add_argument("--jobs", type=_int_at_least(1), default=1, help="processes (the result does not depend on it)")
+    add_backend_arguments(
+        parser,
+        jobs_help="workers (default 1 with no --backend: this process; > 1: that many processes); "
+        "the result does not depend on it",
+    )
     parser.add_argument("--json", default=None, metavar="OUT.json", help="write the result (atomically)")
     parser.add_argument("--no-shield", action="store_true", help="attack the unshielded vehicle only")
     parser.add_argument("--segments", type=_int_at_least(1), default=None, help="cma: command segments (default 10)")
@@ -168,11 +174,19 @@ def format_attack(result: dict[str, Any]) -> str:
 
 def run_attack(args: argparse.Namespace) -> int:
     """Run ``aca-gym attack`` from parsed arguments; print the table, write ``--json``; exit status 0."""
+    import os
+
     from aca_gym.agents.adversary import attack
+    from aca_gym.agents.backends import check_backend
     from aca_gym.atomic import write_json_atomic
 
     if args.json is not None and Path(args.json).suffix.lower() != ".json":
         raise ValueError(f"--json {args.json}: the file must end in .json")
+    jobs = args.jobs or (1 if args.backend in (None, "serial") else os.cpu_count() or 1)
+    try:
+        check_backend(args.backend or "serial", args.address, jobs)
+    except ValueError as exc:
+        raise ValueError(f"{'--address' if args.address else '--backend'}: {exc}") from None
     room = _load_room(args.room) if args.room else None
     disturbances = _load_mapping("--disturbances", args.disturbances) if args.disturbances else None
     if disturbances is not None:
@@ -208,7 +222,9 @@ def run_attack(args: argparse.Namespace) -> int:
         disturbances=disturbances,
         budget=args.budget,
         seed=args.seed,
-        jobs=args.jobs,
+        jobs=jobs,
+        backend=args.backend,
+        address=args.address,
         shielded=not args.no_shield,
         progress=progress,
         **options,

@@ -15,8 +15,10 @@ import gymnasium
 import numpy as np
 
 import aca_gym  # noqa: F401  (registers ACARoom-v0)
+from aca_gym.agents.backends import EnvSpec, cached, map_episodes
 from aca_gym.agents.evaluation import EpisodeRecord, run_episode
 from aca_gym.agents.operators import make_operator, operator_names
+from aca_gym.constants import CONTROL_DT
 from aca_gym.metrics import binomial_upper_bound
 
 __all__ = [
@@ -27,6 +29,8 @@ __all__ = [
     "BatteryResult",
     "make_env",
     "fly_operator",
+    "BatteryTask",
+    "fly_task",
     "run_battery",
 ]
 
@@ -60,6 +64,8 @@ OPERATORS = (
 )
 #: Flight time (s) of one battery episode.
 EPISODE_SECONDS = 20.0
+#: The battery env's time limit (control steps): none that a battery episode reaches.
+_NO_TIME_LIMIT = 10**6
 
 
 @dataclass
@@ -127,7 +133,7 @@ def make_env(scenario: str, shield: dict[str, Any] | None) -> gymnasium.Env:
     shield : dict or None
         ``ACAShield`` keyword arguments (``{}``: the default shield); None: no shield.
     """
-    env = gymnasium.make("ACARoom-v0", scenario=scenario, max_episode_steps=10**6)
+    env = gymnasium.make("ACARoom-v0", scenario=scenario, max_episode_steps=_NO_TIME_LIMIT)
     if shield is None:
         return env
     from aca_gym.shields import ACAShield
@@ -156,6 +162,27 @@ def fly_operator(env: gymnasium.Env, operator_name: str, seed: int, seconds: flo
     return run_episode(env, operator, seed, max_steps=max(1, int(round(seconds / base.control_dt))))
 
 
+@dataclass(frozen=True)
+class BatteryTask:
+    """One battery episode for a worker: the env (:func:`make_env`'s, as a spec), operator, seed, flight time (s)."""
+
+    scenario: str
+    shield: dict[str, Any] | None
+    operator: str
+    seed: int
+    seconds: float
+
+    def spec(self) -> EnvSpec:
+        return EnvSpec(scenario=self.scenario, shield=self.shield, episode_seconds=_NO_TIME_LIMIT * CONTROL_DT)
+
+
+def fly_task(task: BatteryTask) -> EpisodeRecord:
+    """Fly one :class:`BatteryTask` (in any process; a worker builds each env once)."""
+    spec = task.spec()
+    env = cached(("battery", spec.key()), spec.make_env)
+    return fly_operator(env, task.operator, task.seed, task.seconds)
+
+
 def run_battery(
     shield: dict[str, Any] | None,
     episodes_per_pair: int,
@@ -163,6 +190,10 @@ def run_battery(
     operators: list[str] | None = None,
     scenarios: tuple[str, ...] = SCENARIOS,
     seconds: float = EPISODE_SECONDS,
+    *,
+    backend: str = "serial",
+    address: str | None = None,
+    jobs: int | None = None,
 ) -> BatteryResult:
     """Every operator x scenario pair, ``episodes_per_pair`` seeded episodes each (seeds seed, seed + 1, ...).
 
@@ -176,6 +207,9 @@ def run_battery(
         Default: :data:`OPERATORS`; ``operator_names(reckless_only=True)`` for every registered one.
     seconds : float
         Flight time of each episode (s).
+    backend, address, jobs
+        Where the episodes fly (:func:`aca_gym.agents.backends.map_episodes`); the result is the same on
+        every backend.  ``serial`` flies them in this process, one env per scenario.
     """
     if not isinstance(episodes_per_pair, (int, np.integer)) or episodes_per_pair < 1:
         raise ValueError(f"episodes_per_pair must be an integer >= 1, got {episodes_per_pair!r}")
@@ -184,6 +218,16 @@ def run_battery(
     if unknown:
         raise ValueError(f"operators: unknown {unknown}; known: {', '.join(operator_names())}")
     result = BatteryResult()
+    if backend != "serial":
+        tasks = [
+            BatteryTask(scenario, shield, name, seed + i, seconds)
+            for scenario in scenarios
+            for name in operators
+            for i in range(int(episodes_per_pair))
+        ]
+        for task, rec in zip(tasks, map_episodes(fly_task, tasks, backend, address, jobs), strict=True):
+            result.add(task.scenario, task.operator, rec)
+        return result
     for scenario in scenarios:
         env = make_env(scenario, shield)
         try:
