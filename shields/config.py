@@ -32,6 +32,7 @@ __all__ = [
     "NORMALS",
     "FALLBACKS",
     "MODEL_STRUCTURES",
+    "METHODS",
     "bundled_model",
     "load_model_config",
     "load_shield_config",
@@ -45,6 +46,8 @@ NORMALS = ("surface", "facet")
 MARGIN_MODES = ("inflate", "offset")
 #: What the shield does when the problem is infeasible or a collision is still predicted at the end.
 FALLBACKS = ("brake", "last")
+#: Which filter a config selects: the ACA filter, or a baseline (:mod:`aca_gym.shields.baselines`).
+METHODS = ("aca", "stop", "cp", "cbf")
 #: Bundled prediction models: the tilt-compensated fit (``configs/models/<vehicle>.yaml``) or the paper's Eq. 13
 #: (``configs/models/eq13/<vehicle>.yaml``).
 MODEL_STRUCTURES = ("tilt-compensated", "eq13")
@@ -161,10 +164,77 @@ class ShieldConfig(Config):
         "(configs/models/<vehicle>.yaml) or 'eq13' (the paper's Eq. 13, configs/models/eq13/<vehicle>.yaml)",
     )
     return_paths: bool = param(False, doc="put the predicted path (N, 3) into info['shield']")
+    method: str = param(
+        "aca",
+        choices=METHODS,
+        doc="the filter: 'aca' (the ACA filter), or a baseline (docs/shield.md, Baselines): 'stop' (brake to "
+        "hover below a time to collision), 'cp' (PX4-style collision prevention), 'cbf' (control barrier QP)",
+    )
+    # -- stop: brake to hover when the predicted time to collision drops below stop_ttc.
+    stop_ttc: float = param(
+        1.0,
+        unit="s",
+        low=0.0,
+        high=10.0,
+        low_open=True,
+        doc="stop: brake when the time to collision predicted under the command is below this (<= tau)",
+    )
+    stop_speed: float = param(
+        0.1, unit="m/s", low=0.0, high=5.0, doc="stop/cp/cbf brake: horizontal speed below which the brake levels"
+    )
+    # -- cp: PX4-style collision prevention (CP_DIST, CP_DELAY, CP_GUIDE_ANG, CP_GO_NO_DATA, MPC_ACC_HOR, MPC_XY_P).
+    cp_dist: float = param(
+        0.3, unit="m", low=0.0, high=5.0, doc="cp: distance beyond the bounding sphere to keep (PX4 CP_DIST)"
+    )
+    cp_delay: float = param(
+        0.2, unit="s", low=0.0, high=2.0, doc="cp: delay of sensing and velocity tracking (PX4 CP_DELAY)"
+    )
+    cp_guide_angle: float = param(
+        0.5235987755982988,
+        unit="rad",
+        low=0.0,
+        high=1.5707963267948966,
+        doc="cp: the setpoint may turn by up to this toward a freer bin (PX4 CP_GUIDE_ANG, 30 deg)",
+    )
+    cp_go_no_data: bool = param(False, doc="cp: allow motion toward bins without data (PX4 CP_GO_NO_DATA)")
+    cp_accel: float = param(
+        3.0, unit="m/s^2", low=0.0, high=20.0, low_open=True, doc="cp: braking deceleration (PX4 MPC_ACC_HOR)"
+    )
+    cp_position_gain: float = param(
+        0.95, unit="1/s", low=0.0, high=10.0, low_open=True, doc="cp: speed per metre of stopping distance (MPC_XY_P)"
+    )
+    cp_velocity_gain: float = param(
+        2.0, unit="1/s", low=0.0, high=20.0, doc="cp: P gain from the velocity error to the commanded acceleration"
+    )
+    cp_bins: int = param(72, unit="-", low=4, high=360, doc="cp: horizontal range bins (PX4: 72 of 5 deg)")
+    cp_range: float = param(
+        10.0, unit="m", low=0.0, high=100.0, low_open=True, doc="cp: range of the bins; farther is no data"
+    )
+    # -- cbf: minimal change keeping h = distance - r - margin with h_dot >= -cbf_alpha h (second order).
+    cbf_alpha: float = param(
+        1.0, unit="1/s", low=0.0, high=50.0, low_open=True, doc="cbf: rate alpha of h_dot >= -alpha h"
+    )
+    cbf_alpha2: float = param(
+        4.0,
+        unit="1/s",
+        low=0.0,
+        high=50.0,
+        low_open=True,
+        doc="cbf: rate of the second-order barrier psi = h_dot + alpha h, psi_dot >= -alpha2 psi",
+    )
+    cbf_range: float = param(
+        2.0, unit="m", low=0.0, high=20.0, low_open=True, doc="cbf: obstacles farther than this add no constraint"
+    )
+    cbf_max_constraints: int = param(6, unit="-", low=1, high=12, doc="cbf: barrier constraints (nearest obstacles)")
 
     def _validate(self) -> None:
         if self.step > self.tau:
             raise ValueError(f"ShieldConfig.step = {self.step:g} s must not exceed tau = {self.tau:g} s")
+        if self.method == "stop" and self.stop_ttc > self.tau:
+            raise ValueError(
+                f"ShieldConfig.stop_ttc = {self.stop_ttc:g} s must not exceed tau = {self.tau:g} s "
+                "(the time to collision is predicted over tau)"
+            )
 
 
 def load_model_config(model: ModelConfig | Mapping[str, Any] | str | Path) -> ModelConfig:

@@ -2,6 +2,7 @@
 
     env = ACAShield(gymnasium.make("ACARoom-v0"))          # configs/shields/default.yaml
     env = ACAShield(gymnasium.make("ACARoom-v0"), config="paper")   # the paper's literal filter
+    env = ACAShield(gymnasium.make("ACARoom-v0"), config="cbf")     # a baseline: stop, cp or cbf
     env = ACAShield(gymnasium.make("ACARoom-v0"), obstacles=FixedFacets(wall))   # avoid these facets only
 
 The wrapper takes the env's normalised actions in [-1, 1]^3, converts them to physical commands
@@ -40,8 +41,8 @@ import gymnasium
 import numpy as np
 
 from aca_gym.constants import ACTION_TOLERANCE
+from aca_gym.shields.baselines import filter_class
 from aca_gym.shields.config import ModelConfig, ShieldConfig, bundled_model, load_model_config, load_shield_config
-from aca_gym.shields.filter import ACAFilter
 from aca_gym.shields.obstacles import EnvFacets, ObstacleSource, check_source, read_source
 from aca_gym.shields.protocol import (
     check_protocol,
@@ -84,7 +85,9 @@ class ACAShield(gymnasium.Wrapper):
         lambda >= 0: the reward is reduced by lambda du^T R du.
     config : ShieldConfig, mapping, str or Path, optional
         Base settings (a bundled name such as ``"default"`` or ``"paper"``, or a YAML path); the keyword
-        arguments above override its fields.
+        arguments above override its fields.  Its ``method`` selects the filter: ``"aca"`` (the ACA filter)
+        or a baseline (``"stop"``, ``"cp"``, ``"cbf"``: :mod:`aca_gym.shields.baselines`; bundled as
+        ``config="stop"`` etc.), each filling the same ``info["shield"]`` record.
     obstacles : ObstacleSource, optional
         Where the geometry comes from: any object with ``facets(inflate) -> (F, 3, 3)`` (m, normals into
         free space), read on every reset, e.g. :class:`~aca_gym.shields.obstacles.FixedFacets` or a
@@ -143,7 +146,9 @@ class ACAShield(gymnasium.Wrapper):
             else bundled_model(read_vehicle_name(base), self.config.model_structure)
         )
         self._weight = R if R is not None else self.config.R
-        self.filter = ACAFilter(self.model, self.config, limits, read_radius(base), self._weight)
+        #: The filter class the config's ``method`` selects (``aca``: ACAFilter; baselines: shields.baselines).
+        self.filter_class = filter_class(self.config.method)
+        self.filter = self.filter_class(self.model, self.config, limits, read_radius(base), self._weight)
         self.command_limits = limits
         self._facets_ready = False
         self.episode_interventions = 0
@@ -154,7 +159,7 @@ class ACAShield(gymnasium.Wrapper):
         """Reset the env (seed and options passed through) and re-read the obstacle source (grown by r, and true)."""
         obs, info = self.env.reset(seed=seed, options=options)
         base = self.env.unwrapped
-        self.filter = ACAFilter(self.model, self.config, self.command_limits, read_radius(base), self._weight)
+        self.filter = self.filter_class(self.model, self.config, self.command_limits, read_radius(base), self._weight)
         detection = read_source(self.obstacles, self.filter.detection_inflate)
         surface = read_source(self.obstacles, 0.0, count=len(detection))
         tolerance = self.filter.tolerance_inflate
