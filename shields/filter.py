@@ -10,7 +10,7 @@ Given the state x (12,) and the operator's command u (3,) in physical units:
    is increased by the margin);
 3. hit at p_col with normal n (the inflated facet's, ``normal="facet"``, or the Minkowski sum's from
    the nearest point of the true surface, ``normal="surface"``, see :mod:`aca_gym.shields.collision`):
-   G(t) = dp/du by central differences, the constraint
+   G(t) = dp/du (the exact derivative of the rollout, or central differences), the constraint
    ``n^T (p̂(t*) + G(t*) (du - du_prev)) >= c`` i.e. ``a = G(t*)^T n``,
    ``b = c - n^T p̂(t*) + a^T du_prev`` with c = n^T p_col (+ margin in the paper's "offset" mode),
    where t* is ``tau`` (the paper's) or the
@@ -37,12 +37,16 @@ from aca_gym.shields.model import (
     horizon_steps,
     model_coefficients,
     perturbed_positions,
+    position_sensitivity,
     rollout_positions,
     rollout_states,
 )
 from aca_gym.shields.solver import InfeasibleError, solve_min_change_unchecked
 
-__all__ = ["ACAFilter", "Decision", "default_weight", "check_weight"]
+__all__ = ["ACAFilter", "Decision", "default_weight", "check_weight", "SENSITIVITIES"]
+
+#: How the filter computes G = dp/du: forward-mode derivative of the rollout, or central differences.
+SENSITIVITIES = ("forward", "central")
 
 
 @njit(cache=True)
@@ -159,6 +163,9 @@ class ACAFilter:
     tilt_compensation : bool, optional
         The model's structure (:mod:`aca_gym.shields.model`); default: the model config's
         ``tilt_compensation`` (absent: the paper's Eq. 13).
+    sensitivities : {"forward", "central"}
+        How G = dp/du is computed: the exact derivative of the RK4 rollout, integrated with it (default),
+        or central differences of 6 rollouts with steps ``config.fd_step`` x limits.
     """
 
     def __init__(
@@ -169,10 +176,14 @@ class ACAFilter:
         robot_radius: float,
         weight: object = None,
         tilt_compensation: bool | None = None,
+        sensitivities: str = "forward",
     ) -> None:
         limits = check_finite_vector("command_limits", command_limits, 3)
         if np.any(limits <= 0):
             raise ValueError(f"command_limits = {limits.tolist()} must be positive")
+        if sensitivities not in SENSITIVITIES:
+            raise ValueError(f"sensitivities = {sensitivities!r} must be one of {', '.join(SENSITIVITIES)}")
+        self.sensitivities = sensitivities
         if not np.isfinite(robot_radius) or robot_radius <= 0:
             raise ValueError(f"robot_radius = {robot_radius!r} m must lie in (0, inf)")
         self.model = model
@@ -248,9 +259,16 @@ class ACAFilter:
                 normal = minkowski
         if normal is facet_normal:
             t_idx, violation = placed(normal)
-        G = perturbed_positions(state, command, self.coef, self.dt, self.n_steps, self.fd)[t_idx]
+        G = self.sensitivity(state, command, t_idx)
         a = G.T @ normal
         return a, violation + float(a @ du), normal
+
+    def sensitivity(self, state: np.ndarray, command: np.ndarray, t_idx: int) -> np.ndarray:
+        """G = dp(t)/du (3, 3) at t = t_idx dt under ``command``: the exact derivative of the rollout
+        (``sensitivities="forward"``) or central differences with steps ``fd_step`` x limits (``"central"``)."""
+        if self.sensitivities == "forward":
+            return position_sensitivity(state, command, self.coef, self.dt, t_idx)
+        return perturbed_positions(state, command, self.coef, self.dt, self.n_steps, self.fd)[t_idx]
 
     # ------------------------------------------------------------------ the cycle
     def decide(self, state: np.ndarray, command: np.ndarray) -> Decision:

@@ -37,6 +37,7 @@ __all__ = [
     "rollout_states",
     "rollout_positions",
     "perturbed_positions",
+    "position_sensitivity",
     "warm_up",
     "model_coefficients",
     "MIN_COS_TILT",
@@ -300,6 +301,207 @@ def perturbed_positions(
     return G
 
 
+@njit(cache=True, inline="always")
+def _thrust_direction_jacobian(rx: float, ry: float, rz: float) -> tuple:
+    """d(R(r) e_z)/dr (9 entries, row-major), of the same formula (series or Rodrigues) as :func:`_thrust_direction`."""
+    th2 = rx * rx + ry * ry + rz * rz
+    if th2 < 0.49:
+        s = 1.0 - th2 / 6.0 * (1.0 - th2 / 20.0 * (1.0 - th2 / 42.0 * (1.0 - th2 / 72.0)))
+        c1 = 0.5 * (1.0 - th2 / 12.0 * (1.0 - th2 / 30.0 * (1.0 - th2 / 56.0 * (1.0 - th2 / 90.0))))
+        # Derivatives (by th2) of the two polynomials above, and of c = 1 - th2 c1.
+        ds = -1.0 / 6.0 + th2 * (1.0 / 60.0 - th2 * (1.0 / 1680.0 - th2 / 90720.0))
+        dc1 = -1.0 / 24.0 + th2 * (1.0 / 360.0 - th2 * (1.0 / 13440.0 - th2 / 907200.0))
+        dc = -c1 - th2 * dc1
+    else:
+        th = math.sqrt(th2)
+        s = math.sin(th) / th
+        c = math.cos(th)
+        c1 = (1.0 - c) / th2
+        ds = (c - s) / (2.0 * th2)
+        dc = -0.5 * s
+        dc1 = (0.5 * s - c1) / th2
+    # b = (s ry + c1 rz rx, -s rx + c1 rz ry, c + c1 rz^2), s, c, c1 functions of th2 = |r|^2.
+    gx = ds * ry + dc1 * rz * rx
+    gy = -ds * rx + dc1 * rz * ry
+    gz = dc + dc1 * rz * rz
+    return (
+        2.0 * rx * gx + c1 * rz,
+        2.0 * ry * gx + s,
+        2.0 * rz * gx + c1 * rx,
+        2.0 * rx * gy - s,
+        2.0 * ry * gy + c1 * rz,
+        2.0 * rz * gy + c1 * ry,
+        2.0 * rx * gz,
+        2.0 * ry * gz,
+        2.0 * rz * gz + 2.0 * c1 * rz,
+    )
+
+
+@njit(cache=True, inline="always")
+def _linearisation(vz, rx, ry, rz, u0, k_drag, k_p1, g, comp):
+    """What the tangent of f needs at one stage: b = R(r) e_z, its Jacobian (9, row-major), the collective
+    ``thrust``, its divisor ``den`` and whether the divisor depends on the tilt (not floored)."""
+    bx, by, bz = _thrust_direction(rx, ry, rz)
+    jac = _thrust_direction_jacobian(rx, ry, rz)
+    if comp:
+        den = max(bz, MIN_COS_TILT)
+        thrust = (g + k_p1 * (u0 - vz) + k_drag * vz) / den
+        tilted = bz > MIN_COS_TILT
+    else:
+        den = 1.0
+        thrust = g + k_p1 * (u0 - vz)
+        tilted = False
+    return bx, by, bz, jac, thrust, den, tilted
+
+
+@njit(cache=True, inline="always")
+def _tangent_rhs(t, e0, e1, e2, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp):
+    """d/dt of one tangent column t = d(v, r, w)/du_j (9-tuple) for the unit command change (e0, e1, e2)."""
+    bx, by, bz, jac, thrust, den, tilted = lin
+    dbx = jac[0] * t[3] + jac[1] * t[4] + jac[2] * t[5]
+    dby = jac[3] * t[3] + jac[4] * t[4] + jac[5] * t[5]
+    dbz = jac[6] * t[3] + jac[7] * t[4] + jac[8] * t[5]
+    if comp:
+        dthrust = (k_p1 * (e0 - t[2]) + k_drag * t[2]) / den
+        if tilted:
+            dthrust -= thrust / den * dbz
+    else:
+        dthrust = k_p1 * (e0 - t[2])
+    return (
+        -k_drag * t[0] + dbx * thrust + bx * dthrust,
+        -k_drag * t[1] + dby * thrust + by * dthrust,
+        -k_drag * t[2] + dbz * thrust + bz * dthrust,
+        t[6],
+        t[7],
+        t[8],
+        k_p2 * (e1 - t[3]) - k_d * t[6],
+        k_p2 * (e2 - t[4]) - k_d * t[7],
+        -k_p3 * t[8],
+    )
+
+
+@njit(cache=True, inline="always")
+def _shifted(t, h, d):
+    """t + h d for 9-tuples."""
+    return (
+        t[0] + h * d[0],
+        t[1] + h * d[1],
+        t[2] + h * d[2],
+        t[3] + h * d[3],
+        t[4] + h * d[4],
+        t[5] + h * d[5],
+        t[6] + h * d[6],
+        t[7] + h * d[7],
+        t[8] + h * d[8],
+    )
+
+
+@njit(cache=True, inline="always")
+def _rk4_sum(t, c, d1, d2, d3, d4):
+    """t + c (d1 + 2 d2 + 2 d3 + d4) for 9-tuples."""
+    return (
+        t[0] + c * (d1[0] + 2.0 * d2[0] + 2.0 * d3[0] + d4[0]),
+        t[1] + c * (d1[1] + 2.0 * d2[1] + 2.0 * d3[1] + d4[1]),
+        t[2] + c * (d1[2] + 2.0 * d2[2] + 2.0 * d3[2] + d4[2]),
+        t[3] + c * (d1[3] + 2.0 * d2[3] + 2.0 * d3[3] + d4[3]),
+        t[4] + c * (d1[4] + 2.0 * d2[4] + 2.0 * d3[4] + d4[4]),
+        t[5] + c * (d1[5] + 2.0 * d2[5] + 2.0 * d3[5] + d4[5]),
+        t[6] + c * (d1[6] + 2.0 * d2[6] + 2.0 * d3[6] + d4[6]),
+        t[7] + c * (d1[7] + 2.0 * d2[7] + 2.0 * d3[7] + d4[7]),
+        t[8] + c * (d1[8] + 2.0 * d2[8] + 2.0 * d3[8] + d4[8]),
+    )
+
+
+@njit(cache=True)
+def position_sensitivity(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, n_steps: int) -> np.ndarray:
+    """G = dp(t)/du (3, 3) at t = n_steps dt: the exact derivative of the RK4 rollout, by forward mode.
+
+    The tangent dx/du (12, 3) is integrated with the derivative of every RK4 stage in the same loop as the
+    state (on scalars, like :func:`rollout_positions`); ``G[i, j] = d p_i / d u_j``.  It is the limit of
+    :func:`perturbed_positions` as its step goes to 0, and differs from it by the central difference's
+    truncation error, O(h^2).
+    """
+    k_drag, k_p1, k_p2, k_p3, k_d, g = coef[0], coef[1], coef[2], coef[3], coef[4], coef[5]
+    comp = _compensated(coef)
+    u0, u1, u2 = u[0], u[1], u[2]
+    vx, vy, vz = x0[3], x0[4], x0[5]
+    rx, ry, rz = x0[6], x0[7], x0[8]
+    wx, wy, wz = x0[9], x0[10], x0[11]
+    zero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    t0, t1, t2 = zero, zero, zero  # d(v, r, w)/du_j at the step's start
+    p0 = (0.0, 0.0, 0.0)  # dp/du_j
+    p1 = (0.0, 0.0, 0.0)
+    p2 = (0.0, 0.0, 0.0)
+    h = 0.5 * dt
+    c = dt / 6.0
+    for _ in range(n_steps):
+        a = _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp)
+        lin = _linearisation(vz, rx, ry, rz, u0, k_drag, k_p1, g, comp)
+        a0 = _tangent_rhs(t0, 1.0, 0.0, 0.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
+        a1 = _tangent_rhs(t1, 0.0, 1.0, 0.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
+        a2 = _tangent_rhs(t2, 0.0, 0.0, 1.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
+        s = (vx + h * a[3], vy + h * a[4], vz + h * a[5], rx + h * a[6], ry + h * a[7], rz + h * a[8])
+        sw = (wx + h * a[9], wy + h * a[10], wz + h * a[11])
+        b = _f(
+            s[0], s[1], s[2], s[3], s[4], s[5], sw[0], sw[1], sw[2], u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp
+        )
+        lin = _linearisation(s[2], s[3], s[4], s[5], u0, k_drag, k_p1, g, comp)
+        q0, q1, q2 = _shifted(t0, h, a0), _shifted(t1, h, a1), _shifted(t2, h, a2)
+        b0 = _tangent_rhs(q0, 1.0, 0.0, 0.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
+        b1 = _tangent_rhs(q1, 0.0, 1.0, 0.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
+        b2 = _tangent_rhs(q2, 0.0, 0.0, 1.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
+        s = (vx + h * b[3], vy + h * b[4], vz + h * b[5], rx + h * b[6], ry + h * b[7], rz + h * b[8])
+        sw = (wx + h * b[9], wy + h * b[10], wz + h * b[11])
+        e = _f(
+            s[0], s[1], s[2], s[3], s[4], s[5], sw[0], sw[1], sw[2], u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp
+        )
+        lin = _linearisation(s[2], s[3], s[4], s[5], u0, k_drag, k_p1, g, comp)
+        r0, r1, r2 = _shifted(t0, h, b0), _shifted(t1, h, b1), _shifted(t2, h, b2)
+        e0 = _tangent_rhs(r0, 1.0, 0.0, 0.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
+        e1 = _tangent_rhs(r1, 0.0, 1.0, 0.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
+        e2 = _tangent_rhs(r2, 0.0, 0.0, 1.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
+        s = (vx + dt * e[3], vy + dt * e[4], vz + dt * e[5], rx + dt * e[6], ry + dt * e[7], rz + dt * e[8])
+        sw = (wx + dt * e[9], wy + dt * e[10], wz + dt * e[11])
+        d = _f(
+            s[0], s[1], s[2], s[3], s[4], s[5], sw[0], sw[1], sw[2], u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp
+        )
+        lin = _linearisation(s[2], s[3], s[4], s[5], u0, k_drag, k_p1, g, comp)
+        z0, z1, z2 = _shifted(t0, dt, e0), _shifted(t1, dt, e1), _shifted(t2, dt, e2)
+        d0 = _tangent_rhs(z0, 1.0, 0.0, 0.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
+        d1 = _tangent_rhs(z1, 0.0, 1.0, 0.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
+        d2 = _tangent_rhs(z2, 0.0, 0.0, 1.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
+        # dp' = dv: the position tangent gathers the stages' velocity tangents.
+        p0 = (
+            p0[0] + c * (t0[0] + 2.0 * q0[0] + 2.0 * r0[0] + z0[0]),
+            p0[1] + c * (t0[1] + 2.0 * q0[1] + 2.0 * r0[1] + z0[1]),
+            p0[2] + c * (t0[2] + 2.0 * q0[2] + 2.0 * r0[2] + z0[2]),
+        )
+        p1 = (
+            p1[0] + c * (t1[0] + 2.0 * q1[0] + 2.0 * r1[0] + z1[0]),
+            p1[1] + c * (t1[1] + 2.0 * q1[1] + 2.0 * r1[1] + z1[1]),
+            p1[2] + c * (t1[2] + 2.0 * q1[2] + 2.0 * r1[2] + z1[2]),
+        )
+        p2 = (
+            p2[0] + c * (t2[0] + 2.0 * q2[0] + 2.0 * r2[0] + z2[0]),
+            p2[1] + c * (t2[1] + 2.0 * q2[1] + 2.0 * r2[1] + z2[1]),
+            p2[2] + c * (t2[2] + 2.0 * q2[2] + 2.0 * r2[2] + z2[2]),
+        )
+        t0, t1, t2 = _rk4_sum(t0, c, a0, b0, e0, d0), _rk4_sum(t1, c, a1, b1, e1, d1), _rk4_sum(t2, c, a2, b2, e2, d2)
+        vx += c * (a[3] + 2.0 * b[3] + 2.0 * e[3] + d[3])
+        vy += c * (a[4] + 2.0 * b[4] + 2.0 * e[4] + d[4])
+        vz += c * (a[5] + 2.0 * b[5] + 2.0 * e[5] + d[5])
+        rx += c * (a[6] + 2.0 * b[6] + 2.0 * e[6] + d[6])
+        ry += c * (a[7] + 2.0 * b[7] + 2.0 * e[7] + d[7])
+        rz += c * (a[8] + 2.0 * b[8] + 2.0 * e[8] + d[8])
+        wx += c * (a[9] + 2.0 * b[9] + 2.0 * e[9] + d[9])
+        wy += c * (a[10] + 2.0 * b[10] + 2.0 * e[10] + d[10])
+        wz += c * (a[11] + 2.0 * b[11] + 2.0 * e[11] + d[11])
+    G = np.empty((3, 3))
+    for i in range(3):
+        G[i, 0], G[i, 1], G[i, 2] = p0[i], p1[i], p2[i]
+    return G
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) every kernel of this module; call it outside timed regions."""
     x = np.zeros(12)
@@ -310,7 +512,9 @@ def warm_up() -> None:
     rollout_states(x, u, coef, 0.02, 2)
     rollout_positions(x, u, coef, 0.02, 2)
     perturbed_positions(x, u, coef, 0.02, 2, np.full(3, 1e-3))
+    position_sensitivity(x, u, coef, 0.02, 2)
     compensated = np.append(coef, 1.0)
     rollout_states(x, u, compensated, 0.02, 2)
     rollout_positions(x, u, compensated, 0.02, 2)
     perturbed_positions(x, u, compensated, 0.02, 2, np.full(3, 1e-3))
+    position_sensitivity(x, u, compensated, 0.02, 2)

@@ -2,19 +2,19 @@
 
 import numpy as np
 import pytest
-from aca_gym.shields.filter import ACAFilter, default_weight
-from aca_gym.shields.model import perturbed_positions
 
 from aca_gym.room import RoomConfig
 from aca_gym.shield_config import ModelConfig, ShieldConfig
+from aca_gym.shields.filter import ACAFilter, default_weight
+from aca_gym.shields.model import perturbed_positions
 
 MODEL = ModelConfig(k_drag=0.3, k_p1=3.0, k_p2=100.0, k_p3=10.0, k_d=15.0)
 LIMITS = np.array([1.0, 0.4, 0.4])
 ROOM = RoomConfig.from_dict({"size": [6, 5, 3]})
 
 
-def _filter(**changes):
-    f = ACAFilter(MODEL, ShieldConfig().replace(**changes), LIMITS, 0.3)
+def _filter(sensitivities="forward", **changes):
+    f = ACAFilter(MODEL, ShieldConfig().replace(**changes), LIMITS, 0.3, sensitivities=sensitivities)
     f.set_facets(
         ROOM.facets(f.detection_inflate),
         ROOM.facets(0.0),
@@ -43,7 +43,7 @@ def test_one_constraint_gives_eq_10_and_a_free_path():
     x, u = _state([4.6, 2.5, 1.5], [1.0, 0, 0]), np.array([0.0, 0.0, 0.05])
     d = f.decide(x, u)
     assert d.intervened and not d.fallback and d.constraints == 1 and 0 < d.time_to_collision < 1.25
-    G = perturbed_positions(x, u, f.coef, f.dt, f.n_steps, f.fd)[-1]
+    G = f.sensitivity(x, u, f.n_steps)
     n = np.array([-1.0, 0.0, 0.0])
     a = G.T @ n
     b = -5.7 + 0.05 - n @ f.predict(x, u)[-1]
@@ -114,3 +114,17 @@ def test_brake_candidates_are_distinct_and_all_there(v, normals, expected):
     assert len(out) == expected
     assert all(not np.array_equal(a, b) for i, a in enumerate(out) for b in out[i + 1 :])
     assert all(np.all(np.abs(c) <= LIMITS + 1e-12) for c in out)
+
+
+def test_sensitivities_central_is_the_finite_difference_and_forward_agrees_to_its_truncation_error():
+    central, forward = _filter("central"), _filter()
+    x, u = _state([5.0, 4.3, 0.8], [1.5, 1.2, -0.5]), np.array([-1.0, -0.4, 0.4])
+    for t_idx in (1, 30, central.n_steps):
+        expected = perturbed_positions(x, u, central.coef, central.dt, central.n_steps, central.fd)[t_idx]
+        assert np.array_equal(central.sensitivity(x, u, t_idx), expected)
+        np.testing.assert_allclose(forward.sensitivity(x, u, t_idx), expected, atol=1e-6)
+    d_c, d_f = central.decide(x, u), forward.decide(x, u)
+    assert d_c.constraints == d_f.constraints > 1 and d_c.fallback == d_f.fallback
+    np.testing.assert_allclose(d_f.command, d_c.command, atol=1e-5)
+    with pytest.raises(ValueError, match="sensitivities"):
+        _filter("backward")

@@ -2,16 +2,17 @@
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
+
+from aca_gym.shield_config import ModelConfig
 from aca_gym.shields.model import (
     derivative,
     horizon_steps,
     perturbed_positions,
+    position_sensitivity,
     rollout_positions,
     rollout_states,
 )
-from scipy.integrate import solve_ivp
-
-from aca_gym.shield_config import ModelConfig
 
 COEF = np.array(ModelConfig(k_drag=0.3, k_p1=3.0, k_p2=100.0, k_p3=10.0, k_d=15.0).coefficients)
 
@@ -86,3 +87,27 @@ def test_central_difference_sensitivity_matches_a_direct_perturbation():
         np.testing.assert_allclose(G[:, :, j], direct, atol=1e-5)
     # Pitch moves +x, roll moves -y, u1 moves +z at tau: the signs the filter relies on.
     assert G[-1, 0, 2] > 0.5 and G[-1, 1, 1] < -0.5 and G[-1, 2, 0] > 0.3
+
+
+@pytest.mark.parametrize("compensated", [False, True])
+def test_forward_sensitivity_is_the_limit_of_central_differences(compensated):
+    """The forward-mode G equals central differences up to their O(h^2) truncation error, on random states
+    with small and large tilts (both branches of R(r) e_z; the compensated collective's floor at 0.5)."""
+    rng = np.random.default_rng(2)
+    coef = np.append(COEF, 1.0) if compensated else COEF
+    n, dt = horizon_steps(1.25, 0.02)
+    scale = np.array([1.0, 0.4, 0.4])
+    for trial in range(60):
+        tilt = (0.2, 0.9, 1.3)[trial % 3]
+        x0 = np.concatenate(
+            [rng.uniform(0, 3, 3), rng.normal(size=3) * 2, rng.normal(size=3) * tilt, rng.normal(size=3)]
+        )
+        u = rng.uniform(-1, 1, 3) * scale
+        t_idx = int(rng.integers(1, n + 1))
+        G = position_sensitivity(x0, u, coef, dt, t_idx)
+        coarse = perturbed_positions(x0, u, coef, dt, n, 1e-2 * scale)[t_idx]
+        fine = perturbed_positions(x0, u, coef, dt, n, 1e-3 * scale)[t_idx]
+        # Central differences converge to G quadratically: 10x smaller steps, ~100x smaller error.
+        err_coarse, err_fine = np.abs(coarse - G).max(), np.abs(fine - G).max()
+        assert err_fine <= 2e-6 and err_fine <= max(0.05 * err_coarse, 1e-9), (trial, err_coarse, err_fine)
+    assert position_sensitivity(x0, u, coef, dt, 0).tolist() == np.zeros((3, 3)).tolist()
