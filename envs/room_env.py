@@ -25,7 +25,7 @@ from .collision import RoomGeometry
 from .disturbances import Disturbances
 from .render import Camera, add_goal_marker, available_render_modes, gui_problem
 from .room_builder import ROOM_GROUP, RoomBuilder
-from .sensors import RaySensor, cube_ray_directions
+from .sensors import ExactRaySensor, RaySensor, cube_ray_directions
 from .spawn import draw_free_point, region_has_free_point, spawn_box
 from .substep import disturbed_substep, nominal_substep, pack_vehicle
 from .vehicle import Quadrotor, write_state
@@ -35,6 +35,7 @@ __all__ = ["ACARoomEnv"]
 _OPTION_KEYS = ("position", "velocity", "goal")
 _SPAWN_TRIES = 500
 _ROOM_DRAWS = 50
+_RAY_CASTERS = ("exact", "pybullet")
 
 
 class ACARoomEnv(gym.Env, EzPickle):
@@ -99,7 +100,8 @@ class ACARoomEnv(gym.Env, EzPickle):
 
     ## Arguments
     ``gymnasium.make("ACARoom-v0", scenario="default", room=None, render_mode=None, vehicle=None,
-    terminate_on_collision=True, ray_range=None, render_width=480, render_height=360, disturbances=None)``
+    terminate_on_collision=True, ray_range=None, render_width=480, render_height=360, disturbances=None,
+    ray_caster="exact")``
 
     * ``scenario``: a bundled name (``default``, ``paper_boundary``, ``paper_wall_protrusion``,
       ``paper_floor_protrusion``, ``paper_edge``, ``cluttered``, ``stress_*``), a YAML path, a mapping or a
@@ -112,6 +114,9 @@ class ACARoomEnv(gym.Env, EzPickle):
       ``VehicleConfig`` (:meth:`VehicleConfig.load`); default: the scenario's.
     * ``terminate_on_collision``: end the episode on a collision step.
     * ``ray_range``: overrides the scenario's ray range (m).
+    * ``ray_caster``: ``"exact"`` (exact ray-box intersection with the room's geometry, compiled) or
+      ``"pybullet"`` (PyBullet ``rayTestBatch``: Bullet's 0.04 m collision margin rounds box edges, so a
+      ray passing within about 4 cm of an edge may read more; otherwise equal to a few 1e-16 m).
     * ``render_mode``: ``"rgb_array"`` (TinyRenderer frames, headless) or ``"human"`` (PyBullet GUI; needs
       a display, else ValueError saying why).  ``env.metadata["render_modes"]`` lists ``"human"`` only
       where the GUI can open, so gymnasium's ``check_env`` passes headless.
@@ -146,6 +151,7 @@ class ACARoomEnv(gym.Env, EzPickle):
         render_width: int = 480,
         render_height: int = 360,
         disturbances: DisturbanceConfig | Mapping[str, Any] | None = None,
+        ray_caster: str = "exact",
     ) -> None:
         EzPickle.__init__(
             self,
@@ -158,8 +164,10 @@ class ACARoomEnv(gym.Env, EzPickle):
             render_width,
             render_height,
             disturbances,
+            ray_caster,
         )
-        self._check_arguments(render_mode, terminate_on_collision, render_width, render_height)
+        self._check_arguments(render_mode, terminate_on_collision, render_width, render_height, ray_caster)
+        self.ray_caster = ray_caster
         self.metadata = {**ACARoomEnv.metadata, "render_modes": available_render_modes()}
         self.render_mode = render_mode
         self.terminate_on_collision = bool(terminate_on_collision)
@@ -179,8 +187,12 @@ class ACARoomEnv(gym.Env, EzPickle):
 
     # ------------------------------------------------------------------ construction helpers
     @staticmethod
-    def _check_arguments(render_mode: Any, terminate_on_collision: Any, render_width: Any, render_height: Any) -> None:
+    def _check_arguments(
+        render_mode: Any, terminate_on_collision: Any, render_width: Any, render_height: Any, ray_caster: Any
+    ) -> None:
         """Reject bad constructor arguments before anything is built."""
+        if not isinstance(ray_caster, str) or ray_caster not in _RAY_CASTERS:
+            raise ValueError(f"ray_caster = {ray_caster!r} is not supported; use one of {', '.join(_RAY_CASTERS)}")
         if render_mode is not None and render_mode not in ACARoomEnv.metadata["render_modes"]:
             raise ValueError(f"render_mode = {render_mode!r} is not supported; use None, 'human' or 'rgb_array'")
         if render_mode == "human":
@@ -254,7 +266,11 @@ class ACARoomEnv(gym.Env, EzPickle):
         """The room's bodies, the vehicle and the range sensor."""
         self._builder = RoomBuilder(self._client)
         self.quadrotor = Quadrotor(self.vehicle, self._client, body_mass=self._faults.body_mass)
-        self._sensor = RaySensor(self._client, self.ray_directions, self.ray_range, collision_mask=ROOM_GROUP)
+        self._sensor: RaySensor | ExactRaySensor
+        if self.ray_caster == "pybullet":
+            self._sensor = RaySensor(self._client, self.ray_directions, self.ray_range, collision_mask=ROOM_GROUP)
+        else:
+            self._sensor = ExactRaySensor(self.ray_directions, self.ray_range, np.zeros((1, 8)))
         self._vehicle_packed = pack_vehicle(self.quadrotor.params, self.quadrotor.mixer, self.quadrotor.allocation)
         self._set_room(self.scenario.room)
 
@@ -325,6 +341,8 @@ class ACARoomEnv(gym.Env, EzPickle):
         self._builder.build(room)
         self._geometry = RoomGeometry(room)
         self._facets: dict[float, np.ndarray] = {}
+        if isinstance(self._sensor, ExactRaySensor):
+            self._sensor.room = self._geometry.packed
         # The substep kernel's arguments after the state and the command (faults: the live array that
         # Disturbances updates every cycle).
         if self._faults.physical:
