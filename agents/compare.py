@@ -1,0 +1,568 @@
+"""``aca-gym compare``: shields head to head on the same seeded episodes (docs/compare.md).
+
+For each shield (a bundled config name such as ``default``, ``paper``, ``stop``, ``cp``, ``cbf``, a YAML path,
+or ``none`` for no shield), every operator of :data:`aca_gym.agents.battery.OPERATORS` flies ``episodes``
+episodes in each scenario, with seeds ``seed, seed + 1, ...`` (the same episodes for every shield), through
+:func:`aca_gym.agents.battery.fly_operator` (the one episode loop, :func:`~aca_gym.agents.evaluation.run_episode`).
+Per shield the result holds:
+
+* collisions: episodes with a collision, the rate and its one-sided 95% upper bound (Clopper-Pearson);
+* ``|du|`` over every control step (0 on pass-through): mean and 95th percentile (physical units);
+* reckless-beeline: goal successes and *frozen* episodes: not at the goal, and some window of
+  :data:`FROZEN_SECONDS` (5 s) in which the distance to the goal shrank by less than
+  :data:`FROZEN_PROGRESS` (0.1 m) -- the pilot pushes for the goal and the filter holds the vehicle;
+* the oblique approach of Fig. 5 (:func:`aca_gym.agents.experiments.run_experiment` ``"oblique"``): the
+  tangential speed while sliding along the wall (m/s), the steps spent sliding, collision, clearance;
+* decision time: wall-clock time of the filter's ``decide`` per control step (us), median and p95
+  (host-dependent; the machine's load shows in it);
+* the attack (:func:`aca_gym.agents.adversary.attack`, CMA-ES with ``attack_budget`` rollouts per
+  scenario; 0 skips it): rollouts, collisions, least clearance.
+
+Importing this module imports nothing heavy (argparse, dataclasses and typing only).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+__all__ = [
+    "DEFAULT_SHIELDS",
+    "FROZEN_SECONDS",
+    "FROZEN_PROGRESS",
+    "TABLE_COLUMNS",
+    "CompareTask",
+    "fly_task",
+    "frozen",
+    "compare",
+    "format_compare_table",
+    "plot_compare",
+    "add_compare_arguments",
+    "run_compare",
+    "COMPARE_HELP",
+]
+
+COMPARE_HELP = "shields head to head on the same seeded episodes (collisions, |du|, beeline, slide, timing, attack)"
+#: The shields compared by default.
+DEFAULT_SHIELDS = ("default", "paper", "stop", "cp", "cbf")
+#: The pseudo-shield name that flies without a shield.
+NO_SHIELD = "none"
+#: A beeline episode is frozen if, not at the goal, the distance to it shrinks by less than FROZEN_PROGRESS (m)
+#: over some FROZEN_SECONDS (s) window.
+FROZEN_SECONDS = 5.0
+FROZEN_PROGRESS = 0.1
+#: Flight time (s) of one compare episode (the safety battery's).
+EPISODE_SECONDS = 20.0
+#: Columns of the printed table and of ``rows`` in the JSON.
+TABLE_COLUMNS = (
+    "shield",
+    "episodes",
+    "collisions",
+    "collision_ucb95",
+    "du_mean",
+    "du_p95",
+    "beeline_success",
+    "beeline_frozen",
+    "slide_speed",
+    "slide_steps",
+    "decision_us_median",
+    "decision_us_p95",
+    "attack_collisions",
+    "attack_rollouts",
+    "attack_min_clearance",
+)
+
+
+@dataclass(frozen=True)
+class CompareTask:
+    """One episode: ``operator`` in ``scenario`` behind ``shield`` (a config name/path or ``none``), seeded."""
+
+    scenario: str
+    shield: str
+    operator: str
+    seed: int
+    seconds: float = EPISODE_SECONDS
+
+
+def _build_env(scenario: str, shield: str) -> tuple[Any, list[float]]:
+    """The battery's env of ``scenario`` behind ``shield``, with the filter's ``decide`` timed into a list (s)."""
+    import gymnasium
+
+    from aca_gym.agents.battery import make_env
+
+    times: list[float] = []
+    env = make_env(scenario, None if shield == NO_SHIELD else {"config": shield})
+    if shield == NO_SHIELD:
+        return env, times
+
+    class _Timed(gymnasium.Wrapper):
+        """Times the shield filter's ``decide`` (the filter is rebuilt on every reset)."""
+
+        def reset(self, **kwargs: Any) -> Any:
+            out = self.env.reset(**kwargs)
+            filt = self.env.filter
+            decide = filt.decide
+
+            def timed(state: Any, command: Any) -> Any:
+                started = time.perf_counter()
+                decision = decide(state, command)
+                times.append(time.perf_counter() - started)
+                return decision
+
+            filt.decide = timed
+            return out
+
+    return _Timed(env), times
+
+
+def frozen(distances: Any, dt: float, success: bool) -> bool:
+    """Whether a flight is frozen: not a success, and in some window of :data:`FROZEN_SECONDS` the distance
+    to the goal (m, one per control step, ``dt`` s apart) shrank by less than :data:`FROZEN_PROGRESS`."""
+    import numpy as np
+
+    d = np.asarray(distances, dtype=np.float64)
+    window = int(round(FROZEN_SECONDS / dt))
+    if success or d.size <= window:
+        return False
+    ahead = np.lib.stride_tricks.sliding_window_view(d, window + 1)
+    return bool(np.any(ahead[:, 0] - ahead.min(axis=1) < FROZEN_PROGRESS))
+
+
+def fly_task(task: CompareTask) -> dict[str, Any]:
+    """Fly one :class:`CompareTask`; the episode's numbers (picklable, for any backend).
+
+    Returns
+    -------
+    dict
+        ``collision``, ``success``, ``min_clearance`` (m), ``steps``, ``intervened``, ``fallbacks``,
+        ``du`` (|du| per control step), ``decide_s`` (s per decision), ``frozen`` (beeline only, else None).
+    """
+    import numpy as np
+
+    from aca_gym.agents.backends import cached
+    from aca_gym.agents.battery import fly_operator
+
+    env, times = cached(("compare", task.scenario, task.shield), lambda: _build_env(task.scenario, task.shield))
+    start = len(times)
+    rec = fly_operator(env, task.operator, task.seed, task.seconds)
+    is_frozen = None
+    if task.operator == "reckless-beeline":
+        goal = np.asarray(env.unwrapped.goal, dtype=np.float64)
+        is_frozen = frozen(np.linalg.norm(rec.positions - goal, axis=1), env.unwrapped.control_dt, rec.success)
+    decide = times[start:]
+    del times[start:]
+    return {
+        "collision": bool(rec.collision),
+        "success": bool(rec.success),
+        "min_clearance": float(rec.min_clearance),
+        "steps": int(rec.steps),
+        "intervened": int(rec.intervened_steps),
+        "fallbacks": int(rec.fallback_steps),
+        "du": rec.delta_u_norms.astype(float).tolist(),
+        "decide_s": list(decide),
+        "frozen": is_frozen,
+    }
+
+
+def _check_names(label: str, names: Sequence[str], known: Sequence[str] | None = None) -> list[str]:
+    names = [str(n).strip() for n in names]
+    if not names or any(not n for n in names):
+        raise ValueError(f"{label}: give at least one name, comma-separated, got {list(names)}")
+    if len(set(names)) != len(names):
+        raise ValueError(f"{label}: a name appears twice in {names}")
+    if known is not None:
+        unknown = [n for n in names if n not in known]
+        if unknown:
+            raise ValueError(f"{label}: unknown {unknown}; known: {', '.join(known)}")
+    return names
+
+
+def _check_shields(shields: Sequence[str]) -> list[str]:
+    """Every name loads (``ShieldConfig.load``) or is ``none``; errors name ``shields``."""
+    from aca_gym.shields.config import ShieldConfig
+
+    names = _check_names("shields", shields)
+    for name in names:
+        if name != NO_SHIELD:
+            try:
+                ShieldConfig.load(name)
+            except (ValueError, TypeError, OSError) as exc:
+                raise ValueError(f"shields: {name!r} is not a shield config ({exc})") from None
+    return names
+
+
+def _summarize_shield(episodes: list[dict[str, Any]], scenarios: Sequence[str], tasks: list[CompareTask]) -> dict:
+    import numpy as np
+
+    from aca_gym.metrics import binomial_upper_bound, summarize
+
+    n = len(episodes)
+    collisions = sum(e["collision"] for e in episodes)
+    steps = sum(e["steps"] for e in episodes)
+    du = np.concatenate([np.asarray(e["du"], dtype=np.float64) for e in episodes]) if episodes else np.zeros(0)
+    decide = np.concatenate([np.asarray(e["decide_s"], dtype=np.float64) for e in episodes]) * 1e6
+    beeline = [e for e in episodes if e["frozen"] is not None]
+    per_scenario = {
+        s: {
+            "episodes": sum(1 for t in tasks if t.scenario == s),
+            "collision_episodes": sum(e["collision"] for t, e in zip(tasks, episodes, strict=True) if t.scenario == s),
+        }
+        for s in scenarios
+    }
+    return {
+        "episodes": n,
+        "collision_episodes": int(collisions),
+        "collision_rate": collisions / max(n, 1),
+        "collision_rate_ucb95": binomial_upper_bound(int(collisions), n),
+        "min_clearance": float(min(e["min_clearance"] for e in episodes)),
+        "steps": int(steps),
+        "intervention_rate": sum(e["intervened"] for e in episodes) / max(steps, 1),
+        "fallbacks": int(sum(e["fallbacks"] for e in episodes)),
+        "delta_u_norm": summarize(du),
+        "beeline": {
+            "episodes": len(beeline),
+            "successes": int(sum(e["success"] for e in beeline)),
+            "success_rate": sum(e["success"] for e in beeline) / max(len(beeline), 1),
+            "frozen": int(sum(bool(e["frozen"]) for e in beeline)),
+        },
+        "decision_time_us": {
+            "decisions": int(decide.size),
+            "median": float(np.median(decide)) if decide.size else None,
+            "p95": float(np.percentile(decide, 95)) if decide.size else None,
+        },
+        "per_scenario": per_scenario,
+    }
+
+
+def _oblique(shield: str, seed: int) -> dict[str, Any]:
+    """The Fig. 5 oblique approach behind ``shield`` (``none``: the experiment's unshielded run)."""
+    from aca_gym.agents.experiments import run_experiment
+
+    result = run_experiment("oblique", seed=seed, shield_config=None if shield == NO_SHIELD else shield)
+    run = next(r for r in result["runs"] if r["shield"] == (shield != NO_SHIELD))
+    return {
+        "collision": bool(run["collision"]),
+        "min_clearance": float(run["min_clearance"]),
+        "sliding_steps": int(run["sliding_steps"]),
+        "tangential_speed": float(run["tangential_speed_while_sliding"]),
+        "normal_speed": float(run["normal_speed_while_sliding"]),
+    }
+
+
+def _attack(shield: str, scenarios: Sequence[str], budget: int, seed: int) -> dict[str, Any] | None:
+    """CMA-ES with ``budget`` rollouts per scenario against ``shield``; None if ``budget`` is 0."""
+    if budget == 0:
+        return None
+    from aca_gym.agents.adversary import attack
+
+    rollouts, collisions, least = 0, 0, float("inf")
+    for scenario in scenarios:
+        kwargs: dict[str, Any] = (
+            {"shielded": False} if shield == NO_SHIELD else {"shield": shield, "unshielded_baseline": False}
+        )
+        res = attack("cma", scenario=scenario, budget=budget, seed=seed, **kwargs)
+        rollouts += int(res["rollouts"])
+        collisions += int(res["collisions"])
+        least = min(least, float(res["min_clearance"]))
+    return {"method": "cma", "budget": budget, "rollouts": rollouts, "collisions": collisions, "min_clearance": least}
+
+
+def _row(name: str, r: dict[str, Any]) -> dict[str, Any]:
+    attack = r.get("attack")
+    return {
+        "shield": name,
+        "episodes": r["episodes"],
+        "collisions": r["collision_episodes"],
+        "collision_ucb95": r["collision_rate_ucb95"],
+        "du_mean": r["delta_u_norm"]["mean"],
+        "du_p95": r["delta_u_norm"]["p95"],
+        "beeline_success": r["beeline"]["success_rate"],
+        "beeline_frozen": r["beeline"]["frozen"],
+        "slide_speed": r["oblique"]["tangential_speed"],
+        "slide_steps": r["oblique"]["sliding_steps"],
+        "decision_us_median": r["decision_time_us"]["median"],
+        "decision_us_p95": r["decision_time_us"]["p95"],
+        "attack_collisions": None if attack is None else attack["collisions"],
+        "attack_rollouts": None if attack is None else attack["rollouts"],
+        "attack_min_clearance": None if attack is None else attack["min_clearance"],
+    }
+
+
+def compare(
+    shields: Sequence[str] = DEFAULT_SHIELDS,
+    episodes: int = 10,
+    scenarios: Sequence[str] = ("default",),
+    *,
+    seed: int = 0,
+    operators: Sequence[str] | None = None,
+    seconds: float = EPISODE_SECONDS,
+    attack_budget: int = 20,
+    backend: str = "serial",
+    address: str | None = None,
+    jobs: int | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Compare shields on the same seeded episodes; the result dict (module docstring, docs/compare.md).
+
+    Parameters
+    ----------
+    shields : sequence of str
+        Shield config names or YAML paths; ``none`` flies unshielded.
+    episodes : int
+        Episodes per operator and scenario, >= 1 (seeds ``seed, ..., seed + episodes - 1``).
+    scenarios : sequence of str
+        Bundled scenario names or YAML paths.
+    seed : int
+        First seed, >= 0.
+    operators : sequence of str, optional
+        Scripted operators; default :data:`aca_gym.agents.battery.OPERATORS` (reckless-beeline among them).
+    seconds : float
+        Flight time of each episode (s), > 0.
+    attack_budget : int
+        CMA-ES rollouts per scenario and shield, >= 0 (0: no attack).
+    backend, address, jobs
+        Where the episodes run (:mod:`aca_gym.agents.backends`); the results other than the timings do not
+        depend on it.
+
+    Raises
+    ------
+    ValueError
+        Naming the argument.
+    """
+    import math
+
+    from aca_gym.agents.backends import check_backend, map_episodes
+    from aca_gym.agents.battery import OPERATORS
+    from aca_gym.agents.operators import operator_names
+    from aca_gym.scenario import ScenarioConfig
+
+    names = _check_shields(shields)
+    for label, value, low in (("episodes", episodes, 1), ("seed", seed, 0), ("attack_budget", attack_budget, 0)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ValueError(f"{label} must be an integer >= {low}, got {value!r}")
+    if not isinstance(seconds, (int, float)) or not math.isfinite(seconds) or seconds <= 0:
+        raise ValueError(f"seconds must be a finite number > 0, got {seconds!r}")
+    scenarios = _check_names("scenarios", scenarios)
+    for s in scenarios:
+        try:
+            ScenarioConfig.load(s)
+        except (ValueError, TypeError, OSError) as exc:
+            raise ValueError(f"scenarios: {s!r} is not a scenario ({exc})") from None
+    ops = _check_names("operators", operators if operators is not None else OPERATORS, operator_names())
+    backend, address, jobs = check_backend(backend, address, jobs)
+    say = progress or (lambda _msg: None)
+    tasks = [
+        CompareTask(scenario, name, op, seed + i, float(seconds))
+        for name in names
+        for scenario in scenarios
+        for op in ops
+        for i in range(episodes)
+    ]
+    say(
+        f"compare: {len(tasks)} episodes ({len(names)} shields x {len(scenarios)} scenarios x {len(ops)} operators "
+        f"x {episodes}) on {backend}"
+    )
+    flown = map_episodes(fly_task, tasks, backend=backend, address=address, jobs=jobs)
+    per = len(tasks) // len(names)
+    results: dict[str, Any] = {}
+    for k, name in enumerate(names):
+        mine = tasks[k * per : (k + 1) * per]
+        summary = _summarize_shield(flown[k * per : (k + 1) * per], scenarios, mine)
+        say(f"compare: {name}: oblique approach")
+        summary["oblique"] = _oblique(name, seed)
+        if attack_budget:
+            say(f"compare: {name}: CMA-ES attack, {attack_budget} rollouts per scenario")
+        summary["attack"] = _attack(name, scenarios, attack_budget, seed)
+        results[name] = summary
+    return {
+        "shields": names,
+        "scenarios": list(scenarios),
+        "operators": list(ops),
+        "episodes": episodes,
+        "seed": seed,
+        "seconds": float(seconds),
+        "attack_budget": attack_budget,
+        "backend": backend,
+        "frozen": {"seconds": FROZEN_SECONDS, "progress": FROZEN_PROGRESS},
+        "columns": list(TABLE_COLUMNS),
+        "rows": [_row(name, results[name]) for name in names],
+        "results": results,
+    }
+
+
+def _cell(column: str, value: Any) -> str:
+    from aca_gym.metrics import format_fixed
+
+    if value is None:
+        return "-"
+    if column in ("shield",):
+        return str(value)
+    if isinstance(value, bool) or isinstance(value, int):
+        return str(value)
+    if column.startswith("decision"):
+        return f"{value:.0f}"
+    if column == "beeline_success":
+        return f"{value:.2f}"
+    return format_fixed(value, 3)
+
+
+_HEADERS = {
+    "shield": "shield",
+    "episodes": "eps",
+    "collisions": "coll",
+    "collision_ucb95": "ucb95",
+    "du_mean": "du_mean",
+    "du_p95": "du_p95",
+    "beeline_success": "bee_ok",
+    "beeline_frozen": "frozen",
+    "slide_speed": "slide",
+    "slide_steps": "sl_stp",
+    "decision_us_median": "t_med",
+    "decision_us_p95": "t_p95",
+    "attack_collisions": "att_col",
+    "attack_rollouts": "att_n",
+    "attack_min_clearance": "att_clr",
+}
+
+
+def format_compare_table(result: dict[str, Any]) -> str:
+    """The fixed-width table of ``result["rows"]`` (decision times in us, speeds in m/s, clearance in m)."""
+    cells = [[_HEADERS[c] for c in TABLE_COLUMNS]]
+    for row in result["rows"]:
+        cells.append([_cell(c, row[c]) for c in TABLE_COLUMNS])
+    widths = [max(len(line[i]) for line in cells) for i in range(len(TABLE_COLUMNS))]
+    return "\n".join(
+        " ".join(
+            cell.ljust(w) if i == 0 else cell.rjust(w) for i, (cell, w) in enumerate(zip(line, widths, strict=True))
+        )
+        for line in cells
+    )
+
+
+#: The bar charts :func:`plot_compare` writes: file stem -> (title, [(row column, label)]).
+_PLOTS = {
+    "collisions": ("collision rate, 95% upper bound", [("collision_ucb95", "ucb95")]),
+    "delta_u": ("|du| per control step", [("du_mean", "mean"), ("du_p95", "p95")]),
+    "beeline": ("reckless-beeline", [("beeline_success", "goal success rate")]),
+    "slide": ("oblique approach: tangential speed while sliding (m/s)", [("slide_speed", "m/s")]),
+    "decision_time": ("decision time (us)", [("decision_us_median", "median"), ("decision_us_p95", "p95")]),
+}
+
+
+def plot_compare(result: dict[str, Any], folder: str | Path) -> list[Path]:
+    """Bar charts (PNG) of ``result`` into ``folder`` (created), one per :data:`_PLOTS` entry; the paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from aca_gym.atomic import atomic_path
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    names = [row["shield"] for row in result["rows"]]
+    x = np.arange(len(names))
+    written = []
+    for stem, (title, series) in _PLOTS.items():
+        fig, ax = plt.subplots(figsize=(6.0, 3.2))
+        width = 0.8 / len(series)
+        for i, (column, label) in enumerate(series):
+            values = [row[column] if row[column] is not None else 0.0 for row in result["rows"]]
+            ax.bar(x + (i - (len(series) - 1) / 2) * width, values, width, label=label)
+        ax.set_xticks(x, names)
+        ax.set_title(title)
+        if len(series) > 1:
+            ax.legend()
+        fig.tight_layout()
+        path = folder / f"compare_{stem}.png"
+        with atomic_path(path, suffix=".png") as tmp:
+            fig.savefig(tmp, dpi=100)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+# ---------------------------------------------------------------------------------------------- CLI
+def _non_negative(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} must be >= 0")
+    return value
+
+
+def _positive(text: str) -> int:
+    value = _non_negative(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} must be >= 1")
+    return value
+
+
+def add_compare_arguments(parser: argparse.ArgumentParser) -> None:
+    """Register the options of ``aca-gym compare`` on ``parser``."""
+    from aca_gym.agents.backends import add_backend_arguments
+
+    parser.add_argument(
+        "--shields",
+        default=",".join(DEFAULT_SHIELDS),
+        metavar="A,B,...",
+        help=f"shield configs (names or YAML paths; 'none' = unshielded), default {','.join(DEFAULT_SHIELDS)}",
+    )
+    parser.add_argument("--episodes", type=_positive, default=10, help="episodes per operator and scenario (10)")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--scenario", default=None, help="bundled scenario name or YAML path (default: default)")
+    where.add_argument("--all-scenarios", action="store_true", help="every bundled scenario")
+    parser.add_argument("--seed", type=_non_negative, default=0, help="first seed (0)")
+    parser.add_argument(
+        "--operators", default=None, metavar="A,B,...", help="scripted operators (default: the battery's eight)"
+    )
+    parser.add_argument(
+        "--seconds", type=float, default=EPISODE_SECONDS, help=f"flight time per episode, s ({EPISODE_SECONDS:g})"
+    )
+    parser.add_argument(
+        "--attack-budget", type=_non_negative, default=20, help="CMA-ES rollouts per scenario and shield (20; 0: none)"
+    )
+    parser.add_argument("--json", default=None, metavar="OUT.json", help="write the result (written atomically)")
+    parser.add_argument("--plot", default=None, metavar="DIR", help="write bar charts (PNG) into this folder")
+    add_backend_arguments(parser)
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    """Run ``aca-gym compare`` from parsed arguments; print the table; 0 on success."""
+    from aca_gym.agents.backends import backend_from_args
+    from aca_gym.atomic import check_output_path, write_json_atomic
+    from aca_gym.config import available_configs
+
+    json_path = check_output_path(args.json) if args.json else None
+    plot_dir = check_output_path(args.plot, folder=True) if args.plot else None
+    scenarios = available_configs("scenarios") if args.all_scenarios else [args.scenario or "default"]
+    backend, address, jobs = backend_from_args(args)
+    result = compare(
+        [s for s in args.shields.split(",")],
+        args.episodes,
+        scenarios,
+        seed=args.seed,
+        operators=args.operators.split(",") if args.operators else None,
+        seconds=args.seconds,
+        attack_budget=args.attack_budget,
+        backend=backend,
+        address=address,
+        jobs=jobs,
+        progress=lambda msg: print(msg, file=sys.stderr, flush=True),
+    )
+    print(format_compare_table(result))
+    if json_path is not None:
+        write_json_atomic(json_path, result)
+        print(f"wrote {json_path}")
+    if plot_dir is not None:
+        for path in plot_compare(result, plot_dir):
+            print(f"wrote {path}")
+    return 0
