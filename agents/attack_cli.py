@@ -177,16 +177,13 @@ def run_attack(args: argparse.Namespace) -> int:
     import os
 
     from aca_gym.agents.adversary import attack
-    from aca_gym.agents.backends import check_backend
+    from aca_gym.agents.backends import backend_from_args
     from aca_gym.atomic import write_json_atomic
 
     if args.json is not None and Path(args.json).suffix.lower() != ".json":
         raise ValueError(f"--json {args.json}: the file must end in .json")
-    jobs = args.jobs or (1 if args.backend in (None, "serial") else os.cpu_count() or 1)
-    try:
-        check_backend(args.backend or "serial", args.address, jobs)
-    except ValueError as exc:
-        raise ValueError(f"{'--address' if args.address else '--backend'}: {exc}") from None
+    backend, address, jobs = backend_from_args(args)
+    jobs = jobs or (1 if backend == "serial" else os.cpu_count() or 1)
     room = _load_room(args.room) if args.room else None
     disturbances = _load_mapping("--disturbances", args.disturbances) if args.disturbances else None
     if disturbances is not None:
@@ -223,8 +220,8 @@ def run_attack(args: argparse.Namespace) -> int:
         budget=args.budget,
         seed=args.seed,
         jobs=jobs,
-        backend=args.backend,
-        address=args.address,
+        backend=backend,
+        address=address,
         shielded=not args.no_shield,
         progress=progress,
         **options,

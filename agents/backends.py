@@ -418,11 +418,15 @@ def add_backend_arguments(parser: argparse.ArgumentParser, *, jobs_help: str | N
     )
 
 
-def backend_from_args(args: argparse.Namespace, default: str = "serial") -> tuple[str, str | None, int | None]:
-    """``(backend, address, jobs)`` from :func:`add_backend_arguments`'s flags, validated; errors name the flag."""
-    backend = args.backend or default
+def backend_from_args(args: argparse.Namespace) -> tuple[str, str | None, int | None]:
+    """``(backend, address, jobs)`` from :func:`add_backend_arguments`'s flags, validated; errors name the flag.
+
+    Without ``--backend``: ``serial``, or ``process`` when ``--jobs`` > 1 (``--jobs`` alone meant processes
+    before there were backends).
+    """
+    backend = args.backend or ("process" if args.jobs is not None and args.jobs > 1 else "serial")
     try:
         return check_backend(backend, args.address, args.jobs)
     except ValueError as exc:
-        flag = "--address" if "address" in str(exc) else "--backend"
+        flag = "--address" if args.address is not None else "--backend"
         raise ValueError(f"{flag}: {exc}") from None

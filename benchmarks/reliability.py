@@ -11,6 +11,7 @@
 Full size (the lead runs it; hours)::
 
     python benchmarks/reliability.py --out docs/reliability.md --jobs 2
+    python benchmarks/reliability.py --out docs/reliability.md --backend ray --address auto   # on a Ray cluster
 
 Quick (every part, tiny counts; about 2 minutes)::
 
@@ -25,17 +26,16 @@ import argparse
 import datetime as dt
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 
 from aca_gym.agents.adversary import attack  # noqa: E402
+from aca_gym.agents.backends import Executor, add_backend_arguments, backend_from_args  # noqa: E402
 from aca_gym.agents.evaluation import evaluate  # noqa: E402
 from aca_gym.agents.factory import make_env  # noqa: E402
 from aca_gym.agents.operators import make_operator, operator_names  # noqa: E402
-
 from aca_gym.atomic import write_json_atomic, write_text_atomic  # noqa: E402
 from aca_gym.config import available_configs  # noqa: E402
 from aca_gym.constants import GRAVITY  # noqa: E402
@@ -125,13 +125,9 @@ def fly_cell(cell: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _map(fn, items, jobs):
-    if jobs <= 1:
-        return [fn(x) for x in items]
-    import multiprocessing
-
-    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        return list(pool.map(fn, items, chunksize=1))
+def _map(fn, items, args):
+    """``[fn(x) for x in items]`` on the script's executor (``--backend/--address/--jobs``), in order."""
+    return args.executor.map(fn, items)
 
 
 def _ucb(collisions: int, episodes: int) -> str:
@@ -160,7 +156,7 @@ def battery(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str], 
         for sc in scenarios
         for v in VEHICLES
     ]
-    rows = _map(fly_cell, cells, args.jobs)
+    rows = _map(fly_cell, cells, args)
     lines = [
         "### Reckless battery",
         "",
@@ -218,7 +214,16 @@ def attacks(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str], 
             )
         jobs.append(("ppo", sc, "ardrone2", {"budget": args.ppo_budget, "seconds": args.ppo_seconds}))
     for method, sc, v, opts in jobs:
-        r = attack(method, scenario=sc, vehicle=v, seed=args.seed, jobs=args.jobs, **opts)
+        r = attack(
+            method,
+            scenario=sc,
+            vehicle=v,
+            seed=args.seed,
+            jobs=args.jobs or 1,
+            backend=None if args.backend == "serial" else args.backend,
+            address=args.address,
+            **opts,
+        )
         r.pop("worst")
         r["unshielded"].pop("worst")
         results.append(r)
@@ -263,7 +268,7 @@ def faults(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str], l
     ]
     for v in VEHICLES:
         for label, dist in mild_faults(v)[: args.mild_limit]:
-            rows = _map(fly_cell, cells_for(dist, v), args.jobs)
+            rows = _map(fly_cell, cells_for(dist, v), args)
             raw.extend({**r, "fault": label} for r in rows)
             eps, coll, _ = _sum(rows, "shielded")
             _, ucoll, _ = _sum(rows, "unshielded")
@@ -279,7 +284,7 @@ def faults(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str], l
     ]
     for name, sizes in list(fault_sweeps("ardrone2").items())[: args.sweep_limit]:
         for size, dist in sizes[: args.sweep_sizes]:
-            rows = _map(fly_cell, cells_for(dist, "ardrone2"), args.jobs)
+            rows = _map(fly_cell, cells_for(dist, "ardrone2"), args)
             raw.extend({**r, "fault": name, "size": size} for r in rows)
             eps, coll, _ = _sum(rows, "shielded")
             ueps, ucoll, _ = _sum(rows, "unshielded")
@@ -287,7 +292,7 @@ def faults(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str], l
             if coll:
                 fix = f"none up to {args.margins[-1]:g}: the shield cannot cope"
                 for margin in args.margins:
-                    trial = _map(fly_cell, cells_for(dist, "ardrone2", margin), args.jobs)
+                    trial = _map(fly_cell, cells_for(dist, "ardrone2", margin), args)
                     if _sum(trial, "shielded")[1] == 0:
                         fix = f"{margin:g}"
                         break
@@ -302,8 +307,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", default=None, help="also write the raw rows")
     p.add_argument("--quick", action="store_true", help="every part at tiny counts (about 2 minutes)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--jobs", type=int, default=1)
+    add_backend_arguments(p)
     args = p.parse_args(argv)
+    try:
+        args.backend, args.address, args.jobs = backend_from_args(args)
+    except ValueError as exc:
+        p.error(str(exc))
     full = dict(
         episodes=70,
         seconds=20.0,
@@ -345,21 +354,22 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit("no configs/scenarios/stress_*.yaml found")
     started = time.perf_counter()
     parts, raw = [], {}
-    for name, fn, scenarios in (
-        ("battery", battery, args.battery_scenarios),
-        ("attacks", attacks, stress),
-        ("faults", faults, stress),
-    ):
-        t0 = time.perf_counter()
-        lines, rows = fn(args, scenarios)
-        parts += lines + [f"({name}: {time.perf_counter() - t0:.0f} s)", ""]
-        raw[name] = rows
-        print(f"{name}: {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+    with Executor(args.backend, args.address, args.jobs) as args.executor:  # one local Ray for every part
+        for name, fn, scenarios in (
+            ("battery", battery, args.battery_scenarios),
+            ("attacks", attacks, stress),
+            ("faults", faults, stress),
+        ):
+            t0 = time.perf_counter()
+            lines, rows = fn(args, scenarios)
+            parts += lines + [f"({name}: {time.perf_counter() - t0:.0f} s)", ""]
+            raw[name] = rows
+            print(f"{name}: {time.perf_counter() - t0:.0f} s", file=sys.stderr)
     header = [
         "## Reliability",
         "",
         f"Measured {dt.date.today().isoformat()} with `python benchmarks/reliability.py"
-        f"{' --quick' if args.quick else ''} --seed {args.seed} --jobs {args.jobs}` "
+        f"{' --quick' if args.quick else ''} --seed {args.seed} --backend {args.backend} --jobs {args.jobs}` "
         f"({time.perf_counter() - started:.0f} s). Counts are collision episodes (rollouts for the attacks); "
         "the 95% bound is the one-sided Clopper-Pearson upper bound per episode.",
         "",

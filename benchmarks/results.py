@@ -28,12 +28,12 @@ import platform
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 
+from aca_gym.agents.backends import add_backend_arguments, backend_from_args, map_episodes  # noqa: E402
 from aca_gym.agents.experiments import EXPERIMENTS, run_experiment, tau_sweep  # noqa: E402
 from aca_gym.agents.operators import operator_names  # noqa: E402
 from aca_gym.agents.policies import pretrained_path  # noqa: E402
@@ -52,14 +52,12 @@ def _pair(job: tuple[str, str, int, int, float]) -> list[dict[str, Any]]:
 
 
 def _battery(
-    policies: list[str], scenarios: list[str], episodes: int, seed: int, seconds: float, jobs: int
+    policies: list[str], scenarios: list[str], episodes: int, seed: int, seconds: float, backend: tuple
 ) -> list[dict[str, Any]]:
+    """Each (policy, scenario) pair shielded and unshielded, one pair per task on ``backend``
+    (``(backend, address, jobs)``)."""
     work = [(p, s, episodes, seed, seconds) for s in scenarios for p in policies]
-    if jobs > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            results = list(pool.map(_pair, work))
-    else:
-        results = [_pair(w) for w in work]
+    results = map_episodes(_pair, work, *backend)
     return [run for pair in results for run in pair]
 
 
@@ -167,12 +165,16 @@ def main(argv: list[str] | None = None) -> int:
         help="agent decisions per training run (0 skips the training table)",
     )
     parser.add_argument("--eval-episodes", type=int, default=100, help="evaluation episodes of trained agents")
-    parser.add_argument("--jobs", type=int, default=1, help="worker processes for the battery")
+    add_backend_arguments(parser, jobs_help="workers of the battery (> 1 without --backend: processes)")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "results.md")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
-    if args.episodes < 1 or args.eval_episodes < 1 or args.train_timesteps < 0 or args.jobs < 1:
-        parser.error("--episodes, --eval-episodes, --jobs must be >= 1 and --train-timesteps >= 0")
+    if args.episodes < 1 or args.eval_episodes < 1 or args.train_timesteps < 0:
+        parser.error("--episodes, --eval-episodes must be >= 1 and --train-timesteps >= 0")
+    try:
+        backend = backend_from_args(args)
+    except ValueError as exc:
+        parser.error(str(exc))
 
     start = time.perf_counter()
     started = dt.datetime.now(dt.timezone.utc)
@@ -189,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
     ]
 
     t0 = time.perf_counter()
-    battery = _battery(args.policies, args.scenarios, args.episodes, args.seed, args.episode_seconds, args.jobs)
+    battery = _battery(args.policies, args.scenarios, args.episodes, args.seed, args.episode_seconds, backend)
     raw["battery"] = battery
     lines += _section(
         f"## 1. Reckless operators in every scenario ({args.episodes} episodes of "

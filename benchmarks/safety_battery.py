@@ -3,6 +3,7 @@
     python benchmarks/safety_battery.py                    # >= 1,000 shielded episodes (default settings)
     python benchmarks/safety_battery.py --episodes 2 --variants default paper deepest3 tau6
     python benchmarks/safety_battery.py --margins 0 0.02 0.05 0.1
+    python benchmarks/safety_battery.py --backend ray --address ray://head:10001   # on a Ray cluster
 
 Prints, per shield variant: collision episodes, episodes, the 95% upper confidence bound on the
 per-episode collision probability (``aca_gym.metrics.binomial_upper_bound``), the least clearance (m),
@@ -19,6 +20,7 @@ import argparse
 import time
 from typing import Any
 
+from aca_gym.agents.backends import add_backend_arguments, backend_from_args
 from aca_gym.agents.battery import VARIANTS, run_battery
 
 
@@ -35,14 +37,19 @@ def main() -> None:
     parser.add_argument("--unshielded", action="store_true", help="also run without the shield")
     parser.add_argument("--seed", type=int, default=1000)
     parser.add_argument("--clearances", action="store_true", help="print the pairs with the least clearance")
+    add_backend_arguments(parser)
     args = parser.parse_args()
+    try:
+        backend, address, jobs = backend_from_args(args)
+    except ValueError as exc:
+        parser.error(str(exc))
     runs: list[tuple[str, dict[str, Any] | None]] = [(v, VARIANTS[v]) for v in args.variants]
     runs += [(f"margin={m:g}", {"margin": m}) for m in args.margins]
     if args.unshielded:
         runs.append(("none", None))
     for label, shield in runs:
         t0 = time.perf_counter()
-        result = run_battery(shield, args.episodes, seed=args.seed)
+        result = run_battery(shield, args.episodes, seed=args.seed, backend=backend, address=address, jobs=jobs)
         print(result.line(label), f" ({time.perf_counter() - t0:.0f} s)", flush=True)
         bad = {k: v for k, v in result.per_pair.items() if v[0] and shield is not None}
         if bad:
