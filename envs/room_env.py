@@ -448,7 +448,8 @@ class ACARoomEnv(gym.Env, EzPickle):
             raise ValueError(f"action must have shape (3,) (vz, roll, pitch in [-1, 1]), got shape {arr.shape}")
         if arr.dtype.kind not in "fiu":
             raise ValueError(f"action must be numeric, got dtype {arr.dtype}")
-        a0, a1, a2 = float(arr[0]), float(arr[1]), float(arr[2])
+        a0, a1, a2 = arr.tolist()
+        a0, a1, a2 = float(a0), float(a1), float(a2)  # integer and bool dtypes give Python ints
         if not (math.isfinite(a0) and math.isfinite(a1) and math.isfinite(a2)):
             raise ValueError(f"action must be finite, got {arr.tolist()}")
         bound = 1.0 + ACTION_TOLERANCE
@@ -510,6 +511,9 @@ class ACARoomEnv(gym.Env, EzPickle):
         return float(reward)
 
     def _observation(self) -> np.ndarray:
+        sensor = self._sensor
+        if isinstance(sensor, ExactRaySensor):
+            return sensor.observation(self._state, self.goal, self._kinematics[0])
         buf = self._obs64
         buf[:12] = self._state
         np.subtract(self.goal, self._state[:3], out=buf[12:15])

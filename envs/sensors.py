@@ -23,7 +23,7 @@ import numpy as np
 
 from ._pybullet import pybullet as p
 
-__all__ = ["cube_ray_directions", "RaySensor", "ExactRaySensor", "exact_ranges"]
+__all__ = ["cube_ray_directions", "RaySensor", "ExactRaySensor", "exact_ranges", "exact_observation"]
 
 
 def cube_ray_directions() -> np.ndarray:
@@ -147,3 +147,25 @@ class ExactRaySensor:
     def read(self, position: tuple[float, float, float], out: np.ndarray) -> None:
         """Write the N ranges (m) seen from ``position`` (m) into ``out`` (N,)."""
         exact_ranges(position[0], position[1], position[2], self.directions, self.ray_range, self.room, out)
+
+    def observation(self, state: np.ndarray, goal: np.ndarray, position: tuple[float, float, float]) -> np.ndarray:
+        """A new float32 observation ``[state (12,), goal - state[:3], ranges from position]`` (one
+        compiled call: :func:`exact_observation`)."""
+        out = np.empty(15 + self.directions.shape[0], dtype=np.float32)
+        exact_observation(state, goal, *position, self.directions, self.ray_range, self.room, out)
+        return out
+
+
+@numba.njit(cache=True)
+def exact_observation(state, goal, px, py, pz, directions, ray_range, room, out):
+    """Fill the float32 observation ``out`` (15 + N,): ``state`` (12,), ``goal - state[:3]`` (m) and the
+    :func:`exact_ranges` seen from ``(px, py, pz)`` (m); each entry is computed in float64 and rounded
+    once to float32."""
+    for i in range(12):
+        out[i] = state[i]
+    for i in range(3):
+        out[12 + i] = goal[i] - state[i]
+    ranges = np.empty(directions.shape[0])
+    exact_ranges(px, py, pz, directions, ray_range, room, ranges)
+    for k in range(ranges.shape[0]):
+        out[15 + k] = ranges[k]

@@ -112,3 +112,18 @@ def test_the_caster_is_selectable_and_changes_nothing_but_rays():
 def test_unknown_caster_is_rejected(bad):
     with pytest.raises(ValueError, match="ray_caster"):
         ACARoomEnv("default", ray_caster=bad)
+
+
+def test_compiled_observation_equals_the_float64_buffer_rounded_once():
+    env = ACARoomEnv("cluttered")
+    env.reset(seed=5)
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        obs = env.step(rng.uniform(-1, 1, 3).astype(np.float32))[0]
+        buf = np.empty(15 + len(env.ray_directions))
+        buf[:12] = env.state
+        buf[12:15] = env.goal - env.state[:3]
+        env._sensor.read(tuple(env.state[:3]), buf[15:])
+        np.testing.assert_array_equal(obs, buf.astype(np.float32))
+        assert obs.dtype == np.float32 and obs.flags.owndata
+    env.close()
