@@ -1,4 +1,5 @@
-"""Resolve a ``--policy`` argument: a scripted operator name, ``pretrained``, or an SB3 model zip.
+"""Resolve a ``--policy`` argument: a scripted operator name, ``pretrained``, an SB3 model zip, or a recorded
+flight (``FLIGHT.json`` from ``aca-gym fly --record``), flown open loop.
 
 Everything returned has SB3's ``predict`` signature, so :mod:`aca_gym.agents.evaluation` treats all alike.
 """
@@ -27,6 +28,7 @@ __all__ = [
     "sidecar_path",
     "obs_norm_dict",
     "TrainedPolicy",
+    "flight_policy",
 ]
 
 #: The name of the committed agent (``agents/pretrained/model.zip``).
@@ -44,6 +46,7 @@ def policy_catalog() -> list[tuple[str, str]]:
     status = "" if pretrained_path().is_file() else " (not committed yet)"
     rows.append((PRETRAINED, f"the committed SB3 agent trained under the shield on 'default'{status}"))
     rows.append(("PATH.zip", "an SB3 model saved by aca-gym train (algorithm read from the file, or --algo)"))
+    rows.append(("FLIGHT.json", "a flight recorded by aca-gym fly --record, its commands replayed open loop"))
     return rows
 
 
@@ -163,6 +166,13 @@ def check_policy(name: str, algo: str | None = None) -> Path | None:
     """
     if name in OPERATORS:
         return None
+    if name.endswith(".json"):
+        from aca_gym.agents.flight import load_flight
+
+        load_flight(name)
+        if algo is not None:
+            raise ValueError(f"--algo does not apply to a flight record ({name})")
+        return Path(name)
     if name == PRETRAINED:
         path = pretrained_path()
         if not path.is_file():
@@ -173,7 +183,8 @@ def check_policy(name: str, algo: str | None = None) -> Path | None:
             raise ValueError(f"model file {path} does not exist")
     else:
         raise ValueError(
-            f"unknown policy {name!r}; known: {', '.join(OPERATORS)}, {PRETRAINED} or a PATH.zip (see aca-gym policies)"
+            f"unknown policy {name!r}; known: {', '.join(OPERATORS)}, {PRETRAINED}, a PATH.zip or a FLIGHT.json "
+            f"(see aca-gym policies)"
         )
     if algo is not None and algo not in ALGOS:
         raise ValueError(f"unknown algo {algo!r}; known: {', '.join(ALGOS)}")
@@ -189,7 +200,8 @@ def load_policy(name: str, env: Any, *, algo: str | None = None, seed: int | Non
     Parameters
     ----------
     name : str
-        An operator name (:data:`~aca_gym.agents.operators.OPERATORS`), ``pretrained`` or a ``.zip`` path.
+        An operator name (:data:`~aca_gym.agents.operators.OPERATORS`), ``pretrained``, a ``.zip`` path or a
+        flight record ``.json`` (:func:`flight_policy`).
     env : gymnasium.Env
         The env it will fly (operators read its room and command limits).
     algo : str, optional
@@ -204,5 +216,20 @@ def load_policy(name: str, env: Any, *, algo: str | None = None, seed: int | Non
     """
     if name in OPERATORS:
         return make_operator(name, env.unwrapped.room, env.unwrapped.command_limits, seed=seed)
+    if name.endswith(".json"):
+        return flight_policy(name)
     path = check_policy(name, algo)
     return load_sb3_model(path, algo, env)
+
+
+def flight_policy(path: str | Path) -> Any:
+    """A recorded flight as an open-loop operator: its ``actions`` (the operator's commands, not the
+    shield's output) one per control step from each episode's start, then hover (the zero command).
+
+    Each episode of an evaluation starts where its own seed puts it, so a flight joins the batteries as
+    "this stick input, from anywhere"; ``aca-gym replay FLIGHT.json`` flies it from its recorded start.
+    """
+    from aca_gym.agents.adversary import SequencePilot
+    from aca_gym.agents.flight import flight_actions, load_flight
+
+    return SequencePilot(flight_actions(load_flight(path)))

@@ -1,0 +1,512 @@
+"""``aca-gym fly``: fly the quadrotor by hand in the PyBullet GUI, in real time at 50 Hz, behind the shield.
+
+The loop (:func:`fly`) polls the input device once per 0.02 s control step, steps a
+:class:`~aca_gym.agents.flight.Flight` (the same stepping the replay uses, so a flight flown here replays
+bit for bit headless), then spends what is left of the step on the window: the camera and the HUD.  Every
+debug-draw call of the PyBullet GUI waits for its render thread (tens of ms per call with software OpenGL),
+so the HUD items are refreshed round-robin only while time is left before the next tick, and each at least
+once a second; physics never waits for the HUD.  The real-time factor (flight time / wall time) is shown in
+the window, reported at the end, and a warning is printed when it stays below :data:`RTF_WARN`.
+
+HUD (debug text near the top left of the view, lines in the scene): shield on/off, intervened, fallback;
+|du|, time to collision and clearance; the operator's command against the applied one (also as two
+arrows from the vehicle: operator blue, applied green, or orange when the shield changed it); the shield's
+predicted path under the applied command (green, orange on intervention, red on fallback).
+Camera: a chase view behind the vehicle looking toward +x (kept inside the room), or a fixed overview
+(``f``).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from aca_gym.constants import CONTROL_DT
+
+__all__ = [
+    "RTF_WARN",
+    "HudStatus",
+    "hud_lines",
+    "hud_text_position",
+    "camera_basis",
+    "chase_distance",
+    "FlyResult",
+    "fly",
+    "format_command",
+]
+
+#: Below this real-time factor the tool warns that the machine cannot keep up.
+RTF_WARN = 0.9
+#: Each HUD item is refreshed at least this often (s), even when the machine is behind.
+HUD_MAX_AGE = 1.0
+_GREEN, _ORANGE, _RED, _BLUE, _WHITE, _GREY = (
+    (0.1, 0.8, 0.2),
+    (1.0, 0.55, 0.0),
+    (0.9, 0.1, 0.1),
+    (0.2, 0.4, 1.0),
+    (1.0, 1.0, 1.0),
+    (0.3, 0.3, 0.3),
+)
+_TEXT_DARK = (0.05, 0.05, 0.05)
+
+
+def format_command(action: Sequence[float]) -> str:
+    """``vz +0.00 roll -1.00 pitch +1.00`` of a normalised command."""
+    return f"vz {action[0]:+.2f} roll {action[1]:+.2f} pitch {action[2]:+.2f}"
+
+
+@dataclass
+class HudStatus:
+    """What the HUD shows after a step (all physical values in SI units)."""
+
+    shield_on: bool
+    intervened: bool = False
+    fallback: bool = False
+    delta_u_norm: float = 0.0
+    time_to_collision: float = math.inf
+    clearance: float = math.inf
+    operator: Sequence[float] = (0.0, 0.0, 0.0)
+    applied: Sequence[float] = (0.0, 0.0, 0.0)
+    time: float = 0.0
+    real_time_factor: float | None = None
+    message: str = ""
+    help_lines: Sequence[str] = field(default_factory=tuple)
+
+
+def _seconds(value: float) -> str:
+    return "-" if not math.isfinite(value) else f"{value:.2f} s"
+
+
+def hud_lines(status: HudStatus) -> list[tuple[str, tuple[float, float, float]]]:
+    """The HUD's text lines and colours (RGB in [0, 1]), top to bottom."""
+    s = status
+    if s.shield_on:
+        head = ("SHIELD ON  (h: off)", _GREEN)
+        state_colour = _RED if s.fallback else _ORANGE if s.intervened else _TEXT_DARK
+        state = (
+            f"intervened {'YES' if s.intervened else 'no'}   fallback {'YES' if s.fallback else 'no'}",
+            state_colour,
+        )
+        numbers = f"|du| {s.delta_u_norm:.3f}   ttc {_seconds(s.time_to_collision)}   clearance {s.clearance:.3f} m"
+    else:
+        head = ("SHIELD OFF  (h: on)", _RED)
+        state = ("intervened -   fallback -", _TEXT_DARK)
+        numbers = f"|du| -   ttc -   clearance {s.clearance:.3f} m"
+    rtf = "" if s.real_time_factor is None else f"   real time x{s.real_time_factor:.2f}"
+    lines = [
+        head,
+        state,
+        (numbers, _TEXT_DARK),
+        (f"operator {format_command(s.operator)}", _BLUE),
+        (f"applied  {format_command(s.applied)}", _ORANGE if s.intervened else _GREEN),
+        (f"t {s.time:.2f} s{rtf}", _RED if s.real_time_factor is not None and s.real_time_factor < RTF_WARN else _GREY),
+    ]
+    if s.message:
+        lines.append((s.message, _RED))
+    lines.extend((line, _GREY) for line in s.help_lines)
+    return lines
+
+
+def camera_basis(yaw: float, pitch: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """PyBullet's GUI camera axes for ``yaw``, ``pitch`` (degrees): forward, right and up unit vectors.
+
+    Yaw 0 looks along +y, yaw -90 along +x; negative pitch looks down.
+    """
+    y, pt = math.radians(yaw), math.radians(pitch)
+    forward = np.array([-math.sin(y) * math.cos(pt), math.cos(y) * math.cos(pt), math.sin(pt)])
+    right = np.array([math.cos(y), math.sin(y), 0.0])
+    up = np.cross(right, forward)
+    return forward, right, up
+
+
+def hud_text_position(view: Sequence[Any], row: int, plane: float = 0.5) -> np.ndarray:
+    """Where (m) HUD text row ``row`` goes for the GUI camera ``view = (distance, yaw, pitch, target)``: on a
+    plane ``plane`` m in front of the eye (so walls never hide it), from the top left of the view down.
+
+    Assumes PyBullet's default GUI projection (60 deg vertical field of view, 4:3 window).
+    """
+    distance, yaw, pitch, target = view
+    forward, right, up = camera_basis(yaw, pitch)
+    eye = np.asarray(target, dtype=np.float64) - float(distance) * forward
+    half_h = plane * math.tan(math.radians(30.0))
+    corner = eye + plane * forward + up * (1.45 * half_h) - right * (1.55 * half_h)
+    return corner - up * (0.1 * half_h * row)
+
+
+def chase_distance(target: Sequence[float], forward: np.ndarray, size: Sequence[float], wanted: float) -> float:
+    """The largest camera distance (m) up to ``wanted`` that keeps the eye ``target - d forward`` inside the
+    room's walls (0.05 m in) horizontally, at least 0.3 m."""
+    d = float(wanted)
+    for axis in (0, 1):
+        f = float(forward[axis])
+        if f > 1e-9:  # the eye moves toward 0 along this axis
+            d = min(d, (float(target[axis]) - 0.05) / f)
+        elif f < -1e-9:
+            d = min(d, (float(size[axis]) - 0.05 - float(target[axis])) / -f)
+    return max(0.3, d)
+
+
+class _Camera:
+    """The GUI camera: chase (behind the vehicle, toward +x) or a fixed overview from the y = 0 side."""
+
+    CHASE_YAW, CHASE_PITCH, CHASE_DISTANCE = -90.0, -20.0, 1.6
+
+    def __init__(self, p: Any, client: int, size: Sequence[float]) -> None:
+        self.p, self.client, self.size = p, client, tuple(float(s) for s in size)
+        self.chase = True
+        lx, ly, lz = self.size
+        self.overview = (1.1 * max(lx, ly), 0.0, -45.0, [lx / 2.0, ly / 2.0, 0.3 * lz])
+        self.view = self.overview
+
+    def toggle(self) -> None:
+        self.chase = not self.chase
+
+    def aim(self, position: Sequence[float]) -> tuple[float, float, float, list[float]]:
+        """The (distance, yaw, pitch, target) to show now."""
+        if not self.chase:
+            return self.overview
+        target = [float(x) for x in position]
+        forward, _, _ = camera_basis(self.CHASE_YAW, self.CHASE_PITCH)
+        d = chase_distance(target, forward, self.size, self.CHASE_DISTANCE)
+        return d, self.CHASE_YAW, self.CHASE_PITCH, target
+
+    def apply(self, position: Sequence[float]) -> None:
+        self.view = self.aim(position)
+        d, yaw, pitch, target = self.view
+        self.p.resetDebugVisualizerCamera(d, yaw, pitch, target, physicsClientId=self.client)
+
+
+class _Hud:
+    """Debug text and lines in the GUI, each item replaced in place (``replaceItemUniqueId``)."""
+
+    def __init__(self, p: Any, client: int) -> None:
+        self.p, self.client = p, client
+        self.text_ids: dict[int, int] = {}
+        self.line_ids: dict[str, list[int]] = {}
+
+    def text(self, row: int, text: str, colour: Sequence[float], position: Sequence[float], size: float) -> None:
+        kwargs = {"textColorRGB": list(colour), "textSize": size, "physicsClientId": self.client}
+        old = self.text_ids.get(row)
+        if old is not None:
+            kwargs["replaceItemUniqueId"] = old
+        self.text_ids[row] = self.p.addUserDebugText(text, list(position), **kwargs)
+
+    def polyline(self, key: str, points: np.ndarray, colour: Sequence[float], width: float = 2.0) -> None:
+        """Segments through ``points`` (K, 3); unused segments of an earlier, longer line collapse to a point."""
+        ids = self.line_ids.setdefault(key, [])
+        segments = max(len(points) - 1, 0)
+        for i in range(max(segments, len(ids))):
+            if i < segments:
+                a, b = points[i], points[i + 1]
+            else:
+                a = b = points[-1] if len(points) else np.zeros(3)
+            kwargs = {"lineColorRGB": list(colour), "lineWidth": width, "physicsClientId": self.client}
+            if i < len(ids):
+                kwargs["replaceItemUniqueId"] = ids[i]
+                self.p.addUserDebugLine(list(map(float, a)), list(map(float, b)), **kwargs)
+            else:
+                ids.append(self.p.addUserDebugLine(list(map(float, a)), list(map(float, b)), **kwargs))
+
+
+def _arrow(position: Sequence[float], action: Sequence[float], length: float = 0.5) -> np.ndarray:
+    """Two points: the vehicle and the direction its command pushes it (pitch +x, roll -y, vz +z)."""
+    p0 = np.asarray(position, dtype=np.float64)
+    direction = np.array([action[2], -action[1], action[0]], dtype=np.float64)
+    return np.stack([p0, p0 + length * direction])
+
+
+def _path_points(path: Any, segments: int = 4) -> np.ndarray:
+    """At most ``segments + 1`` points of a predicted path (N + 1, 3), first and last kept."""
+    arr = np.asarray(path, dtype=np.float64).reshape(-1, 3)
+    if len(arr) <= segments + 1:
+        return arr
+    idx = np.unique(np.linspace(0, len(arr) - 1, segments + 1).round().astype(int))
+    return arr[idx]
+
+
+@dataclass
+class FlyResult:
+    """The end of a fly session: the last flight's record, the real-time factor and the step counts."""
+
+    record: dict[str, Any]
+    real_time_factor: float
+    steps: int
+    late_steps: int
+    wall_seconds: float
+    resets: int = 0
+
+
+class _ItemClock:
+    """Round-robin refresh of the window items within the time left of each control step."""
+
+    def __init__(self, names: Sequence[str]) -> None:
+        self.names = list(names)
+        self.cost = dict.fromkeys(self.names, 0.0)  # s, running estimate per item
+        self.last = dict.fromkeys(self.names, -math.inf)
+        self.next = 0
+
+    def run(self, draw: Callable[[str], None], deadline: float) -> None:
+        forced = False
+        for _ in range(len(self.names)):
+            name = self.names[self.next]
+            now = time.perf_counter()
+            stale = now - self.last[name] > HUD_MAX_AGE
+            if now + self.cost[name] > deadline and not (stale and not forced):
+                return
+            forced |= stale and now + self.cost[name] > deadline
+            draw(name)
+            end = time.perf_counter()
+            self.cost[name] = 0.7 * self.cost[name] + 0.3 * (end - now) if self.cost[name] else end - now
+            self.last[name] = end
+            self.next = (self.next + 1) % len(self.names)
+
+
+def fly(
+    *,
+    scenario: str = "default",
+    room: Mapping[str, Any] | None = None,
+    vehicle: str | None = None,
+    shield: str | None = "default",
+    shield_config: str | None = None,
+    device: str = "keyboard",
+    input_config: str | None = None,
+    seconds: float | None = None,
+    seed: int = 0,
+    disturbances: Mapping[str, Any] | None = None,
+    out: Callable[[str], None] = print,
+    ready: Callable[[], None] | None = None,
+) -> FlyResult:
+    """Fly in the PyBullet GUI until ``q``/Esc/the window is closed, or ``seconds`` of flight time.
+
+    Parameters
+    ----------
+    scenario : str
+        Bundled scenario name or YAML path.
+    room : mapping, optional
+        A room replacing the scenario's.
+    vehicle : str, optional
+        Vehicle name or YAML (default: the scenario's).
+    shield : str or None
+        The shield config to start with (None: start unshielded; ``h`` switches it on with
+        ``shield_config`` or the bundled default).
+    shield_config : str, optional
+        The config used when the shield is on (default: ``shield``, else ``default``).
+    device : {"keyboard", "gamepad"}
+    input_config : str, optional
+        Input config name or YAML (``configs/input/<device>.yaml`` by default).
+    seconds : float, optional
+        End after this much flight time (s); None: until quit (at most one hour).
+    seed : int
+        Seed of the reset (room draw, start, goal); ``r`` resets to the same start.
+    disturbances : mapping, optional
+        Faults of the env.
+    out : callable
+        Where the start-up help and the final report go.
+    ready : callable, optional
+        Called once the window is up and the loop starts (tests drive the keyboard from then on).
+
+    Returns
+    -------
+    FlyResult
+        ``record`` is the FLIGHT.json content of the flight since the last reset.
+
+    Raises
+    ------
+    ValueError
+        No display (the reason), bad arguments, or an input device that cannot be opened.
+    """
+    from aca_gym.agents.adversary import check_disturbances
+    from aca_gym.agents.flight import Flight, FlightSetup
+    from aca_gym.agents.teleop import GamepadConfig, key_help, make_input
+    from aca_gym.envs._pybullet import pybullet as p
+    from aca_gym.envs.render import gui_problem
+    from aca_gym.shield_config import ShieldConfig
+    from aca_gym.vehicle import VehicleConfig
+
+    if seconds is not None and not (math.isfinite(seconds) and seconds > 0):
+        raise ValueError(f"seconds = {seconds!r} must be a finite number > 0")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    problem = gui_problem()
+    if problem is not None:
+        raise ValueError(f"aca-gym fly opens the PyBullet GUI, which needs a display: {problem} (try xvfb-run)")
+    config_source = shield_config if shield_config is not None else (shield or "default")
+    shield_settings = ShieldConfig.load(config_source).replace(return_paths=True)
+    steps = int(round((seconds if seconds is not None else 3600.0) / CONTROL_DT))
+    vehicle_dict = VehicleConfig.load(vehicle).to_dict() if vehicle is not None else None
+    setup = FlightSetup(
+        scenario=scenario,
+        room=dict(room) if room is not None else None,
+        vehicle=vehicle_dict,
+        shield_config=shield_settings.to_dict(),
+        disturbances=check_disturbances(disturbances),
+        steps=steps,
+    )
+    env = setup.make_env(True, render_mode="human")
+    base = env.unwrapped
+    client = base._client
+    input_device = None
+    try:
+        for flag in ("COV_ENABLE_GUI", "COV_ENABLE_SHADOWS"):
+            p.configureDebugVisualizer(getattr(p, flag), 0, physicsClientId=client)
+        input_device = make_input(device, client, CONTROL_DT, input_config)
+        help_lines = key_help(device, input_device.config if isinstance(input_device.config, GamepadConfig) else None)
+        header = {
+            "scenario": scenario,
+            "room": setup.room,
+            "vehicle": base.vehicle.name,
+            "vehicle_config": base.vehicle.to_dict(),
+            "shield": shield,
+            "shield_config": setup.shield_config,
+            "disturbances": setup.disturbances,
+            "input": device,
+        }
+        out(f"aca-gym fly: {scenario}, vehicle {base.vehicle.name}, shield {'on' if shield else 'off'}, seed {seed}")
+        for line in help_lines:
+            out("  " + line)
+        return _loop(
+            p, env, client, input_device, Flight, seed, shield is not None, seconds, help_lines, header, out, ready
+        )
+    finally:
+        if input_device is not None:
+            input_device.close()
+        env.close()
+
+
+def _loop(
+    p: Any,
+    env: Any,
+    client: int,
+    device: Any,
+    flight_cls: Any,
+    seed: int,
+    shield_on: bool,
+    seconds: float | None,
+    help_lines: Sequence[str],
+    header: dict[str, Any],
+    out: Callable[[str], None],
+    ready: Callable[[], None] | None,
+) -> FlyResult:
+    base = env.unwrapped
+    camera = _Camera(p, client, base.room.size)
+    hud = _Hud(p, client)
+    flight = flight_cls(env, seed)
+    status = HudStatus(shield_on=shield_on, clearance=float(flight.info["clearance"]), help_lines=help_lines)
+    shield_info: dict[str, Any] = {}
+
+    def draw(name: str) -> None:
+        position = flight.info["true_state"][:3]
+        if name == "camera":
+            camera.apply(position)
+            return
+        if name == "path":
+            path = shield_info.get("predicted_path") if status.shield_on else None
+            colour = _RED if status.fallback else _ORANGE if status.intervened else _GREEN
+            points = _path_points(path) if path is not None else np.asarray(position, dtype=np.float64).reshape(1, 3)
+            hud.polyline("path", points, colour)
+            return
+        if name == "arrows":
+            hud.polyline("operator", _arrow(position, status.operator), _BLUE, 3.0)
+            hud.polyline("applied", _arrow(position, status.applied), _ORANGE if status.intervened else _GREEN, 3.0)
+            return
+        row = int(name[4:])
+        lines = hud_lines(status)
+        text, colour = lines[row] if row < len(lines) else ("", _GREY)
+        hud.text(row, text, colour, hud_text_position(camera.view, row), 1.2)
+
+    rows = len(hud_lines(HudStatus(shield_on=True, message="x", help_lines=help_lines)))
+    clock = _ItemClock(["camera", *(f"text{i}" for i in range(rows)), "path", "arrows"])
+    clock.run(draw, math.inf)
+    if ready is not None:
+        ready()
+    flown_steps = late = resets = 0
+    flying_wall = 0.0
+    tick = time.perf_counter()
+    try:
+        while p.isConnected(physicsClientId=client):
+            begun = time.perf_counter()
+            command = device.poll()
+            if "quit" in command.requests:
+                break
+            if "shield" in command.requests:
+                status.shield_on = not status.shield_on
+            if "camera" in command.requests:
+                camera.toggle()
+            if "reset" in command.requests:
+                flight, resets = flight_cls(env, seed), resets + 1
+                status.message, status.clearance = "", float(flight.info["clearance"])
+            stepped = not flight.done
+            if stepped:
+                info = flight.step(command.action, status.shield_on)
+                shield_info = info.get("shield") or {}
+                flown_steps += 1
+                _update_status(status, flight, info, command.action, shield_info)
+                if flight.done:
+                    if seconds is not None and flight.time >= seconds - 1e-9:
+                        break
+                    status.message = _end_message(flight, info)
+            tick += CONTROL_DT
+            if time.perf_counter() > tick:
+                late += int(stepped)
+                if time.perf_counter() - tick > CONTROL_DT:
+                    tick = time.perf_counter()  # behind by more than a step: do not try to catch up
+            clock.run(draw, tick - 0.002)
+            remaining = tick - time.perf_counter()
+            if remaining > 0:
+                time.sleep(remaining)
+            if stepped:
+                flying_wall += time.perf_counter() - begun
+                status.real_time_factor = flown_steps * CONTROL_DT / flying_wall
+    except KeyboardInterrupt:
+        out("aca-gym fly: interrupted; the flight so far is kept")
+    except p.error:
+        pass  # the window was closed (Esc) in the middle of a call
+    rtf = flown_steps * CONTROL_DT / flying_wall if flying_wall > 0 else math.nan
+    record = flight.to_json(
+        **header, real_time_factor=None if math.isnan(rtf) else rtf, late_steps=late, wall_seconds=flying_wall
+    )
+    out(
+        f"flew {flown_steps} steps ({flown_steps * CONTROL_DT:.2f} s) in {flying_wall:.2f} s of wall time: "
+        f"real-time factor {rtf:.2f}; {late} steps finished late; {resets} resets"
+    )
+    out(
+        f"last flight: {flight.steps} steps, collision {'yes' if flight.tally.collision else 'no'}, "
+        f"least clearance {flight.tally.min_clearance:.3f} m, {flight.tally.intervened} interventions"
+    )
+    if flown_steps and rtf < RTF_WARN:
+        _stderr(
+            f"aca-gym fly: warning: this machine could not keep up with 50 Hz (real-time factor {rtf:.2f} < "
+            f"{RTF_WARN}); the flight is still exact (it replays bit for bit), only slower than real time"
+        )
+    return FlyResult(record, rtf, flown_steps, late, flying_wall, resets)
+
+
+def _update_status(status: HudStatus, flight: Any, info: dict[str, Any], operator: np.ndarray, shield: dict) -> None:
+    status.operator = [float(x) for x in operator]
+    status.applied = flight.applied[-1]
+    status.clearance = float(info["clearance"])
+    status.time = flight.time
+    status.intervened = bool(shield.get("intervened", False))
+    status.fallback = bool(shield.get("fallback", False))
+    status.delta_u_norm = float(shield.get("delta_u_norm", 0.0))
+    status.time_to_collision = float(shield.get("time_to_collision", math.inf))
+
+
+def _end_message(flight: Any, info: dict[str, Any]) -> str:
+    if flight.collision_surface is not None:
+        what = f"COLLISION with {flight.collision_surface} at {flight.time:.1f} s"
+    elif info.get("is_success"):
+        what = f"GOAL reached at {flight.time:.1f} s"
+    else:
+        what = f"time is up at {flight.time:.1f} s"
+    return f"{what}  --  r: fly again, q: quit"
+
+
+def _stderr(line: str) -> None:
+    sys.stderr.write(line + "\n")
