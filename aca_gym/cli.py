@@ -6,6 +6,7 @@ Subcommands::
     aca-gym rollout   --policy hover ...   per-episode lines: steps, collision, min clearance, return
     aca-gym evaluate  --policy NAME ...    the collisions / du table, --json/--csv/--plot/--video
     aca-gym train     --algo ppo ...       SB3 training under the shield
+    aca-gym sweep     --algo ppo --seeds 0,1,2 ...   one training run per seed, side by side
     aca-gym identify  --vehicle ...        system identification of the shield's model
     aca-gym tau-sweep                      Fig. 4: head-on into a virtual wall for several tau
     aca-gym experiment NAME                Section V-D experiments
@@ -228,6 +229,44 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from aca_gym.agents.sweep import AGGREGATED, parse_seeds, sweep
+
+    _check_outputs(out=args.out)
+    seeds = parse_seeds(args.seeds)
+
+    def on_seed(seed: int, summary: dict) -> None:
+        print(
+            f"seed {seed:4d}  timesteps {summary['timesteps']}  collision episodes "
+            f"{summary['collision_episodes_during_training']}  success {summary['success_rate_last_episodes']:.2f}"
+            f"  fps {summary['fps']:.0f}{'  (interrupted)' if summary['interrupted'] else ''}",
+            flush=True,
+        )
+
+    result = sweep(
+        algo=args.algo,
+        seeds=seeds,
+        timesteps=args.timesteps,
+        out=args.out,
+        shield=not args.no_shield,
+        scenario=args.scenario,
+        config=args.config,
+        shield_config=args.shield_config,
+        tau=args.tau,
+        on_seed=on_seed,
+        **_backend(args),
+    )
+    for key in AGGREGATED:
+        if key in result["aggregate"]:
+            agg = result["aggregate"][key]
+            print(f"{key:36s} mean {agg['mean']:.3f}  std {agg['std']:.3f}")
+    print(f"wrote {args.out}/sweep_summary.json and {args.out}/seed_<k>/")
+    if result["interrupted"]:
+        sys.stderr.write(f"aca-gym sweep: interrupted; {len(result['seeds'])} finished runs kept\n")
+        return EXIT_INTERRUPTED
+    return 0
+
+
 def _cmd_tau_sweep(args: argparse.Namespace) -> int:
     from aca_gym.agents.experiments import format_tau_table, tau_sweep
 
@@ -378,6 +417,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", default=None, metavar="YAML", help="hyper-parameters (default configs/train/ALGO.yaml)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser(
+        "sweep",
+        help="train one run per seed (out/seed_<k>/) on a backend; out/sweep_summary.json over the seeds",
+    )
+    p.add_argument("--algo", choices=ALGOS, required=True)
+    p.add_argument("--seeds", required=True, metavar="0,1,2", help="seeds, comma separated or a range 0-4")
+    p.add_argument("--timesteps", type=_int_at_least(1), required=True, help="env steps per run")
+    p.add_argument("--out", required=True, metavar="DIR", help="writes DIR/seed_<k>/ and DIR/sweep_summary.json")
+    p.add_argument("--no-shield", action="store_true", help="train without the shield")
+    p.add_argument("--scenario", default="default")
+    p.add_argument("--tau", type=_positive_float, default=None, help="shield horizon (s)")
+    p.add_argument("--shield-config", default=None, metavar="YAML|NAME", help="shield config")
+    p.add_argument("--config", default=None, metavar="YAML", help="hyper-parameters (default configs/train/ALGO.yaml)")
+    add_backend_arguments(p, jobs_help="runs at once (process: workers; ray: CPUs of the local Ray)")
+    p.set_defaults(func=_cmd_sweep)
 
     p = sub.add_parser("identify", help=IDENTIFY_HELP, add_help=False, prefix_chars="\0")
     p.add_argument("rest", nargs=argparse.REMAINDER, help="the arguments of aca-gym identify --help")
