@@ -138,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
         "steps_per_repeat": args.steps,
         "repeats": args.repeats,
     }
-    for scenario in ("default", "paper_boundary", "cluttered"):
+    for scenario in scenarios:
         runs = np.array([steps_per_second(scenario, args.steps, seed=r) for r in range(args.repeats)])
         rates = runs[:, 0]
         rate = float(np.median(rates))
@@ -156,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(results, indent=2))
         return 0
     print(f"ACARoom-v0 speed ({args.repeats} x {args.steps} random-action steps per scenario, medians)")
-    for scenario in ("default", "paper_boundary", "cluttered"):
+    for scenario in scenarios:
         lo, hi = results[f"{scenario}_steps_per_s_min_max"]
         print(
             f"  {scenario:16s} {results[f'{scenario}_steps_per_s']:8.0f} steps/s  "
@@ -166,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     for label in ("empty", "fixed_obstacles", "random_obstacles"):
         print(f"  reset, {label:17s} {results[f'reset_ms_{label}']:6.3f} ms (median of {args.resets})")
     print(
-        f"  targets: >= 5000 steps/s, reset <= 2 ms   (load average now {os.getloadavg()[0]:.1f} on "
+        f"  targets: default >= 15,000 steps/s (issue 11), reset <= 2 ms  (load average {os.getloadavg()[0]:.1f} on "
         f"{os.cpu_count()} cores: other processes slow the wall-clock numbers)"
     )
     return 0

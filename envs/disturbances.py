@@ -6,7 +6,8 @@
    (refilled with hover commands, ``(0, 0, 0)``, on every reset), and the oldest one is actuated;
 2. :meth:`Disturbances.begin_cycle` -- the gust is redrawn every ``gust_period`` (rounded to whole control
    cycles, at least one) and the external force ``wind + gust`` is written into :attr:`Disturbances.faults`;
-3. the physics substeps use :func:`aca_gym.envs.vehicle.disturbed_wrench` with :attr:`Disturbances.faults`
+3. the physics substeps use :func:`aca_gym.envs.vehicle.disturbed_wrench`'s law (through
+   :func:`aca_gym.envs.substep.disturbed_substep`) with :attr:`Disturbances.faults`
    when :attr:`Disturbances.physical` (rotor gains ``thrust_scale``, times ``1 - motor_failure`` for
    ``failed_rotor``; drag ``drag_scale k_drag m``; the force) -- the body's mass is ``mass_scale m``
    (:attr:`Disturbances.body_mass`), while the onboard controller keeps the nominal mass ``m``;
