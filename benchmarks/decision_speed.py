@@ -127,8 +127,9 @@ def record(out: Path = DATA) -> dict[str, int]:
     }
 
 
-def load_filters(data: dict) -> list:
-    """One fresh :class:`ACAFilter` per recorded episode, configured and with the facets as recorded."""
+def load_filters(data: dict, **options) -> list:
+    """One fresh :class:`ACAFilter` per recorded episode, configured and with the facets as recorded
+    (``options``: more keyword arguments of the filter, e.g. ``sensitivities="central"``)."""
     from aca_gym.shields.config import bundled_model, load_shield_config
     from aca_gym.shields.filter import ACAFilter
 
@@ -136,17 +137,22 @@ def load_filters(data: dict) -> list:
     for e, m in enumerate(json.loads(str(data["meta"]))):
         config = load_shield_config(m["config"])
         f = ACAFilter(
-            bundled_model(m["vehicle"], config.model_structure), config, np.array(m["limits"]), m["radius"], config.R
+            bundled_model(m["vehicle"], config.model_structure),
+            config,
+            np.array(m["limits"]),
+            m["radius"],
+            config.R,
+            **options,
         )
         f.set_facets(data[f"facets{e}"], data[f"surface{e}"], data.get(f"tolerance{e}"))
         filters.append(f)
     return filters
 
 
-def replay_decisions(data: dict, repeats: int = 1, times: np.ndarray | None = None) -> dict[str, np.ndarray]:
+def replay_decisions(data: dict, repeats: int = 1, times: np.ndarray | None = None, **options) -> dict[str, np.ndarray]:
     """Re-decide every recorded decision in order; the outputs (like the recorded arrays) and, if ``times``
     is given, each decision's median time over ``repeats`` calls (ns) written into it."""
-    filters = load_filters(data)
+    filters = load_filters(data, **options)
     n = len(data["episode"])
     applied = np.empty((n, 3))
     flags = np.empty((n, 4), dtype=np.int64)

@@ -31,17 +31,16 @@ import numpy as np
 from numba import njit
 
 from aca_gym.config import check_finite_vector
-from aca_gym.shields.collision import FacetSet
+from aca_gym.shields.collision import FacetSet, first_hit, surface_normal
 from aca_gym.shields.config import ModelConfig, ShieldConfig
 from aca_gym.shields.model import (
     horizon_steps,
     model_coefficients,
-    perturbed_positions,
-    position_sensitivity,
     rollout_positions,
     rollout_states,
+    sensitivity_at,
 )
-from aca_gym.shields.solver import InfeasibleError, solve_min_change_unchecked
+from aca_gym.shields.solver import solve_min_change_into
 
 __all__ = ["ACAFilter", "Decision", "default_weight", "check_weight", "SENSITIVITIES"]
 
@@ -98,6 +97,109 @@ def _violation(
 _DEEPER_TOLERANCE = 1e-3  # m: a start inside the inflation layer is a hit once the path goes this much deeper
 _SHALLOW = 0.2  # fraction of the margin a last iterate may enter and still be applied (not the fallback)
 _SLACK = 1e-3  # m: added to c in "inflate" mode, so that linearisation error does not leave p(t*) a hair behind
+
+
+@njit(cache=True)
+def _iterate(
+    state: np.ndarray,
+    command: np.ndarray,
+    coef: np.ndarray,
+    dt: float,
+    n_steps: int,
+    forward: bool,
+    fd: np.ndarray,
+    facets: tuple,
+    surface: tuple,
+    minkowski: bool,
+    inflate: float,
+    L: np.ndarray,
+    limits: np.ndarray,
+    cap: int,
+    margin: float,
+    offset_mode: bool,
+    deepest: bool,
+    saturate: bool,
+    path: np.ndarray,
+    k: int,
+    s: float,
+    j: int,
+):
+    """The iterations of one intervening cycle in one compiled call (steps 3-5 of the module docstring).
+
+    From the first hit (k, s, j) of ``path`` (under ``command``): build the hit's halfspace at the current
+    iterate, solve over all halfspaces so far, re-extrapolate and search again, at most ``cap`` times.
+    ``facets`` are the detection facets' arrays (as :meth:`FacetSet.first_hit` passes them), ``surface``
+    the true surface's (as :meth:`FacetSet.normal_at`), used when ``minkowski``.  ``saturate``: on an
+    infeasible problem solve without the bounds (the paper's ``fallback="last"``) instead of stopping.
+
+    Returns ``(status, du, current, m, active, path, normals)``: status 0 the last iterate's path is free,
+    1 the iterations ran out, 2 infeasible; m constraints built, their normals (m, 3).
+    """
+    v0, e1, e2, normals, offsets, gram, lo, hi, enclosure = facets
+    s_v0, s_e1, s_e2, order, component_start, component = surface
+    A = np.empty((cap, 3))
+    b = np.empty(cap)
+    used = np.empty((cap, 3))
+    lower = np.empty(3)
+    upper = np.empty(3)
+    free_lower = np.full(3, -np.inf)
+    free_upper = np.full(3, np.inf)
+    for i in range(3):
+        lower[i] = -limits[i] - command[i]
+        upper[i] = limits[i] - command[i]
+    du = np.zeros(3)
+    trial = np.empty(3)
+    current = command.copy()
+    m = 0
+    active = 0
+    status = 1
+    while m < cap:
+        facet_normal = normals[j]
+        inside, p_col = _hit_point(path, k, s, facet_normal, offsets[j])
+        depth = offsets[j] - (
+            facet_normal[0] * path[0, 0] + facet_normal[1] * path[0, 1] + facet_normal[2] * path[0, 2]
+        )
+        normal = facet_normal
+        placed = False
+        if minkowski and not enclosure[j]:
+            candidate = surface_normal(p_col, j, s_v0, s_e1, s_e2, order, component_start, component, normals)
+            t_idx, violation = _violation(
+                path, k, p_col, candidate, inside, depth, margin, offset_mode, deepest, _SLACK
+            )
+            # If the Minkowski normal's halfspace already holds (the path crosses the box-shaped inflation
+            # beyond the rounded edge) it would change nothing: the facet's normal is used instead.
+            if violation > 0.0:
+                normal = candidate
+                placed = True
+        if not placed:
+            t_idx, violation = _violation(path, k, p_col, normal, inside, depth, margin, offset_mode, deepest, _SLACK)
+        G = sensitivity_at(state, current, coef, dt, t_idx, forward, fd)
+        a_du = 0.0
+        for i in range(3):
+            A[m, i] = G[0, i] * normal[0] + G[1, i] * normal[1] + G[2, i] * normal[2]
+            a_du += A[m, i] * du[i]
+            used[m, i] = normal[i]
+        b[m] = violation + a_du
+        m += 1
+        n_active = solve_min_change_into(A[:m], b[:m], L, lower, upper, trial)
+        if n_active < 0:
+            if not saturate:
+                status = 2
+                break
+            n_active = solve_min_change_into(A[:m], b[:m], L, free_lower, free_upper, trial)
+            if n_active < 0:  # even the halfspaces contradict each other: keep the previous du
+                n_active = 0
+                trial[:] = du
+        du[:] = trial
+        active = n_active
+        for i in range(3):
+            current[i] = min(max(command[i] + du[i], -limits[i]), limits[i])
+        path = rollout_positions(state, current, coef, dt, n_steps)
+        k, s, j = first_hit(path, v0, e1, e2, normals, offsets, gram, lo, hi, enclosure, inflate, _DEEPER_TOLERANCE)
+        if j < 0:
+            status = 0
+            break
+    return status, du, current, m, active, path, used[:m].copy()
 
 
 @dataclass
@@ -205,6 +307,7 @@ class ACAFilter:
         self.n_steps, self.dt = horizon_steps(config.tau, config.step)
         self.fd = config.fd_step * limits
         self.facets = FacetSet(np.zeros((0, 3, 3)))
+        self._pack_facets()
         self.decisions = 0
         self.interventions = 0
         self.fallbacks = 0
@@ -218,6 +321,18 @@ class ACAFilter:
         grown by :attr:`tolerance_inflate` for the acceptance of a last iterate (``margin_mode="inflate"``)."""
         self.facets = FacetSet(facets, surface)
         self.tolerance_facets = FacetSet(tolerance) if tolerance is not None else None
+        self._pack_facets()
+
+    def _pack_facets(self) -> None:
+        """The facet arrays the compiled iteration reads (detection facets, true surface), packed once."""
+        f = self.facets
+        self._facet_arrays = (f.v0, f.e1, f.e2, f.normals, f.offsets, f.gram, f.lo, f.hi, f.enclosure)
+        if f.surface is not None:
+            self._surface_arrays = (f.s_v0, f.s_e1, f.s_e2, f.order, f.component_start, f.component)
+        else:
+            empty = np.zeros((0, 3))
+            index = np.zeros(0, dtype=np.int64)
+            self._surface_arrays = (empty, empty, empty, index, index, index)
 
     # ------------------------------------------------------------------ pieces
     def predict(self, state: np.ndarray, command: np.ndarray) -> np.ndarray:
@@ -227,48 +342,10 @@ class ACAFilter:
     def _hit(self, path: np.ndarray) -> tuple[int, float, int]:
         return self.facets.first_hit(path, self.detection_inflate, _DEEPER_TOLERANCE)
 
-    def _constraint(
-        self, state: np.ndarray, command: np.ndarray, du: np.ndarray, path: np.ndarray, k: int, s: float, j: int
-    ) -> tuple[np.ndarray, float, np.ndarray]:
-        """The halfspace (a, b) on du of one hit, linearised at ``command`` (= u + du), and its normal."""
-        facet_normal = self.facets.normals[j]
-        inside, p_col = _hit_point(path, k, s, facet_normal, self.facets.offsets[j])
-        depth = float(self.facets.offsets[j] - facet_normal @ path[0])
-
-        def placed(normal: np.ndarray) -> tuple[int, float]:
-            return _violation(
-                path,
-                k,
-                p_col,
-                normal,
-                inside,
-                depth,
-                self.config.margin,
-                self.config.margin_mode == "offset",
-                self.config.constraint_time == "deepest",
-                _SLACK,
-            )
-
-        normal = facet_normal
-        if self.config.normal == "surface" and not self.facets.enclosure[j]:
-            minkowski = self.facets.normal_at(p_col, j)
-            t_idx, violation = placed(minkowski)
-            # If the Minkowski normal's halfspace already holds (the path crosses the box-shaped inflation
-            # beyond the rounded edge) it would change nothing: the facet's normal is used instead.
-            if violation > 0.0:
-                normal = minkowski
-        if normal is facet_normal:
-            t_idx, violation = placed(normal)
-        G = self.sensitivity(state, command, t_idx)
-        a = G.T @ normal
-        return a, violation + float(a @ du), normal
-
     def sensitivity(self, state: np.ndarray, command: np.ndarray, t_idx: int) -> np.ndarray:
         """G = dp(t)/du (3, 3) at t = t_idx dt under ``command``: the exact derivative of the rollout
         (``sensitivities="forward"``) or central differences with steps ``fd_step`` x limits (``"central"``)."""
-        if self.sensitivities == "forward":
-            return position_sensitivity(state, command, self.coef, self.dt, t_idx)
-        return perturbed_positions(state, command, self.coef, self.dt, self.n_steps, self.fd)[t_idx]
+        return sensitivity_at(state, command, self.coef, self.dt, t_idx, self.sensitivities == "forward", self.fd)
 
     # ------------------------------------------------------------------ the cycle
     def decide(self, state: np.ndarray, command: np.ndarray) -> Decision:
@@ -288,38 +365,34 @@ class ACAFilter:
             return Decision(command, np.zeros(3), 0.0, False, False, 0, 0, np.inf, path)
         self.interventions += 1
         ttc = (k + s) * self.dt
-        cap = self.config.max_constraints
-        A = np.empty((cap, 3))
-        b = np.empty(cap)
-        lower = -self.limits - command
-        upper = self.limits - command
-        du = np.zeros(3)
-        current = command
-        normals = []
-        m = 0
-        active = 0
-        feasible = True
-        while m < cap:
-            a_row, b_row, normal = self._constraint(state, current, du, path, k, s, j)
-            normals.append(normal)
-            A[m], b[m] = a_row, b_row
-            m += 1
-            try:
-                du, active = solve_min_change_unchecked(A[:m], b[:m], self.L, lower, upper)
-            except InfeasibleError:
-                if self.config.fallback != "last":
-                    feasible = False
-                    break
-                du, active = self._saturated(A[:m], b[:m], du)
-            current = np.clip(command + du, -self.limits, self.limits)
-            path = self.predict(state, current)
-            k, s, j = self._hit(path)
-            if j < 0:
-                return self._decision(command, current, False, m, active, ttc, path)
-        if feasible and (self.config.fallback == "last" or self._within_tolerance(path)):
+        status, du, current, m, active, path, normals = _iterate(
+            state,
+            command,
+            self.coef,
+            self.dt,
+            self.n_steps,
+            self.sensitivities == "forward",
+            self.fd,
+            self._facet_arrays,
+            self._surface_arrays,
+            self.config.normal == "surface" and self.facets.surface is not None,
+            self.detection_inflate,
+            self.L,
+            self.limits,
+            self.config.max_constraints,
+            self.config.margin,
+            self.config.margin_mode == "offset",
+            self.config.constraint_time == "deepest",
+            self.config.fallback == "last",
+            path,
+            k,
+            s,
+            j,
+        )
+        if status == 0 or (status == 1 and (self.config.fallback == "last" or self._within_tolerance(path))):
             return self._decision(command, current, False, m, active, ttc, path)
         self.fallbacks += 1
-        current, path = self._fallback(state, command, current if feasible else None, normals)
+        current, path = self._fallback(state, command, current if status == 1 else None, list(normals))
         return self._decision(command, current, True, m, active, ttc, path)
 
     def accepts(self, path: np.ndarray) -> bool:
@@ -334,15 +407,6 @@ class ACAFilter:
             return False
         # A start inside the tolerance layer counts however the path moves (no creeping deeper cycle by cycle).
         return self.tolerance_facets.first_hit(path, self.tolerance_inflate, -np.inf)[2] < 0
-
-    def _saturated(self, A: np.ndarray, b: np.ndarray, du: np.ndarray) -> tuple[np.ndarray, int]:
-        """The paper's step without bounds (the command is clipped afterwards); the previous du if even
-        the halfspaces contradict each other."""
-        unbounded = np.full(3, np.inf)
-        try:
-            return solve_min_change_unchecked(A, b, self.L, -unbounded, unbounded)
-        except InfeasibleError:
-            return du, 0
 
     def _decision(
         self,

@@ -38,6 +38,7 @@ __all__ = [
     "rollout_positions",
     "perturbed_positions",
     "position_sensitivity",
+    "sensitivity_at",
     "warm_up",
     "model_coefficients",
     "MIN_COS_TILT",
@@ -355,60 +356,58 @@ def _linearisation(vz, rx, ry, rz, u0, k_drag, k_p1, g, comp):
 
 
 @njit(cache=True, inline="always")
-def _tangent_rhs(t, e0, e1, e2, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp):
-    """d/dt of one tangent column t = d(v, r, w)/du_j (9-tuple) for the unit command change (e0, e1, e2)."""
+def _tangent_vertical(t, lin, k_drag, k_p1, comp):
+    """d/dt of the tangent dv/du_1 (3-tuple) of the vertical command (its d(r, w)/du_1 is 0: the attitude
+    loop sees neither u_1 nor v)."""
     bx, by, bz, jac, thrust, den, tilted = lin
-    dbx = jac[0] * t[3] + jac[1] * t[4] + jac[2] * t[5]
-    dby = jac[3] * t[3] + jac[4] * t[4] + jac[5] * t[5]
-    dbz = jac[6] * t[3] + jac[7] * t[4] + jac[8] * t[5]
     if comp:
-        dthrust = (k_p1 * (e0 - t[2]) + k_drag * t[2]) / den
+        dthrust = (k_p1 * (1.0 - t[2]) + k_drag * t[2]) / den
+    else:
+        dthrust = k_p1 * (1.0 - t[2])
+    return -k_drag * t[0] + bx * dthrust, -k_drag * t[1] + by * dthrust, -k_drag * t[2] + bz * dthrust
+
+
+@njit(cache=True, inline="always")
+def _tangent_tilt(t, dr, jx, jy, jz, lin, k_drag, k_p1, comp):
+    """d/dt of the tangent dv/du_j (3-tuple) of a tilt command, whose attitude tangent is ``dr`` (the tilted
+    axis' angle; the other attitude entries stay 0) and (jx, jy, jz) = d(R e_z)/d(that angle)."""
+    bx, by, bz, jac, thrust, den, tilted = lin
+    dbx = jx * dr
+    dby = jy * dr
+    dbz = jz * dr
+    if comp:
+        dthrust = (k_drag - k_p1) * t[2] / den
         if tilted:
             dthrust -= thrust / den * dbz
     else:
-        dthrust = k_p1 * (e0 - t[2])
+        dthrust = -k_p1 * t[2]
     return (
         -k_drag * t[0] + dbx * thrust + bx * dthrust,
         -k_drag * t[1] + dby * thrust + by * dthrust,
         -k_drag * t[2] + dbz * thrust + bz * dthrust,
-        t[6],
-        t[7],
-        t[8],
-        k_p2 * (e1 - t[3]) - k_d * t[6],
-        k_p2 * (e2 - t[4]) - k_d * t[7],
-        -k_p3 * t[8],
     )
 
 
 @njit(cache=True, inline="always")
-def _shifted(t, h, d):
-    """t + h d for 9-tuples."""
-    return (
-        t[0] + h * d[0],
-        t[1] + h * d[1],
-        t[2] + h * d[2],
-        t[3] + h * d[3],
-        t[4] + h * d[4],
-        t[5] + h * d[5],
-        t[6] + h * d[6],
-        t[7] + h * d[7],
-        t[8] + h * d[8],
-    )
+def _tangent_attitude(att, k_p2, k_d):
+    """d/dt of (d r_x/d u_2, d w_x/d u_2), equal to (d r_y/d u_3, d w_y/d u_3): the attitude loop is linear
+    and the same on both axes, and the rest of d(r, w)/du stays 0."""
+    return att[1], k_p2 * (1.0 - att[0]) - k_d * att[1]
 
 
 @njit(cache=True, inline="always")
-def _rk4_sum(t, c, d1, d2, d3, d4):
-    """t + c (d1 + 2 d2 + 2 d3 + d4) for 9-tuples."""
+def _shifted3(t, h, d):
+    """t + h d for 3-tuples."""
+    return t[0] + h * d[0], t[1] + h * d[1], t[2] + h * d[2]
+
+
+@njit(cache=True, inline="always")
+def _rk4_sum3(t, c, d1, d2, d3, d4):
+    """t + c (d1 + 2 d2 + 2 d3 + d4) on the first 3 entries."""
     return (
         t[0] + c * (d1[0] + 2.0 * d2[0] + 2.0 * d3[0] + d4[0]),
         t[1] + c * (d1[1] + 2.0 * d2[1] + 2.0 * d3[1] + d4[1]),
         t[2] + c * (d1[2] + 2.0 * d2[2] + 2.0 * d3[2] + d4[2]),
-        t[3] + c * (d1[3] + 2.0 * d2[3] + 2.0 * d3[3] + d4[3]),
-        t[4] + c * (d1[4] + 2.0 * d2[4] + 2.0 * d3[4] + d4[4]),
-        t[5] + c * (d1[5] + 2.0 * d2[5] + 2.0 * d3[5] + d4[5]),
-        t[6] + c * (d1[6] + 2.0 * d2[6] + 2.0 * d3[6] + d4[6]),
-        t[7] + c * (d1[7] + 2.0 * d2[7] + 2.0 * d3[7] + d4[7]),
-        t[8] + c * (d1[8] + 2.0 * d2[8] + 2.0 * d3[8] + d4[8]),
     )
 
 
@@ -416,10 +415,11 @@ def _rk4_sum(t, c, d1, d2, d3, d4):
 def position_sensitivity(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, n_steps: int) -> np.ndarray:
     """G = dp(t)/du (3, 3) at t = n_steps dt: the exact derivative of the RK4 rollout, by forward mode.
 
-    The tangent dx/du (12, 3) is integrated with the derivative of every RK4 stage in the same loop as the
-    state (on scalars, like :func:`rollout_positions`); ``G[i, j] = d p_i / d u_j``.  It is the limit of
-    :func:`perturbed_positions` as its step goes to 0, and differs from it by the central difference's
-    truncation error, O(h^2).
+    The tangents dx/du_j are integrated with the derivative of every RK4 stage in the same loop as the
+    state (on scalars, like :func:`rollout_positions`).  Of d(r, w)/du only d(r_x, w_x)/du_2 =
+    d(r_y, w_y)/du_3 is not 0 (the attitude loop is linear, decoupled, and sees neither u_1 nor v), so it is
+    integrated once; ``G[i, j] = d p_i / d u_j``.  It is the limit of :func:`perturbed_positions` as
+    its step goes to 0, and differs from it by the central difference's truncation error, O(h^2).
     """
     k_drag, k_p1, k_p2, k_p3, k_d, g = coef[0], coef[1], coef[2], coef[3], coef[4], coef[5]
     comp = _compensated(coef)
@@ -427,8 +427,10 @@ def position_sensitivity(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: fl
     vx, vy, vz = x0[3], x0[4], x0[5]
     rx, ry, rz = x0[6], x0[7], x0[8]
     wx, wy, wz = x0[9], x0[10], x0[11]
-    zero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    t0, t1, t2 = zero, zero, zero  # d(v, r, w)/du_j at the step's start
+    t0 = (0.0, 0.0, 0.0)  # dv/du_j at the step's start
+    t1 = (0.0, 0.0, 0.0)
+    t2 = (0.0, 0.0, 0.0)
+    at = (0.0, 0.0)  # (d r_x/d u_2, d w_x/d u_2) = (d r_y/d u_3, d w_y/d u_3)
     p0 = (0.0, 0.0, 0.0)  # dp/du_j
     p1 = (0.0, 0.0, 0.0)
     p2 = (0.0, 0.0, 0.0)
@@ -437,56 +439,63 @@ def position_sensitivity(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: fl
     for _ in range(n_steps):
         a = _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp)
         lin = _linearisation(vz, rx, ry, rz, u0, k_drag, k_p1, g, comp)
-        a0 = _tangent_rhs(t0, 1.0, 0.0, 0.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
-        a1 = _tangent_rhs(t1, 0.0, 1.0, 0.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
-        a2 = _tangent_rhs(t2, 0.0, 0.0, 1.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
+        j = lin[3]
+        a0 = _tangent_vertical(t0, lin, k_drag, k_p1, comp)
+        a1 = _tangent_tilt(t1, at[0], j[0], j[3], j[6], lin, k_drag, k_p1, comp)
+        a2 = _tangent_tilt(t2, at[0], j[1], j[4], j[7], lin, k_drag, k_p1, comp)
+        aa = _tangent_attitude(at, k_p2, k_d)
         s = (vx + h * a[3], vy + h * a[4], vz + h * a[5], rx + h * a[6], ry + h * a[7], rz + h * a[8])
         sw = (wx + h * a[9], wy + h * a[10], wz + h * a[11])
         b = _f(
             s[0], s[1], s[2], s[3], s[4], s[5], sw[0], sw[1], sw[2], u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp
         )
         lin = _linearisation(s[2], s[3], s[4], s[5], u0, k_drag, k_p1, g, comp)
-        q0, q1, q2 = _shifted(t0, h, a0), _shifted(t1, h, a1), _shifted(t2, h, a2)
-        b0 = _tangent_rhs(q0, 1.0, 0.0, 0.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
-        b1 = _tangent_rhs(q1, 0.0, 1.0, 0.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
-        b2 = _tangent_rhs(q2, 0.0, 0.0, 1.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
+        j = lin[3]
+        q0, q1, q2 = _shifted3(t0, h, a0), _shifted3(t1, h, a1), _shifted3(t2, h, a2)
+        qa = (at[0] + h * aa[0], at[1] + h * aa[1])
+        b0 = _tangent_vertical(q0, lin, k_drag, k_p1, comp)
+        b1 = _tangent_tilt(q1, qa[0], j[0], j[3], j[6], lin, k_drag, k_p1, comp)
+        b2 = _tangent_tilt(q2, qa[0], j[1], j[4], j[7], lin, k_drag, k_p1, comp)
+        ba = _tangent_attitude(qa, k_p2, k_d)
         s = (vx + h * b[3], vy + h * b[4], vz + h * b[5], rx + h * b[6], ry + h * b[7], rz + h * b[8])
         sw = (wx + h * b[9], wy + h * b[10], wz + h * b[11])
         e = _f(
             s[0], s[1], s[2], s[3], s[4], s[5], sw[0], sw[1], sw[2], u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp
         )
         lin = _linearisation(s[2], s[3], s[4], s[5], u0, k_drag, k_p1, g, comp)
-        r0, r1, r2 = _shifted(t0, h, b0), _shifted(t1, h, b1), _shifted(t2, h, b2)
-        e0 = _tangent_rhs(r0, 1.0, 0.0, 0.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
-        e1 = _tangent_rhs(r1, 0.0, 1.0, 0.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
-        e2 = _tangent_rhs(r2, 0.0, 0.0, 1.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
+        j = lin[3]
+        r0, r1, r2 = _shifted3(t0, h, b0), _shifted3(t1, h, b1), _shifted3(t2, h, b2)
+        ra = (at[0] + h * ba[0], at[1] + h * ba[1])
+        e0 = _tangent_vertical(r0, lin, k_drag, k_p1, comp)
+        e1 = _tangent_tilt(r1, ra[0], j[0], j[3], j[6], lin, k_drag, k_p1, comp)
+        e2 = _tangent_tilt(r2, ra[0], j[1], j[4], j[7], lin, k_drag, k_p1, comp)
+        ea = _tangent_attitude(ra, k_p2, k_d)
         s = (vx + dt * e[3], vy + dt * e[4], vz + dt * e[5], rx + dt * e[6], ry + dt * e[7], rz + dt * e[8])
         sw = (wx + dt * e[9], wy + dt * e[10], wz + dt * e[11])
         d = _f(
             s[0], s[1], s[2], s[3], s[4], s[5], sw[0], sw[1], sw[2], u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp
         )
         lin = _linearisation(s[2], s[3], s[4], s[5], u0, k_drag, k_p1, g, comp)
-        z0, z1, z2 = _shifted(t0, dt, e0), _shifted(t1, dt, e1), _shifted(t2, dt, e2)
-        d0 = _tangent_rhs(z0, 1.0, 0.0, 0.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
-        d1 = _tangent_rhs(z1, 0.0, 1.0, 0.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
-        d2 = _tangent_rhs(z2, 0.0, 0.0, 1.0, lin, k_drag, k_p1, k_p2, k_p3, k_d, comp)
-        # dp' = dv: the position tangent gathers the stages' velocity tangents.
-        p0 = (
-            p0[0] + c * (t0[0] + 2.0 * q0[0] + 2.0 * r0[0] + z0[0]),
-            p0[1] + c * (t0[1] + 2.0 * q0[1] + 2.0 * r0[1] + z0[1]),
-            p0[2] + c * (t0[2] + 2.0 * q0[2] + 2.0 * r0[2] + z0[2]),
+        j = lin[3]
+        z0, z1, z2 = _shifted3(t0, dt, e0), _shifted3(t1, dt, e1), _shifted3(t2, dt, e2)
+        za = (at[0] + dt * ea[0], at[1] + dt * ea[1])
+        d0 = _tangent_vertical(z0, lin, k_drag, k_p1, comp)
+        d1 = _tangent_tilt(z1, za[0], j[0], j[3], j[6], lin, k_drag, k_p1, comp)
+        d2 = _tangent_tilt(z2, za[0], j[1], j[4], j[7], lin, k_drag, k_p1, comp)
+        da = _tangent_attitude(za, k_p2, k_d)
+        # dp' = dv: the position tangents gather the stages' velocity tangents.
+        p0 = _rk4_sum3(p0, c, t0, q0, r0, z0)
+        p1 = _rk4_sum3(p1, c, t1, q1, r1, z1)
+        p2 = _rk4_sum3(p2, c, t2, q2, r2, z2)
+        t0, t1, t2 = (
+            _rk4_sum3(t0, c, a0, b0, e0, d0),
+            _rk4_sum3(t1, c, a1, b1, e1, d1),
+            _rk4_sum3(t2, c, a2, b2, e2, d2),
         )
-        p1 = (
-            p1[0] + c * (t1[0] + 2.0 * q1[0] + 2.0 * r1[0] + z1[0]),
-            p1[1] + c * (t1[1] + 2.0 * q1[1] + 2.0 * r1[1] + z1[1]),
-            p1[2] + c * (t1[2] + 2.0 * q1[2] + 2.0 * r1[2] + z1[2]),
+        at = (
+            at[0] + c * (aa[0] + 2.0 * ba[0] + 2.0 * ea[0] + da[0]),
+            at[1] + c * (aa[1] + 2.0 * ba[1] + 2.0 * ea[1] + da[1]),
         )
-        p2 = (
-            p2[0] + c * (t2[0] + 2.0 * q2[0] + 2.0 * r2[0] + z2[0]),
-            p2[1] + c * (t2[1] + 2.0 * q2[1] + 2.0 * r2[1] + z2[1]),
-            p2[2] + c * (t2[2] + 2.0 * q2[2] + 2.0 * r2[2] + z2[2]),
-        )
-        t0, t1, t2 = _rk4_sum(t0, c, a0, b0, e0, d0), _rk4_sum(t1, c, a1, b1, e1, d1), _rk4_sum(t2, c, a2, b2, e2, d2)
         vx += c * (a[3] + 2.0 * b[3] + 2.0 * e[3] + d[3])
         vy += c * (a[4] + 2.0 * b[4] + 2.0 * e[4] + d[4])
         vz += c * (a[5] + 2.0 * b[5] + 2.0 * e[5] + d[5])
@@ -502,6 +511,31 @@ def position_sensitivity(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: fl
     return G
 
 
+@njit(cache=True)
+def sensitivity_at(
+    x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, t_idx: int, forward: bool, h: np.ndarray
+) -> np.ndarray:
+    """G = dp/du (3, 3) at step ``t_idx``: :func:`position_sensitivity` (``forward``), or central differences
+    with steps ``h`` (3,) of rollouts that stop at ``t_idx`` (the same numbers as
+    ``perturbed_positions(...)[t_idx]``: an RK4 step does not depend on the horizon)."""
+    if forward:
+        return position_sensitivity(x0, u, coef, dt, t_idx)
+    plus = np.empty((t_idx + 1, 3))
+    minus = np.empty((t_idx + 1, 3))
+    G = np.empty((3, 3))
+    up = u.copy()
+    for j in range(3):
+        up[:] = u
+        up[j] = u[j] + h[j]
+        _integrate_into(x0, up, coef, dt, t_idx, plus)
+        up[j] = u[j] - h[j]
+        _integrate_into(x0, up, coef, dt, t_idx, minus)
+        inv = 0.5 / h[j]
+        for i in range(3):
+            G[i, j] = (plus[t_idx, i] - minus[t_idx, i]) * inv
+    return G
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) every kernel of this module; call it outside timed regions."""
     x = np.zeros(12)
@@ -513,6 +547,8 @@ def warm_up() -> None:
     rollout_positions(x, u, coef, 0.02, 2)
     perturbed_positions(x, u, coef, 0.02, 2, np.full(3, 1e-3))
     position_sensitivity(x, u, coef, 0.02, 2)
+    sensitivity_at(x, u, coef, 0.02, 2, True, np.full(3, 1e-3))
+    sensitivity_at(x, u, coef, 0.02, 2, False, np.full(3, 1e-3))
     compensated = np.append(coef, 1.0)
     rollout_states(x, u, compensated, 0.02, 2)
     rollout_positions(x, u, compensated, 0.02, 2)

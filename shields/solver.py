@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["InfeasibleError", "solve_min_change", "solve_min_change_unchecked"]
+__all__ = ["InfeasibleError", "solve_min_change", "solve_min_change_unchecked", "solve_min_change_into"]
 
 _FEAS_TOL = 1e-11  # relative slack when checking a row (scaled by 1 + |h| + |M_i| |z|)
 _DUAL_TOL = 1e-12  # multipliers above -tol count as >= 0
@@ -216,6 +216,12 @@ def _solve_core(
             s -= L[c, i] * du[c]
         du[i] = s / L[i, i]
     return k
+
+
+#: The compiled solver for other compiled code: ``solve_min_change_into(A, b, L, lower, upper, du) -> active``
+#: writes du and returns the size of the active set, or -1 if infeasible (no checks; see
+#: :func:`solve_min_change_unchecked` for the arguments).
+solve_min_change_into = _solve_core
 
 
 def solve_min_change_unchecked(

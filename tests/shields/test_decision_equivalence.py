@@ -1,0 +1,52 @@
+"""The filter's decisions on recorded states equal those of the code they were recorded with.
+
+``tests/shields/data/decisions.npz`` holds 2,583 decisions (2,353 interventions, 54 fallbacks) of 12 seeded
+shielded episodes of reckless operators (6 scenarios, both vehicles, the default and the paper's config),
+recorded with central-difference sensitivities by ``python benchmarks/decision_speed.py --record`` (commit
+5cd2825).  Each episode's facets are stored with it, so the replay needs no simulator.
+"""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+import decision_speed  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def recorded():
+    return decision_speed.load()
+
+
+def _kinds(data):
+    flags = data["flags"]
+    return int(np.sum(flags[:, 0] == 0)), int(np.sum((flags[:, 0] == 1) & (flags[:, 1] == 0))), int(flags[:, 1].sum())
+
+
+def test_the_recording_covers_pass_through_interventions_and_fallbacks(recorded):
+    passes, interventions, fallbacks = _kinds(recorded)
+    assert passes >= 100 and interventions >= 2000 and fallbacks >= 20
+    assert len({m["config"] for m in decision_speed.json.loads(str(recorded["meta"]))}) == 2
+
+
+def test_central_differences_reproduce_the_recorded_decisions_to_1e_9(recorded):
+    """With the recorded code's sensitivities every change since (compiled iteration, solver) is exact."""
+    out = decision_speed.replay_decisions(recorded, sensitivities="central")
+    assert np.array_equal(out["flags"], recorded["flags"])
+    np.testing.assert_allclose(out["applied"], recorded["applied"], rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(out["ttc"], recorded["ttc"])
+
+
+def test_forward_sensitivities_differ_only_by_the_truncation_error_of_central_differences(recorded):
+    """Forward-mode G is the exact derivative; central differences with fd_step 1e-3 are off by O(h^2),
+    up to ~5e-7 in G, which moves the applied command by at most ~1e-5 and changes no decision's kind,
+    constraint count or active set size (docs/shield.md, "Speed")."""
+    out = decision_speed.replay_decisions(recorded)
+    assert np.array_equal(out["flags"], recorded["flags"])
+    np.testing.assert_array_equal(out["ttc"], recorded["ttc"])  # detection does not use G
+    diff = np.abs(out["applied"] - recorded["applied"]).max(axis=1)
+    assert diff.max() <= 2e-5
+    assert np.all(diff[recorded["flags"][:, 0] == 0] == 0.0)  # pass-through is untouched
