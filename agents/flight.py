@@ -14,7 +14,8 @@ FLIGHT.json (``format: "aca-gym flight"``): ``scenario``, ``room`` (when given),
 ``shield_config`` (full settings, used whenever the shield is on), ``disturbances``, ``seed``, ``start``
 (``{position, velocity, goal}``, m and m/s), ``control_dt`` (s), ``input``, then per control step
 ``actions``, ``applied`` (the command the vehicle got), ``clearance`` (m), ``shield_on``, ``intervened``,
-``fallback``, ``delta_u_norm``; and ``collision`` (bool), ``collision_time`` (s) and ``collision_surface``
+``fallback``, ``delta_u_norm``, ``positions`` (m, the true position, one more than steps: the start
+first); and ``collision`` (bool), ``collision_time`` (s) and ``collision_surface``
 (None without a collision), ``steps``, ``min_clearance``, ``interventions``, ``real_time_factor``.
 """
 
@@ -133,6 +134,7 @@ class Flight:
         self.intervened: list[bool] = []
         self.fallback: list[bool] = []
         self.delta_u_norm: list[float] = []
+        self.positions: list[list[float]] = [[float(x) for x in self.info["true_state"][:3]]]
         self.done = False
         self.collision_time: float | None = None
         self.collision_surface: str | None = None
@@ -165,6 +167,7 @@ class Flight:
         self.intervened.append(bool(shield is not None and shield["intervened"]))
         self.fallback.append(bool(shield is not None and shield["fallback"]))
         self.delta_u_norm.append(0.0 if shield is None else float(shield["delta_u_norm"]))
+        self.positions.append([float(x) for x in info["true_state"][:3]])
         if info["collision"] and self.collision_time is None:
             self.collision_time = self.time
             self.collision_surface = _nearest_surface(self.env, info["true_state"][:3])
@@ -193,6 +196,7 @@ class Flight:
             "intervened": self.intervened,
             "fallback": self.fallback,
             "delta_u_norm": self.delta_u_norm,
+            "positions": self.positions,
         }
 
 

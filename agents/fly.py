@@ -376,7 +376,7 @@ def fly(
     finally:
         if input_device is not None:
             input_device.close()
-        env.close()
+        _close_quietly(env)
 
 
 def _loop(
@@ -506,6 +506,21 @@ def _end_message(flight: Any, info: dict[str, Any]) -> str:
     else:
         what = f"time is up at {flight.time:.1f} s"
     return f"{what}  --  r: fly again, q: quit"
+
+
+def _close_quietly(env: Any) -> None:
+    """Close the env with the GUI's shutdown chatter (C-level prints on stdout) sent to /dev/null."""
+    import os
+
+    from aca_gym.envs._pybullet import _redirected
+
+    sys.stdout.flush()
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        with _redirected((1,), devnull):
+            env.close()
+    finally:
+        os.close(devnull)
 
 
 def _stderr(line: str) -> None:

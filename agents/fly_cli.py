@@ -73,6 +73,8 @@ def add_fly_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--record", default=None, metavar="FLIGHT.json", help="write the flight (atomically)")
     parser.add_argument("--seed", type=_seed, default=0, help="seed of the room, start and goal (default 0)")
+    # For scripted drivers (the GUI test): touched once the window is up and the loop starts.
+    parser.add_argument("--ready-file", default=None, help=argparse.SUPPRESS)
 
 
 def run_fly(args: argparse.Namespace, ready: Any = None) -> int:
@@ -89,6 +91,12 @@ def run_fly(args: argparse.Namespace, ready: Any = None) -> int:
 
         room = _load_room(args.room)
     from aca_gym.agents.fly import fly
+
+    ready_file = getattr(args, "ready_file", None)
+    if ready is None and ready_file is not None:
+
+        def ready() -> None:
+            Path(ready_file).touch()
 
     result = fly(
         scenario=args.scenario,

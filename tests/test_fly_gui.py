@@ -1,0 +1,113 @@
+"""``aca-gym fly`` for real: the PyBullet GUI under Xvfb, the Up arrow held by xdotool toward the wall x = Lx.
+
+Needs ``xvfb-run``, ``xdotool`` and ImageMagick's ``import`` (``apt-get install -y xvfb xdotool imagemagick``;
+``.ci/run`` installs them).  The flight is recorded, then replayed headless (DIRECT): the clearances must
+equal the GUI flight's bit for bit, and without the shield the same stick input hits the wall.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from aca_gym.agents.flight import describe_replay, load_flight, replay_flight
+
+ROOM = "size: [2.5, 2.5, 2.5]\nobstacles: []\n"
+SECONDS = 3.0
+# The HUD's text colours (agents/fly.py): the green "SHIELD ON" header and the blue operator line.
+HUD_GREEN, HUD_BLUE = (25, 204, 51), (51, 102, 255)
+
+
+def _tools() -> None:
+    missing = [tool for tool in ("xvfb-run", "xdotool", "import") if shutil.which(tool) is None]
+    assert not missing, f"the GUI test needs {missing}: apt-get install -y xvfb xdotool imagemagick"
+
+
+@pytest.fixture(scope="module")
+def gui_flight(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    _tools()
+    tmp = tmp_path_factory.mktemp("fly")
+    (tmp / "room.yaml").write_text(ROOM)
+    flight, ready, shot = tmp / "flight.json", tmp / "ready", tmp / "fly.png"
+    driver = textwrap.dedent(
+        f"""
+        set -e
+        "{sys.executable}" -m aca_gym.agents.fly_cli --room "{tmp / "room.yaml"}" --seconds {SECONDS} \\
+            --seed 2 --record "{flight}" --ready-file "{ready}" > "{tmp / "out.txt"}" 2> "{tmp / "err.txt"}" &
+        pid=$!
+        win=$(xdotool search --sync --name "Bullet" | head -1)
+        for i in $(seq 600); do [ -f "{ready}" ] && break; sleep 0.2; done
+        xdotool windowfocus --sync "$win"
+        xdotool keydown Up
+        sleep 1.5
+        import -window "$win" "{shot}"
+        wait $pid
+        status=$?
+        xdotool keyup Up || true
+        exit $status
+        """
+    )
+    run = subprocess.run(
+        ["xvfb-run", "-a", "-s", "-screen 0 1280x800x24", "bash", "-c", driver],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    out = (tmp / "out.txt").read_text() if (tmp / "out.txt").exists() else ""
+    assert run.returncode == 0, f"fly under xvfb failed ({run.returncode}): {run.stderr[-2000:]} {out}"
+    return {"path": flight, "record": json.loads(flight.read_text()), "shot": shot, "out": out}
+
+
+def test_up_arrow_flies_toward_plus_x_and_the_shield_stops_it(gui_flight: dict) -> None:
+    rec = gui_flight["record"]
+    actions = np.asarray(rec["actions"])
+    positions = np.asarray(rec["positions"])
+    assert rec["steps"] == len(actions) == round(SECONDS / rec["control_dt"])
+    held = actions[:, 2] == 1.0
+    assert held.mean() > 0.5, "the held Up arrow did not reach the flight as full pitch"
+    assert np.all(actions[:, :2] == 0.0)
+    assert positions[-1, 0] - positions[0, 0] > 0.3, "the vehicle did not move toward +x"
+    assert abs(positions[-1, 1] - positions[0, 1]) < 0.1
+    assert any(rec["intervened"]), "the shield never intervened on the way to the wall"
+    assert rec["collision"] is False and min(rec["clearance"]) > 0.0
+    assert "real-time factor" in gui_flight["out"]
+
+
+def test_gui_flight_replays_headless_bit_for_bit(gui_flight: dict) -> None:
+    data = load_flight(gui_flight["path"])
+    same = replay_flight(data)
+    assert same.identical and same.flight.clearance == data["clearance"]
+    assert same.flight.positions == data["positions"]
+    unshielded = replay_flight(data, shield=False)
+    assert unshielded.collision
+    assert "without the shield you would have hit the wall x = Lx at" in describe_replay(data, unshielded)
+
+
+def _near(image: np.ndarray, colour: tuple[int, int, int], tol: int = 40) -> np.ndarray:
+    return np.all(np.abs(image.astype(int) - np.array(colour)) <= tol, axis=-1)
+
+
+def test_screenshot_shows_the_hud(gui_flight: dict) -> None:
+    import imageio.v2 as imageio
+
+    image = np.asarray(imageio.imread(gui_flight["shot"]))[:, :, :3]
+    h, w, _ = image.shape
+    hud = image[: int(0.45 * h), : int(0.6 * w)]  # the HUD's corner: text only, the scene there is grey walls
+    rest = image[int(0.55 * h) :, :]
+    assert _near(hud, HUD_GREEN).sum() > 30, "no green 'SHIELD ON' text in the HUD corner"
+    assert _near(hud, HUD_BLUE).sum() > 30, "no blue operator-command text in the HUD corner"
+    dark = np.all(hud < 60, axis=-1).sum()
+    assert dark > 200, "no dark HUD text (clearance, |du|) in the HUD corner"
+    assert np.std(rest.astype(float)) > 1.0, "the scene below the HUD is blank"
+
+
+def test_docs_screenshot_is_small() -> None:
+    png = Path(__file__).resolve().parents[1] / "docs" / "img" / "fly.png"
+    assert png.is_file() and png.stat().st_size < 200_000
