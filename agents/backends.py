@@ -97,6 +97,19 @@ def check_backend(backend: Any, address: Any = None, jobs: Any = None) -> tuple[
 
 
 # ---------------------------------------------------------------------------------------------- workers
+def _check_reachable(address: str, timeout: float = 5.0) -> None:
+    """A TCP connect to ``HOST:PORT`` (``ray://`` or not) before ``ray.init``, which retries for minutes."""
+    if address == "auto":
+        return
+    import socket
+
+    host, port = address.removeprefix("ray://").rsplit(":", 1)
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise ValueError(f"could not start the Ray cluster at {address}: nothing answers there ({exc})") from None
+
+
 def _ignore_sigint() -> None:
     """Pool initializer: Ctrl-C reaches the whole process group; only the driver acts on it."""
     import signal
@@ -235,6 +248,8 @@ class Executor:
             raise ImportError(RAY_INSTALL_HINT) from None
         if not ray.is_initialized():
             kwargs: dict[str, Any] = {"include_dashboard": False, "logging_level": "ERROR", "log_to_driver": False}
+            if self.address is not None:
+                _check_reachable(self.address)
             try:
                 if self.address is None:
                     ray.init(num_cpus=self.jobs or os.cpu_count() or 1, **kwargs)

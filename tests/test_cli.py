@@ -469,3 +469,15 @@ def test_ctrl_c_during_evaluate_keeps_the_finished_episodes(tmp_path, attempt):
     assert "reckless-wall" in stdout and f" {episodes} " in stdout.splitlines()[1]
     assert list(csv.DictReader(cs.open()))[0]["episodes"] == str(episodes)
     assert not list(tmp_path.glob(".*")), "written atomically: no temporary file left"
+
+
+def test_sweep_names_bad_seeds_and_backend_before_training(tmp_path):
+    for flags, fragment in (
+        (["--seeds", "1,1"], "--seeds: a seed is repeated"),
+        (["--seeds", "0,x"], "--seeds: 'x' is not a seed"),
+        (["--seeds", "0", "--backend", "process", "--address", "auto"], "--address"),
+    ):
+        proc = run_cli("sweep", "--algo", "ppo", "--timesteps", "100000", "--out", str(tmp_path / "sw"), *flags)
+        lines = [line for line in proc.stderr.splitlines() if line.strip()]
+        assert proc.returncode == 2 and len(lines) == 1 and fragment in lines[0], proc.stderr
+    assert not (tmp_path / "sw").exists()
