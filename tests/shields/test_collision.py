@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
-from aca_gym.shields.collision import FacetSet
 
 from aca_gym.room import RoomConfig
+from aca_gym.shields.collision import FacetSet
 
 
 def _brute_force_first_hit(path, facets, planes_only=0):

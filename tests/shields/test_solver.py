@@ -3,8 +3,9 @@ scipy's NNLS) on hundreds of random problems, infeasibility against scipy's LP, 
 
 import numpy as np
 import pytest
-from aca_gym.shields import InfeasibleError, solve_min_change
 from scipy.optimize import linprog, nnls
+
+from aca_gym.shields import InfeasibleError, solve_min_change
 
 
 def _random_problem(rng, m, bounded=True):
