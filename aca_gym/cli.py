@@ -11,7 +11,9 @@ Subcommands::
     aca-gym tau-sweep                      Fig. 4: head-on into a virtual wall for several tau
     aca-gym experiment NAME                Section V-D experiments
     aca-gym attack    --method cma ...     search for a collision, shield on and off (docs/attack.md)
-    aca-gym replay    OUT.json             replay an attack's worst rollout bit for bit
+    aca-gym replay    OUT.json             replay an attack's worst rollout or a recorded flight bit for bit
+    aca-gym compare   --shields a,b,...    shields head to head on the same seeds (docs/compare.md)
+    aca-gym fly       --scenario NAME      fly it yourself in the PyBullet GUI, behind the shield (docs/fly.md)
 
 Bad input exits with status 2 and one line on stderr (``aca-gym CMD: error: ...``), no traceback
 (set ``ACA_GYM_DEBUG=1`` to see it).
@@ -326,6 +328,18 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     return run_replay(args)
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from aca_gym.agents.compare import run_compare
+
+    return run_compare(args)
+
+
+def _cmd_fly(args: argparse.Namespace) -> int:
+    from aca_gym.agents.fly_cli import run_fly
+
+    return run_fly(args)
+
+
 IDENTIFY_HELP = "identify the shield's model coefficients from flight data (writes a model YAML)"
 
 
@@ -492,6 +506,18 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("replay", help=REPLAY_HELP)
     add_replay_arguments(p)
     p.set_defaults(func=_cmd_replay)
+
+    from aca_gym.agents.compare import COMPARE_HELP, add_compare_arguments
+
+    p = sub.add_parser("compare", help=COMPARE_HELP)
+    add_compare_arguments(p)
+    p.set_defaults(func=_cmd_compare)
+
+    from aca_gym.agents.fly_cli import FLY_HELP, add_fly_arguments
+
+    p = sub.add_parser("fly", help=FLY_HELP)
+    add_fly_arguments(p)
+    p.set_defaults(func=_cmd_fly)
     return parser
 
 

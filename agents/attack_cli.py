@@ -25,7 +25,7 @@ from aca_gym.metrics import format_fixed
 __all__ = ["add_attack_arguments", "run_attack", "add_replay_arguments", "run_replay", "ATTACK_HELP", "REPLAY_HELP"]
 
 ATTACK_HELP = "search for a collision (CMA-ES, PPO adversary or reactive pilot), with and without the shield"
-REPLAY_HELP = "replay the worst rollout of an attack JSON bit for bit and print its clearance"
+REPLAY_HELP = "replay an attack's worst rollout or a recorded flight (FLIGHT.json) bit for bit; print its clearance"
 _METHODS = ("cma", "ppo", "reactive")
 
 
@@ -238,6 +238,12 @@ def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("path", metavar="OUT.json", help="an attack result (aca-gym attack --json) or a flight record")
     parser.add_argument("--no-shield", action="store_true", help="replay the recorded commands without the shield")
     parser.add_argument("--video", default=None, metavar="FILE.mp4|gif", help="record the replay")
+    parser.add_argument(
+        "--shield",
+        default=None,
+        metavar="CONFIG",
+        help="flight records: replay with this shield config on at every step",
+    )
 
 
 def run_replay(args: argparse.Namespace) -> int:
@@ -245,6 +251,14 @@ def run_replay(args: argparse.Namespace) -> int:
     from aca_gym.agents.adversary import load_attack_json, replay
 
     data = load_attack_json(args.path)
+    from aca_gym.agents.flight import is_flight
+
+    if is_flight(data):
+        from aca_gym.agents.fly_cli import run_flight_replay
+
+        return run_flight_replay(args)
+    if args.shield is not None:
+        raise ValueError("--shield applies to a flight record (FLIGHT.json), not to an attack result")
     out = replay(data, shielded=False if args.no_shield else None, video=args.video)
     recorded = "" if out["recorded"] is None else f", recorded {format_fixed(out['recorded'])} m"
     print(

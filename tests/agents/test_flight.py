@@ -190,3 +190,15 @@ def test_fly_cli_imports_nothing_heavy() -> None:
     code = f"import sys, aca_gym.agents.fly_cli; print(sorted(m for m in {heavy} if m in sys.modules))"
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert run.stdout.strip() == "[]", run.stdout + run.stderr
+
+
+def test_top_level_replay_dispatches_flights_and_rejects_shield_for_attacks(tmp_path, capsys) -> None:
+    from aca_gym.cli import main
+
+    path, _ = _record(tmp_path, [True] * 100)
+    assert main(["replay", str(path), "--no-shield"]) == 0
+    assert "without the shield you would have hit the wall x = Lx at" in capsys.readouterr().out
+    attack = tmp_path / "attack.json"
+    write_json_atomic(attack, {"method": "cma", "worst": {"actions": []}})
+    assert main(["replay", str(attack), "--shield", "paper"]) == 2
+    assert "--shield applies to a flight record" in capsys.readouterr().err
