@@ -214,6 +214,11 @@ def _summarize_shield(episodes: list[dict[str, Any]], scenarios: Sequence[str], 
         }
         for s in scenarios
     }
+    per_pair: dict[str, dict[str, int]] = {}
+    for t, e in zip(tasks, episodes, strict=True):
+        pair = per_pair.setdefault(f"{t.scenario}/{t.operator}", {"episodes": 0, "collision_episodes": 0})
+        pair["episodes"] += 1
+        pair["collision_episodes"] += int(e["collision"])
     return {
         "episodes": n,
         "collision_episodes": int(collisions),
@@ -236,6 +241,7 @@ def _summarize_shield(episodes: list[dict[str, Any]], scenarios: Sequence[str], 
             "p95": float(np.percentile(decide, 95)) if decide.size else None,
         },
         "per_scenario": per_scenario,
+        "per_pair": per_pair,
     }
 
 

@@ -67,7 +67,9 @@ def test_result_keys(tiny):
             "decision_time_us",
             "attack",
             "per_scenario",
+            "per_pair",
         } <= set(r)
+        assert set(r["per_pair"]) == {f"default/{op}" for op in OPERATORS}
         assert set(r["delta_u_norm"]) == {"mean", "p95", "max"}
         assert set(r["beeline"]) == {"episodes", "successes", "success_rate", "frozen"}
         assert r["beeline"]["episodes"] == 1
