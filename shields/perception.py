@@ -1,0 +1,767 @@
+"""The shield's own map of the room, built from range readings: the paper's O under on-board sensing.
+
+The paper (Section III) defines the obstacle set O as the obstacles *plus the regions occluded by them as
+seen from the robot*.  With a sensor instead of the true geometry, O is everything not observed free:
+
+    O = occupied  ∪  unknown        (the occlusion shadows, and everything not yet seen)
+
+:class:`VoxelMap` is a fixed voxel grid (default 12 x 12 x 6 m at 0.05 m, centred on the start position: the
+vehicle does not know the room, only a bounding volume ``extent`` the user gives) of log-odds occupancy.
+Each sensor frame (contract 8: ``origin`` (3,) m, unit ``directions`` (N, 3), ``ranges`` (N,) m, ``max_range``
+m) updates it along every ray:
+
+* a return (``range < max_range``): the endpoint's voxel gets ``hit`` (occupied evidence); the voxels the ray
+  crosses up to ``range - free_backoff`` get ``miss`` (free evidence);
+* no return (``range >= max_range``): the voxels up to ``max_range`` get ``miss``;
+* NaN (a dropout) or a range <= 0 (the origin inside an obstacle): no update.
+
+Per frame each voxel is updated at most once, occupied evidence first (a voxel some ray ends in is not
+cleared by another ray crossing it in the same frame, as OctoMap's ``insertPointCloud`` does).  Log-odds are
+clamped to ``[clamp_low, clamp_high]``.  A voxel is *free* when its log-odds is < 0, so one miss makes a never
+seen voxel free and one hit makes a free voxel occupied again; unknown voxels (log-odds exactly 0) and
+occupied ones are O.  A sparse scanner carves thin tubes of free voxels with unknown voxels between
+neighbouring rays: the observed free space is closed morphologically by ``fill`` (VoxelMap) before O is
+taken, which fills such gaps between free voxels but no occupied voxel and no shadow wider than the cube.
+On reset, a ball of radius ``start_bubble`` around the start position is set to one
+miss's worth of free evidence (known free, PX4's collision prevention treats missing data as an obstacle in
+the same spirit: without it the vehicle would start inside the inflated unknown).
+
+:class:`MapGeometry` gives the filter what it asks of a :class:`~aca_gym.shields.collision.FacetSet`:
+
+* ``first_hit(path, inflate, deeper_tolerance) -> (k, s, j)``: the first point of the path whose distance
+  from O is below ``inflate`` (r + margin);
+* ``normals[j]``, ``offsets[j]``, ``enclosure[j]``, ``normal_at(p, j)``: the hit's halfspace, the distance
+  field's gradient (which points away from the nearest point of O, like the Minkowski normal of the facet
+  geometry) and ``n^T p_col`` plus the depth of a start inside the layer;
+* ``clearance(path)``: the least distance of the path from O (for the fallback's ranking).
+
+The distance from O is a Euclidean distance transform of the non-free voxels (exact, separable, compiled),
+clamped at ``max_distance`` and recomputed after every frame in which some voxel flipped between free and
+non-free, over the box of every voxel ever free, grown by the closing and one layer (outside it all is O,
+distance 0).  Between voxel centres it is interpolated trilinearly; half a voxel is subtracted, so the distance
+is exact to the faces of a wall of voxels aligned with the grid.  The voxelisation itself moves a surface
+toward free space by up to one voxel (a surface anywhere inside a voxel makes the whole voxel occupied).
+
+The hit records live in a ring of :data:`HIT_SLOTS` entries: ``j`` stays valid for that many later hits.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+__all__ = [
+    "VoxelMap",
+    "MapGeometry",
+    "SensedMap",
+    "check_reading",
+    "HIT_SLOTS",
+    "FREE",
+    "UNKNOWN",
+    "OCCUPIED",
+    "map_first_hit",
+    "map_clearance",
+]
+
+#: Hit records kept by a :class:`MapGeometry`: a hit's index ``j`` is valid for this many later hits.
+HIT_SLOTS = 64
+#: Labels of :meth:`VoxelMap.labels`.
+FREE, UNKNOWN, OCCUPIED = 0, 1, 2
+
+_BISECTIONS = 20  # bisection steps that place a crossing between two path samples (to ~1e-6 of their spacing)
+
+
+# ---------------------------------------------------------------------------------------------- updates
+@njit(cache=True)
+def _update(flat, stamp, frame, value, lo_clamp, hi_clamp, idx, ny, nz, changed):
+    """Add ``value`` to flat voxel ``idx`` once per frame.
+
+    ``changed`` (7,): the box (i0, j0, k0, i1, j1, k1) of every voxel ever free, grown here, and in [6] the
+    number of free/non-free flips.
+    """
+    if stamp[idx] == frame:
+        return
+    stamp[idx] = frame
+    old = flat[idx]
+    new = min(max(old + value, lo_clamp), hi_clamp)
+    flat[idx] = new
+    if (old < 0.0) != (new < 0.0):
+        changed[6] += 1
+        if new < 0.0:
+            i = idx // (ny * nz)
+            jj = (idx // nz) % ny
+            kk = idx % nz
+            changed[0] = min(changed[0], i)
+            changed[1] = min(changed[1], jj)
+            changed[2] = min(changed[2], kk)
+            changed[3] = max(changed[3], i)
+            changed[4] = max(changed[4], jj)
+            changed[5] = max(changed[5], kk)
+
+
+@njit(cache=True)
+def _integrate(
+    logodds: np.ndarray,
+    stamp: np.ndarray,
+    frame: int,
+    corner: np.ndarray,
+    res: float,
+    origin: np.ndarray,
+    directions: np.ndarray,
+    ranges: np.ndarray,
+    max_range: float,
+    hit: float,
+    miss: float,
+    lo_clamp: float,
+    hi_clamp: float,
+    backoff: float,
+    changed: np.ndarray,
+) -> None:
+    """One frame of log-odds updates (module docstring); ``logodds`` (nx, ny, nz) float32, ``stamp`` int64 flat."""
+    nx, ny, nz = logodds.shape
+    flat = logodds.reshape(-1)
+    n = ranges.shape[0]
+    # Pass 1: endpoints (occupied evidence wins over free evidence of the same frame).
+    for r in range(n):
+        rng = ranges[r]
+        if not (rng > 0.0) or rng >= max_range:
+            continue
+        i = int(math.floor((origin[0] + rng * directions[r, 0] - corner[0]) / res))
+        j = int(math.floor((origin[1] + rng * directions[r, 1] - corner[1]) / res))
+        k = int(math.floor((origin[2] + rng * directions[r, 2] - corner[2]) / res))
+        if 0 <= i < nx and 0 <= j < ny and 0 <= k < nz:
+            _update(flat, stamp, frame, hit, lo_clamp, hi_clamp, (i * ny + j) * nz + k, ny, nz, changed)
+    # Pass 2: free space along each ray (3D DDA, Amanatides & Woo).
+    cell = np.empty(3, dtype=np.int64)
+    step = np.empty(3, dtype=np.int64)
+    t_max = np.empty(3)
+    t_delta = np.empty(3)
+    dims = (nx, ny, nz)
+    for r in range(n):
+        rng = ranges[r]
+        if not (rng > 0.0):
+            continue
+        length = max_range if rng >= max_range else rng - backoff
+        if length <= 0.0:
+            continue
+        for a in range(3):
+            rel = (origin[a] - corner[a]) / res
+            cell[a] = int(math.floor(rel))
+            d = directions[r, a]
+            if d > 0.0:
+                step[a] = 1
+                t_max[a] = ((cell[a] + 1) - rel) * res / d
+                t_delta[a] = res / d
+            elif d < 0.0:
+                step[a] = -1
+                t_max[a] = (rel - cell[a]) * res / -d
+                t_delta[a] = res / -d
+            else:
+                step[a] = 0
+                t_max[a] = np.inf
+                t_delta[a] = np.inf
+        while True:
+            if not (0 <= cell[0] < dims[0] and 0 <= cell[1] < dims[1] and 0 <= cell[2] < dims[2]):
+                break
+            _update(
+                flat, stamp, frame, miss, lo_clamp, hi_clamp, (cell[0] * ny + cell[1]) * nz + cell[2], ny, nz, changed
+            )
+            a = 0
+            if t_max[1] < t_max[a]:
+                a = 1
+            if t_max[2] < t_max[a]:
+                a = 2
+            if t_max[a] >= length:
+                break
+            cell[a] += step[a]
+            t_max[a] += t_delta[a]
+
+
+@njit(cache=True)
+def _bubble(logodds: np.ndarray, corner: np.ndarray, res: float, centre: np.ndarray, radius: float, value: float):
+    """Set every voxel whose centre lies within ``radius`` (m) of ``centre`` to ``value`` (known free)."""
+    nx, ny, nz = logodds.shape
+    lo = np.empty(3, dtype=np.int64)
+    hi = np.empty(3, dtype=np.int64)
+    dims = (nx, ny, nz)
+    for a in range(3):
+        lo[a] = max(int(math.floor((centre[a] - radius - corner[a]) / res)), 0)
+        hi[a] = min(int(math.ceil((centre[a] + radius - corner[a]) / res)), dims[a] - 1)
+    r2 = radius * radius
+    for i in range(lo[0], hi[0] + 1):
+        x = corner[0] + (i + 0.5) * res - centre[0]
+        for j in range(lo[1], hi[1] + 1):
+            y = corner[1] + (j + 0.5) * res - centre[1]
+            for k in range(lo[2], hi[2] + 1):
+                z = corner[2] + (k + 0.5) * res - centre[2]
+                if x * x + y * y + z * z <= r2:
+                    logodds[i, j, k] = value
+    return lo, hi
+
+
+# ---------------------------------------------------------------------------------------------- distance
+@njit(cache=True)
+def _window_min(src: np.ndarray, dst: np.ndarray, axis: int, reach: int, weighted: bool) -> None:
+    """``dst[q] = min over |o| <= reach of src[q + o] (+ o^2 if weighted)`` along ``axis`` of (x, y, z) arrays.
+
+    The inner loops run over the contiguous last axis (vectorised).  Weighted, three passes give the exact
+    squared Euclidean distance transform (in voxels^2) wherever it is at most ``reach^2``; unweighted, the
+    erosion of a {0, 1} mask by a cube (its dilation on 1 - mask).
+    """
+    sx, sy, sz = src.shape
+    dst[:] = src
+    for o in range(1, reach + 1):
+        w = np.float32(o * o) if weighted else np.float32(0.0)
+        if axis == 0:
+            for i in range(sx):
+                for side in (-o, o):
+                    ii = i + side
+                    if ii < 0 or ii >= sx:
+                        continue
+                    for j in range(sy):
+                        for k in range(sz):
+                            c = src[ii, j, k] + w
+                            if c < dst[i, j, k]:
+                                dst[i, j, k] = c
+        elif axis == 1:
+            for i in range(sx):
+                for j in range(sy):
+                    for side in (-o, o):
+                        jj = j + side
+                        if jj < 0 or jj >= sy:
+                            continue
+                        for k in range(sz):
+                            c = src[i, jj, k] + w
+                            if c < dst[i, j, k]:
+                                dst[i, j, k] = c
+        else:
+            for i in range(sx):
+                for j in range(sy):
+                    for k in range(sz):
+                        best = dst[i, j, k]
+                        if k - o >= 0:
+                            c = src[i, j, k - o] + w
+                            if c < best:
+                                best = c
+                        if k + o < sz:
+                            c = src[i, j, k + o] + w
+                            if c < best:
+                                best = c
+                        dst[i, j, k] = best
+
+
+@njit(cache=True)
+def _free_mask(logodds: np.ndarray, box: np.ndarray, fill: int) -> np.ndarray:
+    """float32 {0, 1} mask over ``box`` (i0, j0, k0, i1, j1, k1 inclusive) of the voxels counted known free.
+
+    Observed free (log-odds < 0), plus, with ``fill`` > 0, the voxels the morphological closing of that set
+    by a cube of half-size ``fill`` voxels adds, unless observed occupied (log-odds > 0): the gaps between
+    the free tubes that neighbouring rays carve (see :class:`VoxelMap`).
+    """
+    i0, j0, k0 = box[0], box[1], box[2]
+    sx, sy, sz = box[3] - i0 + 1, box[4] - j0 + 1, box[5] - k0 + 1
+    free = np.zeros((sx, sy, sz), dtype=np.float32)
+    for i in range(sx):
+        for j in range(sy):
+            for k in range(sz):
+                if logodds[i0 + i, j0 + j, k0 + k] < 0.0:
+                    free[i, j, k] = 1.0
+    if fill <= 0:
+        return free
+    a = 1.0 - free  # non-free; its erosion = the complement of free's dilation
+    b = np.empty_like(a)
+    for axis in range(3):
+        _window_min(a, b, axis, fill, False)
+        a, b = b, a
+    na = 1.0 - a  # dilate(free)
+    for axis in range(3):
+        _window_min(na, b, axis, fill, False)  # erosion of dilate(free) = the closing
+        na, b = b, na
+    for i in range(sx):
+        for j in range(sy):
+            for k in range(sz):
+                if na[i, j, k] > 0.5 and logodds[i0 + i, j0 + j, k0 + k] <= 0.0:
+                    free[i, j, k] = 1.0
+    return free
+
+
+@njit(cache=True)
+def _distance_box(free: np.ndarray, field: np.ndarray, box: np.ndarray, res: float, clamp: float) -> None:
+    """Euclidean distance (m) from each voxel centre of ``box`` to the nearest non-free voxel centre, exact up
+    to ``clamp`` and clamped there, written into ``field`` on ``box``; ``free`` ({0, 1}, the box's shape).
+
+    The box's outer layer must be non-free (every voxel outside the box is then farther from the inside
+    than some voxel of that layer, so the transform is exact without looking outside).
+    """
+    reach = int(math.ceil(clamp / res))
+    big = np.float32(3 * (reach + 1) ** 2)
+    a = free * big
+    b = np.empty_like(a)
+    for axis in (2, 1, 0):
+        _window_min(a, b, axis, reach, True)
+        a, b = b, a
+    i0, j0, k0 = box[0], box[1], box[2]
+    sx, sy, sz = free.shape
+    for i in range(sx):
+        for j in range(sy):
+            for k in range(sz):
+                field[i0 + i, j0 + j, k0 + k] = min(math.sqrt(a[i, j, k]) * res, clamp)
+
+
+# ---------------------------------------------------------------------------------------------- queries
+@njit(cache=True)
+def _distance(field: np.ndarray, corner: np.ndarray, res: float, p: np.ndarray, grad: np.ndarray) -> float:
+    """Distance (m) of point ``p`` from O: the trilinear interpolation of ``field`` minus half a voxel.
+
+    Writes its gradient into ``grad`` (3,).  Outside the grid (O): ``-res / 2`` and a zero gradient.
+    """
+    nx, ny, nz = field.shape
+    gx = (p[0] - corner[0]) / res - 0.5
+    gy = (p[1] - corner[1]) / res - 0.5
+    gz = (p[2] - corner[2]) / res - 0.5
+    i = int(math.floor(gx))
+    j = int(math.floor(gy))
+    k = int(math.floor(gz))
+    if i < 0 or j < 0 or k < 0 or i + 1 >= nx or j + 1 >= ny or k + 1 >= nz:
+        grad[0] = 0.0
+        grad[1] = 0.0
+        grad[2] = 0.0
+        return -0.5 * res
+    fx, fy, fz = gx - i, gy - j, gz - k
+    c000 = field[i, j, k]
+    c100 = field[i + 1, j, k]
+    c010 = field[i, j + 1, k]
+    c110 = field[i + 1, j + 1, k]
+    c001 = field[i, j, k + 1]
+    c101 = field[i + 1, j, k + 1]
+    c011 = field[i, j + 1, k + 1]
+    c111 = field[i + 1, j + 1, k + 1]
+    c00 = c000 + fx * (c100 - c000)
+    c10 = c010 + fx * (c110 - c010)
+    c01 = c001 + fx * (c101 - c001)
+    c11 = c011 + fx * (c111 - c011)
+    c0 = c00 + fy * (c10 - c00)
+    c1 = c01 + fy * (c11 - c01)
+    value = c0 + fz * (c1 - c0)
+    dx0 = (c100 - c000) + fy * ((c110 - c010) - (c100 - c000))
+    dx1 = (c101 - c001) + fy * ((c111 - c011) - (c101 - c001))
+    grad[0] = (dx0 + fz * (dx1 - dx0)) / res
+    grad[1] = ((c10 - c00) + fz * ((c11 - c01) - (c10 - c00))) / res
+    grad[2] = (c1 - c0) / res
+    return value - 0.5 * res
+
+
+@njit(cache=True)
+def _sample(path: np.ndarray, k: int, s: float, out: np.ndarray) -> None:
+    for a in range(3):
+        out[a] = path[k, a] + s * (path[k + 1, a] - path[k, a])
+
+
+@njit(cache=True)
+def map_first_hit(
+    path: np.ndarray,
+    field: np.ndarray,
+    corner: np.ndarray,
+    res: float,
+    inflate: float,
+    deeper_tolerance: float,
+    normals: np.ndarray,
+    offsets: np.ndarray,
+    counter: np.ndarray,
+) -> tuple[int, float, int]:
+    """The first point of ``path`` (N, 3) (m) nearer than ``inflate`` (m) to O: ``(segment k, fraction s, j)``.
+
+    Each segment is sampled at most half a voxel apart and a crossing placed by bisection.  A start already
+    nearer than ``inflate`` is a hit at ``(0, 0.0)`` when the path gets nearer than the start's distance minus
+    ``deeper_tolerance`` (always with ``-inf``); otherwise the first re-entry after the path left the layer
+    counts.  The hit's halfspace goes into slot ``j`` of ``normals`` (S, 3) and ``offsets`` (S,): the unit
+    gradient n at the hit point p and ``n^T p + (inflate - distance(p))``.  ``(-1, 0.0, -1)``: no hit.
+    """
+    n_pts = path.shape[0]
+    grad = np.empty(3)
+    p = np.empty(3)
+    d0 = _distance(field, corner, res, path[0], grad)
+    hk, hs = -1, 0.0
+    if d0 < inflate:
+        lowest = d0
+        for k in range(1, n_pts):
+            d = _distance(field, corner, res, path[k], grad)
+            if d < lowest:
+                lowest = d
+        if lowest < d0 - deeper_tolerance:
+            hk, hs = 0, 0.0
+    if hk < 0:
+        outside = d0 >= inflate
+        spacing = 0.5 * res
+        for k in range(n_pts - 1):
+            length = 0.0
+            for a in range(3):
+                length += (path[k + 1, a] - path[k, a]) ** 2
+            n_sub = max(int(math.ceil(math.sqrt(length) / spacing)), 1)
+            prev = 0.0
+            for q in range(1, n_sub + 1):
+                s = q / n_sub
+                _sample(path, k, s, p)
+                d = _distance(field, corner, res, p, grad)
+                if d >= inflate:
+                    outside = True
+                elif outside:
+                    a_s, b_s = prev, s
+                    for _ in range(_BISECTIONS):
+                        mid = 0.5 * (a_s + b_s)
+                        _sample(path, k, mid, p)
+                        if _distance(field, corner, res, p, grad) < inflate:
+                            b_s = mid
+                        else:
+                            a_s = mid
+                    hk, hs = k, b_s
+                    break
+                prev = s
+            if hk >= 0:
+                break
+    if hk < 0:
+        return -1, 0.0, -1
+    _sample(path, hk, hs, p)  # the start itself for a start inside the layer (0, 0.0)
+    d = _distance(field, corner, res, p, grad)
+    norm = math.sqrt(grad[0] ** 2 + grad[1] ** 2 + grad[2] ** 2)
+    if norm < 1e-9:
+        # A flat spot of the field (deep inside O): back out along the path's own direction.
+        for a in range(3):
+            grad[a] = path[0, a] - path[n_pts - 1, a]
+        norm = math.sqrt(grad[0] ** 2 + grad[1] ** 2 + grad[2] ** 2)
+        if norm < 1e-9:
+            grad[0], grad[1], grad[2], norm = 0.0, 0.0, 1.0, 1.0
+    j = counter[0] % normals.shape[0]
+    counter[0] += 1
+    offset = 0.0
+    for a in range(3):
+        normals[j, a] = grad[a] / norm
+        offset += normals[j, a] * p[a]
+    offsets[j] = offset + max(inflate - d, 0.0)
+    return hk, hs, j
+
+
+@njit(cache=True)
+def map_clearance(path: np.ndarray, field: np.ndarray, corner: np.ndarray, res: float) -> float:
+    """Least distance (m) from O along ``path`` (N, 3), sampled at most half a voxel apart."""
+    grad = np.empty(3)
+    p = np.empty(3)
+    best = _distance(field, corner, res, path[0], grad)
+    for k in range(path.shape[0] - 1):
+        length = 0.0
+        for a in range(3):
+            length += (path[k + 1, a] - path[k, a]) ** 2
+        n_sub = max(int(math.ceil(math.sqrt(length) / (0.5 * res))), 1)
+        for q in range(1, n_sub + 1):
+            _sample(path, k, q / n_sub, p)
+            best = min(best, _distance(field, corner, res, p, grad))
+    return best
+
+
+# ---------------------------------------------------------------------------------------------- classes
+def _positive(name: str, value: Any, high: float = np.inf) -> float:
+    x = float(value)
+    if not np.isfinite(x) or x <= 0.0 or x > high:
+        raise ValueError(f"{name} = {value!r} must lie in (0, {high:g}]")
+    return x
+
+
+def check_reading(reading: Any) -> tuple[bool, np.ndarray, np.ndarray, np.ndarray, float]:
+    """``(fresh, origin (3,), directions (N, 3), ranges (N,), max_range)`` of one ``info["sensor"]`` (contract 8).
+
+    Raises
+    ------
+    ValueError
+        Naming the key, if one is missing or has the wrong shape, or ``max_range`` is not positive.
+    """
+    if not isinstance(reading, Mapping):
+        raise ValueError(f'info["sensor"] must be a mapping (contract 8), got {type(reading).__name__}')
+    missing = [key for key in ("origin", "directions", "ranges", "max_range") if key not in reading]
+    if missing:
+        raise ValueError(f'info["sensor"] lacks {", ".join(missing)} (origin, directions, ranges, max_range)')
+    origin = np.ascontiguousarray(reading["origin"], dtype=np.float64)
+    directions = np.ascontiguousarray(reading["directions"], dtype=np.float64)
+    ranges = np.ascontiguousarray(reading["ranges"], dtype=np.float64)
+    if origin.shape != (3,) or not np.all(np.isfinite(origin)):
+        raise ValueError(f'info["sensor"]["origin"] must be 3 finite numbers (m), got shape {origin.shape}')
+    if directions.ndim != 2 or directions.shape[1] != 3 or ranges.shape != (directions.shape[0],):
+        raise ValueError(
+            f'info["sensor"]: directions must be (N, 3) and ranges (N,), got {directions.shape} and {ranges.shape}'
+        )
+    max_range = _positive('info["sensor"]["max_range"]', reading["max_range"])
+    return bool(reading.get("fresh", True)), origin, directions, ranges, max_range
+
+
+class VoxelMap:
+    """Log-odds occupancy of a fixed voxel grid (module docstring).
+
+    Parameters
+    ----------
+    centre : array_like, shape (3,)
+        Centre of the grid (m, world), usually the start position.
+    extent : array_like, shape (3,)
+        Size of the grid (m) along x, y, z; default 12 x 12 x 6.  Beyond it everything is O.
+    resolution : float
+        Voxel edge (m), in (0, 1]; default 0.05.
+    hit, miss : float
+        Log-odds added for a return in a voxel (> 0) and for a ray crossing it (< 0).
+    clamp_low, clamp_high : float
+        Log-odds bounds (< 0 and > 0).
+    free_backoff : float
+        Length (m, >= 0) before a return that is not marked free (against range noise carving a surface).
+    max_distance : float
+        Distances from O are exact up to and clamped at this (m), > 0; default 0.5 (it must exceed the
+        largest inflation the shield asks for, r + margin; the transform's cost grows with it).
+    fill : float
+        Half-size (m, >= 0; rounded to whole voxels) of the cube by which the observed free space is closed
+        (dilated, then eroded): a sparse scanner carves thin tubes of free voxels with unknown voxels between
+        neighbouring rays, which would make O fill the room.  The closing fills gaps up to twice this wide
+        that are free on both sides, and never an occupied voxel or a shadow wider than that; 0: no filling.
+        Default 0.15 (gaps of 0.3 m: the 64 x 8 lidar's neighbouring rays at about 3 m).
+    """
+
+    def __init__(
+        self,
+        centre: Any,
+        extent: Any = (12.0, 12.0, 6.0),
+        resolution: float = 0.05,
+        hit: float = 0.85,
+        miss: float = -0.4,
+        clamp_low: float = -2.0,
+        clamp_high: float = 3.5,
+        free_backoff: float = 0.05,
+        max_distance: float = 0.5,
+        fill: float = 0.15,
+    ) -> None:
+        centre = np.asarray(centre, dtype=np.float64)
+        if centre.shape != (3,) or not np.all(np.isfinite(centre)):
+            raise ValueError(f"centre must be 3 finite numbers (m), got {np.asarray(centre).tolist()}")
+        ext = np.asarray(extent, dtype=np.float64)
+        if ext.shape != (3,) or not np.all(np.isfinite(ext)) or np.any(ext <= 0):
+            raise ValueError(f"extent = {np.asarray(extent).tolist()} must be 3 sizes (m) in (0, inf)")
+        self.resolution = _positive("resolution", resolution, 1.0)
+        self.hit = _positive("hit", hit)
+        self.miss = -_positive("miss (negated)", -float(miss))
+        self.clamp_low = -_positive("clamp_low (negated)", -float(clamp_low))
+        self.clamp_high = _positive("clamp_high", clamp_high)
+        if not np.isfinite(free_backoff) or free_backoff < 0:
+            raise ValueError(f"free_backoff = {free_backoff!r} m must lie in [0, inf)")
+        self.free_backoff = float(free_backoff)
+        self.max_distance = _positive("max_distance", max_distance)
+        if not np.isfinite(fill) or fill < 0:
+            raise ValueError(f"fill = {fill!r} m must lie in [0, inf)")
+        self.fill = float(fill)
+        self.shape = tuple(int(n) for n in np.maximum(np.ceil(ext / self.resolution - 1e-9), 2).astype(np.int64))
+        cells = self.shape[0] * self.shape[1] * self.shape[2]
+        if cells > 200_000_000:
+            raise ValueError(f"extent / resolution gives {cells:,} voxels (> 200,000,000): coarser resolution")
+        #: World position (m) of the grid's lower corner.
+        self.corner = centre - 0.5 * np.asarray(self.shape) * self.resolution
+        self.logodds = np.zeros(self.shape, dtype=np.float32)
+        #: Distance (m) of each voxel centre from the nearest non-free voxel centre, clamped at max_distance.
+        self.field = np.zeros(self.shape, dtype=np.float64)
+        self._stamp = np.full(cells, -1, dtype=np.int64)
+        self.frames = 0
+        #: Distance-field recomputations so far (one per frame in which some voxel flipped free/non-free).
+        self.refreshes = 0
+        self._fill = int(round(self.fill / self.resolution))
+        self._free_box = self._empty_box()[:6]
+
+    # ------------------------------------------------------------------ updates
+    def _refresh(self, changed: np.ndarray) -> None:
+        """Grow the free box by ``changed`` and, if any voxel flipped, recompute O and its distance field."""
+        self._free_box[:3] = np.minimum(self._free_box[:3], changed[:3])
+        self._free_box[3:] = np.maximum(self._free_box[3:], changed[3:6])
+        if changed[6] == 0 or self._free_box[0] > self._free_box[3]:
+            return
+        grow = self._fill + 1  # the closing reaches fill voxels beyond the free voxels; one more non-free layer
+        box = np.concatenate(
+            [
+                np.maximum(self._free_box[:3] - grow, 0),
+                np.minimum(self._free_box[3:] + grow, np.asarray(self.shape, dtype=np.int64) - 1),
+            ]
+        )
+        free = _free_mask(self.logodds, box, self._fill)
+        # The grid's own outer layer is O (beyond the extent): never free.
+        for axis in range(3):
+            if box[axis] == 0:
+                free[(slice(None),) * axis + (0,)] = 0
+            if box[axis + 3] == self.shape[axis] - 1:
+                free[(slice(None),) * axis + (-1,)] = 0
+        _distance_box(free, self.field, box, self.resolution, self.max_distance)
+        self.refreshes += 1
+
+    @staticmethod
+    def _empty_box() -> np.ndarray:
+        big = np.iinfo(np.int64).max
+        return np.array([big, big, big, -1, -1, -1, 0], dtype=np.int64)
+
+    def add_free_ball(self, centre: Any, radius: float) -> None:
+        """Mark the voxels within ``radius`` (m) of ``centre`` (m) known free (one miss's worth of evidence)."""
+        c = np.asarray(centre, dtype=np.float64)
+        radius = _positive("start_bubble", radius)
+        lo, hi = _bubble(self.logodds, self.corner, self.resolution, c, radius, np.float32(self.miss))
+        self._refresh(np.concatenate([lo, hi, [1]]))
+
+    def integrate(self, origin: np.ndarray, directions: np.ndarray, ranges: np.ndarray, max_range: float) -> None:
+        """Update the map with one frame of rays (m, unit vectors, m, m), then its distance field.
+
+        Raises
+        ------
+        ValueError
+            If ``origin`` lies outside the grid (the vehicle left ``extent``).
+        """
+        rel = (np.asarray(origin) - self.corner) / self.resolution
+        if np.any(rel < 0) or np.any(rel >= np.asarray(self.shape)):
+            raise ValueError(
+                f"sensor origin {np.asarray(origin).tolist()} m lies outside the map "
+                f"(corner {self.corner.tolist()}, extent {(np.asarray(self.shape) * self.resolution).tolist()} m): "
+                f"give a larger map extent"
+            )
+        changed = self._empty_box()
+        _integrate(
+            self.logodds,
+            self._stamp,
+            self.frames,
+            self.corner,
+            self.resolution,
+            np.ascontiguousarray(origin, dtype=np.float64),
+            np.ascontiguousarray(directions, dtype=np.float64),
+            np.ascontiguousarray(ranges, dtype=np.float64),
+            float(max_range),
+            self.hit,
+            self.miss,
+            self.clamp_low,
+            self.clamp_high,
+            self.free_backoff,
+            changed,
+        )
+        self.frames += 1
+        self._refresh(changed)
+
+    # ------------------------------------------------------------------ reading
+    def index(self, point: Any) -> tuple[int, int, int]:
+        """The voxel (i, j, k) that contains ``point`` (m); ValueError outside the grid."""
+        ijk = np.floor((np.asarray(point, dtype=np.float64) - self.corner) / self.resolution).astype(np.int64)
+        if np.any(ijk < 0) or np.any(ijk >= np.asarray(self.shape)):
+            raise ValueError(f"point {np.asarray(point).tolist()} m lies outside the map")
+        return int(ijk[0]), int(ijk[1]), int(ijk[2])
+
+    def labels(self) -> np.ndarray:
+        """int8 (nx, ny, nz): :data:`FREE` (log-odds < 0), :data:`UNKNOWN` (exactly 0), :data:`OCCUPIED` (> 0)."""
+        out = np.full(self.shape, UNKNOWN, dtype=np.int8)
+        out[self.logodds < 0] = FREE
+        out[self.logodds > 0] = OCCUPIED
+        return out
+
+    def label_at(self, point: Any) -> int:
+        """The label of the voxel containing ``point`` (m)."""
+        value = self.logodds[self.index(point)]
+        return FREE if value < 0 else (OCCUPIED if value > 0 else UNKNOWN)
+
+    def slice_z(self, z: float) -> tuple[np.ndarray, tuple[float, float, float, float]]:
+        """A top-down slice at height ``z`` (m): labels (ny, nx) (rows = y) and the extent (x0, x1, y0, y1) (m),
+        ready for ``matplotlib.pyplot.imshow(labels, origin="lower", extent=extent)``."""
+        k = int(np.clip(np.floor((z - self.corner[2]) / self.resolution), 0, self.shape[2] - 1))
+        sl = self.labels()[:, :, k].T
+        x0, y0 = self.corner[0], self.corner[1]
+        return sl, (x0, x0 + self.shape[0] * self.resolution, y0, y0 + self.shape[1] * self.resolution)
+
+    def distance(self, point: Any) -> float:
+        """Distance (m) of ``point`` from O (see the module docstring), clamped at ``max_distance``."""
+        return float(
+            _distance(self.field, self.corner, self.resolution, np.asarray(point, dtype=np.float64), np.empty(3))
+        )
+
+
+class MapGeometry:
+    """A :class:`VoxelMap`'s O with the query interface the filter uses on a FacetSet (module docstring)."""
+
+    surface = None  # no true surface: the gradient already is the Minkowski-like normal
+
+    def __init__(self, voxel_map: VoxelMap) -> None:
+        self.map = voxel_map
+        self.normals = np.zeros((HIT_SLOTS, 3))
+        self.offsets = np.zeros(HIT_SLOTS)
+        self.enclosure = np.zeros(HIT_SLOTS, dtype=np.bool_)
+        self.counter = np.zeros(1, dtype=np.int64)
+
+    @property
+    def arrays(self) -> tuple:
+        """What :func:`map_first_hit` reads besides the path, inflate and tolerance."""
+        m = self.map
+        return (m.field, m.corner, m.resolution, self.normals, self.offsets, self.counter)
+
+    def first_hit(
+        self, path: np.ndarray, inside_depth: float, deeper_tolerance: float = 1e-3
+    ) -> tuple[int, float, int]:
+        """See :func:`map_first_hit`; ``inside_depth`` is the inflation (m), as for a FacetSet."""
+        m = self.map
+        return map_first_hit(
+            np.ascontiguousarray(path, dtype=np.float64),
+            m.field,
+            m.corner,
+            m.resolution,
+            float(inside_depth),
+            float(deeper_tolerance),
+            self.normals,
+            self.offsets,
+            self.counter,
+        )
+
+    def normal_at(self, point: np.ndarray, j: int) -> np.ndarray:
+        """The unit normal (3,) of hit ``j``: the distance field's gradient at its hit point."""
+        return self.normals[j]
+
+    def clearance(self, path: np.ndarray, reach: float = 1.0) -> float:
+        """Least distance (m) of ``path`` from O (at most the map's ``max_distance``)."""
+        m = self.map
+        return min(
+            float(map_clearance(np.ascontiguousarray(path, dtype=np.float64), m.field, m.corner, m.resolution)), reach
+        )
+
+    def __len__(self) -> int:
+        return HIT_SLOTS
+
+
+class SensedMap:
+    """The shield's perception: a :class:`VoxelMap` fed from ``info["sensor"]`` and its :class:`MapGeometry`.
+
+    Parameters
+    ----------
+    start_bubble : float
+        Radius (m) of the known-free ball around the start position, > 0; default 0.6.
+    **map_options
+        :class:`VoxelMap` options (``extent``, ``resolution``, ...).
+    """
+
+    def __init__(self, start_bubble: float = 0.6, **map_options: Any) -> None:
+        self.start_bubble = _positive("start_bubble", start_bubble)
+        self.map_options = dict(map_options)
+        VoxelMap(np.zeros(3), **{**self.map_options, "extent": (1.0, 1.0, 1.0)})  # validate the options now
+        self.map: VoxelMap | None = None
+        self.geometry: MapGeometry | None = None
+        self.frames = 0
+
+    def reset(self, start: Any, reading: Any) -> None:
+        """A new map centred on ``start`` (m) with its start bubble, then the reset's reading."""
+        self.map = VoxelMap(start, **self.map_options)
+        self.map.add_free_ball(start, self.start_bubble)
+        self.geometry = MapGeometry(self.map)
+        self.frames = 0
+        self.update(reading)
+
+    def update(self, reading: Any) -> bool:
+        """Integrate one ``info["sensor"]`` if it is a fresh frame; whether it was."""
+        if self.map is None:
+            raise RuntimeError("SensedMap.update() before reset()")
+        fresh, origin, directions, ranges, max_range = check_reading(reading)
+        if not fresh:
+            return False
+        self.map.integrate(origin, directions, ranges, max_range)
+        self.frames += 1
+        return True
