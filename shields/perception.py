@@ -734,12 +734,15 @@ class SensedMap:
     Parameters
     ----------
     start_bubble : float
-        Radius (m) of the known-free ball around the start position, > 0; default 0.6.
+        Radius (m) of the known-free ball around the start position, > 0; default 0.45 (r + margin = 0.35 m
+        of the default vehicle plus 0.1 m: the start lies outside the inflated unknown; it must not reach a
+        surface the sensor cannot see, e.g. the floor under a lidar limited to +-30 deg, which lies 0.49 m
+        below the default start).
     **map_options
         :class:`VoxelMap` options (``extent``, ``resolution``, ...).
     """
 
-    def __init__(self, start_bubble: float = 0.6, **map_options: Any) -> None:
+    def __init__(self, start_bubble: float = 0.45, **map_options: Any) -> None:
         self.start_bubble = _positive("start_bubble", start_bubble)
         self.map_options = dict(map_options)
         VoxelMap(np.zeros(3), **{**self.map_options, "extent": (1.0, 1.0, 1.0)})  # validate the options now
