@@ -25,6 +25,7 @@ import numpy as np
 from aca_gym.config import Config, param
 from aca_gym.disturbances import DisturbanceConfig
 from aca_gym.room import ObstacleConfig, RoomConfig
+from aca_gym.sensor_config import SensorConfig, coerce_sensor
 from aca_gym.structures import StructureConfig, coerce_structures, footprint
 
 __all__ = ["RegionConfig", "RandomObstaclesConfig", "ScenarioConfig"]
@@ -162,6 +163,11 @@ class ScenarioConfig(Config):
         default_factory=tuple,
         convert=coerce_structures,
         doc="structures redrawn every reset (aca_gym.structures; each a mapping with a 'kind')",
+    )
+    sensor: SensorConfig | None = param(
+        None,
+        convert=coerce_sensor,
+        doc="on-board range sensor (aca_gym.sensor_config: lidar, depth or a mapping; null: none)",
     )
     structure_spacing: float = param(
         0.8,

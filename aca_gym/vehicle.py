@@ -24,6 +24,7 @@ from typing import Any, ClassVar
 
 from aca_gym.config import Config, param
 from aca_gym.constants import CONTROL_HZ, GRAVITY
+from aca_gym.sensor_config import SensorConfig, coerce_sensor
 
 __all__ = ["VehicleConfig", "GRAVITY", "CONTROL_HZ"]
 
@@ -80,6 +81,11 @@ class VehicleConfig(Config):
     yaw_rate_damping: float = param(4.0, unit="1/s", low=0.0, low_open=True, doc="yaw rate damping k_p3")
     physics_hz: int = param(
         250, unit="Hz", low=50, high=5000, doc="physics and onboard-controller rate; an integer multiple of 50 Hz"
+    )
+    sensor: SensorConfig | None = param(
+        None,
+        convert=coerce_sensor,
+        doc="on-board range sensor (aca_gym.sensor_config); used when the scenario names none; null: none",
     )
 
     def _validate(self) -> None:

@@ -46,10 +46,14 @@ class RoomBuilder:
     ----------
     client : int
         PyBullet physics client id.
+    show_all : bool
+        Draw every box, the near wall and the ceiling included (a depth camera's scene must see them
+        all); by default those two are transparent so that the render camera sees into the room.
     """
 
-    def __init__(self, client: int) -> None:
+    def __init__(self, client: int, show_all: bool = False) -> None:
         self.client = client
+        self.show_all = bool(show_all)
         self.room: RoomConfig | None = None
         self.shell_ids: list[int] = []
         self.obstacle_ids: list[int] = []
@@ -121,7 +125,7 @@ class RoomBuilder:
             ((lx / 2, ly / 2, lz + h), (lx / 2 + t, ly / 2 + t, h), _WALL_RGBA, False),
         ]
         return [
-            self._static_box(center, half, (0.0, 0.0, 0.0, 1.0), rgba, visual=visible)
+            self._static_box(center, half, (0.0, 0.0, 0.0, 1.0), rgba, visual=visible or self.show_all)
             for center, half, rgba, visible in boxes
         ]
 

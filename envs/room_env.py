@@ -17,12 +17,14 @@ from aca_gym.constants import ACTION_TOLERANCE, CONTROL_DT, GRAVITY
 from aca_gym.disturbances import DisturbanceConfig
 from aca_gym.room import RoomConfig
 from aca_gym.scenario import ScenarioConfig
+from aca_gym.sensor_config import SensorConfig
 from aca_gym.vehicle import VehicleConfig
 
 from ._pybullet import connect_quietly
 from ._pybullet import pybullet as p
 from .collision import RoomGeometry
 from .disturbances import Disturbances
+from .onboard_sensors import OnboardSensor
 from .render import Camera, add_goal_marker, available_render_modes, gui_problem
 from .room_builder import ROOM_GROUP, RoomBuilder
 from .sensors import ExactRaySensor, RaySensor, cube_ray_directions
@@ -152,6 +154,8 @@ class ACARoomEnv(gym.Env, EzPickle):
         render_height: int = 360,
         disturbances: DisturbanceConfig | Mapping[str, Any] | None = None,
         ray_caster: str = "exact",
+        sensor: SensorConfig | str | Mapping[str, Any] | None = None,
+        observation_sensor: bool = False,
     ) -> None:
         EzPickle.__init__(
             self,
@@ -165,6 +169,8 @@ class ACARoomEnv(gym.Env, EzPickle):
             render_height,
             disturbances,
             ray_caster,
+            sensor,
+            observation_sensor,
         )
         self._check_arguments(render_mode, terminate_on_collision, render_width, render_height, ray_caster)
         self.ray_caster = ray_caster
@@ -176,6 +182,9 @@ class ACARoomEnv(gym.Env, EzPickle):
         #: The faults applied (the scenario's ``disturbances`` block, or the constructor's argument).
         self.disturbances = self.scenario.disturbances
         self._faults = Disturbances(self.disturbances, self.vehicle, CONTROL_DT)
+        #: The on-board sensor (None: none; ``info`` then has no ``"sensor"`` entry).
+        self.sensor_config = self._resolve_sensor(sensor, observation_sensor)
+        self.observation_sensor = bool(observation_sensor)
         self._set_protocol_attributes()
         self._set_spawn_regions()
         self.action_space = spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
@@ -227,6 +236,18 @@ class ACARoomEnv(gym.Env, EzPickle):
             changes["ray_range"] = ray_range
         return config.replace(**changes) if changes else config
 
+    def _resolve_sensor(self, sensor: Any, observation_sensor: Any) -> SensorConfig | None:
+        """The constructor's sensor, else the scenario's, else the vehicle's (None: no sensor)."""
+        if not isinstance(observation_sensor, (bool, np.bool_)):
+            raise TypeError(f"observation_sensor must be True or False, got {observation_sensor!r}")
+        config = SensorConfig.load(sensor) if sensor is not None else (self.scenario.sensor or self.vehicle.sensor)
+        if observation_sensor and config is None:
+            raise ValueError(
+                "observation_sensor=True appends the sensor's ranges to the observation, but no sensor is set: "
+                "pass sensor='lidar', 'depth' or a mapping (or a sensor: block in the scenario or vehicle)"
+            )
+        return config
+
     def _set_protocol_attributes(self) -> None:
         """The attributes the shield reads (docs/interfaces.md), from the vehicle and the scenario."""
         self.vehicle_name = self.vehicle.name
@@ -271,6 +292,9 @@ class ACARoomEnv(gym.Env, EzPickle):
             self._sensor = RaySensor(self._client, self.ray_directions, self.ray_range, collision_mask=ROOM_GROUP)
         else:
             self._sensor = ExactRaySensor(self.ray_directions, self.ray_range, np.zeros((1, 8)))
+        self._onboard: OnboardSensor | None = None
+        if self.sensor_config is not None:
+            self._onboard = OnboardSensor(self.sensor_config, self._client, ROOM_GROUP)
         self._vehicle_packed = pack_vehicle(self.quadrotor.params, self.quadrotor.mixer, self.quadrotor.allocation)
         self._set_room(self.scenario.room)
 
@@ -291,6 +315,7 @@ class ACARoomEnv(gym.Env, EzPickle):
         self._obs64 = np.zeros(15 + len(self.ray_directions))
         self._kinematics: tuple = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         self._goal_distance = 0.0
+        self._reading: dict[str, Any] = {}
         self._needs_reset = True
 
     def _check_spawn_regions(self) -> None:
@@ -319,6 +344,10 @@ class ACARoomEnv(gym.Env, EzPickle):
             high[:12] += margin
             low[12:15] -= margin[:3]
             high[12:15] += margin[:3]
+        if self.observation_sensor:
+            cfg = self.sensor_config
+            low = np.concatenate([low, np.zeros(cfg.rays)])
+            high = np.concatenate([high, np.full(cfg.rays, cfg.max_range)])
         return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
     @property
@@ -343,6 +372,8 @@ class ACARoomEnv(gym.Env, EzPickle):
         self._facets: dict[float, np.ndarray] = {}
         if isinstance(self._sensor, ExactRaySensor):
             self._sensor.room = self._geometry.packed
+        if self._onboard is not None:
+            self._onboard.set_room(room, self._geometry.packed)
         # The substep kernel's arguments after the state and the command (faults: the live array that
         # Disturbances updates every cycle).
         if self._faults.physical:
@@ -384,6 +415,8 @@ class ACARoomEnv(gym.Env, EzPickle):
         if self._faults.active:
             self._faults.reset(seed)
         self._read_kinematics()
+        if self._onboard is not None:
+            self._reading = self._onboard.reset(seed, self._kinematics[0], self._kinematics[1])
         clearance = self._geometry.signed_distance(*self._kinematics[0]) - self.robot_radius
         self._goal_distance = self._distance_to_goal()
         self._needs_reset = False
@@ -403,6 +436,8 @@ class ACARoomEnv(gym.Env, EzPickle):
             command = self._faults.actuate(command)
             self._faults.begin_cycle()
         clearance = self._simulate(*command)
+        if self._onboard is not None:
+            self._reading = self._onboard.step(self._kinematics[0], self._kinematics[1])
         collision = clearance <= 0.0
         distance = self._distance_to_goal()
         success = (not collision) and distance <= self.scenario.goal_tolerance
@@ -419,6 +454,8 @@ class ACARoomEnv(gym.Env, EzPickle):
         return None
 
     def close(self) -> None:
+        if getattr(self, "_onboard", None) is not None:
+            self._onboard.close()
         if getattr(self, "_client", -1) >= 0:
             try:
                 p.disconnect(physicsClientId=self._client)
@@ -511,6 +548,13 @@ class ACARoomEnv(gym.Env, EzPickle):
         return float(reward)
 
     def _observation(self) -> np.ndarray:
+        obs = self._base_observation()
+        if self.observation_sensor:
+            return np.concatenate([obs, self._onboard.observed_ranges()])
+        return obs
+
+    def _base_observation(self) -> np.ndarray:
+        """State, goal - p and the 26 rays (float32)."""
         sensor = self._sensor
         if isinstance(sensor, ExactRaySensor):
             return sensor.observation(self._state, self.goal, self._kinematics[0])
@@ -521,7 +565,7 @@ class ACARoomEnv(gym.Env, EzPickle):
         return buf.astype(np.float32)
 
     def _info(self, collision: bool, clearance: float, success: bool) -> dict[str, Any]:
-        return {
+        info = {
             "state": self._state.copy(),
             "true_state": self._true_state.copy(),
             "collision": bool(collision),
@@ -531,6 +575,9 @@ class ACARoomEnv(gym.Env, EzPickle):
             "goal_distance": float(self._goal_distance),
             "disturbances": self._faults.info(),
         }
+        if self._onboard is not None:
+            info["sensor"] = self._reading
+        return info
 
     # ------------------------------------------------------------------ reset helpers
     def _check_options(self, options: dict[str, Any] | None) -> dict[str, np.ndarray]:

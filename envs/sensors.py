@@ -23,7 +23,14 @@ import numpy as np
 
 from ._pybullet import pybullet as p
 
-__all__ = ["cube_ray_directions", "RaySensor", "ExactRaySensor", "exact_ranges", "exact_observation"]
+__all__ = [
+    "cube_ray_directions",
+    "RaySensor",
+    "ray_batch_fractions",
+    "ExactRaySensor",
+    "exact_ranges",
+    "exact_observation",
+]
 
 
 def cube_ray_directions() -> np.ndarray:
@@ -62,12 +69,37 @@ class RaySensor:
         """Write the N ranges (m) seen from ``position`` (m) into ``out`` (N,)."""
         self._from[:] = position
         np.add(self._offsets, self._from, out=self._to)
+        ray_batch_fractions(self.client, self._from, self._to, self.collision_mask, out)
+        out *= self.ray_range
+
+
+def ray_batch_fractions(
+    client: int, starts: np.ndarray, ends: np.ndarray, collision_mask: int, out: np.ndarray
+) -> None:
+    """PyBullet ``rayTestBatch`` from ``starts`` to ``ends`` (N, 3; m, world frame), in batches of at most
+    ``MAX_RAY_INTERSECTION_BATCH_SIZE`` rays; writes each ray's hit fraction (1: no hit) into ``out`` (N,).
+
+    Parameters
+    ----------
+    client : int
+        PyBullet physics client id.
+    starts, ends : numpy.ndarray, shape (N, 3)
+        Ray start and end points (m).
+    collision_mask : int
+        Collision groups the rays may hit.
+    out : numpy.ndarray, shape (N,)
+        Receives the fractions in ``[0, 1]`` of each ray's length at its first hit.
+    """
+    batch = p.MAX_RAY_INTERSECTION_BATCH_SIZE
+    for first in range(0, starts.shape[0], batch):
         hits = p.rayTestBatch(
-            self._from, self._to, collisionFilterMask=self.collision_mask, physicsClientId=self.client
+            starts[first : first + batch],
+            ends[first : first + batch],
+            collisionFilterMask=collision_mask,
+            physicsClientId=client,
         )
-        r = self.ray_range
-        for i, hit in enumerate(hits):
-            out[i] = hit[2] * r
+        for i, hit in enumerate(hits, start=first):
+            out[i] = hit[2]
 
 
 @numba.njit(cache=True)
