@@ -7,7 +7,7 @@ Both give their frames in one ray form (``info["sensor"]``, docs/env.md "Sensors
 * **lidar**: ``rows`` elevation rows evenly over ``elevation`` (lowest first), each of ``beams`` azimuths
   evenly over 360 deg starting at +x (counter-clockwise seen from above).  The scanner is level and
   world-aligned (the vehicle holds yaw at 0; roll and pitch do not tilt it), so its directions are
-  fixed.  Ranges from ``rayTestBatch`` (``caster="pybullet"``, batches of at most
+  fixed.  Ranges from ``rayTestBatch`` (``caster="pybullet"``, batches of fewer than
   ``MAX_RAY_INTERSECTION_BATCH_SIZE`` rays) or exact ray-box intersection (``caster="exact"``).
 * **depth**: a pinhole camera at the vehicle centre looking along the body's +x axis (body +z up in the
   image; it turns with roll, pitch and yaw), ``width x height`` pixels over the horizontal ``fov``.  One

@@ -465,11 +465,12 @@ class ACARoomEnv(gym.Env, EzPickle):
         super().close()
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        # EzPickle rebuilds the env from its constructor arguments; the physics client moves to ``self``,
-        # so the temporary must not close it when it is collected.
+        # EzPickle rebuilds the env from its constructor arguments; the physics client (and the depth
+        # camera's) moves to ``self``, so the temporary must not close it when it is collected.
         fresh = type(self)(*state["_ezpickle_args"], **state["_ezpickle_kwargs"])
         self.__dict__.update(fresh.__dict__)
         fresh._client = -1
+        fresh._onboard = None
 
     def __del__(self) -> None:
         # Envs that are dropped without close() would otherwise keep their physics server alive.

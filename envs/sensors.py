@@ -33,6 +33,10 @@ __all__ = [
 ]
 
 
+#: Rays per ``rayTestBatch`` call: PyBullet returns an empty list for ``MAX_RAY_INTERSECTION_BATCH_SIZE`` rays.
+_RAY_BATCH = p.MAX_RAY_INTERSECTION_BATCH_SIZE - 1
+
+
 def cube_ray_directions() -> np.ndarray:
     """The 26 unit vectors (26, 3) toward the neighbours of a cube cell: faces, then edges, then corners."""
     offsets = [np.array(o, dtype=np.float64) for o in itertools.product((-1, 0, 1), repeat=3) if any(o)]
@@ -76,8 +80,9 @@ class RaySensor:
 def ray_batch_fractions(
     client: int, starts: np.ndarray, ends: np.ndarray, collision_mask: int, out: np.ndarray
 ) -> None:
-    """PyBullet ``rayTestBatch`` from ``starts`` to ``ends`` (N, 3; m, world frame), in batches of at most
-    ``MAX_RAY_INTERSECTION_BATCH_SIZE`` rays; writes each ray's hit fraction (1: no hit) into ``out`` (N,).
+    """PyBullet ``rayTestBatch`` from ``starts`` to ``ends`` (N, 3; m, world frame), in batches of fewer than
+    ``MAX_RAY_INTERSECTION_BATCH_SIZE`` rays (a batch of exactly that many returns nothing); writes each
+    ray's hit fraction (1: no hit) into ``out`` (N,).
 
     Parameters
     ----------
@@ -90,14 +95,12 @@ def ray_batch_fractions(
     out : numpy.ndarray, shape (N,)
         Receives the fractions in ``[0, 1]`` of each ray's length at its first hit.
     """
-    batch = p.MAX_RAY_INTERSECTION_BATCH_SIZE
+    batch = _RAY_BATCH
     for first in range(0, starts.shape[0], batch):
-        hits = p.rayTestBatch(
-            starts[first : first + batch],
-            ends[first : first + batch],
-            collisionFilterMask=collision_mask,
-            physicsClientId=client,
-        )
+        chunk = slice(first, first + batch)
+        hits = p.rayTestBatch(starts[chunk], ends[chunk], collisionFilterMask=collision_mask, physicsClientId=client)
+        if len(hits) != len(out[chunk]):
+            raise RuntimeError(f"rayTestBatch returned {len(hits)} results for {len(out[chunk])} rays")
         for i, hit in enumerate(hits, start=first):
             out[i] = hit[2]
 
