@@ -33,6 +33,8 @@ __all__ = [
     "FALLBACKS",
     "MODEL_STRUCTURES",
     "METHODS",
+    "PERCEPTIONS",
+    "SENSITIVITIES",
     "bundled_model",
     "load_model_config",
     "load_shield_config",
@@ -48,6 +50,10 @@ MARGIN_MODES = ("inflate", "offset")
 FALLBACKS = ("brake", "last")
 #: Which filter a config selects: the ACA filter, or a baseline (:mod:`aca_gym.shields.baselines`).
 METHODS = ("aca", "stop", "cp", "cbf")
+#: Where the shield's obstacles come from: the env's true facets, or its own map from on-board sensor readings.
+PERCEPTIONS = ("oracle", "sensed")
+#: How the filter computes G = dp/du: forward-mode derivative of the rollout, or central differences.
+SENSITIVITIES = ("forward", "central")
 #: Bundled prediction models: the tilt-compensated fit (``configs/models/<vehicle>.yaml``) or the paper's Eq. 13
 #: (``configs/models/eq13/<vehicle>.yaml``).
 MODEL_STRUCTURES = ("tilt-compensated", "eq13")
@@ -164,6 +170,18 @@ class ShieldConfig(Config):
         "(configs/models/<vehicle>.yaml) or 'eq13' (the paper's Eq. 13, configs/models/eq13/<vehicle>.yaml)",
     )
     return_paths: bool = param(False, doc="put the predicted path (N, 3) into info['shield']")
+    perception: str = param(
+        "oracle",
+        choices=PERCEPTIONS,
+        doc="'oracle' (the env's true facets, obstacle_facets) or 'sensed' (the shield's own voxel map from "
+        "info['sensor']: O = occupied + unknown, docs/shield.md 'Sensed perception'; needs an env sensor)",
+    )
+    sensitivities: str = param(
+        "forward",
+        choices=SENSITIVITIES,
+        doc="how G = dp/du is computed: 'forward' (the exact derivative of the RK4 rollout) or 'central' "
+        "(central differences of 6 rollouts, steps fd_step x limits)",
+    )
     method: str = param(
         "aca",
         choices=METHODS,

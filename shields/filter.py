@@ -32,7 +32,7 @@ from numba import njit
 
 from aca_gym.config import check_finite_vector
 from aca_gym.shields.collision import FacetSet, first_hit, surface_normal
-from aca_gym.shields.config import ModelConfig, ShieldConfig
+from aca_gym.shields.config import SENSITIVITIES, ModelConfig, ShieldConfig
 from aca_gym.shields.model import (
     horizon_steps,
     model_coefficients,
@@ -40,12 +40,10 @@ from aca_gym.shields.model import (
     rollout_states,
     sensitivity_at,
 )
+from aca_gym.shields.perception import MapGeometry, empty_grid, map_first_hit
 from aca_gym.shields.solver import solve_min_change_into
 
 __all__ = ["ACAFilter", "Decision", "default_weight", "check_weight", "SENSITIVITIES"]
-
-#: How the filter computes G = dp/du: forward-mode derivative of the rollout, or central differences.
-SENSITIVITIES = ("forward", "central")
 
 
 @njit(cache=True)
@@ -97,6 +95,8 @@ def _violation(
 _DEEPER_TOLERANCE = 1e-3  # m: a start inside the inflation layer is a hit once the path goes this much deeper
 _SHALLOW = 0.2  # fraction of the margin a last iterate may enter and still be applied (not the fallback)
 _SLACK = 1e-3  # m: added to c in "inflate" mode, so that linearisation error does not leave p(t*) a hair behind
+# The sensed-map argument of _iterate on the facet path (same types as MapGeometry.arrays, never read).
+_NO_MAP = (empty_grid(), np.zeros((1, 3)), np.zeros(1), np.zeros(1, dtype=np.int64))
 
 
 @njit(cache=True)
@@ -123,6 +123,8 @@ def _iterate(
     k: int,
     s: float,
     j: int,
+    kind: int,
+    sensed: tuple,
 ):
     """The iterations of one intervening cycle in one compiled call (steps 3-5 of the module docstring).
 
@@ -131,6 +133,9 @@ def _iterate(
     ``facets`` are the detection facets' arrays (as :meth:`FacetSet.first_hit` passes them), ``surface``
     the true surface's (as :meth:`FacetSet.normal_at`), used when ``minkowski``.  ``saturate``: on an
     infeasible problem solve without the bounds (the paper's ``fallback="last"``) instead of stopping.
+    ``kind`` 0: the hits are searched on the facets; 1: on a sensed map (``sensed`` = its
+    :attr:`~aca_gym.shields.perception.MapGeometry.arrays`; ``facets`` then carries the map's hit slots as
+    normals, offsets and enclosure flags).
 
     Returns ``(status, du, current, m, active, path, normals)``: status 0 the last iterate's path is free,
     1 the iterations ran out, 2 infeasible; m constraints built, their normals (m, 3).
@@ -195,7 +200,10 @@ def _iterate(
         for i in range(3):
             current[i] = min(max(command[i] + du[i], -limits[i]), limits[i])
         path = rollout_positions(state, current, coef, dt, n_steps)
-        k, s, j = first_hit(path, v0, e1, e2, normals, offsets, gram, lo, hi, enclosure, inflate, _DEEPER_TOLERANCE)
+        if kind == 0:
+            k, s, j = first_hit(path, v0, e1, e2, normals, offsets, gram, lo, hi, enclosure, inflate, _DEEPER_TOLERANCE)
+        else:
+            k, s, j = map_first_hit(path, sensed[0], inflate, _DEEPER_TOLERANCE, sensed[1], sensed[2], sensed[3])
         if j < 0:
             status = 0
             break
@@ -300,13 +308,13 @@ class ACAFilter:
             if config.margin_mode == "inflate" and config.margin > 0
             else None
         )
-        self.tolerance_facets: FacetSet | None = None
+        self.tolerance_facets: FacetSet | MapGeometry | None = None
         self.R = check_weight(weight, limits)
         self.L = np.linalg.cholesky(self.R)
         self.coef = model_coefficients(model, tilt_compensation)
         self.n_steps, self.dt = horizon_steps(config.tau, config.step)
         self.fd = config.fd_step * limits
-        self.facets = FacetSet(np.zeros((0, 3, 3)))
+        self.facets: FacetSet | MapGeometry = FacetSet(np.zeros((0, 3, 3)))
         self._pack_facets()
         self.decisions = 0
         self.interventions = 0
@@ -323,9 +331,35 @@ class ACAFilter:
         self.tolerance_facets = FacetSet(tolerance) if tolerance is not None else None
         self._pack_facets()
 
+    def set_geometry(self, geometry: MapGeometry) -> None:
+        """Search the hits on a sensed map from now on (:class:`~aca_gym.shields.perception.MapGeometry`, the
+        one geometry seam of the sensed perception): detection at :attr:`detection_inflate`, the tolerance
+        at :attr:`tolerance_inflate`, normals from the map's distance field (no true surface: the Minkowski
+        normal is off), the fallback's clearance from the map."""
+        self.facets = geometry
+        self.tolerance_facets = geometry if self.tolerance_inflate is not None else None
+        empty = np.zeros((0, 3))
+        self._kind = 1
+        self._map_arrays = geometry.arrays
+        self._facet_arrays = (
+            empty,
+            empty,
+            empty,
+            geometry.normals,
+            geometry.offsets,
+            np.zeros((0, 4)),
+            empty,
+            empty,
+            geometry.enclosure,
+        )
+        index = np.zeros(0, dtype=np.int64)
+        self._surface_arrays = (empty, empty, empty, index, index, index)
+
     def _pack_facets(self) -> None:
         """The facet arrays the compiled iteration reads (detection facets, true surface), packed once."""
         f = self.facets
+        self._kind = 0
+        self._map_arrays = _NO_MAP
         self._facet_arrays = (f.v0, f.e1, f.e2, f.normals, f.offsets, f.gram, f.lo, f.hi, f.enclosure)
         if f.surface is not None:
             self._surface_arrays = (f.s_v0, f.s_e1, f.s_e2, f.order, f.component_start, f.component)
@@ -388,6 +422,8 @@ class ACAFilter:
             k,
             s,
             j,
+            self._kind,
+            self._map_arrays,
         )
         if status == 0 or (status == 1 and (self.config.fallback == "last" or self._within_tolerance(path))):
             return self._decision(command, current, False, m, active, ttc, path)

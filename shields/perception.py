@@ -65,6 +65,7 @@ __all__ = [
     "OCCUPIED",
     "map_first_hit",
     "map_clearance",
+    "empty_grid",
 ]
 
 #: Hit records kept by a :class:`MapGeometry`: a hit's index ``j`` is valid for this many later hits.
@@ -76,38 +77,100 @@ _BISECTIONS = 20  # bisection steps that place a crossing between two path sampl
 
 
 # ---------------------------------------------------------------------------------------------- updates
-@njit(cache=True)
-def _update(flat, stamp, frame, value, lo_clamp, hi_clamp, idx, ny, nz, changed):
-    """Add ``value`` to flat voxel ``idx`` once per frame.
+_ONE = np.uint64(1)
 
-    ``changed`` (7,): the box (i0, j0, k0, i1, j1, k1) of every voxel ever free, grown here, and in [6] the
-    number of free/non-free flips.
+
+# ---------------------------------------------------------------------------------------------- bits
+@njit(cache=True)
+def _set_bit(bits: np.ndarray, i: int, j: int, k: int, on: bool) -> None:
+    """Set (``on``) or clear bit ``k`` of column (i, j) of a (nx, ny, W) uint64 bitset."""
+    mask = _ONE << np.uint64(k & 63)
+    if on:
+        bits[i, j, k >> 6] |= mask
+    else:
+        bits[i, j, k >> 6] &= ~mask
+
+
+@njit(cache=True)
+def _floor_log2(x: np.uint64) -> int:
+    """Index of the highest set bit of ``x`` (> 0)."""
+    n = 0
+    for shift in (32, 16, 8, 4, 2, 1):
+        if x >= (_ONE << np.uint64(shift)):
+            x >>= np.uint64(shift)
+            n += shift
+    return n
+
+
+@njit(cache=True)
+def _nearest_in_column(closed: np.ndarray, i: int, j: int, k: int) -> int:
+    """Voxels from ``k`` to the nearest non-free voxel of column (i, j) within the next words (0: k itself).
+
+    Bits of the last word beyond the grid count as non-free (outside the grid is O); 1_000 if none is found.
     """
-    if stamp[idx] == frame:
+    n_words = closed.shape[2]
+    w = k >> 6
+    b = k & 63
+    up = 1_000
+    m = (~closed[i, j, w]) >> np.uint64(b)
+    if m != 0:
+        up = _floor_log2(m & (~m + _ONE))
+    elif w + 1 < n_words:
+        m = ~closed[i, j, w + 1]
+        if m != 0:
+            up = 64 - b + _floor_log2(m & (~m + _ONE))
+    down = 1_000
+    m = (~closed[i, j, w]) << np.uint64(63 - b)
+    if m != 0:
+        down = 63 - _floor_log2(m)
+    elif w > 0:
+        m = ~closed[i, j, w - 1]
+        if m != 0:
+            down = b + 1 + 63 - _floor_log2(m)
+    return min(up, down)
+
+
+# ---------------------------------------------------------------------------------------------- updates
+@njit(cache=True)
+def _update(logodds, seen, saturated, value, lo_clamp, hi_clamp, i, j, k, free_bits, occ_bits, changed):
+    """Add ``value`` to voxel (i, j, k) once per frame (``seen``), keeping the bitsets in step.
+
+    ``saturated``: the voxels at ``lo_clamp``, which a miss leaves unchanged (skipped without reading the
+    log-odds).  ``changed`` (7,): the box (i0, j0, k0, i1, j1, k1) of every voxel ever free, grown here, and
+    in [6] the number of free/non-free and occupied/non-occupied flips.
+    """
+    w = k >> 6
+    bit = _ONE << np.uint64(k & 63)
+    if (seen[i, j, w] & bit) != 0 or (value < 0.0 and (saturated[i, j, w] & bit) != 0):
         return
-    stamp[idx] = frame
-    old = flat[idx]
+    seen[i, j, w] |= bit
+    old = logodds[i, j, k]
     new = min(max(old + value, lo_clamp), hi_clamp)
-    flat[idx] = new
+    logodds[i, j, k] = new
+    if new <= lo_clamp:
+        saturated[i, j, w] |= bit
+    else:
+        saturated[i, j, w] &= ~bit
     if (old < 0.0) != (new < 0.0):
         changed[6] += 1
+        _set_bit(free_bits, i, j, k, new < 0.0)
         if new < 0.0:
-            i = idx // (ny * nz)
-            jj = (idx // nz) % ny
-            kk = idx % nz
             changed[0] = min(changed[0], i)
-            changed[1] = min(changed[1], jj)
-            changed[2] = min(changed[2], kk)
+            changed[1] = min(changed[1], j)
+            changed[2] = min(changed[2], k)
             changed[3] = max(changed[3], i)
-            changed[4] = max(changed[4], jj)
-            changed[5] = max(changed[5], kk)
+            changed[4] = max(changed[4], j)
+            changed[5] = max(changed[5], k)
+    if (old > 0.0) != (new > 0.0):
+        changed[6] += 1
+        _set_bit(occ_bits, i, j, k, new > 0.0)
 
 
 @njit(cache=True)
 def _integrate(
     logodds: np.ndarray,
-    stamp: np.ndarray,
-    frame: int,
+    seen: np.ndarray,
+    saturated: np.ndarray,
     corner: np.ndarray,
     res: float,
     origin: np.ndarray,
@@ -119,11 +182,14 @@ def _integrate(
     lo_clamp: float,
     hi_clamp: float,
     backoff: float,
+    free_bits: np.ndarray,
+    occ_bits: np.ndarray,
     changed: np.ndarray,
 ) -> None:
-    """One frame of log-odds updates (module docstring); ``logodds`` (nx, ny, nz) float32, ``stamp`` int64 flat."""
+    """One frame of log-odds updates (module docstring); ``logodds`` (nx, ny, nz) float32; ``seen`` (cleared
+    here) and ``saturated`` bitsets (see :func:`_update`)."""
+    seen[:] = 0
     nx, ny, nz = logodds.shape
-    flat = logodds.reshape(-1)
     n = ranges.shape[0]
     # Pass 1: endpoints (occupied evidence wins over free evidence of the same frame).
     for r in range(n):
@@ -134,7 +200,7 @@ def _integrate(
         j = int(math.floor((origin[1] + rng * directions[r, 1] - corner[1]) / res))
         k = int(math.floor((origin[2] + rng * directions[r, 2] - corner[2]) / res))
         if 0 <= i < nx and 0 <= j < ny and 0 <= k < nz:
-            _update(flat, stamp, frame, hit, lo_clamp, hi_clamp, (i * ny + j) * nz + k, ny, nz, changed)
+            _update(logodds, seen, saturated, hit, lo_clamp, hi_clamp, i, j, k, free_bits, occ_bits, changed)
     # Pass 2: free space along each ray (3D DDA, Amanatides & Woo).
     cell = np.empty(3, dtype=np.int64)
     step = np.empty(3, dtype=np.int64)
@@ -168,7 +234,18 @@ def _integrate(
             if not (0 <= cell[0] < dims[0] and 0 <= cell[1] < dims[1] and 0 <= cell[2] < dims[2]):
                 break
             _update(
-                flat, stamp, frame, miss, lo_clamp, hi_clamp, (cell[0] * ny + cell[1]) * nz + cell[2], ny, nz, changed
+                logodds,
+                seen,
+                saturated,
+                miss,
+                lo_clamp,
+                hi_clamp,
+                cell[0],
+                cell[1],
+                cell[2],
+                free_bits,
+                occ_bits,
+                changed,
             )
             a = 0
             if t_max[1] < t_max[a]:
@@ -182,8 +259,17 @@ def _integrate(
 
 
 @njit(cache=True)
-def _bubble(logodds: np.ndarray, corner: np.ndarray, res: float, centre: np.ndarray, radius: float, value: float):
-    """Set every voxel whose centre lies within ``radius`` (m) of ``centre`` to ``value`` (known free)."""
+def _bubble(
+    logodds: np.ndarray,
+    free_bits: np.ndarray,
+    occ_bits: np.ndarray,
+    corner: np.ndarray,
+    res: float,
+    centre: np.ndarray,
+    radius: float,
+    value: float,
+):
+    """Set every voxel whose centre lies within ``radius`` (m) of ``centre`` to ``value`` (< 0: known free)."""
     nx, ny, nz = logodds.shape
     lo = np.empty(3, dtype=np.int64)
     hi = np.empty(3, dtype=np.int64)
@@ -200,126 +286,153 @@ def _bubble(logodds: np.ndarray, corner: np.ndarray, res: float, centre: np.ndar
                 z = corner[2] + (k + 0.5) * res - centre[2]
                 if x * x + y * y + z * z <= r2:
                     logodds[i, j, k] = value
+                    _set_bit(free_bits, i, j, k, True)
+                    _set_bit(occ_bits, i, j, k, False)
     return lo, hi
 
 
-# ---------------------------------------------------------------------------------------------- distance
+# ---------------------------------------------------------------------------------------------- O and its far set
 @njit(cache=True)
-def _window_min(src: np.ndarray, dst: np.ndarray, axis: int, reach: int, weighted: bool) -> None:
-    """``dst[q] = min over |o| <= reach of src[q + o] (+ o^2 if weighted)`` along ``axis`` of (x, y, z) arrays.
-
-    The inner loops run over the contiguous last axis (vectorised).  Weighted, three passes give the exact
-    squared Euclidean distance transform (in voxels^2) wherever it is at most ``reach^2``; unweighted, the
-    erosion of a {0, 1} mask by a cube (its dilation on 1 - mask).
-    """
-    sx, sy, sz = src.shape
-    dst[:] = src
-    for o in range(1, reach + 1):
-        w = np.float32(o * o) if weighted else np.float32(0.0)
-        if axis == 0:
-            for i in range(sx):
-                for side in (-o, o):
-                    ii = i + side
-                    if ii < 0 or ii >= sx:
-                        continue
-                    for j in range(sy):
-                        for k in range(sz):
-                            c = src[ii, j, k] + w
-                            if c < dst[i, j, k]:
-                                dst[i, j, k] = c
-        elif axis == 1:
-            for i in range(sx):
-                for j in range(sy):
-                    for side in (-o, o):
-                        jj = j + side
-                        if jj < 0 or jj >= sy:
-                            continue
-                        for k in range(sz):
-                            c = src[i, jj, k] + w
-                            if c < dst[i, j, k]:
-                                dst[i, j, k] = c
-        else:
-            for i in range(sx):
-                for j in range(sy):
-                    for k in range(sz):
-                        best = dst[i, j, k]
-                        if k - o >= 0:
-                            c = src[i, j, k - o] + w
-                            if c < best:
-                                best = c
-                        if k + o < sz:
-                            c = src[i, j, k + o] + w
-                            if c < best:
-                                best = c
-                        dst[i, j, k] = best
+def _or_shifted(dst: np.ndarray, src: np.ndarray, lo: int, hi: int, shift: int) -> None:
+    """``dst[q] |= src[q + shift]`` for q in [lo, hi) (flat arrays; the caller keeps q + shift in range)."""
+    for q in range(lo, hi):
+        dst[q] |= src[q + shift]
 
 
 @njit(cache=True)
-def _free_mask(logodds: np.ndarray, box: np.ndarray, fill: int) -> np.ndarray:
-    """float32 {0, 1} mask over ``box`` (i0, j0, k0, i1, j1, k1 inclusive) of the voxels counted known free.
+def _dilate(x: np.ndarray, h: int, tmp: np.ndarray) -> None:
+    """In place: ``x`` (sx, sy, W) uint64 columns dilated by the cube of half-size ``h`` (< 64) voxels.
 
-    Observed free (log-odds < 0), plus, with ``fill`` > 0, the voxels the morphological closing of that set
-    by a cube of half-size ``fill`` voxels adds, unless observed occupied (log-odds > 0): the gaps between
-    the free tubes that neighbouring rays carve (see :class:`VoxelMap`).
+    Separable, each axis by doubling (radius r -> r + s with s <= r + 1: ceil(log2) passes); outside the
+    array counts as 0.
     """
-    i0, j0, k0 = box[0], box[1], box[2]
-    sx, sy, sz = box[3] - i0 + 1, box[4] - j0 + 1, box[5] - k0 + 1
-    free = np.zeros((sx, sy, sz), dtype=np.float32)
-    for i in range(sx):
-        for j in range(sy):
-            for k in range(sz):
-                if logodds[i0 + i, j0 + j, k0 + k] < 0.0:
-                    free[i, j, k] = 1.0
-    if fill <= 0:
-        return free
-    a = 1.0 - free  # non-free; its erosion = the complement of free's dilation
-    b = np.empty_like(a)
+    sx, sy, n_words = x.shape
+    flat = x.reshape(-1)
+    old = tmp.reshape(-1)
+    plane = sy * n_words
+    n = flat.shape[0]
     for axis in range(3):
-        _window_min(a, b, axis, fill, False)
-        a, b = b, a
-    na = 1.0 - a  # dilate(free)
-    for axis in range(3):
-        _window_min(na, b, axis, fill, False)  # erosion of dilate(free) = the closing
-        na, b = b, na
-    for i in range(sx):
-        for j in range(sy):
-            for k in range(sz):
-                if na[i, j, k] > 0.5 and logodds[i0 + i, j0 + j, k0 + k] <= 0.0:
-                    free[i, j, k] = 1.0
-    return free
+        r = 0
+        while r < h:
+            s = min(r + 1, h - r)
+            old[:] = flat
+            if axis == 0:  # neighbouring planes i +- s
+                _or_shifted(flat, old, 0, n - s * plane, s * plane)
+                _or_shifted(flat, old, s * plane, n, -s * plane)
+            elif axis == 1:  # neighbouring columns j +- s within each plane
+                for i in range(sx):
+                    base = i * plane
+                    _or_shifted(flat, old, base, base + plane - s * n_words, s * n_words)
+                    _or_shifted(flat, old, base + s * n_words, base + plane, -s * n_words)
+            else:  # bits k +- s within each column, carried across its words
+                su = np.uint64(s)
+                sd = np.uint64(64 - s)
+                for c in range(0, n, n_words):
+                    for w in range(n_words):
+                        v = old[c + w]
+                        v |= (v << su) | (v >> su)
+                        if w > 0:
+                            v |= old[c + w - 1] >> sd
+                        if w + 1 < n_words:
+                            v |= old[c + w + 1] << sd
+                        flat[c + w] = v
+            r += s
 
 
 @njit(cache=True)
-def _distance_box(free: np.ndarray, field: np.ndarray, box: np.ndarray, res: float, clamp: float) -> None:
-    """Euclidean distance (m) from each voxel centre of ``box`` to the nearest non-free voxel centre, exact up
-    to ``clamp`` and clamped there, written into ``field`` on ``box``; ``free`` ({0, 1}, the box's shape).
-
-    The box's outer layer must be non-free (every voxel outside the box is then farther from the inside
-    than some voxel of that layer, so the transform is exact without looking outside).
-    """
-    reach = int(math.ceil(clamp / res))
-    big = np.float32(3 * (reach + 1) ** 2)
-    a = free * big
-    b = np.empty_like(a)
-    for axis in (2, 1, 0):
-        _window_min(a, b, axis, reach, True)
-        a, b = b, a
-    i0, j0, k0 = box[0], box[1], box[2]
-    sx, sy, sz = free.shape
+def _refresh_bits(
+    free_bits: np.ndarray,
+    occ_bits: np.ndarray,
+    closed: np.ndarray,
+    far: np.ndarray,
+    window: np.ndarray,
+    nz: int,
+    fill: int,
+    reach: int,
+) -> None:
+    """Recompute ``closed`` (known free: observed free plus the closing's fill, never observed occupied, never
+    the grid's outer layer) and ``far`` (every voxel within the cube of half-size ``reach`` is closed: the
+    distance from O is at least ``reach + 1`` voxels) on the columns ``window`` (i0, j0, i1, j1 inclusive)."""
+    nx, ny, n_words = free_bits.shape
+    i0, j0, i1, j1 = window[0], window[1], window[2], window[3]
+    free = free_bits[i0 : i1 + 1, j0 : j1 + 1, :].copy()
+    tmp = np.empty_like(free)
+    known = free.copy()
+    if fill > 0:
+        grown = free.copy()
+        _dilate(grown, fill, tmp)
+        hole = ~grown
+        _dilate(hole, fill, tmp)  # the closing = the complement of this
+        known |= ~hole & ~occ_bits[i0 : i1 + 1, j0 : j1 + 1, :]
+    sx, sy = known.shape[0], known.shape[1]
+    top = np.uint64(0xFFFFFFFFFFFFFFFF) if nz % 64 == 0 else (_ONE << np.uint64(nz % 64)) - _ONE
+    keep_low = ~_ONE
+    keep_high = ~(_ONE << np.uint64((nz - 1) & 63))
     for i in range(sx):
         for j in range(sy):
-            for k in range(sz):
-                field[i0 + i, j0 + j, k0 + k] = min(math.sqrt(a[i, j, k]) * res, clamp)
+            if i0 + i == 0 or i0 + i == nx - 1 or j0 + j == 0 or j0 + j == ny - 1:
+                for w in range(n_words):
+                    known[i, j, w] = 0
+                continue
+            known[i, j, n_words - 1] &= top
+            known[i, j, 0] &= keep_low
+            known[i, j, (nz - 1) >> 6] &= keep_high
+    closed[i0 : i1 + 1, j0 : j1 + 1, :] = known
+    near = ~known
+    _dilate(near, reach, tmp)
+    far[i0 : i1 + 1, j0 : j1 + 1, :] = ~near & known
 
 
 # ---------------------------------------------------------------------------------------------- queries
 @njit(cache=True)
-def _distance(field: np.ndarray, corner: np.ndarray, res: float, p: np.ndarray, grad: np.ndarray) -> float:
-    """Distance (m) of point ``p`` from O: the trilinear interpolation of ``field`` minus half a voxel.
+def _voxel_distance(grid: tuple, i: int, j: int, k: int) -> float:
+    """Distance (m) of voxel (i, j, k)'s centre from the nearest non-free voxel centre, clamped at ``clamp``.
+
+    0 for a non-free voxel or outside the grid; ``clamp`` for a far one; otherwise the nearest non-free
+    voxel over the columns within ``reach`` (nearest column first, stopping once a column's own horizontal
+    distance cannot improve), cached until the map changes.
+    """
+    closed, far, cache, version, current, di, dj, d2, reach, clamp, res, corner = grid
+    nx, ny, nz = cache.shape
+    if i < 0 or j < 0 or k < 0 or i >= nx or j >= ny or k >= nz:
+        return 0.0
+    w = k >> 6
+    bit = _ONE << np.uint64(k & 63)
+    if (closed[i, j, w] & bit) == 0:
+        return 0.0
+    if (far[i, j, w] & bit) != 0:
+        return clamp
+    if version[i, j, k] == current[0]:
+        return cache[i, j, k]
+    best = (reach + 1) * (reach + 1)
+    for o in range(d2.shape[0]):
+        q = d2[o]
+        if q >= best:
+            break
+        ii = i + di[o]
+        jj = j + dj[o]
+        if ii < 0 or jj < 0 or ii >= nx or jj >= ny:
+            best = q
+            break
+        dz = _nearest_in_column(closed, ii, jj, k)
+        cand = q + dz * dz
+        if cand < best:
+            best = cand
+    value = clamp if best > reach * reach else min(math.sqrt(best) * res, clamp)
+    cache[i, j, k] = value
+    version[i, j, k] = current[0]
+    return value
+
+
+@njit(cache=True)
+def _distance(grid: tuple, p: np.ndarray, grad: np.ndarray) -> float:
+    """Distance (m) of point ``p`` from O: the trilinear interpolation of the voxel distances minus half a voxel.
 
     Writes its gradient into ``grad`` (3,).  Outside the grid (O): ``-res / 2`` and a zero gradient.
     """
-    nx, ny, nz = field.shape
+    res = grid[10]
+    corner = grid[11]
+    nx, ny, nz = grid[2].shape
     gx = (p[0] - corner[0]) / res - 0.5
     gy = (p[1] - corner[1]) / res - 0.5
     gz = (p[2] - corner[2]) / res - 0.5
@@ -332,14 +445,14 @@ def _distance(field: np.ndarray, corner: np.ndarray, res: float, p: np.ndarray, 
         grad[2] = 0.0
         return -0.5 * res
     fx, fy, fz = gx - i, gy - j, gz - k
-    c000 = field[i, j, k]
-    c100 = field[i + 1, j, k]
-    c010 = field[i, j + 1, k]
-    c110 = field[i + 1, j + 1, k]
-    c001 = field[i, j, k + 1]
-    c101 = field[i + 1, j, k + 1]
-    c011 = field[i, j + 1, k + 1]
-    c111 = field[i + 1, j + 1, k + 1]
+    c000 = _voxel_distance(grid, i, j, k)
+    c100 = _voxel_distance(grid, i + 1, j, k)
+    c010 = _voxel_distance(grid, i, j + 1, k)
+    c110 = _voxel_distance(grid, i + 1, j + 1, k)
+    c001 = _voxel_distance(grid, i, j, k + 1)
+    c101 = _voxel_distance(grid, i + 1, j, k + 1)
+    c011 = _voxel_distance(grid, i, j + 1, k + 1)
+    c111 = _voxel_distance(grid, i + 1, j + 1, k + 1)
     c00 = c000 + fx * (c100 - c000)
     c10 = c010 + fx * (c110 - c010)
     c01 = c001 + fx * (c101 - c001)
@@ -356,6 +469,16 @@ def _distance(field: np.ndarray, corner: np.ndarray, res: float, p: np.ndarray, 
 
 
 @njit(cache=True)
+def _field_box(grid: tuple, box: np.ndarray, out: np.ndarray) -> None:
+    """Every voxel distance (m) of ``box`` (i0, j0, k0 and the shape of ``out``) into ``out``."""
+    sx, sy, sz = out.shape
+    for i in range(sx):
+        for j in range(sy):
+            for k in range(sz):
+                out[i, j, k] = _voxel_distance(grid, box[0] + i, box[1] + j, box[2] + k)
+
+
+@njit(cache=True)
 def _sample(path: np.ndarray, k: int, s: float, out: np.ndarray) -> None:
     for a in range(3):
         out[a] = path[k, a] + s * (path[k + 1, a] - path[k, a])
@@ -364,9 +487,7 @@ def _sample(path: np.ndarray, k: int, s: float, out: np.ndarray) -> None:
 @njit(cache=True)
 def map_first_hit(
     path: np.ndarray,
-    field: np.ndarray,
-    corner: np.ndarray,
-    res: float,
+    grid: tuple,
     inflate: float,
     deeper_tolerance: float,
     normals: np.ndarray,
@@ -375,21 +496,23 @@ def map_first_hit(
 ) -> tuple[int, float, int]:
     """The first point of ``path`` (N, 3) (m) nearer than ``inflate`` (m) to O: ``(segment k, fraction s, j)``.
 
-    Each segment is sampled at most half a voxel apart and a crossing placed by bisection.  A start already
-    nearer than ``inflate`` is a hit at ``(0, 0.0)`` when the path gets nearer than the start's distance minus
-    ``deeper_tolerance`` (always with ``-inf``); otherwise the first re-entry after the path left the layer
-    counts.  The hit's halfspace goes into slot ``j`` of ``normals`` (S, 3) and ``offsets`` (S,): the unit
-    gradient n at the hit point p and ``n^T p + (inflate - distance(p))``.  ``(-1, 0.0, -1)``: no hit.
+    ``grid``: :attr:`VoxelMap.grid`.  Each segment is sampled at most half a voxel apart and a crossing
+    placed by bisection.  A start already nearer than ``inflate`` is a hit at ``(0, 0.0)`` when the path
+    gets nearer than the start's distance minus ``deeper_tolerance`` (always with ``-inf``); otherwise the
+    first re-entry after the path left the layer counts.  The hit's halfspace goes into slot ``j`` of
+    ``normals`` (S, 3) and ``offsets`` (S,): the unit gradient n at the hit point p and
+    ``n^T p + (inflate - distance(p))``.  ``(-1, 0.0, -1)``: no hit.
     """
+    res = grid[10]
     n_pts = path.shape[0]
     grad = np.empty(3)
     p = np.empty(3)
-    d0 = _distance(field, corner, res, path[0], grad)
+    d0 = _distance(grid, path[0], grad)
     hk, hs = -1, 0.0
     if d0 < inflate:
         lowest = d0
         for k in range(1, n_pts):
-            d = _distance(field, corner, res, path[k], grad)
+            d = _distance(grid, path[k], grad)
             if d < lowest:
                 lowest = d
         if lowest < d0 - deeper_tolerance:
@@ -406,7 +529,7 @@ def map_first_hit(
             for q in range(1, n_sub + 1):
                 s = q / n_sub
                 _sample(path, k, s, p)
-                d = _distance(field, corner, res, p, grad)
+                d = _distance(grid, p, grad)
                 if d >= inflate:
                     outside = True
                 elif outside:
@@ -414,7 +537,7 @@ def map_first_hit(
                     for _ in range(_BISECTIONS):
                         mid = 0.5 * (a_s + b_s)
                         _sample(path, k, mid, p)
-                        if _distance(field, corner, res, p, grad) < inflate:
+                        if _distance(grid, p, grad) < inflate:
                             b_s = mid
                         else:
                             a_s = mid
@@ -426,7 +549,7 @@ def map_first_hit(
     if hk < 0:
         return -1, 0.0, -1
     _sample(path, hk, hs, p)  # the start itself for a start inside the layer (0, 0.0)
-    d = _distance(field, corner, res, p, grad)
+    d = _distance(grid, p, grad)
     norm = math.sqrt(grad[0] ** 2 + grad[1] ** 2 + grad[2] ** 2)
     if norm < 1e-9:
         # A flat spot of the field (deep inside O): back out along the path's own direction.
@@ -446,11 +569,12 @@ def map_first_hit(
 
 
 @njit(cache=True)
-def map_clearance(path: np.ndarray, field: np.ndarray, corner: np.ndarray, res: float) -> float:
+def map_clearance(path: np.ndarray, grid: tuple) -> float:
     """Least distance (m) from O along ``path`` (N, 3), sampled at most half a voxel apart."""
+    res = grid[10]
     grad = np.empty(3)
     p = np.empty(3)
-    best = _distance(field, corner, res, path[0], grad)
+    best = _distance(grid, path[0], grad)
     for k in range(path.shape[0] - 1):
         length = 0.0
         for a in range(3):
@@ -458,8 +582,40 @@ def map_clearance(path: np.ndarray, field: np.ndarray, corner: np.ndarray, res: 
         n_sub = max(int(math.ceil(math.sqrt(length) / (0.5 * res))), 1)
         for q in range(1, n_sub + 1):
             _sample(path, k, q / n_sub, p)
-            best = min(best, _distance(field, corner, res, p, grad))
+            best = min(best, _distance(grid, p, grad))
     return best
+
+
+def _column_offsets(reach: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Column offsets (di, dj) with di^2 + dj^2 <= reach^2 and those squares, nearest first (ties: di, dj)."""
+    r = np.arange(-reach, reach + 1)
+    di, dj = (a.ravel() for a in np.meshgrid(r, r, indexing="ij"))
+    d2 = di * di + dj * dj
+    keep = d2 <= reach * reach
+    di, dj, d2 = di[keep], dj[keep], d2[keep]
+    order = np.lexsort((dj, di, d2))
+    return (np.ascontiguousarray(a[order], dtype=np.int64) for a in (di, dj, d2))
+
+
+def empty_grid() -> tuple:
+    """A grid tuple of :attr:`VoxelMap.grid`'s types over 2 x 2 x 2 voxels, all O (for callers that need the
+    argument's type without a map, e.g. the oracle path of the filter's compiled iteration)."""
+    bits = np.zeros((2, 2, 1), dtype=np.uint64)
+    di, dj, d2 = _column_offsets(1)
+    return (
+        bits,
+        bits.copy(),
+        np.zeros((2, 2, 2)),
+        np.full((2, 2, 2), -1, dtype=np.int64),
+        np.zeros(1, dtype=np.int64),
+        di,
+        dj,
+        d2,
+        1,
+        0.05,
+        0.05,
+        np.zeros(3),
+    )
 
 
 # ---------------------------------------------------------------------------------------------- classes
@@ -497,7 +653,7 @@ def check_reading(reading: Any) -> tuple[bool, np.ndarray, np.ndarray, np.ndarra
 
 
 class VoxelMap:
-    """Log-odds occupancy of a fixed voxel grid (module docstring).
+    """Log-odds occupancy of a fixed voxel grid, its known free space and its distance from O (module docstring).
 
     Parameters
     ----------
@@ -514,14 +670,14 @@ class VoxelMap:
     free_backoff : float
         Length (m, >= 0) before a return that is not marked free (against range noise carving a surface).
     max_distance : float
-        Distances from O are exact up to and clamped at this (m), > 0; default 0.5 (it must exceed the
-        largest inflation the shield asks for, r + margin; the transform's cost grows with it).
+        Distances from O are exact up to and clamped at this (m), > 0 and below 63 voxels; default 0.5 (it
+        must exceed the largest inflation the shield asks for, r + margin).
     fill : float
-        Half-size (m, >= 0; rounded to whole voxels) of the cube by which the observed free space is closed
-        (dilated, then eroded): a sparse scanner carves thin tubes of free voxels with unknown voxels between
-        neighbouring rays, which would make O fill the room.  The closing fills gaps up to twice this wide
-        that are free on both sides, and never an occupied voxel or a shadow wider than that; 0: no filling.
-        Default 0.15 (gaps of 0.3 m: the 64 x 8 lidar's neighbouring rays at about 3 m).
+        Half-size (m, >= 0; rounded to whole voxels, below 63) of the cube by which the observed free space is
+        closed (dilated, then eroded): a sparse scanner carves thin tubes of free voxels with unknown voxels
+        between neighbouring rays, which would make O fill the room.  The closing fills gaps up to twice
+        this wide that are free on both sides, and never an occupied voxel or a shadow wider than that;
+        0: no filling.  Default 0.15 (gaps of 0.3 m: the 64 x 8 lidar's neighbouring rays at about 3 m).
     """
 
     def __init__(
@@ -537,9 +693,6 @@ class VoxelMap:
         max_distance: float = 0.5,
         fill: float = 0.15,
     ) -> None:
-        centre = np.asarray(centre, dtype=np.float64)
-        if centre.shape != (3,) or not np.all(np.isfinite(centre)):
-            raise ValueError(f"centre must be 3 finite numbers (m), got {np.asarray(centre).tolist()}")
         ext = np.asarray(extent, dtype=np.float64)
         if ext.shape != (3,) or not np.all(np.isfinite(ext)) or np.any(ext <= 0):
             raise ValueError(f"extent = {np.asarray(extent).tolist()} must be 3 sizes (m) in (0, inf)")
@@ -551,49 +704,104 @@ class VoxelMap:
         if not np.isfinite(free_backoff) or free_backoff < 0:
             raise ValueError(f"free_backoff = {free_backoff!r} m must lie in [0, inf)")
         self.free_backoff = float(free_backoff)
-        self.max_distance = _positive("max_distance", max_distance)
-        if not np.isfinite(fill) or fill < 0:
-            raise ValueError(f"fill = {fill!r} m must lie in [0, inf)")
+        self.max_distance = _positive("max_distance", max_distance, 62.0 * self.resolution)
+        if not np.isfinite(fill) or fill < 0 or fill > 62.0 * self.resolution:
+            raise ValueError(f"fill = {fill!r} m must lie in [0, {62.0 * self.resolution:g}] (62 voxels)")
         self.fill = float(fill)
-        self.shape = tuple(int(n) for n in np.maximum(np.ceil(ext / self.resolution - 1e-9), 2).astype(np.int64))
+        self.shape = tuple(int(n) for n in np.maximum(np.ceil(ext / self.resolution - 1e-9), 3).astype(np.int64))
         cells = self.shape[0] * self.shape[1] * self.shape[2]
         if cells > 200_000_000:
             raise ValueError(f"extent / resolution gives {cells:,} voxels (> 200,000,000): coarser resolution")
-        #: World position (m) of the grid's lower corner.
-        self.corner = centre - 0.5 * np.asarray(self.shape) * self.resolution
+        words = (self.shape[2] + 63) // 64
         self.logodds = np.zeros(self.shape, dtype=np.float32)
-        #: Distance (m) of each voxel centre from the nearest non-free voxel centre, clamped at max_distance.
-        self.field = np.zeros(self.shape, dtype=np.float64)
-        self._stamp = np.full(cells, -1, dtype=np.int64)
-        self.frames = 0
-        #: Distance-field recomputations so far (one per frame in which some voxel flipped free/non-free).
-        self.refreshes = 0
+        # Bitsets (nx, ny, words), bit k of a column = voxel k: observed free, observed occupied, known free
+        # (observed free and the closing's fill), far (known free with no O within max_distance).
+        self._free_bits = np.zeros(self.shape[:2] + (words,), dtype=np.uint64)
+        self._occ_bits = np.zeros_like(self._free_bits)
+        self._closed = np.zeros_like(self._free_bits)
+        self._far = np.zeros_like(self._free_bits)
+        self._cache = np.zeros(self.shape)
+        self._version = np.full(self.shape, -1, dtype=np.int64)
+        self._current = np.zeros(1, dtype=np.int64)
+        self._seen = np.zeros_like(self._free_bits)  # voxels updated in the current frame
+        self._saturated = np.zeros_like(self._free_bits)  # voxels at clamp_low
         self._fill = int(round(self.fill / self.resolution))
+        self._reach = int(math.ceil(self.max_distance / self.resolution - 1e-9))
+        di, dj, d2 = _column_offsets(self._reach)
+        #: World position (m) of the grid's lower corner (updated in place by :meth:`clear`).
+        self.corner = np.zeros(3)
+        #: What the compiled queries read (:func:`map_first_hit`, :func:`map_clearance`); stays valid.
+        self.grid = (
+            self._closed,
+            self._far,
+            self._cache,
+            self._version,
+            self._current,
+            di,
+            dj,
+            d2,
+            self._reach,
+            self.max_distance,
+            self.resolution,
+            self.corner,
+        )
+        self._touched = self._empty_box()[:6]
+        self.clear(centre)
+
+    def clear(self, centre: Any) -> None:
+        """Forget everything and centre the grid on ``centre`` (m): all voxels unknown (the arrays are reused)."""
+        centre = np.asarray(centre, dtype=np.float64)
+        if centre.shape != (3,) or not np.all(np.isfinite(centre)):
+            raise ValueError(f"centre must be 3 finite numbers (m), got {np.asarray(centre).tolist()}")
+        t = self._touched
+        if t[0] <= t[3]:
+            self.logodds[t[0] : t[3] + 1, t[1] : t[4] + 1, t[2] : t[5] + 1] = 0.0
+        for bits in (self._free_bits, self._occ_bits, self._closed, self._far, self._saturated):
+            bits[:] = 0
+        self._current[0] += 1
+        self.corner[:] = centre - 0.5 * np.asarray(self.shape) * self.resolution
+        self.frames = 0
+        #: Recomputations of O so far (one per frame in which some voxel flipped free or occupied).
+        self.refreshes = 0
         self._free_box = self._empty_box()[:6]
+        self._touched = self._empty_box()[:6]
 
     # ------------------------------------------------------------------ updates
     def _refresh(self, changed: np.ndarray) -> None:
-        """Grow the free box by ``changed`` and, if any voxel flipped, recompute O and its distance field."""
+        """Grow the boxes by ``changed`` and, if any voxel flipped, recompute O (known free, far) on the
+        columns of the free box grown by the closing, the far set's reach and one layer."""
         self._free_box[:3] = np.minimum(self._free_box[:3], changed[:3])
         self._free_box[3:] = np.maximum(self._free_box[3:], changed[3:6])
         if changed[6] == 0 or self._free_box[0] > self._free_box[3]:
             return
-        grow = self._fill + 1  # the closing reaches fill voxels beyond the free voxels; one more non-free layer
-        box = np.concatenate(
+        grow = self._fill + self._reach + 2
+        window = np.array(
             [
-                np.maximum(self._free_box[:3] - grow, 0),
-                np.minimum(self._free_box[3:] + grow, np.asarray(self.shape, dtype=np.int64) - 1),
-            ]
+                max(self._free_box[0] - grow, 0),
+                max(self._free_box[1] - grow, 0),
+                min(self._free_box[3] + grow, self.shape[0] - 1),
+                min(self._free_box[4] + grow, self.shape[1] - 1),
+            ],
+            dtype=np.int64,
         )
-        free = _free_mask(self.logodds, box, self._fill)
-        # The grid's own outer layer is O (beyond the extent): never free.
-        for axis in range(3):
-            if box[axis] == 0:
-                free[(slice(None),) * axis + (0,)] = 0
-            if box[axis + 3] == self.shape[axis] - 1:
-                free[(slice(None),) * axis + (-1,)] = 0
-        _distance_box(free, self.field, box, self.resolution, self.max_distance)
+        _refresh_bits(
+            self._free_bits, self._occ_bits, self._closed, self._far, window, self.shape[2], self._fill, self._reach
+        )
+        self._current[0] += 1  # the cached distances are stale
         self.refreshes += 1
+
+    def _touch(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        """Grow the box of every voxel whose log-odds may have changed (what :meth:`clear` zeroes)."""
+        self._touched[:3] = np.minimum(self._touched[:3], lo)
+        self._touched[3:] = np.maximum(self._touched[3:], hi)
+
+    def _touch_rays(self, origin: np.ndarray, directions: np.ndarray, ranges: np.ndarray, max_range: float) -> None:
+        """:meth:`_touch` with the voxels of the origin and of every ray's end (a ray's voxels lie between)."""
+        length = np.where(np.isfinite(ranges), np.clip(ranges, 0.0, max_range), 0.0)
+        ends = np.vstack([origin[None, :], origin + length[:, None] * directions])
+        ijk = np.floor((ends - self.corner) / self.resolution).astype(np.int64)
+        top = np.asarray(self.shape, dtype=np.int64) - 1
+        self._touch(np.clip(ijk.min(axis=0), 0, top), np.clip(ijk.max(axis=0), 0, top))
 
     @staticmethod
     def _empty_box() -> np.ndarray:
@@ -604,11 +812,21 @@ class VoxelMap:
         """Mark the voxels within ``radius`` (m) of ``centre`` (m) known free (one miss's worth of evidence)."""
         c = np.asarray(centre, dtype=np.float64)
         radius = _positive("start_bubble", radius)
-        lo, hi = _bubble(self.logodds, self.corner, self.resolution, c, radius, np.float32(self.miss))
+        lo, hi = _bubble(
+            self.logodds,
+            self._free_bits,
+            self._occ_bits,
+            self.corner,
+            self.resolution,
+            c,
+            radius,
+            np.float32(self.miss),
+        )
+        self._touch(lo, hi)
         self._refresh(np.concatenate([lo, hi, [1]]))
 
     def integrate(self, origin: np.ndarray, directions: np.ndarray, ranges: np.ndarray, max_range: float) -> None:
-        """Update the map with one frame of rays (m, unit vectors, m, m), then its distance field.
+        """Update the map with one frame of rays (m, unit vectors, m, m), then O.
 
         Raises
         ------
@@ -622,11 +840,12 @@ class VoxelMap:
                 f"(corner {self.corner.tolist()}, extent {(np.asarray(self.shape) * self.resolution).tolist()} m): "
                 f"give a larger map extent"
             )
+        self._touch_rays(origin, directions, ranges, max_range)
         changed = self._empty_box()
         _integrate(
             self.logodds,
-            self._stamp,
-            self.frames,
+            self._seen,
+            self._saturated,
             self.corner,
             self.resolution,
             np.ascontiguousarray(origin, dtype=np.float64),
@@ -638,6 +857,8 @@ class VoxelMap:
             self.clamp_low,
             self.clamp_high,
             self.free_backoff,
+            self._free_bits,
+            self._occ_bits,
             changed,
         )
         self.frames += 1
@@ -663,6 +884,11 @@ class VoxelMap:
         value = self.logodds[self.index(point)]
         return FREE if value < 0 else (OCCUPIED if value > 0 else UNKNOWN)
 
+    def known_free(self) -> np.ndarray:
+        """bool (nx, ny, nz): the voxels counted known free (observed free and the closing's fill); the rest is O."""
+        bits = np.unpackbits(self._closed.view(np.uint8), axis=2, bitorder="little")
+        return bits[:, :, : self.shape[2]].astype(bool)
+
     def slice_z(self, z: float) -> tuple[np.ndarray, tuple[float, float, float, float]]:
         """A top-down slice at height ``z`` (m): labels (ny, nx) (rows = y) and the extent (x0, x1, y0, y1) (m),
         ready for ``matplotlib.pyplot.imshow(labels, origin="lower", extent=extent)``."""
@@ -673,9 +899,16 @@ class VoxelMap:
 
     def distance(self, point: Any) -> float:
         """Distance (m) of ``point`` from O (see the module docstring), clamped at ``max_distance``."""
-        return float(
-            _distance(self.field, self.corner, self.resolution, np.asarray(point, dtype=np.float64), np.empty(3))
-        )
+        return float(_distance(self.grid, np.asarray(point, dtype=np.float64), np.empty(3)))
+
+    def field(self, lo: Any = (0, 0, 0), hi: Any = None) -> np.ndarray:
+        """Voxel-centre distances (m) from the nearest non-free voxel centre, clamped at ``max_distance``, on the
+        voxels ``lo`` to ``hi`` (exclusive; default the whole grid), float64."""
+        lo = np.asarray(lo, dtype=np.int64)
+        hi = np.asarray(self.shape if hi is None else hi, dtype=np.int64)
+        out = np.zeros(tuple(int(n) for n in hi - lo))
+        _field_box(self.grid, lo, out)
+        return out
 
 
 class MapGeometry:
@@ -692,20 +925,17 @@ class MapGeometry:
 
     @property
     def arrays(self) -> tuple:
-        """What :func:`map_first_hit` reads besides the path, inflate and tolerance."""
-        m = self.map
-        return (m.field, m.corner, m.resolution, self.normals, self.offsets, self.counter)
+        """What :func:`map_first_hit` reads besides the path, inflate and tolerance: (grid, normals, offsets,
+        counter)."""
+        return (self.map.grid, self.normals, self.offsets, self.counter)
 
     def first_hit(
         self, path: np.ndarray, inside_depth: float, deeper_tolerance: float = 1e-3
     ) -> tuple[int, float, int]:
         """See :func:`map_first_hit`; ``inside_depth`` is the inflation (m), as for a FacetSet."""
-        m = self.map
         return map_first_hit(
             np.ascontiguousarray(path, dtype=np.float64),
-            m.field,
-            m.corner,
-            m.resolution,
+            self.map.grid,
             float(inside_depth),
             float(deeper_tolerance),
             self.normals,
@@ -719,10 +949,7 @@ class MapGeometry:
 
     def clearance(self, path: np.ndarray, reach: float = 1.0) -> float:
         """Least distance (m) of ``path`` from O (at most the map's ``max_distance``)."""
-        m = self.map
-        return min(
-            float(map_clearance(np.ascontiguousarray(path, dtype=np.float64), m.field, m.corner, m.resolution)), reach
-        )
+        return min(float(map_clearance(np.ascontiguousarray(path, dtype=np.float64), self.map.grid)), reach)
 
     def __len__(self) -> int:
         return HIT_SLOTS
@@ -740,6 +967,8 @@ class SensedMap:
         below the default start).
     **map_options
         :class:`VoxelMap` options (``extent``, ``resolution``, ...).
+
+    The map's arrays are allocated once and reused by every :meth:`reset`.
     """
 
     def __init__(self, start_bubble: float = 0.45, **map_options: Any) -> None:
@@ -751,10 +980,13 @@ class SensedMap:
         self.frames = 0
 
     def reset(self, start: Any, reading: Any) -> None:
-        """A new map centred on ``start`` (m) with its start bubble, then the reset's reading."""
-        self.map = VoxelMap(start, **self.map_options)
+        """An empty map centred on ``start`` (m) with its start bubble, then the reset's reading."""
+        if self.map is None:
+            self.map = VoxelMap(start, **self.map_options)
+            self.geometry = MapGeometry(self.map)
+        else:
+            self.map.clear(start)
         self.map.add_free_ball(start, self.start_bubble)
-        self.geometry = MapGeometry(self.map)
         self.frames = 0
         self.update(reading)
 

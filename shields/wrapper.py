@@ -4,6 +4,7 @@
     env = ACAShield(gymnasium.make("ACARoom-v0"), config="paper")   # the paper's literal filter
     env = ACAShield(gymnasium.make("ACARoom-v0"), config="cbf")     # a baseline: stop, cp or cbf
     env = ACAShield(gymnasium.make("ACARoom-v0"), obstacles=FixedFacets(wall))   # avoid these facets only
+    env = ACAShield(gymnasium.make("ACARoom-v0", sensor="lidar"), perception="sensed")   # its own map
 
 The wrapper takes the env's normalised actions in [-1, 1]^3, converts them to physical commands
 (``action * command_limits``), lets :class:`~aca_gym.shields.filter.ACAFilter` change them minimally, and
@@ -22,17 +23,23 @@ passed on.  ``info["shield"]`` of every step holds:
 ``time_to_collision``    s, first predicted hit under the operator's command (inf if none)
 ``episode_interventions``, ``episode_fallbacks``   counts since the last reset
 ``predicted_path``       (N + 1, 3) m under the applied command, only with ``return_paths=True``
+``map_update_s``         sensed only: s spent integrating this step's ``info["sensor"]`` (0 if stale)
+``map_frames``           sensed only: sensor frames in the map since the last reset
 =======================  ==========================================================================
 
 It reads the env only through the protocol of :mod:`aca_gym.shields.protocol` (never importing
 ``aca_gym.envs``) and its geometry only through its obstacle source (:mod:`aca_gym.shields.obstacles`; by
 default the env's ``obstacle_facets``), which it re-reads on every reset (scenarios may redraw the room).
+With ``perception="sensed"`` it never reads the env's geometry: it keeps its own voxel map
+(:class:`~aca_gym.shields.perception.SensedMap`), built from ``info["sensor"]`` on every reset and updated
+after every step, and the filter searches its hits on that map.
 It is picklable (SB3 ``SubprocVecEnv``) if its env and source are.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, SupportsFloat
@@ -44,6 +51,7 @@ from aca_gym.constants import ACTION_TOLERANCE
 from aca_gym.shields.baselines import filter_class
 from aca_gym.shields.config import ModelConfig, ShieldConfig, bundled_model, load_model_config, load_shield_config
 from aca_gym.shields.obstacles import EnvFacets, ObstacleSource, check_source, read_source
+from aca_gym.shields.perception import SensedMap
 from aca_gym.shields.protocol import (
     check_protocol,
     read_limits,
@@ -53,6 +61,9 @@ from aca_gym.shields.protocol import (
 )
 
 __all__ = ["ACAShield"]
+
+#: Filters that can search their hits on the sensed map (the others read facet arrays directly).
+_SENSED_METHODS = ("aca", "stop")
 
 
 class ACAShield(gymnasium.Wrapper):
@@ -92,6 +103,12 @@ class ACAShield(gymnasium.Wrapper):
         Where the geometry comes from: any object with ``facets(inflate) -> (F, 3, 3)`` (m, normals into
         free space), read on every reset, e.g. :class:`~aca_gym.shields.obstacles.FixedFacets` or a
         :class:`~aca_gym.room.RoomConfig`; default ``EnvFacets(env)``, the env's ``obstacle_facets``.
+    perception : {"oracle", "sensed"}, optional
+        ``"oracle"`` (default): the obstacle source above.  ``"sensed"``: the shield's own voxel map from the
+        env's ``info["sensor"]`` (make the env with ``sensor="lidar"`` or ``"depth"``); O = occupied and
+        unknown space; ``obstacle_facets`` is never called.  The ACA filter and the ``stop`` baseline only.
+    sensitivities : {"forward", "central"}, optional
+        How G = dp/du is computed (:class:`~aca_gym.shields.filter.ACAFilter`); default ``"forward"``.
     **overrides
         Any other :class:`~aca_gym.shield_config.ShieldConfig` field (``step``, ``normal``, ``fallback``,
         ``fd_step``).
@@ -118,11 +135,11 @@ class ACAShield(gymnasium.Wrapper):
         intervention_penalty: float | None = None,
         config: ShieldConfig | Mapping[str, Any] | str | Path | None = None,
         obstacles: ObstacleSource | None = None,
+        perception: str | None = None,
+        sensitivities: str | None = None,
         **overrides: Any,
     ) -> None:
         super().__init__(env)
-        check_protocol(env, facets=obstacles is None)
-        self.obstacles: ObstacleSource = EnvFacets(env) if obstacles is None else check_source(obstacles)
         base = env.unwrapped
         changes = {
             key: value
@@ -133,12 +150,26 @@ class ACAShield(gymnasium.Wrapper):
                 max_constraints=max_constraints,
                 return_paths=return_paths,
                 intervention_penalty=intervention_penalty,
+                perception=perception,
+                sensitivities=sensitivities,
                 **overrides,
             ).items()
             if value is not None
         }
         cfg = load_shield_config(config)
         self.config = cfg.replace(**changes) if changes else cfg
+        self.sensed = self.config.perception == "sensed"
+        if self.sensed and obstacles is not None:
+            raise ValueError("obstacles cannot be given with perception='sensed' (the shield's map is the source)")
+        if self.sensed and self.config.method not in _SENSED_METHODS:
+            raise ValueError(
+                f"perception='sensed' works with method {' or '.join(_SENSED_METHODS)}, not {self.config.method!r} "
+                "(that baseline reads the facets themselves)"
+            )
+        check_protocol(env, facets=obstacles is None and not self.sensed)
+        self.obstacles: ObstacleSource | None = (
+            None if self.sensed else (EnvFacets(env) if obstacles is None else check_source(obstacles))
+        )
         limits = read_limits(base)
         self.model = (
             load_model_config(model)
@@ -148,8 +179,10 @@ class ACAShield(gymnasium.Wrapper):
         self._weight = R if R is not None else self.config.R
         #: The filter class the config's ``method`` selects (``aca``: ACAFilter; baselines: shields.baselines).
         self.filter_class = filter_class(self.config.method)
-        self.filter = self.filter_class(self.model, self.config, limits, read_radius(base), self._weight)
+        self.filter = self._make_filter(limits, read_radius(base))
         self.command_limits = limits
+        #: The shield's map (perception="sensed"), made on the first reset; None for the oracle.
+        self.sensed_map: SensedMap | None = None
         self._facets_ready = False
         self.episode_interventions = 0
         self.episode_fallbacks = 0
@@ -159,7 +192,23 @@ class ACAShield(gymnasium.Wrapper):
         """Reset the env (seed and options passed through) and re-read the obstacle source (grown by r, and true)."""
         obs, info = self.env.reset(seed=seed, options=options)
         base = self.env.unwrapped
-        self.filter = self.filter_class(self.model, self.config, self.command_limits, read_radius(base), self._weight)
+        self.filter = self._make_filter(self.command_limits, read_radius(base))
+        if self.sensed:
+            self._reset_map(info)
+        else:
+            self._read_obstacles()
+        self._facets_ready = True
+        self.episode_interventions = 0
+        self.episode_fallbacks = 0
+        return obs, info
+
+    def _make_filter(self, limits: np.ndarray, radius: float):
+        return self.filter_class(
+            self.model, self.config, limits, radius, self._weight, sensitivities=self.config.sensitivities
+        )
+
+    def _read_obstacles(self) -> None:
+        """The obstacle source's facets grown by the detection inflation, the true ones and the tolerance's."""
         detection = read_source(self.obstacles, self.filter.detection_inflate)
         surface = read_source(self.obstacles, 0.0, count=len(detection))
         tolerance = self.filter.tolerance_inflate
@@ -168,15 +217,25 @@ class ACAShield(gymnasium.Wrapper):
             surface,
             read_source(self.obstacles, tolerance, count=len(detection)) if tolerance is not None else None,
         )
-        self._facets_ready = True
-        self.episode_interventions = 0
-        self.episode_fallbacks = 0
-        return obs, info
+
+    def _reset_map(self, info: Mapping[str, Any]) -> None:
+        """A new map from the reset's ``info["sensor"]``, centred on the sensor origin, as the filter's geometry."""
+        reading = info.get("sensor")
+        if reading is None:
+            raise ValueError(
+                "perception='sensed' needs info['sensor']: make the env with sensor='lidar' or 'depth' "
+                "(gymnasium.make('ACARoom-v0', sensor='lidar'))"
+            )
+        if self.sensed_map is None:
+            inflate = self.filter.detection_inflate
+            self.sensed_map = SensedMap(start_bubble=inflate + 0.1, max_distance=max(0.5, inflate + 0.15))
+        self.sensed_map.reset(reading["origin"], reading)
+        self.filter.set_geometry(self.sensed_map.geometry)
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         """Shield ``action`` (normalised, [-1, 1]^3), step the env with the result, report in info["shield"]."""
         if not self._facets_ready:
-            raise RuntimeError("ACAShield.step() called before reset(): the facets are read on reset")
+            raise RuntimeError("ACAShield.step() called before reset(): the obstacles are read on reset")
         normalised = self._check_action(action)
         decision = self.filter.decide(read_state(self.env.unwrapped), normalised * self.command_limits)
         if decision.intervened:
@@ -203,6 +262,14 @@ class ACAShield(gymnasium.Wrapper):
         }
         if self.config.return_paths:
             shield["predicted_path"] = decision.path
+        if self.sensed:
+            reading = info.get("sensor")
+            if reading is None:
+                raise ValueError("perception='sensed' needs info['sensor'] on every step; this step's info has none")
+            t0 = time.perf_counter()
+            self.sensed_map.update(reading)
+            shield["map_update_s"] = time.perf_counter() - t0
+            shield["map_frames"] = self.sensed_map.frames
         info = dict(info)
         info["shield"] = shield
         return obs, reward, terminated, truncated, info

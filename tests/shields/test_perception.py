@@ -149,7 +149,45 @@ def test_same_readings_give_the_same_map_bit_for_bit():
 
     a, b = build(), build()
     assert np.array_equal(a.logodds, b.logodds)
-    assert np.array_equal(a.field, b.field)
+    assert np.array_equal(a.known_free(), b.known_free())
+    box = (slice(90, 150), slice(90, 150), slice(40, 80))
+    lo, hi = (90, 90, 40), (150, 150, 80)
+    assert np.array_equal(a.field(lo, hi), b.field(lo, hi))
+    assert a.field(lo, hi).shape == a.logodds[box].shape
+
+
+def test_distances_are_the_exact_clamped_transform_of_the_closed_free_space():
+    """The lazily searched voxel distances equal a brute-force Euclidean transform of the non-free voxels."""
+    from scipy import ndimage
+
+    m = SensedMap()
+    m.reset(START, reading(START))
+    m.update(reading(START + [0.3, 0.2, 0.0]))
+    vm = m.map
+    free = vm.known_free()
+    reference = np.minimum(ndimage.distance_transform_edt(free) * vm.resolution, vm.max_distance)
+    lo, hi = np.array([60, 60, 30]), np.array([180, 180, 90])
+    box = tuple(slice(a, b) for a, b in zip(lo, hi, strict=True))
+    assert free[box].any() and not free[box].all()
+    assert np.allclose(vm.field(lo, hi), reference[box], atol=1e-12, rtol=0)
+
+
+def test_the_known_free_space_is_the_closing_of_the_observed_free_space_minus_occupied():
+    from scipy import ndimage
+
+    m = SensedMap()
+    m.reset(START, reading(START))
+    vm = m.map
+    observed = vm.logodds < 0
+    size = 2 * int(round(vm.fill / vm.resolution)) + 1
+    closing = ndimage.binary_erosion(
+        ndimage.binary_dilation(observed, np.ones((size,) * 3)), np.ones((size,) * 3), border_value=1
+    )
+    expected = observed | (closing & (vm.logodds <= 0))
+    for axis in range(3):  # the grid's outer layer is never free
+        expected[(slice(None),) * axis + (0,)] = False
+        expected[(slice(None),) * axis + (-1,)] = False
+    assert np.array_equal(vm.known_free(), expected)
 
 
 def test_a_stale_frame_changes_nothing(sensed):
