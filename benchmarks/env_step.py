@@ -9,6 +9,7 @@ fixed obstacles (default) and redrawn random obstacles (cluttered).
     python benchmarks/env_step.py              # the full run (about 30 s)
     python benchmarks/env_step.py --quick      # a short run while developing
     python benchmarks/env_step.py --against /tmp/base   # old vs new code, alternated in this process
+    python benchmarks/env_step.py --sensor none,lidar,depth --scenarios default   # with on-board sensors
 
 ``--against DIR`` loads the ``envs/`` package of another checkout (e.g. ``git worktree add --detach
 /tmp/base HEAD~1``) next to this one and alternates runs of the two (old, new, old, new, ...) with the
@@ -44,10 +45,12 @@ def load_env_class(checkout: str | Path, alias: str = "aca_gym_envs_other") -> t
     return module.ACARoomEnv
 
 
-def steps_per_second(scenario: str, steps: int, seed: int = 0, env_class: type = ACARoomEnv) -> tuple[float, float]:
+def steps_per_second(
+    scenario: str, steps: int, seed: int = 0, env_class: type = ACARoomEnv, sensor: str | None = None
+) -> tuple[float, float]:
     """Steps per wall-clock second and per CPU second of this process (the latter is less sensitive to
-    other processes sharing the machine)."""
-    env = env_class(scenario)
+    other processes sharing the machine); ``sensor``: the env's ``sensor=`` (None: none)."""
+    env = env_class(scenario, sensor=sensor) if sensor is not None else env_class(scenario)
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1.0, 1.0, (steps, 3)).astype(np.float32)
     env.reset(seed=seed)
@@ -61,6 +64,46 @@ def steps_per_second(scenario: str, steps: int, seed: int = 0, env_class: type =
     elapsed, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     env.close()
     return steps / elapsed, steps / cpu
+
+
+def frame_milliseconds(scenario: str, sensor: str, frames: int, seed: int = 0) -> float:
+    """Median wall-clock time (ms) of one sensor frame (cast, noise, dropout, the info dict), taken from the
+    vehicle's pose after a reset."""
+    env = ACARoomEnv(scenario, sensor=sensor)
+    env.reset(seed=seed)
+    pos, orn = env._kinematics[0], env._kinematics[1]
+    onboard = env._onboard
+    for _ in range(20):  # warm-up
+        onboard._capture(pos, orn)
+    times = np.empty(frames)
+    for i in range(frames):
+        start = time.perf_counter()
+        onboard._capture(pos, orn)
+        times[i] = time.perf_counter() - start
+    env.close()
+    return 1e3 * float(np.median(times))
+
+
+def parse_sensors(text: str) -> tuple[str | None, ...]:
+    """``--sensor`` values: comma-separated sensor names or YAML paths; ``none`` is the env without one."""
+    return tuple(None if item == "none" else item for item in text.split(",") if item)
+
+
+def run_sensors(scenarios: tuple[str, ...], sensors: tuple[str | None, ...], steps: int, repeats: int) -> int:
+    """Steps/s per scenario with each sensor (and the per-frame cost), printed as a table."""
+    print(f"ACARoom-v0 with on-board sensors ({repeats} x {steps} random-action steps, medians)")
+    print(f"  {'scenario':16s} {'sensor':8s} {'steps/s':>8s} {'ratio':>6s} {'steps/CPU s':>11s} {'ms/frame':>9s}")
+    for scenario in scenarios:
+        base = None
+        for sensor in sensors:
+            runs = np.array([steps_per_second(scenario, steps, seed=r, sensor=sensor) for r in range(repeats)])
+            rate, cpu = float(np.median(runs[:, 0])), float(np.median(runs[:, 1]))
+            base = rate if sensor is None else base
+            ratio = f"{rate / base:6.2f}" if base else "      "
+            frame = f"{frame_milliseconds(scenario, sensor, 200):9.3f}" if sensor is not None else " " * 9
+            print(f"  {scenario:16s} {sensor or 'none':8s} {rate:8.0f} {ratio} {cpu:11.0f} {frame}")
+    print(f"  (load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
+    return 0
 
 
 def reset_seconds(scenario: str, resets: int) -> float:
@@ -120,10 +163,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     parser.add_argument("--against", metavar="DIR", help="another checkout: alternate its env and this one")
     parser.add_argument("--scenarios", default="default,paper_boundary,cluttered", help="comma-separated")
+    parser.add_argument(
+        "--sensor",
+        metavar="LIST",
+        help="comma-separated on-board sensors (lidar, depth, a YAML path; none: without) to time instead",
+    )
     args = parser.parse_args(argv)
     if args.quick:
         args.steps, args.repeats, args.resets = 1000, 3, 200
     scenarios = tuple(s for s in args.scenarios.split(",") if s)
+    if args.sensor:
+        return run_sensors(scenarios, parse_sensors(args.sensor), args.steps, args.repeats)
     if args.against:
         results = compare(args.against, scenarios, args.steps, args.repeats)
         if args.json:

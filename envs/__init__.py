@@ -4,7 +4,8 @@ Modules, one responsibility each: ``room_env`` (the Gymnasium env: spaces, reset
 ``vehicle`` (the quadrotor body and its onboard controller), ``room_builder`` (static PyBullet bodies of
 a :class:`aca_gym.room.RoomConfig`), ``collision`` (exact sphere clearance at the physics rate),
 ``substep`` (the compiled per-substep kernel: clearance and the next wrench), ``sensors`` (range rays, exact or
-PyBullet), ``spawn`` (start and goal sampling), ``render`` (TinyRenderer frames, whether
+PyBullet), ``onboard_sensors`` (the optional lidar or depth camera of ``sensor=``), ``spawn`` (start and
+goal sampling), ``render`` (TinyRenderer frames, whether
 the GUI can open), ``disturbances`` (faults applied in the step pipeline).
 PyBullet is imported only when this package is (``import aca_gym`` stays light).
 """

@@ -97,13 +97,16 @@ class ACARoomEnv(gym.Env, EzPickle):
     ``state_noise``), ``true_state`` (float64 (12,), the truth), ``collision`` (bool, this step),
     ``clearance`` (m: the least distance from the sphere to any surface over the step's physics substeps;
     <= 0 is a collision), ``is_success`` (bool), ``cost`` (1.0 on a collision step, else 0.0),
-    ``goal_distance`` (m), ``disturbances`` (``{"config": dict, "gust_force": (3,) N}``).  Collision,
-    clearance, reward and success always use the true state.
+    ``goal_distance`` (m), ``disturbances`` (``{"config": dict, "gust_force": (3,) N}``); with a sensor,
+    ``sensor`` (``kind``, ``fresh``, ``time`` s, ``origin`` (3,) m, ``directions`` (N, 3) unit world frame,
+    ``ranges`` (N,) m with ``max_range`` for no return and NaN for a dropout, ``max_range`` m;
+    :mod:`aca_gym.envs.onboard_sensors`).  Collision, clearance, reward, success and the sensor's readings
+    always use the true state.
 
     ## Arguments
     ``gymnasium.make("ACARoom-v0", scenario="default", room=None, render_mode=None, vehicle=None,
     terminate_on_collision=True, ray_range=None, render_width=480, render_height=360, disturbances=None,
-    ray_caster="exact")``
+    ray_caster="exact", sensor=None, observation_sensor=False)``
 
     * ``scenario``: a bundled name (``default``, ``paper_boundary``, ``paper_wall_protrusion``,
       ``paper_floor_protrusion``, ``paper_edge``, ``cluttered``, ``stress_*``), a YAML path, a mapping or a
@@ -131,6 +134,14 @@ class ACARoomEnv(gym.Env, EzPickle):
       ``mass_scale`` on the body's mass (the controller keeps the nominal one); ``drag_scale`` on the
       drag; ``thrust_scale`` on every rotor's thrust; ``motor_failure`` fraction of ``failed_rotor``'s
       thrust lost.  Gusts and noise draw from their own generator seeded from the reset seed.
+
+    * ``sensor``: an on-board range sensor (:class:`aca_gym.sensor_config.SensorConfig`): ``"lidar"`` or
+      ``"depth"`` (the bundled default), a mapping with ``kind``, a YAML path or a config; ``None``: the
+      scenario's ``sensor`` block, else the vehicle's, else none (``env.sensor_config`` is then None).
+      Frames every ``round(50 / rate_hz)`` steps from reset; noise and dropout draw from their own
+      generator seeded from the reset seed, so the room, start, goal and physics stay those of the seed.
+    * ``observation_sensor``: append the sensor's latest ranges (float32, NaN read as ``max_range``) to
+      the observation, whose space gains ``[0, max_range]`` bounds for them.
 
     The protocol the shield reads (docs/interfaces.md): ``state``, ``obstacle_facets(inflate)``,
     ``robot_radius``, ``command_limits``, ``vehicle_name``, ``room``, ``goal``, ``ray_directions``,
