@@ -232,8 +232,8 @@ def _summarize_shield(episodes: list[dict[str, Any]], scenarios: Sequence[str], 
         "beeline": {
             "episodes": len(beeline),
             "successes": int(sum(e["success"] for e in beeline)),
-            "success_rate": sum(e["success"] for e in beeline) / max(len(beeline), 1),
-            "frozen": int(sum(bool(e["frozen"]) for e in beeline)),
+            "success_rate": sum(e["success"] for e in beeline) / len(beeline) if beeline else None,
+            "frozen": int(sum(bool(e["frozen"]) for e in beeline)) if beeline else None,
         },
         "decision_time_us": {
             "decisions": int(decide.size),
