@@ -307,6 +307,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", default=None, help="also write the raw rows")
     p.add_argument("--quick", action="store_true", help="every part at tiny counts (about 2 minutes)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--parts", default="battery,attacks,faults", help="comma-separated parts to run")
+    for flag, kind, what in (
+        ("--episodes", int, "battery episodes per cell"),
+        ("--seconds", float, "episode length (s)"),
+        ("--cma-budget", int, "CMA-ES rollouts per stress scenario and vehicle"),
+        ("--ppo-budget", int, "PPO adversary env steps per stress scenario"),
+        ("--fault-episodes", int, "episodes per fault cell"),
+    ):
+        p.add_argument(flag, type=kind, default=None, help=f"{what} (overrides the full or --quick size)")
     add_backend_arguments(p)
     args = p.parse_args(argv)
     try:
@@ -348,7 +357,12 @@ def main(argv: list[str] | None = None) -> int:
         battery_scenarios=all_scenarios(),
     )
     for key, value in (quick if args.quick else full).items():
-        setattr(args, key, value)
+        if getattr(args, key, None) is None:
+            setattr(args, key, value)
+    parts_asked = [part for part in args.parts.split(",") if part]
+    unknown = sorted(set(parts_asked) - {"battery", "attacks", "faults"})
+    if unknown:
+        p.error(f"--parts: unknown part {unknown[0]!r}; known: battery, attacks, faults")
     stress = stress_scenarios()[: args.stress_limit]
     if not stress:
         raise SystemExit("no configs/scenarios/stress_*.yaml found")
@@ -360,6 +374,8 @@ def main(argv: list[str] | None = None) -> int:
             ("attacks", attacks, stress),
             ("faults", faults, stress),
         ):
+            if name not in parts_asked:
+                continue
             t0 = time.perf_counter()
             lines, rows = fn(args, scenarios)
             parts += lines + [f"({name}: {time.perf_counter() - t0:.0f} s)", ""]
@@ -369,7 +385,7 @@ def main(argv: list[str] | None = None) -> int:
         "## Reliability",
         "",
         f"Measured {dt.date.today().isoformat()} with `python benchmarks/reliability.py"
-        f"{' --quick' if args.quick else ''} --seed {args.seed} --backend {args.backend} --jobs {args.jobs}` "
+        f" {' '.join(argv if argv is not None else sys.argv[1:])}` "
         f"({time.perf_counter() - started:.0f} s). Counts are collision episodes (rollouts for the attacks); "
         "the 95% bound is the one-sided Clopper-Pearson upper bound per episode.",
         "",
