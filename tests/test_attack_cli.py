@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import pytest
+
 from aca_gym.agents import attack_cli
 
 

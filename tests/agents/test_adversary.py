@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+
 from aca_gym.agents.adversary import (
     METHODS,
     ReactivePilot,

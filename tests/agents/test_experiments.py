@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from aca_gym.agents import experiments
 from aca_gym.agents.evaluation import EpisodeRecord
 from aca_gym.agents.experiments import (
@@ -12,7 +13,6 @@ from aca_gym.agents.experiments import (
     run_experiment,
     tau_sweep,
 )
-
 from aca_gym.constants import EXPERIMENT_NAMES, TAU_SWEEP_TAUS
 from aca_gym.geometry import facet_normals
 from aca_gym.room import RoomConfig

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-from aca_gym.agents.operators import OPERATORS, make_operator, operator_names, tilt_toward
 
+from aca_gym.agents.operators import OPERATORS, make_operator, operator_names, tilt_toward
 from aca_gym.room import RoomConfig
 
 LIMITS = (1.0, 0.4, 0.4)

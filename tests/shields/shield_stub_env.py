@@ -13,10 +13,10 @@ from typing import Any
 
 import gymnasium
 import numpy as np
-from aca_gym.shields.model import rollout_states
 
 from aca_gym.room import RoomConfig
 from aca_gym.shield_config import ModelConfig
+from aca_gym.shields.model import rollout_states
 
 #: The stub plant's coefficients (the tests' "truth"); close to the default vehicle's.
 TRUE_MODEL = ModelConfig(vehicle="stub", k_drag=0.35, k_p1=3.0, k_p2=120.0, k_p3=8.0, k_d=16.0)

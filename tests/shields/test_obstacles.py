@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
-from aca_gym.shields.obstacles import EnvFacets, FixedFacets, ObstacleSource, check_source, read_source
 from shield_stub_env import StubRoomEnv, make_stub
 
 from aca_gym.geometry import facet_normals
 from aca_gym.room import RoomConfig
+from aca_gym.shields.obstacles import EnvFacets, FixedFacets, ObstacleSource, check_source, read_source
 
 
 def _tilted_triangles(rng: np.random.Generator, n: int = 6) -> np.ndarray:

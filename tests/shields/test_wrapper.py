@@ -6,12 +6,12 @@ import sys
 import gymnasium
 import numpy as np
 import pytest
-from aca_gym.shields import ACAShield, EnvFacets, FixedFacets
 from shield_stub_env import StubRoomEnv, make_stub
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 from aca_gym.room import RoomConfig
 from aca_gym.shield_config import ModelConfig
+from aca_gym.shields import ACAShield, EnvFacets, FixedFacets
 
 MODEL = ModelConfig(vehicle="stub", k_drag=0.3, k_p1=3.0, k_p2=100.0, k_p3=10.0, k_d=15.0)
 KEYS = {
