@@ -7,7 +7,12 @@
 to :class:`aca_gym.shields.perception.SensedMap` (update = ray integration + closing + distance field) and
 to ``octomap.OcTree.insertPointCloud`` (``octomap-python``, if installed); the query is the first hit of one
 predicted path (63 points, 1.25 s): the compiled map query vs one ``OcTree.search`` per half-voxel sample.
-``decision`` needs ``ACAShield(env, perception="sensed")`` (contract 9; not yet wired into the wrapper).
+``decision``: the filter's decision time on the same seeded beeline flights (lidar), oracle vs sensed.
+``battery``: the reckless operators of the safety battery x scenarios x seeds, each episode flown with the
+oracle and with the sensed shield (lidar at its default noise and dropout) on the same seed: collisions,
+reckless-beeline goals and frozen episodes (agents.compare's rule), mean |du|, wall time::
+
+    python benchmarks/perception.py --part battery --scenarios default,cluttered,stress_slabs --seeds 2
 """
 
 from __future__ import annotations
@@ -119,17 +124,66 @@ def bench_decision(episodes: int, seconds: float) -> None:
         print(f"decision time {perception:>6}: {summary(times)}")
 
 
+def bench_battery(scenarios: list[str], operators: list[str], seeds: int, seconds: float) -> None:
+    from aca_gym.agents.battery import fly_operator
+    from aca_gym.agents.compare import frozen
+
+    rows = {
+        p: {"episodes": 0, "collisions": 0, "beeline": 0, "goals": 0, "frozen": 0, "du": [], "wall": 0.0}
+        for p in ("oracle", "sensed")
+    }
+    for scenario in scenarios:
+        for perception in ("oracle", "sensed"):
+            env = ACAShield(
+                gymnasium.make("ACARoom-v0", scenario=scenario, sensor="lidar", max_episode_steps=10**6),
+                perception=perception,
+            )
+            row = rows[perception]
+            for operator in operators:
+                for seed in range(seeds):
+                    t0 = time.perf_counter()
+                    rec = fly_operator(env, operator, seed, seconds)
+                    row["wall"] += time.perf_counter() - t0
+                    row["episodes"] += 1
+                    row["collisions"] += int(rec.collision)
+                    row["du"].append(float(np.mean(rec.delta_u_norms)) if rec.steps else 0.0)
+                    if rec.collision:
+                        print(f"  COLLISION {perception} {scenario} {operator} seed {seed}")
+                    if operator == "reckless-beeline":
+                        row["beeline"] += 1
+                        row["goals"] += int(rec.success)
+                        goal = np.asarray(env.unwrapped.goal)
+                        distances = np.linalg.norm(rec.positions - goal, axis=1)
+                        row["frozen"] += int(frozen(distances, env.unwrapped.control_dt, rec.success))
+            env.close()
+    for perception, row in rows.items():
+        print(
+            f"{perception:>6}: {row['episodes']} episodes  collisions {row['collisions']}  beeline goals "
+            f"{row['goals']}/{row['beeline']}  frozen {row['frozen']}/{row['beeline']}  mean |du| "
+            f"{np.mean(row['du']):.4f}  wall {row['wall']:.1f} s "
+            f"({row['wall'] / max(row['episodes'], 1):.2f} s/episode)"
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--part", choices=("map", "decision"), default="map")
+    parser.add_argument("--part", choices=("map", "decision", "battery"), default="map")
+    parser.add_argument("--scenarios", default="default,cluttered,stress_slabs,stress_pockets")
+    parser.add_argument("--operators", default="", help="comma-separated; default: the battery's OPERATORS")
     parser.add_argument("--resolution", type=float, default=0.05)
-    parser.add_argument("--episodes", type=int, default=3)
-    parser.add_argument("--seconds", type=float, default=5.0)
+    parser.add_argument("--episodes", type=int, default=3, help="decision: episodes per perception")
+    parser.add_argument("--seeds", type=int, default=1, help="battery: seeds per scenario and operator")
+    parser.add_argument("--seconds", type=float, default=None, help="episode length (s); decision 5, battery 20")
     args = parser.parse_args()
     if args.part == "map":
         bench_map(args.resolution)
+    elif args.part == "decision":
+        bench_decision(args.episodes, args.seconds or 5.0)
     else:
-        bench_decision(args.episodes, args.seconds)
+        from aca_gym.agents.battery import OPERATORS
+
+        operators = args.operators.split(",") if args.operators else list(OPERATORS)
+        bench_battery(args.scenarios.split(","), operators, args.seeds, args.seconds or 20.0)
 
 
 if __name__ == "__main__":

@@ -385,25 +385,13 @@ def _refresh_bits(
 
 # ---------------------------------------------------------------------------------------------- queries
 @njit(cache=True)
-def _voxel_distance(grid: tuple, i: int, j: int, k: int) -> float:
-    """Distance (m) of voxel (i, j, k)'s centre from the nearest non-free voxel centre, clamped at ``clamp``.
-
-    0 for a non-free voxel or outside the grid; ``clamp`` for a far one; otherwise the nearest non-free
-    voxel over the columns within ``reach`` (nearest column first, stopping once a column's own horizontal
-    distance cannot improve), cached until the map changes.
-    """
-    closed, far, cache, version, current, di, dj, d2, reach, clamp, res, corner = grid
-    nx, ny, nz = cache.shape
-    if i < 0 or j < 0 or k < 0 or i >= nx or j >= ny or k >= nz:
-        return 0.0
-    w = k >> 6
-    bit = _ONE << np.uint64(k & 63)
-    if (closed[i, j, w] & bit) == 0:
-        return 0.0
-    if (far[i, j, w] & bit) != 0:
-        return clamp
-    if version[i, j, k] == current[0]:
-        return cache[i, j, k]
+def _search_distance(
+    closed: np.ndarray, cache: np.ndarray, version: int, di, dj, d2, reach: int, i: int, j: int, k: int
+) -> int:
+    """Squared distance (voxels^2) of known-free voxel (i, j, k) from the nearest non-free voxel, or
+    ``(reach + 1)^2`` if none lies within ``reach``: over the columns within ``reach``, nearest column first,
+    stopping once a column's own horizontal distance cannot improve; cached for this map ``version``."""
+    nx, ny = closed.shape[0], closed.shape[1]
     best = (reach + 1) * (reach + 1)
     for o in range(d2.shape[0]):
         q = d2[o]
@@ -418,10 +406,33 @@ def _voxel_distance(grid: tuple, i: int, j: int, k: int) -> float:
         cand = q + dz * dz
         if cand < best:
             best = cand
-    value = clamp if best > reach * reach else min(math.sqrt(best) * res, clamp)
-    cache[i, j, k] = value
-    version[i, j, k] = current[0]
-    return value
+    cache[i, j, k] = (version << 32) | best
+    return best
+
+
+@njit(cache=True, inline="always")
+def _voxel_distance(grid: tuple, i: int, j: int, k: int) -> float:
+    """Distance (m) of voxel (i, j, k)'s centre from the nearest non-free voxel centre, clamped at ``clamp``.
+
+    0 for a non-free voxel or outside the grid; ``clamp`` for a far one; otherwise
+    :func:`_search_distance`'s, cached until the map changes.
+    """
+    closed, far, cache, current, di, dj, d2, reach, clamp, res, corner = grid
+    nx, ny, nz = cache.shape
+    if i < 0 or j < 0 or k < 0 or i >= nx or j >= ny or k >= nz:
+        return 0.0
+    w = k >> 6
+    bit = _ONE << np.uint64(k & 63)
+    if (closed[i, j, w] & bit) == 0:
+        return 0.0
+    if (far[i, j, w] & bit) != 0:
+        return clamp
+    entry = cache[i, j, k]
+    if (entry >> 32) == current[0]:
+        q = entry & 0xFFFFFFFF
+    else:
+        q = _search_distance(closed, cache, current[0], di, dj, d2, reach, i, j, k)
+    return clamp if q > reach * reach else min(math.sqrt(q) * res, clamp)
 
 
 @njit(cache=True)
@@ -430,8 +441,8 @@ def _distance(grid: tuple, p: np.ndarray, grad: np.ndarray) -> float:
 
     Writes its gradient into ``grad`` (3,).  Outside the grid (O): ``-res / 2`` and a zero gradient.
     """
-    res = grid[10]
-    corner = grid[11]
+    res = grid[9]
+    corner = grid[10]
     nx, ny, nz = grid[2].shape
     gx = (p[0] - corner[0]) / res - 0.5
     gy = (p[1] - corner[1]) / res - 0.5
@@ -503,7 +514,7 @@ def map_first_hit(
     ``normals`` (S, 3) and ``offsets`` (S,): the unit gradient n at the hit point p and
     ``n^T p + (inflate - distance(p))``.  ``(-1, 0.0, -1)``: no hit.
     """
-    res = grid[10]
+    res = grid[9]
     n_pts = path.shape[0]
     grad = np.empty(3)
     p = np.empty(3)
@@ -571,7 +582,7 @@ def map_first_hit(
 @njit(cache=True)
 def map_clearance(path: np.ndarray, grid: tuple) -> float:
     """Least distance (m) from O along ``path`` (N, 3), sampled at most half a voxel apart."""
-    res = grid[10]
+    res = grid[9]
     grad = np.empty(3)
     p = np.empty(3)
     best = _distance(grid, path[0], grad)
@@ -605,7 +616,6 @@ def empty_grid() -> tuple:
     return (
         bits,
         bits.copy(),
-        np.zeros((2, 2, 2)),
         np.full((2, 2, 2), -1, dtype=np.int64),
         np.zeros(1, dtype=np.int64),
         di,
@@ -720,8 +730,8 @@ class VoxelMap:
         self._occ_bits = np.zeros_like(self._free_bits)
         self._closed = np.zeros_like(self._free_bits)
         self._far = np.zeros_like(self._free_bits)
-        self._cache = np.zeros(self.shape)
-        self._version = np.full(self.shape, -1, dtype=np.int64)
+        # Cached squared voxel distances (low 32 bits) with the map version they hold for (high 32 bits).
+        self._cache = np.full(self.shape, -1, dtype=np.int64)
         self._current = np.zeros(1, dtype=np.int64)
         self._seen = np.zeros_like(self._free_bits)  # voxels updated in the current frame
         self._saturated = np.zeros_like(self._free_bits)  # voxels at clamp_low
@@ -735,7 +745,6 @@ class VoxelMap:
             self._closed,
             self._far,
             self._cache,
-            self._version,
             self._current,
             di,
             dj,
