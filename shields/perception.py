@@ -15,7 +15,8 @@ m) updates it along every ray:
 * no return (``range >= max_range``): the voxels up to ``max_range`` get ``miss``;
 * NaN (a dropout) or a range <= 0 (the origin inside an obstacle): no update.
 
-Per frame each voxel is updated at most once, occupied evidence first (a voxel some ray ends in is not
+Per frame each voxel is updated at most once (a voxel already at ``clamp_low`` is skipped by a miss),
+occupied evidence first (a voxel some ray ends in is not
 cleared by another ray crossing it in the same frame, as OctoMap's ``insertPointCloud`` does).  Log-odds are
 clamped to ``[clamp_low, clamp_high]``.  A voxel is *free* when its log-odds is < 0, so one miss makes a never
 seen voxel free and one hit makes a free voxel occupied again; unknown voxels (log-odds exactly 0) and
@@ -35,12 +36,21 @@ the same spirit: without it the vehicle would start inside the inflated unknown)
   geometry) and ``n^T p_col`` plus the depth of a start inside the layer;
 * ``clearance(path)``: the least distance of the path from O (for the fallback's ranking).
 
-The distance from O is a Euclidean distance transform of the non-free voxels (exact, separable, compiled),
-clamped at ``max_distance`` and recomputed after every frame in which some voxel flipped between free and
-non-free, over the box of every voxel ever free, grown by the closing and one layer (outside it all is O,
-distance 0).  Between voxel centres it is interpolated trilinearly; half a voxel is subtracted, so the distance
-is exact to the faces of a wall of voxels aligned with the grid.  The voxelisation itself moves a surface
-toward free space by up to one voxel (a surface anywhere inside a voxel makes the whole voxel occupied).
+How O is kept, per frame (only when some voxel flipped): bitsets of uint64 columns (bit k of column (i, j) =
+voxel (i, j, k)) of the observed free and occupied voxels are kept in step by the ray updates; over the
+columns of the box of every voxel ever free (grown by the closing, ``max_distance`` and a layer) the known
+free set (observed free, plus the closing's fill unless observed occupied, never the grid's outer layer) and
+the *far* set (known free voxels whose whole cube of half-size ``max_distance`` is known free) are
+recomputed by separable cube dilations (each axis by doubling: ceil(log2) word-wide passes).
+
+The distance from O of a voxel centre is the Euclidean distance to the nearest non-free voxel centre,
+clamped at ``max_distance``: 0 for a non-free voxel, ``max_distance`` for a far one, and otherwise searched
+over the columns within reach (nearest column first; in each column the nearest non-free bit by bit
+arithmetic), on demand, cached until the map next changes.  These values are exactly those of the clamped
+Euclidean distance transform of the known free set (a test compares them with scipy's).  Between voxel
+centres the distance is interpolated trilinearly; half a voxel is subtracted, so the distance is exact to
+the faces of a wall of voxels aligned with the grid.  The voxelisation itself moves a surface toward free
+space by up to one voxel (a surface anywhere inside a voxel makes the whole voxel occupied).
 
 The hit records live in a ring of :data:`HIT_SLOTS` entries: ``j`` stays valid for that many later hits.
 """
