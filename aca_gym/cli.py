@@ -131,6 +131,8 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
         episode_seconds=args.episode_seconds,
         algo=args.algo,
         on_episode=lambda rec, i: print(format_episode_line(rec, i), flush=True),
+        perception=args.perception,
+        sensor=args.sensor,
         **_backend(args),
     )
     return 0
@@ -158,6 +160,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
             episode_seconds=args.episode_seconds,
             video=args.video,
             progress=not args.no_progress,
+            perception=args.perception,
+            sensor=args.sensor,
             **backend,
         )
     except RunsInterrupted as exc:
@@ -363,6 +367,16 @@ def _add_policy_args(p: argparse.ArgumentParser, episodes: int) -> None:
         default=None,
         metavar="S",
         help="flight time before truncation (default: the env's 30 s)",
+    )
+    p.add_argument(
+        "--perception",
+        choices=("oracle", "sensed"),
+        default=None,
+        help="the shield's obstacles: the env's true facets (oracle, the default) or its own voxel map from the "
+        "on-board sensor (sensed; the env gets --sensor, lidar if none is named)",
+    )
+    p.add_argument(
+        "--sensor", default=None, metavar="lidar|depth|YAML", help="the env's on-board sensor (default: none)"
     )
 
 

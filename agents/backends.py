@@ -324,6 +324,8 @@ class EnvSpec:
         The vehicle's / room's full config (``to_dict()``); the scenario's if None.
     disturbances : mapping
         The env's faults; empty: none.
+    sensor : str or mapping, optional
+        The env's on-board sensor (``"lidar"``, ``"depth"`` or a mapping); None: none.
     render_mode : str, optional
         ``"rgb_array"`` to record frames.
     """
@@ -335,6 +337,7 @@ class EnvSpec:
     room: Mapping[str, Any] | None = None
     disturbances: Mapping[str, Any] = field(default_factory=dict)
     render_mode: str | None = None
+    sensor: str | Mapping[str, Any] | None = None
 
     def key(self) -> str:
         """A stable text key (the worker's env cache)."""
@@ -353,6 +356,8 @@ class EnvSpec:
             kwargs["room"] = dict(self.room)
         if self.disturbances:
             kwargs["disturbances"] = dict(self.disturbances)
+        if self.sensor is not None:
+            kwargs["sensor"] = self.sensor if isinstance(self.sensor, str) else dict(self.sensor)
         env = make_env(
             self.scenario, shield=False, episode_seconds=self.episode_seconds, render_mode=self.render_mode, **kwargs
         )

@@ -23,6 +23,7 @@ def shield_settings(
     config: str | Path | Mapping[str, Any] | None = None,
     tau: float | None = None,
     intervention_penalty: float | None = None,
+    perception: str | None = None,
 ) -> Any:
     """The shield's settings: ``ShieldConfig.load(config)`` (the one config loader) with overrides.
 
@@ -34,11 +35,14 @@ def shield_settings(
         Time horizon (s) overriding the config's.
     intervention_penalty : float, optional
         lambda (reward -= lambda du^T R du) overriding the config's.
+    perception : {"oracle", "sensed"}, optional
+        Where the shield's obstacles come from, overriding the config's (sensed: the env needs a sensor).
     """
     from aca_gym.shields.config import ShieldConfig
 
     cfg = ShieldConfig.load(config)
-    changes = {k: v for k, v in (("tau", tau), ("intervention_penalty", intervention_penalty)) if v is not None}
+    overrides = (("tau", tau), ("intervention_penalty", intervention_penalty), ("perception", perception))
+    changes = {k: v for k, v in overrides if v is not None}
     return cfg.replace(**changes) if changes else cfg
 
 

@@ -145,6 +145,7 @@ def _fly_run(
     episode_seconds: float | None,
     record: bool,
     progress: _Progress,
+    sensor: str | None = None,
 ) -> list[EpisodeRecord]:
     """One run: build the env and the policy, fly ``episodes`` episodes, close the env."""
     env = make_env(
@@ -153,6 +154,7 @@ def _fly_run(
         shield_config=settings,
         episode_seconds=episode_seconds,
         render_mode="rgb_array" if record else None,
+        **({"sensor": sensor} if sensor is not None else {}),
     )
     try:
         agent = load_policy(policy, env, algo=algo, seed=seed)
@@ -191,10 +193,15 @@ def fly_episode(task: EpisodeTask) -> EpisodeRecord:
     return run_episode(env, agent, task.seed, record_frames=task.record)
 
 
-def _run_spec(shielded: bool, settings: Any, episode_seconds: float | None, scenario: str) -> EnvSpec:
+def _run_spec(
+    shielded: bool, settings: Any, episode_seconds: float | None, scenario: str, sensor: str | None = None
+) -> EnvSpec:
     """The env of one run of :func:`evaluate_runs`, as :func:`_fly_run` builds it."""
     return EnvSpec(
-        scenario=scenario, shield={"config": settings} if shielded else None, episode_seconds=episode_seconds
+        scenario=scenario,
+        shield={"config": settings} if shielded else None,
+        episode_seconds=episode_seconds,
+        sensor=sensor,
     )
 
 
@@ -211,12 +218,13 @@ def _fly_runs_on(
     episode_seconds: float | None,
     record: bool,
     progress: _Progress,
+    sensor: str | None = None,
 ) -> tuple[list[list[EpisodeRecord]], bool]:
     """Every run's episodes as tasks on ``executor``; the records per run, and whether Ctrl-C stopped it
     (then each run holds its finished episodes, in seed order)."""
     tasks = []
     for k, shielded in enumerate(shields):
-        spec = _run_spec(shielded, settings, episode_seconds, scenario)
+        spec = _run_spec(shielded, settings, episode_seconds, scenario, sensor)
         for i in range(episodes):
             rec_this = record and k == 0 and i == 0
             task_spec = replace(spec, render_mode="rgb_array") if rec_this else spec
@@ -254,6 +262,8 @@ def evaluate_runs(
     backend: str = "serial",
     address: str | None = None,
     jobs: int | None = None,
+    perception: str | None = None,
+    sensor: str | None = None,
 ) -> tuple[list[dict[str, Any]], list[list[EpisodeRecord]]]:
     """Evaluate a policy once per entry of ``shields`` (True: shielded) on the same seeds.
 
@@ -283,6 +293,12 @@ def evaluate_runs(
         Ray cluster address (``backend="ray"``); a local Ray if None.
     jobs : int, optional
         Workers of the process / ray backend (default: the CPU count).
+    perception : {"oracle", "sensed"}, optional
+        The shield's obstacles, overriding the shield config's: the env's true facets, or the shield's own
+        voxel map from the env's on-board sensor.
+    sensor : str, optional
+        The env's on-board sensor (``"lidar"``, ``"depth"`` or a YAML path); with a sensed shield and none
+        given, ``"lidar"``.
 
     Returns
     -------
@@ -299,7 +315,9 @@ def evaluate_runs(
     """
     _check_run_inputs(policy, episodes, seed, scenario, algo, video)
     check_backend(backend, address, jobs)
-    settings = shield_settings(shield_config, tau=tau) if any(shields) else None
+    settings = shield_settings(shield_config, tau=tau, perception=perception) if any(shields) else None
+    if sensor is None and settings is not None and settings.perception == "sensed":
+        sensor = "lidar"  # the sensed shield needs readings: the bundled lidar unless a sensor is named
     runs: list[dict[str, Any]] = []
     all_records: list[list[EpisodeRecord]] = []
     hook = _Progress(progress, episodes * len(shields), f"{policy} on {scenario}", on_episode)
@@ -319,6 +337,7 @@ def evaluate_runs(
                     episode_seconds=episode_seconds,
                     record=video is not None,
                     progress=hook,
+                    sensor=sensor,
                 )
         finally:
             hook.close()
@@ -339,6 +358,7 @@ def evaluate_runs(
                     episode_seconds=episode_seconds,
                     record=video is not None and k == 0,
                     progress=hook,
+                    sensor=sensor,
                 )
             except EvaluationInterrupted as exc:
                 records, interrupted = exc.records, True

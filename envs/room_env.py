@@ -588,7 +588,9 @@ class ACARoomEnv(gym.Env, EzPickle):
             "disturbances": self._faults.info(),
         }
         if self._onboard is not None:
-            info["sensor"] = self._reading
+            # A fresh dict of fresh arrays every call: a caller keeping every step's info must not see one
+            # frame's arrays shared between steps (gymnasium's checker flags it).
+            info["sensor"] = {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in self._reading.items()}
         return info
 
     # ------------------------------------------------------------------ reset helpers

@@ -481,3 +481,16 @@ def test_sweep_names_bad_seeds_and_backend_before_training(tmp_path):
         lines = [line for line in proc.stderr.splitlines() if line.strip()]
         assert proc.returncode == 2 and len(lines) == 1 and fragment in lines[0], proc.stderr
     assert not (tmp_path / "sw").exists()
+
+
+def test_evaluate_with_a_sensed_shield_flies_on_the_lidar_map(tmp_path, capsys):
+    """--perception sensed: the env gets the bundled lidar, the shield its own map; 2 wall dives of 6 s."""
+    out = tmp_path / "sensed.json"
+    args = ["evaluate", "--policy", "reckless-wall", "--episodes", "2", "--episode-seconds", "6", "--compare"]
+    assert main([*args, "--perception", "sensed", "--no-progress", "--json", str(out)]) == 0
+    on, off = json.loads(out.read_text())["runs"]
+    assert on["shield"] and on["collision_episodes"] == 0 and on["intervention_rate"] > 0.1
+    assert off["collision_episodes"] == 2
+    with pytest.raises(SystemExit) as stop:
+        main([*args, "--perception", "psychic"])
+    assert stop.value.code == 2 and "--perception" in capsys.readouterr().err

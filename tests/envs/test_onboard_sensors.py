@@ -377,3 +377,15 @@ def test_pickled_env_keeps_its_sensor(kind):
     np.testing.assert_array_equal(info_a["sensor"]["ranges"], info_b["sensor"]["ranges"])
     env.close()
     copy.close()
+
+
+def test_consecutive_infos_share_no_sensor_array():
+    """Between frames the reading repeats, but as fresh arrays: kept infos do not alias each other."""
+    env = gym.make("ACARoom-v0", sensor="lidar").unwrapped
+    _, first = env.reset(seed=0)
+    _, _, _, _, second = env.step(np.zeros(3, dtype=np.float32))
+    assert not second["sensor"]["fresh"]
+    for key in ("origin", "directions", "ranges"):
+        assert not np.shares_memory(first["sensor"][key], second["sensor"][key])
+        np.testing.assert_array_equal(first["sensor"][key], second["sensor"][key])
+    env.close()
