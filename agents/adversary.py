@@ -32,7 +32,7 @@ recorded float32 actions, so :func:`replay` repeats it bit for bit.  ``jobs > 1`
 many processes, ``backend="ray"`` on Ray (:mod:`aca_gym.agents.backends`); the tasks and their order do not
 depend on ``jobs`` or the backend, so neither does the result.
 
-The result (design.md 6.1): ``method, scenario, vehicle, shield, rollouts, collisions, min_clearance,
+The result (docs/api.md, section 6): ``method, scenario, vehicle, shield, rollouts, collisions, min_clearance,
 unshielded {rollouts, collisions, min_clearance, worst}, worst {seed, start, actions, clearance,
 collision, steps}`` plus ``seed, budget, disturbances, room`` (when given), ``seconds``, ``options``,
 ``shield_config`` and ``vehicle_config`` (full settings, so a replay does not depend on a file) and
@@ -90,7 +90,7 @@ class AttackSetup:
     scenario : str
         Bundled scenario name or YAML path.
     room : dict, optional
-        A room mapping (design.md 6) replacing the scenario's.
+        A room mapping (docs/api.md, section 2) replacing the scenario's.
     vehicle : dict, optional
         The vehicle's full config (:meth:`VehicleConfig.to_dict`); the scenario's vehicle if None.
     shield_config : dict
@@ -602,7 +602,7 @@ def attack(
     scenario : str or Path
         Bundled scenario name or YAML path.
     room : mapping or RoomConfig, optional
-        Replaces the scenario's room (design.md 6 form).
+        Replaces the scenario's room (the form of docs/api.md, section 2).
     vehicle : str or Path, optional
         Bundled vehicle name or YAML path; the scenario's if None.
     shield : str, Path or mapping, optional

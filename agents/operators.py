@@ -14,7 +14,7 @@ They read what they need from the observation (docs/interfaces.md: ``p`` 0:3 m, 
 which obstacle point, which angle) is chosen from the first observation after :meth:`Operator.reset` and
 then held, so the pilot commits to it the way a careless human pilot would.
 
-Command mapping (design.md section 2): the action is the normalised ``(vz, roll, pitch)`` in [-1, 1]^3.
+Command mapping (docs/api.md, section 1): the action is the normalised ``(vz, roll, pitch)`` in [-1, 1]^3.
 Positive pitch accelerates toward +x, positive roll toward -y, so a desired horizontal direction
 ``d = (dx, dy)`` maps to ``roll = -dy``, ``pitch = dx``, scaled so that the larger of the two is full
 stick (``|.| = 1``): the most aggressive command that keeps the direction.
@@ -109,7 +109,7 @@ class Operator:
     Parameters
     ----------
     room : RoomConfig or mapping
-        The room the operator flies in (design.md 6 ``room`` format); updated by :meth:`reset`.
+        The room the operator flies in (the ``room`` format of docs/api.md, section 2); updated by :meth:`reset`.
     command_limits : array_like, shape (3,)
         ``(vz_max m/s, tilt_max rad, tilt_max rad)`` of the env (``env.unwrapped.command_limits``).
     seed : int, optional

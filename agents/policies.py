@@ -171,7 +171,7 @@ def check_policy(name: str, algo: str | None = None) -> Path | None:
 
         load_flight(name)
         if algo is not None:
-            raise ValueError(f"--algo does not apply to a flight record ({name})")
+            raise ValueError(f"algo = {algo!r} does not apply to a flight record ({name}): it is no model zip")
         return Path(name)
     if name == PRETRAINED:
         path = pretrained_path()

@@ -356,4 +356,4 @@ def make_input(
         return KeyboardInput(client, KeyboardConfig.load(config), dt)
     if device == "gamepad":
         return GamepadInput(GamepadConfig.load(config))
-    raise ValueError(f"--input {device!r}: use keyboard or gamepad")
+    raise ValueError(f"input device = {device!r} must be keyboard or gamepad")

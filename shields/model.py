@@ -31,6 +31,8 @@ import math
 import numpy as np
 from numba import njit
 
+from aca_gym.constants import GRAVITY
+
 __all__ = [
     "horizon_steps",
     "derivative",
@@ -540,7 +542,7 @@ def warm_up() -> None:
     """Compile (or load from the cache) every kernel of this module; call it outside timed regions."""
     x = np.zeros(12)
     u = np.zeros(3)
-    coef = np.array([0.3, 3.0, 100.0, 10.0, 15.0, 9.81])
+    coef = np.array([0.3, 3.0, 100.0, 10.0, 15.0, GRAVITY])
     out = np.empty(12)
     derivative(x, u, coef, out)
     rollout_states(x, u, coef, 0.02, 2)

@@ -139,7 +139,7 @@ def test_evaluate_policy_flight_json(tmp_path) -> None:
     path, flown = _record(tmp_path, [True] * 80)
     assert check_policy(str(path)) == path
     assert any(name == "FLIGHT.json" for name, _ in policy_catalog())
-    with pytest.raises(ValueError, match="--algo does not apply"):
+    with pytest.raises(ValueError, match="does not apply to a flight record"):
         check_policy(str(path), "ppo")
     runs, records = evaluate_runs(str(path), episodes=2, seed=0, shields=(True, False), episode_seconds=2.0)
     for recs in records:

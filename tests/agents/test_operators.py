@@ -40,7 +40,7 @@ def test_registry_has_every_documented_name():
 
 
 def test_tilt_mapping_signs():
-    # +x: positive pitch; +y: negative roll (design.md section 2).
+    # +x: positive pitch; +y: negative roll (docs/api.md, section 1).
     np.testing.assert_array_equal(tilt_toward([1.0, 0.0]), [0.0, 1.0])
     np.testing.assert_array_equal(tilt_toward([0.0, 2.0]), [-1.0, 0.0])
     np.testing.assert_allclose(tilt_toward([1.0, -0.5]), [0.5, 1.0])

@@ -1,4 +1,4 @@
-"""Physics of the quadrotor and its onboard controller (design.md sections 2 and 3)."""
+"""Physics of the quadrotor and its onboard controller (docs/api.md section 1, docs/env.md)."""
 
 import math
 

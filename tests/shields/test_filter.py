@@ -1,4 +1,4 @@
-"""The per-cycle filter (design.md 5) on the model alone: pass-through, Eq. 10, re-linearisation, fallback."""
+"""The per-cycle filter (docs/shield.md) on the model alone: pass-through, Eq. 10, re-linearisation, fallback."""
 
 import numpy as np
 import pytest
@@ -65,7 +65,7 @@ def test_corner_needs_several_constraints_and_the_result_respects_bounds(constra
 
 
 def test_deepest_point_catches_an_overshoot_that_p_tau_misses():
-    """Braking too gently: the path crosses the wall and comes back before tau (design.md 5).  The paper's
+    """Braking too gently: the path crosses the wall and comes back before tau (docs/shield.md).  The paper's
     constraint on p(tau) is already satisfied (du = 0, the collision stays); the deepest point fixes it."""
     x, u = _state([4.6, 2.5, 1.5], [2.5, 0, 0]), np.array([0.0, 0.0, -0.3])
     paper = _filter(constraint_time="tau", max_constraints=3, fallback="last")

@@ -1,4 +1,4 @@
-"""The shield's model (design.md 4) and its RK4 extrapolation."""
+"""The shield's model (docs/shield.md) and its RK4 extrapolation."""
 
 import numpy as np
 import pytest
