@@ -40,6 +40,15 @@ _ROOM_DRAWS = 50
 _RAY_CASTERS = ("exact", "pybullet")
 
 
+def _read_only_copy(value: Any) -> Any:
+    """A read-only copy of an array (other values as they are)."""
+    if not isinstance(value, np.ndarray):
+        return value
+    copy = value.copy()
+    copy.setflags(write=False)
+    return copy
+
+
 class ACARoomEnv(gym.Env, EzPickle):
     """Fly a quadrotor through a room with box obstacles to a goal, without touching any surface.
 
@@ -590,7 +599,7 @@ class ACARoomEnv(gym.Env, EzPickle):
         if self._onboard is not None:
             # A fresh dict of fresh arrays every call: a caller keeping every step's info must not see one
             # frame's arrays shared between steps (gymnasium's checker flags it).
-            info["sensor"] = {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in self._reading.items()}
+            info["sensor"] = {k: _read_only_copy(v) for k, v in self._reading.items()}
         return info
 
     # ------------------------------------------------------------------ reset helpers

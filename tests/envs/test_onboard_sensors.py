@@ -239,9 +239,9 @@ def test_frames_come_every_round_50_over_rate_steps(rate_hz, every):
         s = info["sensor"]
         assert s["fresh"] == (step % every == 0), step
         assert s["time"] == pytest.approx((step - step % every) * 0.02)
-        if not s["fresh"]:  # the last frame, repeated: the same arrays, no new cast
-            assert s["ranges"] is infos[step - 1]["sensor"]["ranges"]
-            assert s["origin"] is infos[step - 1]["sensor"]["origin"]
+        if not s["fresh"]:  # the last frame, repeated (as read-only copies, so kept infos never alias)
+            np.testing.assert_array_equal(s["ranges"], infos[step - 1]["sensor"]["ranges"])
+            np.testing.assert_array_equal(s["origin"], infos[step - 1]["sensor"]["origin"])
     env.close()
 
 
