@@ -32,6 +32,7 @@ __all__ = [
     "NORMALS",
     "FALLBACKS",
     "MODEL_STRUCTURES",
+    "OBSERVER_AXES",
     "METHODS",
     "PERCEPTIONS",
     "SENSITIVITIES",
@@ -54,6 +55,8 @@ METHODS = ("aca", "stop", "cp", "cbf")
 PERCEPTIONS = ("oracle", "sensed")
 #: How the filter computes G = dp/du: forward-mode derivative of the rollout, or central differences.
 SENSITIVITIES = ("forward", "central")
+#: Which world axes the disturbance observer estimates.
+OBSERVER_AXES = ("xyz", "z")
 #: Bundled prediction models: the tilt-compensated fit (``configs/models/<vehicle>.yaml``) or the paper's Eq. 13
 #: (``configs/models/eq13/<vehicle>.yaml``).
 MODEL_STRUCTURES = ("tilt-compensated", "eq13")
@@ -170,6 +173,24 @@ class ShieldConfig(Config):
         "(configs/models/<vehicle>.yaml) or 'eq13' (the paper's Eq. 13, configs/models/eq13/<vehicle>.yaml)",
     )
     return_paths: bool = param(False, doc="put the predicted path (N, 3) into info['shield']")
+    disturbance_observer: bool = param(
+        True,
+        doc="estimate the model's constant acceleration error online from the states seen and add it to the "
+        "prediction (docs/shield.md, 'Disturbance observer'); the paper's filter: false",
+    )
+    observer_time_constant: float = param(
+        0.3,
+        unit="s",
+        low=0.0,
+        high=5.0,
+        low_open=True,
+        doc="time constant of the disturbance observer's low-pass filter",
+    )
+    observer_axes: str = param(
+        "xyz",
+        choices=OBSERVER_AXES,
+        doc="which acceleration errors the observer estimates: 'xyz' (all three world axes) or 'z' (vertical only)",
+    )
     perception: str = param(
         "oracle",
         choices=PERCEPTIONS,

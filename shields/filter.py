@@ -39,7 +39,9 @@ from aca_gym.shields.model import (
     rollout_positions,
     rollout_states,
     sensitivity_at,
+    with_bias,
 )
+from aca_gym.shields.observer import DisturbanceObserver
 from aca_gym.shields.perception import MapGeometry, empty_grid, map_first_hit
 from aca_gym.shields.solver import solve_min_change_into
 
@@ -276,6 +278,10 @@ class ACAFilter:
     sensitivities : {"forward", "central"}
         How G = dp/du is computed: the exact derivative of the RK4 rollout, integrated with it (default),
         or central differences of 6 rollouts with steps ``config.fd_step`` x limits.
+    control_period : float, optional
+        Time (s) between two :meth:`decide` calls.  With ``config.disturbance_observer`` it turns on the
+        disturbance observer (:mod:`aca_gym.shields.observer`): each decision predicts with the model
+        plus the acceleration error estimated from the states seen so far.  None: no observer.
     """
 
     def __init__(
@@ -287,6 +293,7 @@ class ACAFilter:
         weight: object = None,
         tilt_compensation: bool | None = None,
         sensitivities: str = "forward",
+        control_period: float | None = None,
     ) -> None:
         limits = check_finite_vector("command_limits", command_limits, 3)
         if np.any(limits <= 0):
@@ -313,6 +320,14 @@ class ACAFilter:
         self.L = np.linalg.cholesky(self.R)
         self.coef = model_coefficients(model, tilt_compensation)
         self.n_steps, self.dt = horizon_steps(config.tau, config.step)
+        #: The disturbance observer (None: off); :attr:`coef` then carries its estimate (m/s^2).
+        self.observer: DisturbanceObserver | None = None
+        if config.disturbance_observer and control_period is not None:
+            axes = np.array([1.0, 1.0, 1.0]) if config.observer_axes == "xyz" else np.array([0.0, 0.0, 1.0])
+            self.observer = DisturbanceObserver(
+                self.coef, control_period, config.observer_time_constant, config.step, axes
+            )
+            self.coef = with_bias(self.coef, self.observer.bias)
         self.fd = config.fd_step * limits
         self.facets: FacetSet | MapGeometry = FacetSet(np.zeros((0, 3, 3)))
         self._pack_facets()
@@ -392,6 +407,15 @@ class ACAFilter:
         command : numpy.ndarray, shape (3,)
             The operator's command (m/s, rad, rad), float64, within ``[-limits, limits]``.
         """
+        if self.observer is None:
+            return self._decide(state, command)
+        self.coef = with_bias(self.coef, self.observer.update(state))
+        decision = self._decide(state, command)
+        self.observer.applied(state, decision.command)
+        return decision
+
+    def _decide(self, state: np.ndarray, command: np.ndarray) -> Decision:
+        """:meth:`decide` with the current :attr:`coef`."""
         self.decisions += 1
         path = self.predict(state, command)
         k, s, j = self._hit(path)

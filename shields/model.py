@@ -18,7 +18,10 @@ with the collective thrust per unit mass ``a`` of one of two structures:
 ``R(r) = exp([r])`` (Rodrigues); only its third column (the thrust direction, whose z component is
 cos(tilt)) is needed.  The coefficient vector ``coef`` is ``(k_drag, k_p1, k_p2, k_p3, k_d, g)`` (Eq. 13)
 or ``(k_drag, k_p1, k_p2, k_p3, k_d, g, 1.0)`` (tilt-compensated); :func:`model_coefficients` builds it
-from a model config.
+from a model config.  A 10-entry vector ``(..., g, comp, d_x, d_y, d_z)`` (``comp`` 0 or 1 selects the
+collective) adds a constant world-frame acceleration bias ``d`` (m/s^2) to v' (the disturbance
+observer's estimate, :mod:`aca_gym.shields.observer`); :func:`with_bias` builds it.  A constant bias does
+not change the equations of the sensitivities dp/du, only the path they are evaluated along.
 
 Every kernel is ``numba.njit(cache=True)``: compiled once per machine and cached on disk
 (``NUMBA_CACHE_DIR``); :func:`warm_up` compiles them outside any timed region.
@@ -43,6 +46,7 @@ __all__ = [
     "sensitivity_at",
     "warm_up",
     "model_coefficients",
+    "with_bias",
     "MIN_COS_TILT",
 ]
 
@@ -64,6 +68,24 @@ def model_coefficients(model: object, tilt_compensation: bool | None = None) -> 
         tilt_compensation = bool(model.tilt_compensation)
     coef = [float(c) for c in model.coefficients]
     return np.array(coef + [1.0] if tilt_compensation else coef, dtype=np.float64)
+
+
+def with_bias(coef: np.ndarray, bias: np.ndarray) -> np.ndarray:
+    """The 10-entry coefficient vector of ``coef`` (6, 7 or 10) with the acceleration bias ``bias`` (3,) (m/s^2).
+
+    Parameters
+    ----------
+    coef : numpy.ndarray
+        A coefficient vector of :func:`model_coefficients` (or one with a bias, which is replaced).
+    bias : array_like, shape (3,)
+        World-frame acceleration added to v' (m/s^2).
+    """
+    comp = float(coef[6]) if coef.shape[0] > 6 else 0.0
+    out = np.empty(10)
+    out[:6] = coef[:6]
+    out[6] = comp
+    out[7:] = bias
+    return out
 
 
 def horizon_steps(tau: float, step: float) -> tuple[int, float]:
@@ -100,10 +122,11 @@ def _thrust_direction(rx: float, ry: float, rz: float) -> tuple[float, float, fl
 
 
 @njit(cache=True, inline="always")
-def _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp):
+def _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp, dx, dy, dz):
     """f(x, u) on scalars (the position does not enter): returns (p', v', r', w') as 12 floats.
 
-    ``comp`` selects the collective: 0 the paper's Eq. 13, 1 tilt-compensated (module docstring)."""
+    ``comp`` selects the collective: 0 the paper's Eq. 13, 1 tilt-compensated (module docstring);
+    (dx, dy, dz) is the constant acceleration bias (m/s^2) added to v'."""
     bx, by, bz = _thrust_direction(rx, ry, rz)
     if comp:
         thrust = (g + k_p1 * (u0 - vz) + k_drag * vz) / max(bz, MIN_COS_TILT)
@@ -113,9 +136,9 @@ def _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3,
         vx,
         vy,
         vz,
-        -k_drag * vx + bx * thrust,
-        -k_drag * vy + by * thrust,
-        -k_drag * vz + bz * thrust - g,
+        -k_drag * vx + bx * thrust + dx,
+        -k_drag * vy + by * thrust + dy,
+        -k_drag * vz + bz * thrust - g + dz,
         wx,
         wy,
         wz,
@@ -131,9 +154,18 @@ def _compensated(coef: np.ndarray) -> bool:
     return coef.shape[0] > 6 and coef[6] != 0.0
 
 
+@njit(cache=True, inline="always")
+def _bias(coef: np.ndarray) -> tuple[float, float, float]:
+    """The constant acceleration bias (m/s^2, world frame) of a coefficient vector: entries 7-9, else 0."""
+    if coef.shape[0] > 9:
+        return coef[7], coef[8], coef[9]
+    return 0.0, 0.0, 0.0
+
+
 @njit(cache=True)
 def derivative(x: np.ndarray, u: np.ndarray, coef: np.ndarray, out: np.ndarray) -> None:
     """Write f(x, u) (12,) into ``out``; see the module docstring for the equations."""
+    dx, dy, dz = _bias(coef)
     f = _f(
         x[3],
         x[4],
@@ -154,6 +186,9 @@ def derivative(x: np.ndarray, u: np.ndarray, coef: np.ndarray, out: np.ndarray) 
         coef[4],
         coef[5],
         _compensated(coef),
+        dx,
+        dy,
+        dz,
     )
     for i in range(12):
         out[i] = f[i]
@@ -169,6 +204,7 @@ def _integrate_into(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, 
     m = out.shape[1]
     k_drag, k_p1, k_p2, k_p3, k_d, g = coef[0], coef[1], coef[2], coef[3], coef[4], coef[5]
     comp = _compensated(coef)
+    dx, dy, dz = _bias(coef)
     u0, u1, u2 = u[0], u[1], u[2]
     x = np.empty(12)  # the state, unpacked into scalars for the loop
     for i in range(12):
@@ -180,7 +216,7 @@ def _integrate_into(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, 
     h = 0.5 * dt
     c = dt / 6.0
     for k in range(n_steps):
-        a = _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp)
+        a = _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp, dx, dy, dz)
         b = _f(
             vx + h * a[3],
             vy + h * a[4],
@@ -201,6 +237,9 @@ def _integrate_into(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, 
             k_d,
             g,
             comp,
+            dx,
+            dy,
+            dz,
         )
         e = _f(
             vx + h * b[3],
@@ -222,6 +261,9 @@ def _integrate_into(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, 
             k_d,
             g,
             comp,
+            dx,
+            dy,
+            dz,
         )
         d = _f(
             vx + dt * e[3],
@@ -243,6 +285,9 @@ def _integrate_into(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, 
             k_d,
             g,
             comp,
+            dx,
+            dy,
+            dz,
         )
         px += c * (a[0] + 2.0 * b[0] + 2.0 * e[0] + d[0])
         py += c * (a[1] + 2.0 * b[1] + 2.0 * e[1] + d[1])
@@ -425,6 +470,7 @@ def position_sensitivity(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: fl
     """
     k_drag, k_p1, k_p2, k_p3, k_d, g = coef[0], coef[1], coef[2], coef[3], coef[4], coef[5]
     comp = _compensated(coef)
+    dx, dy, dz = _bias(coef)
     u0, u1, u2 = u[0], u[1], u[2]
     vx, vy, vz = x0[3], x0[4], x0[5]
     rx, ry, rz = x0[6], x0[7], x0[8]
@@ -439,7 +485,7 @@ def position_sensitivity(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: fl
     h = 0.5 * dt
     c = dt / 6.0
     for _ in range(n_steps):
-        a = _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp)
+        a = _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp, dx, dy, dz)
         lin = _linearisation(vz, rx, ry, rz, u0, k_drag, k_p1, g, comp)
         j = lin[3]
         a0 = _tangent_vertical(t0, lin, k_drag, k_p1, comp)
@@ -449,7 +495,28 @@ def position_sensitivity(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: fl
         s = (vx + h * a[3], vy + h * a[4], vz + h * a[5], rx + h * a[6], ry + h * a[7], rz + h * a[8])
         sw = (wx + h * a[9], wy + h * a[10], wz + h * a[11])
         b = _f(
-            s[0], s[1], s[2], s[3], s[4], s[5], sw[0], sw[1], sw[2], u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp
+            s[0],
+            s[1],
+            s[2],
+            s[3],
+            s[4],
+            s[5],
+            sw[0],
+            sw[1],
+            sw[2],
+            u0,
+            u1,
+            u2,
+            k_drag,
+            k_p1,
+            k_p2,
+            k_p3,
+            k_d,
+            g,
+            comp,
+            dx,
+            dy,
+            dz,
         )
         lin = _linearisation(s[2], s[3], s[4], s[5], u0, k_drag, k_p1, g, comp)
         j = lin[3]
@@ -462,7 +529,28 @@ def position_sensitivity(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: fl
         s = (vx + h * b[3], vy + h * b[4], vz + h * b[5], rx + h * b[6], ry + h * b[7], rz + h * b[8])
         sw = (wx + h * b[9], wy + h * b[10], wz + h * b[11])
         e = _f(
-            s[0], s[1], s[2], s[3], s[4], s[5], sw[0], sw[1], sw[2], u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp
+            s[0],
+            s[1],
+            s[2],
+            s[3],
+            s[4],
+            s[5],
+            sw[0],
+            sw[1],
+            sw[2],
+            u0,
+            u1,
+            u2,
+            k_drag,
+            k_p1,
+            k_p2,
+            k_p3,
+            k_d,
+            g,
+            comp,
+            dx,
+            dy,
+            dz,
         )
         lin = _linearisation(s[2], s[3], s[4], s[5], u0, k_drag, k_p1, g, comp)
         j = lin[3]
@@ -475,7 +563,28 @@ def position_sensitivity(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: fl
         s = (vx + dt * e[3], vy + dt * e[4], vz + dt * e[5], rx + dt * e[6], ry + dt * e[7], rz + dt * e[8])
         sw = (wx + dt * e[9], wy + dt * e[10], wz + dt * e[11])
         d = _f(
-            s[0], s[1], s[2], s[3], s[4], s[5], sw[0], sw[1], sw[2], u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp
+            s[0],
+            s[1],
+            s[2],
+            s[3],
+            s[4],
+            s[5],
+            sw[0],
+            sw[1],
+            sw[2],
+            u0,
+            u1,
+            u2,
+            k_drag,
+            k_p1,
+            k_p2,
+            k_p3,
+            k_d,
+            g,
+            comp,
+            dx,
+            dy,
+            dz,
         )
         lin = _linearisation(s[2], s[3], s[4], s[5], u0, k_drag, k_p1, g, comp)
         j = lin[3]

@@ -47,7 +47,7 @@ from typing import Any, SupportsFloat
 import gymnasium
 import numpy as np
 
-from aca_gym.constants import ACTION_TOLERANCE
+from aca_gym.constants import ACTION_TOLERANCE, CONTROL_DT
 from aca_gym.shields.baselines import filter_class
 from aca_gym.shields.config import ModelConfig, ShieldConfig, bundled_model, load_model_config, load_shield_config
 from aca_gym.shields.obstacles import EnvFacets, ObstacleSource, check_source, read_source
@@ -203,8 +203,15 @@ class ACAShield(gymnasium.Wrapper):
         return obs, info
 
     def _make_filter(self, limits: np.ndarray, radius: float):
+        period = float(getattr(self.env.unwrapped, "control_dt", CONTROL_DT))
         return self.filter_class(
-            self.model, self.config, limits, radius, self._weight, sensitivities=self.config.sensitivities
+            self.model,
+            self.config,
+            limits,
+            radius,
+            self._weight,
+            sensitivities=self.config.sensitivities,
+            control_period=period,
         )
 
     def _read_obstacles(self) -> None:

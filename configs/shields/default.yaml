@@ -12,3 +12,6 @@ R: null                # diag(1/vz_max^2, 1/tilt_max^2, 1/tilt_max^2)
 intervention_penalty: 0.0
 model_structure: tilt-compensated   # configs/models/<vehicle>.yaml (docs/shield.md, failure classes)
 return_paths: false
+disturbance_observer: true       # estimate the model's acceleration error online (docs/shield.md)
+observer_time_constant: 0.3      # s, its low-pass time constant
+observer_axes: xyz

@@ -13,3 +13,4 @@ R: null
 intervention_penalty: 0.0
 model_structure: eq13   # the paper's Eq. 13 (configs/models/eq13/)
 return_paths: false
+disturbance_observer: false      # the paper's model as it is

@@ -22,9 +22,10 @@ import numpy as np
 import pytest
 
 import aca_gym  # noqa: F401  (registers ACARoom-v0)
-from aca_gym.shield_config import ModelConfig, bundled_model
+from aca_gym.shield_config import ModelConfig, ShieldConfig, bundled_model
 from aca_gym.shields import ACAShield
-from aca_gym.shields.model import model_coefficients, rollout_positions
+from aca_gym.shields.model import model_coefficients, rollout_positions, rollout_states, with_bias
+from aca_gym.shields.observer import DisturbanceObserver
 
 MODELS = Path(__file__).resolve().parents[2] / "configs" / "models"
 EMPTY_LOW_ROOM = {"size": [6.0, 5.0, 2.0], "obstacles": []}
@@ -50,18 +51,25 @@ def diagonal_operator(period: int, vz: float, sx: float, sy: float, phase: int =
     return act
 
 
-def fly(room, vehicle, start, act, steps, model=None, disturbances=None) -> tuple[bool, float]:
-    """(collided, least clearance in m) of a shielded scripted flight."""
+def fly(
+    room, vehicle, start, act, steps, model=None, disturbances=None, *, seed=0, goal=None, config=None, until_goal=True
+) -> tuple[bool, float]:
+    """(collided, least clearance in m) of a shielded scripted flight (``room`` None: the scenario's, redrawn
+    by ``seed``; ``until_goal`` False: flies on after the goal is reached, to the first collision)."""
     kwargs = {"disturbances": disturbances} if disturbances else {}
-    env = gymnasium.make("ACARoom-v0", room=room, vehicle=vehicle, max_episode_steps=10**6, **kwargs)
-    env = ACAShield(env, model=model) if model is not None else ACAShield(env)
-    _, info = env.reset(seed=0, options={"position": list(start)})
+    if room is not None:
+        kwargs["room"] = room
+    env = gymnasium.make("ACARoom-v0", vehicle=vehicle, max_episode_steps=10**6, **kwargs)
+    shield_kwargs = {"model": model} if model is not None else {}
+    env = ACAShield(env, config=config, **shield_kwargs)
+    options = {"position": list(start)} if goal is None else {"position": list(start), "goal": list(goal)}
+    _, info = env.reset(seed=seed, options=options)
     collided, least = False, info["clearance"]
     for k in range(steps):
         _, _, terminated, truncated, info = env.step(act(k))
         collided |= bool(info["collision"])
         least = min(least, info["clearance"])
-        if terminated or truncated:
+        if info["collision"] or truncated or (terminated and until_goal):
             break
     env.close()
     return collided, least
@@ -122,3 +130,107 @@ def test_climb_with_reversed_diagonal_keeps_the_margin(vehicle, period, start):
         EMPTY_LOW_ROOM, vehicle, start, diagonal_operator(period, 1.0, 1.0, 1.0), 500, model=tilt_model(vehicle)
     )
     assert not collided and least > 0.03
+
+
+def observer_config(on: bool):
+    """The default shield config with the disturbance observer on or off."""
+    return ShieldConfig.load(None).replace(disturbance_observer=on)
+
+
+def hold(action):
+    """A pilot who holds one normalised command."""
+    command = np.asarray(action, dtype=np.float32)
+    return lambda k: command
+
+
+@pytest.mark.parametrize("vehicle", ["ardrone2", "crazyflie"])
+@pytest.mark.parametrize("mass_scale", [1.15, 0.85, 1.10])
+def test_hover_pilot_with_a_mass_error_is_not_flown_into_the_floor_or_ceiling(vehicle, mass_scale):
+    """(c): a pilot who only holds hover, the true vehicle 10-15 % heavier or lighter than the model (the mild
+    fault set): the onboard vertical loop has no integral term, so the vehicle settles at a steady sink or
+    climb, which the model without the disturbance observer does not predict; it crept through the margin
+    into the floor or the ceiling within 5-12 s.  With the observer it holds 15 s and keeps most of the margin."""
+    start = (3.0, 4.2, 1.5)
+    args = (None, vehicle, start, hold([0.0, 0.0, 0.0]), 750)
+    kwargs = {"disturbances": {"mass_scale": mass_scale}, "goal": (1.0, 1.0, 1.0), "until_goal": False}
+    collided, least = fly(*args, config=observer_config(True), **kwargs)
+    assert not collided and least > 0.03
+    assert fly(*args, config=observer_config(False), **kwargs)[0]  # without the observer: it collides
+
+
+#: Red-team cases of the mild fault set (mass 1.15, drag 0.75, one cycle of latency, 1 cm / 2 cm/s state noise,
+#: 0.2 N gusts) in the default scenario on the AR.Drone: (env seed, start (m), held command, cycles).
+MILD_FAULT_CASES = [
+    (1100009, (4.492523318506377, 0.6399275601441051, 0.6210398785477239), (-1.0, 1.0, 1.0), 250),
+    (1100018, (2.086753858074198, 2.148298154045745, 1.1483376190259764), (-1.0, 1.0, -1.0), 250),
+    (1100027, (3.4688540182232, 4.565061953743215, 1.1188822191121743), (-1.0, -1.0, 1.0), 250),
+    (1100045, (3.1621706165551826, 2.599676514335556, 0.8063309427994332), (-1.0, 1.0, 1.0), 250),
+]
+MILD_FAULTS = {
+    "latency_steps": 1,
+    "mass_scale": 1.15,
+    "drag_scale": 0.75,
+    "state_noise": {"position": 0.01, "velocity": 0.02},
+    "gust": 0.2,
+}
+
+
+@pytest.mark.parametrize("seed, start, action, steps", MILD_FAULT_CASES)
+def test_full_descent_with_mild_faults_does_not_reach_the_floor(seed, start, action, steps):
+    """(c) with the whole mild fault set: full descent with full diagonal stick, held, toward the floor and
+    the walls; without the disturbance observer the heavier vehicle touches."""
+    args = (None, "ardrone2", start, hold(action), steps)
+    kwargs = {"disturbances": MILD_FAULTS, "seed": seed, "goal": start, "until_goal": False}
+    collided, least = fly(*args, config=observer_config(True), **kwargs)
+    assert not collided and least > 0.0
+    assert fly(*args, config=observer_config(False), **kwargs)[0]
+
+
+def _observed(bias_true: np.ndarray, velocity_noise: float, cycles: int, seed: int = 0) -> np.ndarray:
+    """Estimates (cycles, 3) of the observer fed states the model plus ``bias_true`` (m/s^2) flies, with
+    Gaussian noise of ``velocity_noise`` (m/s) on the velocities it sees (a varying command)."""
+    coef = model_coefficients(tilt_model("ardrone2"))
+    period = 0.02
+    observer = DisturbanceObserver(coef, period, 0.3, 0.02, np.ones(3))
+    truth = with_bias(coef, bias_true)
+    rng = np.random.default_rng(seed)
+    state = np.zeros(12)
+    out = np.empty((cycles, 3))
+    for k in range(cycles):
+        seen = state.copy()
+        seen[3:6] += rng.normal(0.0, velocity_noise, 3) if velocity_noise else 0.0
+        out[k] = observer.update(seen)
+        command = np.array([0.5 * np.sin(0.05 * k), 0.1 * np.sin(0.03 * k), 0.1 * np.cos(0.04 * k)])
+        observer.applied(seen, command)
+        state = rollout_states(state, command, truth, period, 1)[-1]
+    return out
+
+
+def test_disturbance_observer_finds_a_constant_acceleration_error_and_starts_at_zero():
+    """The model plus a constant bias: the estimate starts at 0 and converges to the bias (time constant 0.3 s)."""
+    bias = np.array([0.3, -0.2, -1.3])
+    est = _observed(bias, 0.0, 200)
+    assert np.array_equal(est[0], np.zeros(3))
+    np.testing.assert_allclose(est[-1], bias, atol=1e-3)
+
+
+def test_disturbance_observer_is_robust_to_the_mild_velocity_noise():
+    """2 cm/s of velocity noise (the mild fault set): the estimate stays within 0.5 m/s^2 of the truth after
+    its settling time (a 15 % mass error is ~1.3 m/s^2)."""
+    bias = np.array([0.0, 0.0, -1.3])
+    est = _observed(bias, 0.02, 600)[100:]
+    assert np.abs(est - bias).max() < 0.5
+
+
+def test_observer_off_or_on_the_first_decision_is_the_same():
+    """The estimate starts at 0 at every reset: the first shielded decision is the same with the observer on."""
+    applied = []
+    for on in (False, True):
+        env = gymnasium.make("ACARoom-v0", scenario="paper_boundary", max_episode_steps=10**6)
+        env = ACAShield(env, config=observer_config(on))
+        env.reset(seed=0, options={"position": [5.2, 2.5, 1.5], "velocity": [2.0, 0.0, 0.0]})
+        _, _, _, _, info = env.step(np.array([0.0, 0.0, 1.0], dtype=np.float32))
+        assert info["shield"]["intervened"]
+        applied.append(info["shield"]["action"])
+        env.close()
+    np.testing.assert_array_equal(applied[0], applied[1])
