@@ -161,7 +161,8 @@ def test_fallback_brakes_instead_of_coasting_held_out_seeds(scenario, seed, mode
     the nearest facet.  The touches happened with the Eq. 13 model, whose altitude error under tilt
     brought the vehicle into the margin layer; with it the fallback must still be exercised and brake.
     With the tilt-compensated model (the default) the same episodes stay clear, fallback or not."""
-    env = make_env(scenario, {"model_structure": model_structure})
+    # The observer absorbs much of Eq. 13's altitude error too: off here, so that the fallback is still exercised.
+    env = make_env(scenario, {"model_structure": model_structure, "disturbance_observer": model_structure != "eq13"})
     ep = fly_operator(env, "reckless-random", seed)
     env.close()
     assert not ep.collision, (ep.seed, ep.min_clearance)
