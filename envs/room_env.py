@@ -612,6 +612,12 @@ class ACARoomEnv(gym.Env, EzPickle):
         if unknown:
             raise ValueError(f"options: unknown key {unknown[0]!r}; known keys: {', '.join(_OPTION_KEYS)}")
         checked = {k: check_finite_vector(f"options[{k!r}]", v, 3) for k, v in options.items() if v is not None}
+        velocity = checked.get("velocity")
+        if velocity is not None and np.any(np.abs(velocity) > self.speed_bound):
+            raise ValueError(
+                f"options['velocity'] = {velocity.tolist()} m/s: each component must lie in "
+                f"[-{self.speed_bound:g}, {self.speed_bound:g}] m/s (speed_bound, the observation's velocity bound)"
+            )
         return checked
 
     def _is_free(self, point: np.ndarray, geometry: RoomGeometry) -> bool:

@@ -165,7 +165,9 @@ class ShieldConfig(Config):
     R: tuple[float, ...] | None = param(
         None, low=0.0, low_open=True, length=3, doc="diagonal of the weight matrix R (physical units)"
     )
-    intervention_penalty: float = param(0.0, unit="-", low=0.0, doc="lambda: reward -= lambda du^T R du")
+    intervention_penalty: float = param(
+        0.0, unit="-", low=0.0, high=1e6, doc="lambda: reward -= lambda du^T R du (finite: inf would make 0 * inf)"
+    )
     model_structure: str = param(
         "tilt-compensated",
         choices=MODEL_STRUCTURES,
