@@ -1,13 +1,19 @@
 """Atomic file writes: a result or checkpoint is either the old file or the complete new one, never half.
 
 Write to a temporary file in the same folder, flush and fsync it, then ``os.replace`` it over the target
-(atomic on POSIX and Windows when both are on one file system).
+(atomic on POSIX and Windows when both are on one file system).  The temporary file is named
+``.<target name>.<host>-<pid>.<random><suffix>``; a writer killed before it could clean up (SIGKILL,
+power loss) leaves it behind, and the next write of the same target on that host removes the temporary
+files of writers that no longer run.
 """
 
 from __future__ import annotations
 
+import glob
 import json
 import os
+import re
+import socket
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -23,16 +29,42 @@ def _current_umask() -> int:
     return mask
 
 
+def _host_tag() -> str:
+    return re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname()) or "host"
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True  # it exists (another user's) or we cannot tell: keep its file
+    return True
+
+
+def _remove_orphans(target: Path) -> None:
+    """Remove the temporary files of ``target`` left by writers on this host whose process has ended."""
+    prefix = f".{target.name}.{_host_tag()}-"
+    for path in target.parent.glob(glob.escape(prefix) + "*"):
+        pid = path.name[len(prefix) :].split(".", 1)[0]
+        if pid.isdigit() and not _running(int(pid)):
+            path.unlink(missing_ok=True)
+
+
 @contextmanager
 def atomic_path(target: str | Path, suffix: str = "") -> Iterator[Path]:
     """Yield a temporary path beside ``target``; on success it replaces ``target`` atomically.
 
     Use it for writers that want a file name (``model.save(tmp)``, ``fig.savefig(tmp)``).  On an
-    exception the temporary file is removed and ``target`` is left as it was.
+    exception the temporary file is removed and ``target`` is left as it was.  Temporary files of
+    ``target`` left by killed writers on this host are removed first.
     """
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix or target.suffix, dir=target.parent)
+    _remove_orphans(target)
+    prefix = f".{target.name}.{_host_tag()}-{os.getpid()}."
+    fd, tmp_name = tempfile.mkstemp(prefix=prefix, suffix=suffix or target.suffix, dir=target.parent)
     os.close(fd)
     tmp = Path(tmp_name)
     try:

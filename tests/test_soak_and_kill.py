@@ -69,10 +69,13 @@ def _cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def _no_temp_files(folder: Path) -> None:
-    # atomic_path writes ".<name>.<random><suffix>" beside the target; check_output_path probes ".aca-gym-probe.*".
+def _no_temp_files(folder: Path, killed_pid: int | None = None) -> None:
+    """No temporary file in ``folder`` but, at most, one of the killed writer's own (a kill in the middle of
+    a save cannot be cleaned up by the victim: atomic_path names it ".<name>.<host>-<pid>.<random><suffix>",
+    never what a reader looks for, and the next write of that target removes it)."""
     leftovers = [p.name for p in folder.rglob(".*") if p.is_file()]
-    assert leftovers == [], leftovers
+    others = [name for name in leftovers if killed_pid is None or f"-{killed_pid}." not in name]
+    assert others == [] and len(leftovers) <= (killed_pid is not None), leftovers
 
 
 def _json_is_absent_or_complete(path: Path, keys: tuple[str, ...]) -> None:
@@ -90,7 +93,7 @@ def test_sigkill_during_evaluate(tmp_path: Path) -> None:
     assert killed, err.read_text()[-2000:]
     _json_is_absent_or_complete(out, ("runs",))
     if out.parent.exists():
-        _no_temp_files(out.parent)
+        _no_temp_files(out.parent, proc.pid)
 
 
 def test_sigkill_during_attack(tmp_path: Path) -> None:
@@ -111,7 +114,7 @@ def test_sigkill_during_attack(tmp_path: Path) -> None:
     assert killed, err.read_text()[-2000:]
     _json_is_absent_or_complete(out, ("method", "rollouts", "collisions", "worst"))
     if out.parent.exists():
-        _no_temp_files(out.parent)
+        _no_temp_files(out.parent, proc.pid)
 
 
 def test_sigkill_during_train_keeps_complete_checkpoints(tmp_path: Path) -> None:
@@ -135,7 +138,7 @@ def test_sigkill_during_train_keeps_complete_checkpoints(tmp_path: Path) -> None
             assert zf.testzip() is None, path
             assert {"data", "policy.pth"} <= set(zf.namelist()), (path, zf.namelist())
     _json_is_absent_or_complete(out / "train_summary.json", ("timesteps",))
-    _no_temp_files(checkpoints)
+    _no_temp_files(out, proc.pid)
 
 
 def test_killed_writer_leaves_old_or_new_file(tmp_path: Path) -> None:
@@ -157,3 +160,38 @@ def test_killed_writer_leaves_old_or_new_file(tmp_path: Path) -> None:
     assert _kill_when(proc, advanced)
     data = json.loads(target.read_text())
     assert data["i"] >= 3 and len(data["pad"]) == 200000
+    write_json_atomic(target, {"i": "after"})  # removes a temp that the kill may have left mid-write
+    _no_temp_files(tmp_path)
+
+
+def _child_holding_temp(target: Path) -> subprocess.Popen:
+    """A child that opens ``atomic_path(target)``, writes half a file into the temp and waits there."""
+    code = (
+        "import time\nfrom aca_gym.atomic import atomic_path\n"
+        f"with atomic_path({str(target)!r}) as tmp:\n"
+        "    tmp.write_text('{\"half\": ')\n    print('ready', flush=True)\n    time.sleep(600)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE)
+    assert proc.stdout.readline().strip() == b"ready"
+    return proc
+
+
+def test_temp_file_of_a_killed_writer_is_removed_by_the_next_write(tmp_path: Path) -> None:
+    target = tmp_path / "r.json"
+    killed, alive = _child_holding_temp(target), _child_holding_temp(target)
+    try:
+        temps = {p.name for p in tmp_path.glob(".r.json.*")}
+        assert len(temps) == 2 and all(f"-{c.pid}." in " ".join(temps) for c in (killed, alive)), temps
+        killed.send_signal(signal.SIGKILL)
+        killed.wait(timeout=30)
+        assert len(list(tmp_path.glob(".r.json.*"))) == 2  # SIGKILL leaves the half-written temp behind
+        write_json_atomic(target, {"ok": True})
+        assert json.loads(target.read_text()) == {"ok": True}
+        left = [p.name for p in tmp_path.glob(".r.json.*")]
+        # The dead writer's temp is gone; the running writer's is kept (it will still replace the target).
+        assert len(left) == 1 and f"-{alive.pid}." in left[0], left
+    finally:
+        for child in (killed, alive):
+            if child.poll() is None:
+                child.send_signal(signal.SIGKILL)
+                child.wait(timeout=30)
