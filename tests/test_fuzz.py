@@ -11,7 +11,7 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 import aca_gym  # noqa: F401  (registers ACARoom-v0)
@@ -85,14 +85,16 @@ ACTIONS = st.one_of(
 )
 
 
-@_fuzz(300)
+@_fuzz(500)
 @given(action=ACTIONS)
 def test_fuzz_actions(env, action) -> None:
     try:
         obs, _, terminated, truncated, info = env.step(action)
     except (ValueError, TypeError) as err:
+        event("rejected")
         assert _names_field(err, "action"), err
     else:
+        event("stepped")
         _assert_finite_obs(obs, info)
         if terminated or truncated:
             env.reset(seed=1)
@@ -109,71 +111,94 @@ RESET_OPTIONS = st.one_of(
 )
 
 
-@_fuzz(200)
+@_fuzz(300)
 @given(options=RESET_OPTIONS, seed=st.one_of(st.integers(0, 2**31), st.none()))
 def test_fuzz_reset_options(env, options, seed) -> None:
     try:
         obs, info = env.reset(seed=seed, options=options)
     except (ValueError, TypeError) as err:
+        event("rejected")
         assert _names_field(err, "options", "position", "velocity", "goal", "pos", "attitude", "seed"), err
         env.reset(seed=0)
         return
+    event("reset")
     _assert_finite_obs(obs, info)
     obs, _, _, _, info = env.step(np.zeros(3))
     _assert_finite_obs(obs, info)
     env.reset(seed=0)
 
 
-BOX = st.fixed_dictionaries(
-    {"center": _vec(3), "half_extents": _vec(3)},
-    optional={"yaw": ANY_FLOAT, "colour": st.just([1, 0, 0])},
-)
-SANE_BOX = st.fixed_dictionaries(
-    {
-        "center": st.lists(st.floats(-1, 7), min_size=3, max_size=3),
-        "half_extents": st.lists(st.floats(0, 3), min_size=3, max_size=3),
-    },
-    optional={"yaw": st.floats(-7, 7)},
-)
-ROOMS = st.one_of(
-    st.fixed_dictionaries(
-        {
-            "size": st.one_of(st.lists(st.floats(0.5, 12), min_size=3, max_size=3), _vec(3)),
-            "obstacles": st.lists(st.one_of(SANE_BOX, SANE_BOX, BOX), max_size=4),
-        },
-        optional={"walls": st.just(True)},
-    ),
-    st.dictionaries(st.sampled_from(["size", "obstacles", "boxes"]), st.one_of(_vec(3), st.lists(BOX, max_size=2))),
+@st.composite
+def _box_inside(draw, size: list[float]) -> dict:
+    """A box that lies inside a room of ``size`` (m): flush with a wall, thin, or anywhere."""
+    c = [draw(st.floats(0.05, 0.95)) * L for L in size]
+    h = [draw(st.floats(0.01, 1.0)) * min(ci, L - ci) for ci, L in zip(c, size, strict=True)]
+    return {"center": c, "half_extents": h, "yaw": 0.0}
+
+
+_BAD_BOX = st.one_of(
+    st.just({"center": [-5.0, 1.0, 1.0], "half_extents": [0.5, 0.5, 0.5]}),  # outside
+    st.just({"center": [1.0, 1.0, 1.0], "half_extents": [0.0, 0.5, 0.5]}),  # zero extent
+    st.just({"center": [1.0, 1.0, 1.0], "half_extents": [-0.1, 0.5, 0.5]}),
+    st.just({"center": [1.0, 1.0, 1.0], "half_extents": [0.2, 0.2, 0.2], "yaw": 4.0}),  # yaw out of range
+    st.just({"center": [0.1, 0.1, 0.1], "half_extents": [0.3, 0.3, 0.3], "yaw": 0.7}),  # yawed through a wall
+    st.just({"center": [1.0, 1.0], "half_extents": [0.2, 0.2, 0.2]}),
+    st.just({"centre": [1.0, 1.0, 1.0], "half_extents": [0.2, 0.2, 0.2]}),
+    st.just({"half_extents": [0.2, 0.2, 0.2]}),
+    st.lists(WEIRD_FLOATS, min_size=3, max_size=3).map(lambda c: {"center": c, "half_extents": [0.1, 0.1, 0.1]}),
     JUNK,
 )
-ROOM_FIELDS = (
-    "room",  # also matches RoomConfig
-    "size",
-    "obstacles",
-    "center",
-    "half_extents",
-    "yaw",
-    "boxes",
-    "walls",
-    "colour",
-    "free",
-)
 
 
-@_fuzz(60)
-@given(room=ROOMS, seed=st.integers(0, 1000))
-def test_fuzz_room_specs(room, seed) -> None:
+@st.composite
+def _room_case(draw) -> tuple[object, str | None]:
+    """``(room, bad)``: a valid room (boxes inside it, overlapping or touching as drawn), or one with a bad part."""
+    size = draw(st.lists(st.one_of(st.floats(0.5, 12), st.floats(2, 8)), min_size=3, max_size=3))
+    boxes = draw(st.lists(_box_inside(size), max_size=4))
+    room = {"size": size, "obstacles": boxes}
+    mutation = draw(st.sampled_from([None, None, "size", "obstacles", "key", "room"]))
+    if mutation == "size":
+        room["size"] = draw(
+            st.one_of(
+                st.lists(st.sampled_from([0.0, -1.0, 0.4, 101.0, math.nan, math.inf, 1e308]), min_size=3, max_size=3),
+                st.sampled_from([[5.0, 5.0], [5.0] * 4, "big", 5.0, None]),
+            )
+        )
+    elif mutation == "obstacles":
+        room["obstacles"] = [*boxes, draw(_BAD_BOX)]
+        draw(st.randoms()).shuffle(room["obstacles"])
+    elif mutation == "key":
+        room["walls"] = True
+    elif mutation == "room":
+        room = draw(JUNK.filter(lambda x: x is not None and not (isinstance(x, dict) and not x)))  # {}: the default
+    return room, mutation
+
+
+ROOM_FIELDS = ("room", "size", "obstacles", "center", "half_extents", "yaw", "walls", "centre")  # room: RoomConfig
+
+
+@_fuzz(200)
+@given(case=_room_case(), seed=st.integers(0, 1000))
+def test_fuzz_room_specs(case, seed) -> None:
+    room, bad = case
     try:
         e = gym.make("ACARoom-v0", room=room)
     except (ValueError, TypeError) as err:
+        event(f"rejected {bad}")
+        if bad is None:  # valid, but too small or too full for the vehicle to start in
+            assert "ScenarioConfig.start_region" in str(err), (room, err)
+            return
         assert _names_field(err, *ROOM_FIELDS), err
         return
+    assert bad is None, f"{bad} accepted: {room!r}"
     try:
         try:
             obs, info = e.reset(seed=seed)
-        except (ValueError, TypeError) as err:  # e.g. no free space to spawn in
-            assert _names_field(err, *ROOM_FIELDS, "spawn", "position", "goal"), err
+        except ValueError as err:  # a room too small or too full to spawn in
+            event("no free start")
+            assert "min_goal_distance" in str(err), err
             return
+        event("flew")
         _assert_finite_obs(obs, info)
         for _ in range(3):
             obs, _, terminated, _, info = e.step(np.array([0.5, 0.2, -0.3]))
@@ -206,7 +231,7 @@ def _one_bad(good: dict[str, st.SearchStrategy], bad: dict[str, st.SearchStrateg
 _BAD_POSITIVE = st.sampled_from([math.nan, math.inf, -math.inf, 1e308, -1.0, -1e308, 0.0, "x", [1.0]])
 SHIELD_KW = _one_bad(
     good={
-        "tau": st.floats(0.05, 10),
+        "tau": st.floats(1.0, 10),  # the stop config needs tau >= its stop_ttc (1 s)
         "margin": st.floats(0, 0.3),
         "R": st.sampled_from([np.ones(3), [1.0, 2.0, 3.0], np.eye(3) * 2]),
         "constraint_time": st.sampled_from(["deepest", "tau"]),
@@ -243,7 +268,7 @@ def _assert_names(err: Exception, key: str) -> None:
     assert _names_field(err, *_ALIASES.get(key, (key,))), (key, err)
 
 
-@_fuzz(150)
+@_fuzz(300)
 @given(case=SHIELD_KW)
 def test_fuzz_shield_parameters(env, case) -> None:
     kw, bad = case
@@ -251,6 +276,7 @@ def test_fuzz_shield_parameters(env, case) -> None:
         shielded = ACAShield(env, **kw)
         obs, info = shielded.reset(seed=3)
     except (ValueError, TypeError) as err:
+        event(f"rejected {bad}")
         assert bad is not None, (kw, err)
         _assert_names(err, bad)
         return
@@ -294,13 +320,14 @@ DISTURBANCES = _one_bad(
 )
 
 
-@_fuzz(60)
+@_fuzz(200)
 @given(case=DISTURBANCES)
 def test_fuzz_disturbances(case) -> None:
     dist, bad = case
     try:
         e = gym.make("ACARoom-v0", disturbances=dist)
     except (ValueError, TypeError) as err:
+        event(f"rejected {bad}")
         assert bad is not None, (dist, err)
         _assert_names(err, bad)
         return
@@ -359,7 +386,7 @@ _SENSOR_BAD = {
 }
 
 
-@_fuzz(50)
+@_fuzz(150)
 @given(case=SENSORS, observation_sensor=st.booleans())
 def test_fuzz_sensor_configs(case, observation_sensor) -> None:
     kind, (sensor, bad) = case
@@ -367,6 +394,7 @@ def test_fuzz_sensor_configs(case, observation_sensor) -> None:
     try:
         e = gym.make("ACARoom-v0", sensor=sensor, observation_sensor=observation_sensor)
     except (ValueError, TypeError) as err:
+        event(f"rejected {bad}")
         assert bad is not None, (sensor, err)
         _assert_names(err, bad)
         return
@@ -393,47 +421,131 @@ def test_fuzz_sensor_names_and_flag(sensor, observation_sensor) -> None:
         gym.make("ACARoom-v0", sensor=sensor, observation_sensor=observation_sensor)
 
 
-EPISODES = st.sampled_from(["0", "-1", "1", "nan", "inf", "abc", "", "2.5", "1e3"])
-SECONDS = st.sampled_from(["0", "-1", "0.1", "nan", "inf", "-inf", "1e309", "abc", ""])
-NUMBERS = st.sampled_from(["0", "-1", "1", "nan", "inf", "1e309", "abc", "", "2.5", "99999999999999999999"])
-PATHS = st.sampled_from(["/no/such/dir/out.json", "/dev/null/x.json", "", "configs", "/proc/version"])
+_CLI_GOOD = {
+    "--episodes": st.just("1"),
+    "--episode-seconds": st.sampled_from(["0.02", "0.1"]),
+    "--seed": st.sampled_from(["0", "7", "2147483647"]),
+    "--tau": st.sampled_from(["0.5", "1.25"]),
+    "--config": st.sampled_from(["default", "paper"]),
+    "--scenario": st.sampled_from(["default", "cluttered", "paper_edge"]),
+}
+_CLI_BAD = {
+    "--policy": st.sampled_from(["nope", "/no/such.zip", "", "PATH.zip"]),
+    "--episodes": st.sampled_from(["0", "-1", "nan", "inf", "abc", "", "2.5", "1e3"]),
+    "--episode-seconds": st.sampled_from(["0", "-1", "nan", "inf", "-inf", "1e309", "abc", ""]),
+    "--seed": st.sampled_from(["-1", "nan", "1.5", "abc", "99999999999999999999999"]),
+    "--tau": st.sampled_from(["0", "-1", "nan", "inf", "11", "abc"]),
+    "--config": st.sampled_from(["nope", "/no/such.yaml", ""]),
+    "--scenario": st.sampled_from(["nope", "/no/such.yaml", ""]),
+    "--json": st.sampled_from(["/no/such/dir/out.json", "/dev/null/x.json", "", "configs", "/proc/version"]),
+}
+
+_ROLLOUT_FLAGS = {
+    "--policy",
+    "--episodes",
+    "--episode-seconds",
+    "--seed",
+    "--scenario",
+}
 
 
-def _evaluate_argv(t: tuple) -> list[str]:
-    cmd, policy, episodes, seconds, seed, tau, json_path, config, scenario = t
-    argv = [cmd, "--policy", policy, "--episodes", episodes, "--episode-seconds", seconds, "--seed", seed]
-    for flag, value in (("--tau", tau), ("--json", json_path), ("--config", config), ("--scenario", scenario)):
-        if value is not None:
-            argv += [flag, value]
-    return argv
+@st.composite
+def _cli_case(draw) -> tuple[list[str], str | None]:
+    """``(argv, bad)``: an ``evaluate`` or ``rollout`` of at most one 0.1 s episode, with at most one bad flag."""
+    command = draw(st.sampled_from(["evaluate", "rollout"]))
+    flags = {"--policy": draw(st.sampled_from(["hover", "random", "reckless-wall"])), "--episodes": "1"}
+    flags["--episode-seconds"] = "0.1"
+    known = _ROLLOUT_FLAGS if command == "rollout" else set(_CLI_BAD)
+    flags.update(draw(st.fixed_dictionaries({}, optional={k: v for k, v in _CLI_GOOD.items() if k in known})))
+    bad = draw(st.one_of(st.none(), st.sampled_from(sorted(known))))
+    if bad is not None:
+        flags[bad] = draw(_CLI_BAD[bad])
+    argv = [command] + [x for kv in flags.items() for x in kv]
+    if command == "evaluate":
+        return [*argv, "--no-progress"], bad
+    return [*argv, *(["--shield"] if draw(st.booleans()) else [])], bad
+
+
+def _run_cli(argv: list[str]) -> int:
+    try:
+        return cli_main(argv)
+    except SystemExit as exc:  # argparse exits on its own for a bad subcommand
+        return exc.code
+
+
+@_fuzz(80)
+@given(case=_cli_case())
+def test_fuzz_cli_evaluate_and_rollout(case, capsys) -> None:
+    argv, bad = case
+    rc = _run_cli(argv)
+    event(f"{argv[0]} bad={bad} rc={rc}")
+    err = capsys.readouterr().err
+    assert "Traceback" not in err, (argv, err)
+    assert rc == (0 if bad is None else 2), (argv, rc, err)
+    if bad is not None:
+        assert err.strip().count("\n") == 0 and "error" in err, (argv, err)
 
 
 CLI_ARGV = st.one_of(
     st.just(["policies"]),
-    st.tuples(
-        st.sampled_from(["evaluate", "rollout"]),
-        st.sampled_from(["hover", "nope", "/no/such.zip", ""]),
-        EPISODES,
-        SECONDS,
-        NUMBERS,
-        st.one_of(st.none(), NUMBERS),
-        st.one_of(st.none(), PATHS),
-        st.one_of(st.none(), st.sampled_from(["default", "nope", "/no/such.yaml", "paper"])),
-        st.one_of(st.none(), st.sampled_from(["default", "nope", "cluttered", "/no/such.yaml"])),
-    ).map(_evaluate_argv),
-    PATHS.map(lambda p: ["replay", p]),
+    st.sampled_from(["/no/such/dir/out.json", "/dev/null/x.json", "", "configs", "/proc/version"]).map(
+        lambda p: ["replay", p]
+    ),
     st.lists(st.sampled_from(["--x", "evaluate", "--episodes", "-1", "bogus", "--help-me", "="]), max_size=4),
 )
+
+
+_JSON_VALUES = st.one_of(st.none(), st.booleans(), st.integers(-3, 3), st.floats(allow_nan=False), st.text(max_size=4))
+REPLAY_DOCS = st.one_of(
+    st.fixed_dictionaries(
+        {},
+        optional={
+            "method": st.sampled_from(["cma", "ppo", "x", 1]),
+            "scenario": st.sampled_from(["default", "nope", 3]),
+            "vehicle": st.sampled_from(["ardrone2", "nope", None]),
+            "shield": st.sampled_from(["default", "paper", "nope", True]),
+            "seed": st.one_of(st.integers(-1, 3), _JSON_VALUES),
+            "start": st.one_of(st.lists(_JSON_VALUES, max_size=13), _JSON_VALUES),
+            "actions": st.one_of(
+                st.lists(st.lists(st.floats(-2, 2), min_size=0, max_size=4), max_size=3), _JSON_VALUES
+            ),
+            "worst": st.one_of(
+                st.fixed_dictionaries(
+                    {},
+                    optional={
+                        "start": st.one_of(st.lists(st.floats(-1, 7), max_size=13), _JSON_VALUES),
+                        "actions": st.lists(st.lists(st.floats(-1.5, 1.5), max_size=4), max_size=3),
+                        "clearance": _JSON_VALUES,
+                    },
+                ),
+                _JSON_VALUES,
+            ),
+        },
+    ),
+    st.lists(_JSON_VALUES, max_size=3),
+    _JSON_VALUES,
+)
+
+
+@_fuzz(80)
+@given(doc=REPLAY_DOCS, no_shield=st.booleans())
+def test_fuzz_cli_replay_file(doc, no_shield, tmp_path, capsys) -> None:
+    """A replay of any JSON document exits 0 or 2, never with a traceback."""
+    import json
+
+    path = tmp_path / "attack.json"
+    path.write_text(json.dumps(doc))
+    rc = _run_cli(["replay", str(path), *(["--no-shield"] if no_shield else [])])
+    event(f"replay rc={rc}")
+    assert rc in (0, 2), (doc, rc)
+    assert "Traceback" not in capsys.readouterr().err
 
 
 @_fuzz(60)
 @given(argv=CLI_ARGV)
 def test_fuzz_cli_arguments(argv, capsys) -> None:
-    """At most one episode of 0.1 s can pass validation, so no case runs for long."""
-    try:
-        rc = cli_main(argv)
-    except SystemExit as exc:  # argparse exits on its own for a bad subcommand
-        rc = exc.code
+    rc = _run_cli(argv)
+    event(f"{argv[:1]} rc={rc}")
     assert rc in (0, 2), (argv, rc)
     err = capsys.readouterr().err
     assert "Traceback" not in err, (argv, err)
