@@ -283,7 +283,10 @@ class ACAShield(gymnasium.Wrapper):
 
     # ------------------------------------------------------------------ helpers
     def _check_action(self, action: Any) -> np.ndarray:
-        arr = np.asarray(action, dtype=np.float64)
+        try:
+            arr = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError) as err:
+            raise TypeError(f"action must be numeric (normalised vz, roll, pitch in [-1, 1]), got {action!r}") from err
         if arr.shape != (3,):
             raise ValueError(f"action must have shape (3,) (normalised vz, roll, pitch), got {arr.shape}")
         # Scalar tests, cheaper than np.all/np.any on every control step.  Each component is compared on its

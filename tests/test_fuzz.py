@@ -100,6 +100,32 @@ def test_fuzz_actions(env, action) -> None:
             env.reset(seed=1)
 
 
+@pytest.fixture(scope="module")
+def shielded_env():
+    e = ACAShield(gym.make("ACARoom-v0", sensor="lidar"), perception="sensed")
+    e.reset(seed=0)
+    yield e
+    e.close()
+
+
+@_fuzz(200)
+@given(action=ACTIONS)
+def test_fuzz_shielded_actions(shielded_env, action) -> None:
+    """The shield (here on its own sensed map) takes the env's actions and rejects the same bad ones."""
+    try:
+        obs, _, terminated, truncated, info = shielded_env.step(action)
+    except (ValueError, TypeError) as err:
+        event("rejected")
+        assert _names_field(err, "action"), err
+        return
+    event("stepped")
+    _assert_finite_obs(obs, info)
+    applied = np.asarray(info["shield"]["action"], dtype=float)
+    assert applied.shape == (3,) and np.all(np.abs(applied) <= 1 + 1e-6), applied
+    if terminated or truncated:
+        shielded_env.reset(seed=2)
+
+
 RESET_OPTIONS = st.one_of(
     st.fixed_dictionaries(
         {},
@@ -567,3 +593,13 @@ def test_infinite_intervention_penalty_is_rejected(env) -> None:
     """``intervention_penalty = inf`` used to be accepted: the reward became ``0 * inf`` = NaN."""
     with pytest.raises(ValueError, match="intervention_penalty"):
         ACAShield(env, intervention_penalty=math.inf)
+
+
+@pytest.mark.parametrize("action", [np.array(["a", "b", "c"]), ["x", 0.0, 0.0], [1j, 0.0, 0.0]])
+def test_shield_names_a_non_numeric_action(action) -> None:
+    """A non-numeric action used to reach the shield's float conversion and fail without naming ``action``."""
+    shielded = ACAShield(gym.make("ACARoom-v0"))
+    shielded.reset(seed=0)
+    with pytest.raises(TypeError, match="action must be numeric"):
+        shielded.step(action)
+    shielded.close()
