@@ -624,10 +624,12 @@ class ACARoomEnv(gym.Env, EzPickle):
         return geometry.signed_distance(point[0], point[1], point[2]) > self.robot_radius
 
     def _raise_not_free(self, name: str, point: np.ndarray, geometry: RoomGeometry) -> None:
-        clearance = geometry.signed_distance(point[0], point[1], point[2]) - self.robot_radius
+        with np.errstate(over="ignore"):  # a point ~1e308 m away: its squared distances overflow to inf
+            clearance = geometry.signed_distance(point[0], point[1], point[2]) - self.robot_radius
+            surface = geometry.nearest_surface(point)
         raise ValueError(
             f"options[{name!r}] = {point.tolist()} m: a sphere of radius r = {self.robot_radius:g} m there "
-            f"touches or lies inside {geometry.nearest_surface(point)} (clearance {clearance:.3f} m); it "
+            f"touches or lies inside {surface} (clearance {clearance:.3f} m); it "
             f"must be clear of every surface (clearance > 0) in a room of size {list(geometry.room.size)} m"
         )
 

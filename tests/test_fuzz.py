@@ -85,6 +85,7 @@ ACTIONS = st.one_of(
 )
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")
 @_fuzz(500)
 @given(action=ACTIONS)
 def test_fuzz_actions(env, action) -> None:
@@ -137,6 +138,7 @@ RESET_OPTIONS = st.one_of(
 )
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")
 @_fuzz(300)
 @given(options=RESET_OPTIONS, seed=st.one_of(st.integers(0, 2**31), st.none()))
 def test_fuzz_reset_options(env, options, seed) -> None:
