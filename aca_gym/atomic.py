@@ -4,7 +4,8 @@ Write to a temporary file in the same folder, flush and fsync it, then ``os.repl
 (atomic on POSIX and Windows when both are on one file system).  The temporary file is named
 ``.<target name>.<host>-<pid>.<random><suffix>``; a writer killed before it could clean up (SIGKILL,
 power loss) leaves it behind, and the next write of the same target on that host removes the temporary
-files of writers that no longer run.
+files of writers that no longer run.  :func:`read_json_object` reads such a JSON file back, with a one-line
+error naming the file.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_path", "write_text_atomic", "write_json_atomic", "check_output_path"]
+__all__ = ["atomic_path", "write_text_atomic", "write_json_atomic", "check_output_path", "read_json_object"]
 
 
 def _current_umask() -> int:
@@ -121,3 +122,17 @@ def write_text_atomic(target: str | Path, text: str) -> Path:
 def write_json_atomic(target: str | Path, data: Any) -> Path:
     """Write ``data`` as indented JSON to ``target`` atomically; return the path."""
     return write_text_atomic(target, json.dumps(data, indent=2, sort_keys=False) + "\n")
+
+
+def read_json_object(path: str | Path, label: str) -> dict[str, Any]:
+    """Read a JSON file that must hold an object; ValueError starting with ``label`` and naming the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{label}: {path} does not exist")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{label}: {path} is not JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{label}: {path} must hold a JSON object, got {type(data).__name__}")
+    return data

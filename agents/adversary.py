@@ -735,16 +735,9 @@ _REPLAY_KEYS = ("seed", "start", "actions")
 
 def load_attack_json(path: str | Path) -> dict[str, Any]:
     """Read an attack (or flight) JSON; ValueError naming the file if it is not one."""
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"replay: {path} does not exist")
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"replay: {path} is not JSON ({exc})") from None
-    if not isinstance(data, dict):
-        raise ValueError(f"replay: {path} must hold a JSON object, got {type(data).__name__}")
-    return data
+    from aca_gym.atomic import read_json_object
+
+    return read_json_object(path, "replay")
 
 
 def replay(data: Mapping[str, Any], *, shielded: bool | None = None, video: str | Path | None = None) -> dict[str, Any]:

@@ -21,7 +21,6 @@ first); and ``collision`` (bool), ``collision_time`` (s) and ``collision_surface
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -217,13 +216,10 @@ def flight_actions(data: Mapping[str, Any]) -> np.ndarray:
 
 def load_flight(path: str | Path) -> dict[str, Any]:
     """Read and check a FLIGHT.json; ValueError naming the file and the problem."""
+    from aca_gym.atomic import read_json_object
+
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"flight {path} does not exist")
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"flight {path} is not JSON ({exc})") from None
+    data = read_json_object(path, "flight")
     if not is_flight(data):
         raise ValueError(f"{path} is not a flight record (no 'format': {FLIGHT_FORMAT!r}; record one with aca-gym fly)")
     try:
