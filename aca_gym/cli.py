@@ -25,9 +25,12 @@ import argparse
 import os
 import shlex
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 from aca_gym.agents.backends import add_backend_arguments
+from aca_gym.arg_types import int_at_least as _int_at_least
+from aca_gym.arg_types import non_negative_float as _non_negative_float
+from aca_gym.arg_types import positive_float as _positive_float
 from aca_gym.constants import ALGOS, EXPERIMENT_NAMES, TAU_SWEEP_TAUS
 
 __all__ = ["main", "build_parser"]
@@ -46,36 +49,6 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # type: ignore[override]
         sys.stderr.write(f"{self.prog}: error: {message} (see {self.prog} --help)\n")
         raise SystemExit(EXIT_BAD_INPUT)
-
-
-def _int_at_least(low: int) -> Callable[[str], int]:
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-        if value < low:
-            raise argparse.ArgumentTypeError(f"{value} must be >= {low}")
-        return value
-
-    return parse
-
-
-def _float_at_least(low: float, *, strict: bool) -> Callable[[str], float]:
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-        if not (value > low if strict else value >= low) or value == float("inf"):
-            raise argparse.ArgumentTypeError(f"{text} must be a finite number {'>' if strict else '>='} {low:g}")
-        return value
-
-    return parse
-
-
-_positive_float = _float_at_least(0.0, strict=True)
-_non_negative_float = _float_at_least(0.0, strict=False)
 
 
 def _check_outputs(**flags: str | None) -> None:

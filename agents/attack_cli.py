@@ -20,6 +20,8 @@ from pathlib import Path
 from typing import Any
 
 from aca_gym.agents.backends import add_backend_arguments
+from aca_gym.arg_types import int_at_least as _int_at_least
+from aca_gym.arg_types import positive_float as _positive_float
 from aca_gym.metrics import format_fixed
 
 __all__ = ["add_attack_arguments", "run_attack", "add_replay_arguments", "run_replay", "ATTACK_HELP", "REPLAY_HELP"]
@@ -27,29 +29,6 @@ __all__ = ["add_attack_arguments", "run_attack", "add_replay_arguments", "run_re
 ATTACK_HELP = "search for a collision (CMA-ES, PPO adversary or reactive pilot), with and without the shield"
 REPLAY_HELP = "replay an attack's worst rollout or a recorded flight (FLIGHT.json) bit for bit; print its clearance"
 _METHODS = ("cma", "ppo", "reactive")
-
-
-def _int_at_least(low: int):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-        if value < low:
-            raise argparse.ArgumentTypeError(f"{value} must be >= {low}")
-        return value
-
-    return parse
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not 0.0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"{text} must be a finite number > 0")
-    return value
 
 
 def add_attack_arguments(parser: argparse.ArgumentParser) -> None:

@@ -31,6 +31,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from aca_gym.arg_types import int_at_least
+
 __all__ = [
     "DEFAULT_SHIELDS",
     "FROZEN_SECONDS",
@@ -495,21 +497,7 @@ def plot_compare(result: dict[str, Any], folder: str | Path) -> list[Path]:
 
 
 # ---------------------------------------------------------------------------------------------- CLI
-def _non_negative(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{value} must be >= 0")
-    return value
-
-
-def _positive(text: str) -> int:
-    value = _non_negative(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} must be >= 1")
-    return value
+_non_negative, _positive = int_at_least(0), int_at_least(1)
 
 
 def add_compare_arguments(parser: argparse.ArgumentParser) -> None:

@@ -18,6 +18,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from aca_gym.arg_types import int_at_least
+from aca_gym.arg_types import positive_float as _positive_float
+
 __all__ = [
     "FLY_HELP",
     "add_fly_arguments",
@@ -30,24 +33,7 @@ __all__ = [
 FLY_HELP = "fly the quadrotor yourself (keyboard or gamepad) in the PyBullet GUI, behind the shield"
 
 
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not 0.0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"{text} must be a finite number > 0")
-    return value
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{value} must be >= 0")
-    return value
+_seed = int_at_least(0)
 
 
 def add_fly_arguments(parser: argparse.ArgumentParser) -> None:
