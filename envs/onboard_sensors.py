@@ -137,6 +137,9 @@ class _DepthRenderer:
         )
 
     def set_room(self, room: RoomConfig, packed: np.ndarray) -> None:
+        if self._builder.over_budget:  # this client holds only the room: reset it and build afresh
+            p.resetSimulation(physicsClientId=self.client)
+            self._builder = RoomBuilder(self.client, show_all=True)
         self._builder.build(room)
 
     def cast(self, origin: np.ndarray, rotation: np.ndarray, directions: np.ndarray, out: np.ndarray) -> None:

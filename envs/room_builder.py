@@ -19,7 +19,7 @@ from aca_gym.room import ObstacleConfig, RoomConfig
 
 from ._pybullet import pybullet as p
 
-__all__ = ["RoomBuilder", "WALL_THICKNESS"]
+__all__ = ["RoomBuilder", "WALL_THICKNESS", "MAX_CACHED_SHAPES"]
 
 #: Thickness (m) of the wall, floor and ceiling boxes.
 WALL_THICKNESS = 0.5
@@ -33,6 +33,10 @@ ROOM_GROUP = 4
 _WALL_RGBA = (0.82, 0.82, 0.78, 1.0)
 _FLOOR_RGBA = (0.55, 0.55, 0.52, 1.0)
 _OBSTACLE_RGBA = (0.9, 0.5, 0.15, 1.0)
+#: Box shapes one client may accumulate before its owner resets the client (:attr:`RoomBuilder.over_budget`).
+#: PyBullet frees no shape of a removed body (about 4.7 kB each, collision and visual, measured), so rooms
+#: redrawn with new box sizes on every reset (the stress scenarios) would grow memory without bound.
+MAX_CACHED_SHAPES = 256
 
 
 def _yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
@@ -58,9 +62,16 @@ class RoomBuilder:
         self.shell_ids: list[int] = []
         self.obstacle_ids: list[int] = []
         # PyBullet keeps a collision shape alive after its body is removed (removeCollisionShape then
-        # fails), so shapes are cached by half extents and reused: memory stays bounded when the
-        # obstacles are redrawn every reset (the cluttered scenario rounds their sizes to a grid).
+        # fails), so shapes are cached by half extents and reused (the cluttered scenario rounds its sizes
+        # to a grid); where sizes never repeat, the owner resets the client once :attr:`over_budget`.
         self._box_shapes: dict[tuple[float, ...], tuple[int, int]] = {}
+
+    @property
+    def over_budget(self) -> bool:
+        """Whether this client holds more than :data:`MAX_CACHED_SHAPES` box shapes.  The owner then calls
+        ``resetSimulation`` (which frees every shape and body), rebuilds what else lived in the client, and
+        builds the room with a fresh builder."""
+        return len(self._box_shapes) > MAX_CACHED_SHAPES
 
     def build(self, room: RoomConfig) -> bool:
         """Make the world match ``room``; return True if any body was created or removed."""

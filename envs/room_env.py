@@ -296,12 +296,27 @@ class ACARoomEnv(gym.Env, EzPickle):
         cid = connect_quietly(p.GUI if render_mode == "human" else p.DIRECT)
         if cid < 0:
             raise RuntimeError("could not connect to a PyBullet physics server")
+        self._reset_client(cid)
+        return cid
+
+    def _reset_client(self, cid: int) -> None:
+        """Empty the client's world (every body and shape freed) and set it up for this vehicle's physics rate."""
         p.resetSimulation(physicsClientId=cid)
         p.setGravity(0.0, 0.0, -GRAVITY, physicsClientId=cid)
         p.setPhysicsEngineParameter(
             fixedTimeStep=self.physics_dt, numSubSteps=1, deterministicOverlappingPairs=1, physicsClientId=cid
         )
-        return cid
+
+    def _recycle_world(self) -> None:
+        """Free the shapes of earlier rooms (:attr:`RoomBuilder.over_budget`): reset the client and rebuild the
+        vehicle and the goal marker in it; the room is built next by :meth:`_set_room`.  An episode flown after
+        this is the one a fresh env flies (tests/envs/test_room_recycle.py).  Not in ``"human"`` mode, whose
+        window holds the viewer's own debug items."""
+        self._reset_client(self._client)
+        self._builder = RoomBuilder(self._client)
+        self.quadrotor = Quadrotor(self.vehicle, self._client, body_mass=self._faults.body_mass)
+        if self.render_mode is not None:
+            self._goal_marker = add_goal_marker(self._client, min(0.1, self.scenario.goal_tolerance))
 
     def _build_world(self) -> None:
         """The room's bodies, the vehicle and the range sensor."""
@@ -387,6 +402,8 @@ class ACARoomEnv(gym.Env, EzPickle):
 
     def _set_room(self, room: RoomConfig) -> None:
         self.room = room
+        if self._builder.over_budget and self.render_mode != "human":
+            self._recycle_world()
         self._builder.build(room)
         self._geometry = RoomGeometry(room)
         self._facets: dict[float, np.ndarray] = {}
