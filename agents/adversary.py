@@ -35,9 +35,10 @@ depend on ``jobs`` or the backend, so neither does the result.
 The result (docs/api.md, section 6): ``method, scenario, vehicle, shield, rollouts, collisions, min_clearance,
 unshielded {rollouts, collisions, min_clearance, worst}, worst {seed, start, actions, clearance,
 collision, steps}`` plus ``seed, budget, disturbances, room`` (when given), ``seconds``, ``options``,
-``shield_config`` and ``vehicle_config`` (full settings, so a replay does not depend on a file) and
-``wall_s``; the reactive search adds ``worst_params``, the PPO one ``env_steps``.  A scenario given as a
-YAML path must still exist at replay.
+``shield_config`` and ``vehicle_config`` (full settings, so a replay does not depend on a file),
+``perception`` (the shield's: ``oracle`` or ``sensed``), ``sensor`` and ``sensor_config`` (the env's on-board
+sensor's label and full config, None without one) and ``wall_s``; the reactive search adds
+``worst_params``, the PPO one ``env_steps``.  A scenario given as a YAML path must still exist at replay.
 ``shield`` is the shield config's name, or None for an unshielded main run (``shielded=False``).
 """
 
@@ -99,6 +100,9 @@ class AttackSetup:
         The env's ``disturbances`` (faults); empty = none.
     steps : int
         Control steps per episode (truncation).
+    sensor : dict, optional
+        The env's on-board sensor's full config (:meth:`SensorConfig.to_dict`), given to the shielded and
+        the unshielded env alike; None: the scenario's or the vehicle's (usually none).
     """
 
     scenario: str = "default"
@@ -107,6 +111,7 @@ class AttackSetup:
     shield_config: dict[str, Any] = field(default_factory=dict)
     disturbances: dict[str, Any] = field(default_factory=dict)
     steps: int = 250
+    sensor: dict[str, Any] | None = None
 
     def key(self) -> str:
         """A stable text key (the worker's env cache)."""
@@ -125,6 +130,8 @@ class AttackSetup:
             kwargs["vehicle"] = VehicleConfig.from_dict(self.vehicle, where="vehicle")
         if self.disturbances:
             kwargs["disturbances"] = self.disturbances
+        if self.sensor is not None:
+            kwargs["sensor"] = dict(self.sensor)
         return make_env(
             self.scenario,
             shield=shielded,
@@ -539,6 +546,23 @@ DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
 }
 
 
+def _attack_sensor(sensor: Any, perception: str) -> tuple[str | None, dict[str, Any] | None]:
+    """The sensor's label (its kind's name or the path given) and full config; ``lidar`` for a sensed
+    shield without one; (None, None) for no sensor."""
+    if sensor is None and perception == "sensed":
+        sensor = "lidar"  # the sensed shield needs readings: the bundled lidar unless a sensor is named
+    if sensor is None:
+        return None, None
+    from aca_gym.sensor_config import SensorConfig
+
+    try:
+        config = SensorConfig.load(sensor)
+    except (ValueError, TypeError) as exc:
+        raise type(exc)(f"sensor: {exc}") from None
+    label = str(sensor) if isinstance(sensor, (str, Path)) else config.kind
+    return label, config.to_dict()
+
+
 def _check_options(method: str, options: Mapping[str, Any]) -> dict[str, Any]:
     defaults = DEFAULT_OPTIONS[method]
     unknown = sorted(set(options) - set(defaults))
@@ -591,6 +615,8 @@ def attack(
     shielded: bool = True,
     unshielded_baseline: bool = True,
     progress: Callable[[str], None] | None = None,
+    perception: str | None = None,
+    sensor: str | Path | Mapping[str, Any] | None = None,
     **options: Any,
 ) -> dict[str, Any]:
     """Search for a collision with one method, shielded and (the baseline) unshielded; the result dict.
@@ -627,6 +653,13 @@ def attack(
         Also run the same search against the unshielded env (``result["unshielded"]``).
     progress : callable, optional
         Called with a line of text when each search starts.
+    perception : {"oracle", "sensed"}, optional
+        The shield's obstacles, overriding the shield config's: the env's true facets, or the shield's own
+        voxel map from the env's on-board sensor.
+    sensor : str, Path or mapping, optional
+        The env's on-board sensor (``"lidar"``, ``"depth"``, a YAML path or a mapping), given to the shielded
+        and the unshielded env; with a sensed shield and none given, ``"lidar"``.  Its full config is
+        recorded (``sensor_config``), so a replay does not depend on a file.
     **options
         Method options: ``cma``: ``segments`` (10), ``segment_steps`` (25 control steps), ``search_start``
         (False), ``start_margin`` (0.6 m), ``restarts`` (1), ``sigma`` (0.7); ``reactive``: ``seconds``
@@ -664,13 +697,16 @@ def attack(
             )
     shield_name = shield if isinstance(shield, (str, Path)) or shield is None else "custom"
     vehicle_config = VehicleConfig.load(vehicle if vehicle is not None else scenario_config.vehicle)
+    settings = shield_settings(shield, perception=perception)
+    sensor_name, sensor_config = _attack_sensor(sensor, settings.perception)
     setup = AttackSetup(
         scenario=str(scenario),
         room=room_dict,
         vehicle=vehicle_config.to_dict(),
-        shield_config=shield_settings(shield).to_dict(),
+        shield_config=settings.to_dict(),
         disturbances=check_disturbances(disturbances),
         steps=_episode_steps(method, opts),
+        sensor=sensor_config,
     )
     search = _SEARCHES[method]
     started = time.perf_counter()
@@ -697,6 +733,9 @@ def attack(
         "seed": seed,
         "budget": budget,
         "disturbances": setup.disturbances,
+        "perception": settings.perception,
+        "sensor": sensor_name,
+        "sensor_config": sensor_config,
     }
     if room_dict is not None:
         result["room"] = room_dict
@@ -728,6 +767,19 @@ def _replay_vehicle(data: Mapping[str, Any]) -> dict[str, Any] | None:
         return VehicleConfig.from_dict(config, where="vehicle_config").to_dict()
     name = data.get("vehicle")
     return None if name is None else VehicleConfig.load(name).to_dict()
+
+
+def _replay_sensor(data: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The recorded sensor: its full config, else its name or path, else none (records without a sensor)."""
+    from aca_gym.sensor_config import SensorConfig
+
+    config = data.get("sensor_config")
+    if config is not None:
+        if not isinstance(config, Mapping):
+            raise ValueError(f"replay: 'sensor_config' must be an object (a sensor's full config), got {config!r}")
+        return SensorConfig.from_dict(config, where="sensor_config").to_dict()
+    name = data.get("sensor")
+    return None if name is None else SensorConfig.load(name).to_dict()
 
 
 _REPLAY_KEYS = ("seed", "start", "actions")
@@ -787,6 +839,7 @@ def replay(data: Mapping[str, Any], *, shielded: bool | None = None, video: str 
         shield_config=dict(data.get("shield_config") or {}),
         disturbances=check_disturbances(data.get("disturbances")),
         steps=len(pilot.actions),
+        sensor=_replay_sensor(data),
     )
     if video is not None:
         from aca_gym.agents.runs import check_video_path

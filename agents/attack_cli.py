@@ -6,6 +6,7 @@ a command runs.  Bad input raises a one-line ``ValueError`` naming the flag (the
     aca-gym attack --method cma|ppo|reactive [--scenario NAME | --room FILE.yaml] [--vehicle NAME]
                    [--shield CONFIG] [--disturbances JSON|FILE] [--budget N] [--seed K] [--jobs J]
                    [--backend serial|process|ray] [--address ADDR]
+                   [--perception oracle|sensed] [--sensor lidar|depth|YAML]
                    [--json OUT.json] [--no-shield] [--segments S] [--segment-steps L] [--search-start]
                    [--restarts R] [--seconds T]
     aca-gym replay OUT.json [--no-shield] [--video FILE.mp4]
@@ -64,6 +65,19 @@ def add_attack_arguments(parser: argparse.ArgumentParser) -> None:
         parser,
         jobs_help="workers (default 1 with no --backend: this process; > 1: that many processes); "
         "the result does not depend on it",
+    )
+    parser.add_argument(
+        "--perception",
+        choices=("oracle", "sensed"),
+        default=None,
+        help="the shield's obstacles: the env's true facets (oracle, the default) or its own voxel map from the "
+        "on-board sensor (sensed; the env gets --sensor, lidar if none is named)",
+    )
+    parser.add_argument(
+        "--sensor",
+        default=None,
+        metavar="lidar|depth|YAML",
+        help="the env's on-board sensor, shielded and unshielded runs alike (default: none; lidar when sensed)",
     )
     parser.add_argument("--json", default=None, metavar="OUT.json", help="write the result (atomically)")
     parser.add_argument("--no-shield", action="store_true", help="attack the unshielded vehicle only")
@@ -126,12 +140,20 @@ def _load_room(text: str) -> dict[str, Any]:
         raise ValueError(f"--room {text}: {exc}") from None
 
 
+def _perception_label(result: dict[str, Any]) -> str:
+    """`` (sensed, sensor lidar)`` for a sensed shield, `` (sensor X)`` for a sensor alone, else empty."""
+    sensor = result.get("sensor")
+    if result.get("shield") is not None and result.get("perception") == "sensed":
+        return f" (sensed, sensor {sensor})"
+    return f" (sensor {sensor})" if sensor is not None else ""
+
+
 def format_attack(result: dict[str, Any]) -> str:
     """The short table of ``aca-gym attack``: rollouts, collisions and least clearance per run."""
     head = (
         f"attack {result['method']} on {result['scenario']}{' (room given)' if 'room' in result else ''}, "
-        f"vehicle {result['vehicle']}, shield {result['shield'] or 'off'}, seed {result['seed']}, "
-        f"budget {result['budget']}"
+        f"vehicle {result['vehicle']}, shield {result['shield'] or 'off'}"
+        f"{_perception_label(result)}, seed {result['seed']}, budget {result['budget']}"
     )
     lines = [head, f"{'run':12s} {'rollouts':>9s} {'collisions':>11s} {'min_clearance':>14s}"]
     rows = []
@@ -172,6 +194,13 @@ def run_attack(args: argparse.Namespace) -> int:
             disturbances = check_disturbances(disturbances)
         except (ValueError, TypeError) as exc:
             raise ValueError(f"--disturbances: {exc}") from None
+    if args.sensor is not None:
+        from aca_gym.sensor_config import SensorConfig
+
+        try:
+            SensorConfig.load(args.sensor)
+        except (ValueError, TypeError, OSError) as exc:
+            raise ValueError(f"--sensor {args.sensor}: {exc}") from None
     method_flags = {
         "cma": ("segments", "segment_steps", "restarts", "search_start"),
         "ppo": ("seconds",),
@@ -203,6 +232,8 @@ def run_attack(args: argparse.Namespace) -> int:
         address=address,
         shielded=not args.no_shield,
         progress=progress,
+        perception=args.perception,
+        sensor=args.sensor,
         **options,
     )
     print(format_attack(result))

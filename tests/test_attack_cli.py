@@ -83,6 +83,21 @@ def test_no_shield_attack_has_no_shield_and_its_search_is_the_unshielded_one(tmp
     assert any(r.startswith("unshielded") for r in rows) and not any(r.startswith("shielded") for r in rows)
 
 
+def test_sensed_attack_records_perception_and_replays_to_the_same_clearance(tmp_path, capsys):
+    out = tmp_path / "sensed.json"
+    argv = ["--method", "cma", "--budget", "4", "--segments", "3", "--segment-steps", "20", "--seed", "1"]
+    assert attack_main([*argv, "--perception", "sensed", "--json", str(out)]) == 0
+    table = capsys.readouterr().out
+    assert "shield default (sensed, sensor lidar)" in table.splitlines()[0]
+    data = json.loads(out.read_text())
+    assert data["perception"] == "sensed" and data["sensor"] == "lidar" and data["sensor_config"]["kind"] == "lidar"
+    assert data["unshielded"]["collisions"] >= 1, "the unshielded part of the sensed attack still crashes"
+    assert replay_main([str(out)]) == 0
+    line = capsys.readouterr().out
+    assert line.startswith(f"clearance {data['worst']['clearance']:.3f} m") and "shield on" in line
+    assert f"recorded {data['worst']['clearance']:.3f} m" in line
+
+
 def test_replay_writes_a_video(tmp_path):
     out = tmp_path / "a.json"
     assert (
@@ -117,6 +132,8 @@ def test_replay_writes_a_video(tmp_path):
         (["--method", "cma", "--disturbances", "/no/such/file.yaml"], "--disturbances"),
         (["--method", "cma", "--room", "/no/such/room.yaml"], "--room"),
         (["--method", "cma", "--json", "out.txt"], "--json"),
+        (["--method", "cma", "--sensor", "sonar"], "--sensor sonar"),
+        (["--method", "cma", "--perception", "sensed", "--sensor", "/no/such/sensor.yaml"], "--sensor"),
     ],
 )
 def test_bad_attack_input_is_one_value_error_naming_the_flag(argv, message):

@@ -124,6 +124,42 @@ def test_disturbances_are_recorded_and_replayed():
     assert calm["clearance"] != result["worst"]["clearance"], "the faults reach the env"
 
 
+@pytest.mark.parametrize("method", METHODS)
+def test_sensed_attack_records_perception_and_sensor_and_replays_on_the_map(method, monkeypatch):
+    from aca_gym.shields.wrapper import ACAShield
+
+    opts = {"cma": {"budget": 4, "segments": 3, "segment_steps": 20}, "reactive": {"budget": 3, "seconds": 1.5}}
+    opts["ppo"] = {"budget": 150, "seconds": 1.5, "n_steps": 75}
+    result = attack(method, room=SMALL_ROOM, seed=1, perception="sensed", **opts[method])
+    assert result["perception"] == "sensed" and result["shield_config"]["perception"] == "sensed"
+    assert result["sensor"] == "lidar" and result["sensor_config"]["kind"] == "lidar"
+    assert result["unshielded"]["collisions"] >= 1, "the same search crashes the unshielded vehicle"
+    data = json.loads(json.dumps(result))
+    maps = []
+    real_reset_map = ACAShield._reset_map
+
+    def spy(self, info):
+        maps.append(info["sensor"]["kind"])
+        real_reset_map(self, info)
+
+    monkeypatch.setattr(ACAShield, "_reset_map", spy)
+    again = replay(data)
+    assert maps == ["lidar"], "the replay's shield builds its map from the recorded sensor"
+    assert again["clearance"] == data["worst"]["clearance"] and again["steps"] == data["worst"]["steps"]
+    unshielded = replay({**data, "worst": data["unshielded"]["worst"]}, shielded=False)
+    assert unshielded["clearance"] == data["unshielded"]["worst"]["clearance"] and unshielded["collision"]
+
+
+def test_a_named_sensor_is_recorded_in_full_and_replayed_without_its_name():
+    sensor = {"kind": "lidar", "beams": 32, "rows": 6, "dropout": 0.0}
+    result = attack("cma", room=SMALL_ROOM, seed=0, budget=2, segments=2, segment_steps=15, sensor=sensor)
+    assert result["perception"] == "oracle" and result["sensor"] == "lidar"
+    assert result["sensor_config"]["beams"] == 32 and result["sensor_config"]["rows"] == 6
+    assert replay({**result, "sensor": "no-such-sensor"})["clearance"] == result["worst"]["clearance"]
+    with pytest.raises(ValueError, match="sensor"):
+        attack("cma", room=SMALL_ROOM, budget=1, sensor={"kind": "lidar", "beams": 0})
+
+
 class _FakeShield:
     episode_fallbacks = 0
     episode_interventions = 0
