@@ -44,7 +44,8 @@ class ShieldMetricsCallback(BaseCallback):
     Logged (TensorBoard, at every rollout end): ``safety/collision_episodes`` (cumulative),
     ``safety/collision_episode_rate`` (last ``window`` episodes), ``safety/success_rate`` (last ``window``
     episodes), ``shield/intervention_rate`` and ``shield/delta_u_norm_mean`` (steps since the last log),
-    ``shield/fallbacks`` (cumulative).
+    ``shield/fallbacks`` (cumulative).  Episodes ended by ``end_on_intervention`` are counted
+    (``info["ended_on_intervention"]``).
 
     Parameters
     ----------
@@ -61,6 +62,7 @@ class ShieldMetricsCallback(BaseCallback):
         self.intervened_steps = 0
         self.fallback_steps = 0
         self.du_norm_sum = 0.0
+        self.intervention_ends = 0
         self._recent_collisions: deque[bool] = deque(maxlen=self.window)
         self._recent_successes: deque[bool] = deque(maxlen=self.window)
         self._episode_collided: np.ndarray | None = None
@@ -88,6 +90,7 @@ class ShieldMetricsCallback(BaseCallback):
             self.fallback_steps += fallbacks
             self.du_norm_sum += du
             self._log_du += du
+            self.intervention_ends += bool(info.get("ended_on_intervention", False))
             if dones[i]:
                 self.episodes += 1
                 self.collision_episodes += bool(self._episode_collided[i])
@@ -125,6 +128,7 @@ class ShieldMetricsCallback(BaseCallback):
             "intervention_rate": self.intervened_steps / self.steps if self.steps else 0.0,
             "delta_u_norm_mean": self.du_norm_sum / self.steps if self.steps else 0.0,
             "fallbacks": int(self.fallback_steps),
+            "episodes_ended_on_intervention": int(self.intervention_ends),
             "success_rate_last_episodes": float(np.mean(self._recent_successes)) if self._recent_successes else 0.0,
             "success_window_episodes": len(self._recent_successes),
         }

@@ -55,6 +55,7 @@ def make_env(
     render_mode: str | None = None,
     monitor: bool = False,
     action_repeat: int = 1,
+    end_on_intervention: bool = False,
     **env_kwargs: Any,
 ) -> gym.Env:
     """``gymnasium.make("ACARoom-v0", ...)``, wrapped in :class:`~aca_gym.shields.ACAShield` if asked.
@@ -76,9 +77,14 @@ def make_env(
     action_repeat : int
         Hold each action for this many control steps (:class:`~aca_gym.agents.wrappers.ActionRepeat`,
         outside the shield, which still filters every control step).
+    end_on_intervention : bool
+        End the episode (terminated) on the first control step on which the shield intervened
+        (:class:`~aca_gym.agents.wrappers.EndOnIntervention`, directly outside the shield); needs ``shield``.
     **env_kwargs
         Further arguments of the env (``room``, ``vehicle``, ``terminate_on_collision``, ...).
     """
+    if end_on_intervention and not shield:
+        raise ValueError("end_on_intervention=True needs the shield (it ends the episode when the shield intervenes)")
     make_kwargs: dict[str, Any] = {"scenario": scenario, "render_mode": render_mode, **env_kwargs}
     if episode_seconds is not None:
         if not episode_seconds > 0:
@@ -89,6 +95,10 @@ def make_env(
         from aca_gym.shields import ACAShield
 
         env = ACAShield(env, config=shield_settings(shield_config))
+        if end_on_intervention:
+            from aca_gym.agents.wrappers import EndOnIntervention
+
+            env = EndOnIntervention(env)
     if action_repeat != 1:
         from aca_gym.agents.wrappers import ActionRepeat
 

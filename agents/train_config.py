@@ -17,7 +17,11 @@ from typing import Any, ClassVar
 from aca_gym.config import Config, param
 from aca_gym.constants import ALGOS
 
-__all__ = ["TrainConfig", "PPOConfig", "SACConfig", "TD3Config", "TRAIN_CONFIGS", "load_train_config"]
+__all__ = ["STORED_ACTIONS", "TrainConfig", "PPOConfig", "SACConfig", "TD3Config", "TRAIN_CONFIGS", "load_train_config"]
+
+
+#: Values of ``stored_action``: what an off-policy learner's replay buffer holds for each transition.
+STORED_ACTIONS = ("proposed", "executed")
 
 
 @dataclass(frozen=True)
@@ -57,6 +61,18 @@ class TrainConfig(Config):
         "(SB3 VecNormalize); the statistics are saved beside the model",
     )
     normalize_reward: bool = param(False, doc="scale rewards by a running estimate of the return's std")
+    stored_action: str = param(
+        "proposed",
+        choices=STORED_ACTIONS,
+        doc="action an off-policy learner (SAC, TD3) stores in its replay buffer: the policy's proposed action "
+        "(SB3's behaviour) or the shield's executed one (aca_gym.agents.replay); PPO: proposed only",
+    )
+    end_on_intervention: bool = param(
+        False,
+        choices=(False, True),
+        doc="end each training episode (terminated) on the first control step on which the shield intervened; "
+        "needs the shield",
+    )
 
     ALGO: ClassVar[str] = ""
 
@@ -94,6 +110,16 @@ class PPOConfig(TrainConfig):
     log_std_init: float = param(
         0.0, unit="-", low=-5.0, high=2.0, doc="initial log std of the Gaussian policy (normalised action units)"
     )
+
+    def _validate(self) -> None:
+        super()._validate()
+        if self.stored_action != "proposed":
+            raise ValueError(
+                f"PPOConfig.stored_action = {self.stored_action!r}: PPO supports 'proposed' only. Its ratio "
+                "pi_new(a)/pi_old(a) and its log-probabilities belong to the action the policy sampled; the "
+                "executed action was drawn from the shield's remapping of pi_old, not from pi_old, so training "
+                "on it would bias the ratio. Use sac or td3 for stored_action: executed"
+            )
 
     def sb3_kwargs(self) -> dict[str, Any]:
         kwargs = super().sb3_kwargs()

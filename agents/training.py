@@ -44,8 +44,13 @@ def make_training_env(
     n_envs: int,
     seed: int,
     action_repeat: int = 1,
+    end_on_intervention: bool = False,
 ) -> Any:
-    """The vectorised training env: ``DummyVecEnv`` for one env, ``SubprocVecEnv`` for more."""
+    """The vectorised training env: ``DummyVecEnv`` for one env, ``SubprocVecEnv`` for more.
+
+    ``end_on_intervention`` ends each episode on the first control step on which the shield intervened
+    (:class:`~aca_gym.agents.wrappers.EndOnIntervention`; needs ``shield``).
+    """
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
@@ -55,12 +60,17 @@ def make_training_env(
         shield_config=shield_config,
         episode_seconds=episode_seconds,
         action_repeat=action_repeat,
+        end_on_intervention=end_on_intervention,
     )
     return make_vec_env(factory, n_envs=n_envs, seed=seed, vec_env_cls=SubprocVecEnv if n_envs > 1 else DummyVecEnv)
 
 
 def build_model(cfg: TrainConfig, env: Any, seed: int, tensorboard_log: str | None) -> Any:
-    """The SB3 algorithm object for a validated :class:`~aca_gym.train_config.TrainConfig`."""
+    """The SB3 algorithm object for a validated :class:`~aca_gym.train_config.TrainConfig`.
+
+    ``stored_action: executed`` (SAC, TD3) gives the model an
+    :class:`~aca_gym.agents.replay.ExecutedActionReplayBuffer`; ``proposed`` keeps SB3's ``ReplayBuffer``.
+    """
     import stable_baselines3 as sb3
     import torch
 
@@ -72,6 +82,10 @@ def build_model(cfg: TrainConfig, env: Any, seed: int, tensorboard_log: str | No
 
         n = env.action_space.shape[0]
         kwargs["action_noise"] = NormalActionNoise(np.zeros(n), np.full(n, cfg.action_noise_std))
+    if cfg.stored_action == "executed":
+        from aca_gym.agents.replay import ExecutedActionReplayBuffer
+
+        kwargs["replay_buffer_class"] = ExecutedActionReplayBuffer
     cls = getattr(sb3, cfg.ALGO.upper())
     return cls(cfg.policy, env, seed=seed, verbose=0, device="cpu", tensorboard_log=tensorboard_log, **kwargs)
 
@@ -107,6 +121,7 @@ def _vec_env(cfg: TrainConfig, scenario: str, shield: bool, settings: Any, n_env
         n_envs=n_envs,
         seed=seed,
         action_repeat=cfg.action_repeat,
+        end_on_intervention=cfg.end_on_intervention,
     )
     if cfg.normalize_observations or cfg.normalize_reward:
         from stable_baselines3.common.vec_env import VecNormalize
@@ -213,6 +228,7 @@ def train(
     shield_config: str | Path | Mapping[str, Any] | None = None,
     progress: bool = False,
     command: str | None = None,
+    config_overrides: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Train, save ``out/model.zip`` and ``out/train_summary.json``; return the summary.
 
@@ -229,7 +245,9 @@ def train(
     n_envs : int
         Parallel envs; more than one uses ``SubprocVecEnv``.
     intervention_penalty : float, optional
-        lambda >= 0: the shielded reward is reduced by lambda du^T R du (the shield config's if None).
+        lambda (dimensionless, 0 to 1e6): the shielded reward is reduced by lambda du^T R du on every control
+        step (du^T R du is the shield's dimensionless cost, ``info["shield"]["delta_u_cost"]``); the shield
+        config's ``intervention_penalty`` (0 in the bundled ones) if None.
     config : str or Path, optional
         Hyper-parameter YAML; ``configs/train/<algo>.yaml`` if None.
     tau : float, optional
@@ -240,6 +258,9 @@ def train(
         SB3's progress bar (needs ``rich``, a dependency).
     command : str, optional
         The command line to record in the summary (``sys.argv`` if None).
+    config_overrides : mapping, optional
+        Train-config fields to change after loading ``config`` (validated), e.g.
+        ``{"stored_action": "executed", "end_on_intervention": True}``.
 
     Returns
     -------
@@ -247,7 +268,12 @@ def train(
         The content of ``train_summary.json``; ``interrupted`` is true after Ctrl-C.
     """
     out = _check_train_inputs(timesteps, n_envs, shield, intervention_penalty, out, progress)
-    cfg = load_train_config(algo, config)
+    cfg = load_train_config(algo, config, **dict(config_overrides or {}))
+    if cfg.end_on_intervention and not shield:
+        raise ValueError(
+            "end_on_intervention (train config) needs the shield: it ends an episode when the shield intervenes; "
+            "train with the shield or set end_on_intervention: false"
+        )
     settings = shield_settings(shield_config, tau=tau, intervention_penalty=intervention_penalty) if shield else None
     env = _vec_env(cfg, scenario, shield, settings, n_envs, seed)
     try:
