@@ -75,6 +75,68 @@ def _check_outputs(**flags: str | None) -> None:
             raise CommandError(f"{name}: {exc}") from None
 
 
+def _shield_config_name(text: str) -> str:
+    """argparse type of ``--shield``: a bundled shield config name (configs/shields/) or a YAML path that exists."""
+    from aca_gym.config import config_file
+
+    try:
+        config_file("shields", text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+class _ShieldFlag(argparse.Action):
+    """Store a shield config under one destination for ``--shield`` and its older spellings (``--config``,
+    ``--shield-config``); two different spellings naming different shields is an error naming both."""
+
+    def __call__(self, parser, namespace, values, option_string=None):  # type: ignore[override]
+        seen = getattr(namespace, "_shield_flags", None) or {}
+        for flag, value in seen.items():
+            if flag != option_string and value != values:
+                parser.error(f"{flag} {value} and {option_string} {values} name different shields; give one")
+        seen[option_string] = values
+        namespace._shield_flags = seen
+        setattr(namespace, self.dest, values)
+
+
+def _add_shield_argument(p: argparse.ArgumentParser, *aliases: str, optional_value: bool = False) -> None:
+    """``--shield NAME|YAML`` (and ``aliases``, the older spellings) into ``args.shield``.
+
+    ``optional_value``: a bare ``--shield`` means ``default`` and no flag means unshielded (``rollout``);
+    otherwise no flag means the default shield and ``--no-shield`` turns it off.
+    """
+    from aca_gym.config import available_configs
+
+    names = ", ".join(available_configs("shields"))
+    if optional_value:
+        text = (
+            f"fly behind this shield config ({names} or a YAML path; a bare --shield: default); unshielded without it"
+        )
+    else:
+        text = f"shield config: {names} or a YAML path (default: default)"
+    if aliases:
+        text += f"; {' and '.join(aliases)} {'are' if len(aliases) > 1 else 'is'} the same option"
+    p.add_argument(
+        "--shield",
+        *aliases,
+        dest="shield",
+        action=_ShieldFlag,
+        type=_shield_config_name,
+        default=None,
+        metavar="NAME|YAML",
+        help=text,
+        **({"nargs": "?", "const": "default"} if optional_value else {}),
+    )
+
+
+def _shield_off_and_named(args: argparse.Namespace) -> None:
+    """``--no-shield`` with ``--shield NAME`` (or its older spelling) is a contradiction."""
+    if args.no_shield and args.shield is not None:
+        flag = next(iter(getattr(args, "_shield_flags", {"--shield": None})))
+        raise CommandError(f"{flag} {args.shield} names a shield and --no-shield turns it off; give one")
+
+
 # ---------------------------------------------------------------------------------------------- handlers
 def _cmd_policies(args: argparse.Namespace) -> int:
     from aca_gym.agents.policies import policy_catalog
@@ -100,7 +162,8 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
         episodes=args.episodes,
         seed=args.seed,
         scenario=args.scenario,
-        shields=(args.shield,),
+        shields=(args.shield is not None,),
+        shield_config=args.shield,
         episode_seconds=args.episode_seconds,
         algo=args.algo,
         on_episode=lambda rec, i: print(format_episode_line(rec, i), flush=True),
@@ -117,6 +180,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     _check_outputs(json=args.json, csv=args.csv, plot=args.plot, video=args.video)
     if args.compare and args.no_shield:
         raise CommandError("--compare runs with and without the shield; do not combine it with --no-shield")
+    _shield_off_and_named(args)
     shields = (True, False) if args.compare else (not args.no_shield,)
     backend = _backend(args)
     interrupted = False
@@ -128,7 +192,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
             scenario=args.scenario,
             shields=shields,
             tau=args.tau,
-            shield_config=args.config,
+            shield_config=args.shield,
             algo=args.algo,
             episode_seconds=args.episode_seconds,
             video=args.video,
@@ -175,6 +239,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     _check_outputs(out=args.out)
     if args.no_shield and args.intervention_penalty:
         raise CommandError("--intervention-penalty needs the shield (it penalises du); drop --no-shield")
+    _shield_off_and_named(args)
     summary = train(
         algo=args.algo,
         timesteps=args.timesteps,
@@ -186,7 +251,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         intervention_penalty=args.intervention_penalty,
         config=args.config,
         tau=args.tau,
-        shield_config=args.shield_config,
+        shield_config=args.shield,
         progress=not args.no_progress,
         command="aca-gym " + " ".join(shlex.quote(a) for a in args.argv),
     )
@@ -212,6 +277,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from aca_gym.agents.sweep import AGGREGATED, parse_seeds, sweep
 
     _check_outputs(out=args.out)
+    _shield_off_and_named(args)
     seeds = parse_seeds(args.seeds)
 
     def on_seed(seed: int, summary: dict) -> None:
@@ -230,7 +296,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         shield=not args.no_shield,
         scenario=args.scenario,
         config=args.config,
-        shield_config=args.shield_config,
+        shield_config=args.shield,
         tau=args.tau,
         on_seed=on_seed,
         **_backend(args),
@@ -368,7 +434,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("rollout", help="fly episodes and print steps, collision, min clearance and return per episode")
     _add_policy_args(p, episodes=3)
-    p.add_argument("--shield", action="store_true", help="fly behind the ACA shield (default: unshielded)")
+    _add_shield_argument(p, optional_value=True)
     add_backend_arguments(p)
     p.set_defaults(func=_cmd_rollout)
 
@@ -385,9 +451,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-shield", action="store_true", help="evaluate without the shield")
     p.add_argument("--compare", action="store_true", help="evaluate with and without the shield on the same seeds")
     p.add_argument("--tau", type=_positive_float, default=None, help="shield horizon (s), overrides the config")
-    p.add_argument(
-        "--config", default=None, metavar="YAML|NAME", help="shield config (default: configs/shields/default.yaml)"
-    )
+    _add_shield_argument(p, "--config")
     p.add_argument(
         "--json", default=None, metavar="PATH", help='write {"runs": [...], "interrupted": bool} (atomically)'
     )
@@ -414,7 +478,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="lambda: reward -= lambda du^T R du (default: the shield config's)",
     )
     p.add_argument("--tau", type=_positive_float, default=None, help="shield horizon (s)")
-    p.add_argument("--shield-config", default=None, metavar="YAML|NAME", help="shield config")
+    _add_shield_argument(p, "--shield-config")
     p.add_argument("--config", default=None, metavar="YAML", help="hyper-parameters (default configs/train/ALGO.yaml)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_train)
@@ -430,7 +494,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-shield", action="store_true", help="train without the shield")
     p.add_argument("--scenario", default="default")
     p.add_argument("--tau", type=_positive_float, default=None, help="shield horizon (s)")
-    p.add_argument("--shield-config", default=None, metavar="YAML|NAME", help="shield config")
+    _add_shield_argument(p, "--shield-config")
     p.add_argument("--config", default=None, metavar="YAML", help="hyper-parameters (default configs/train/ALGO.yaml)")
     add_backend_arguments(p, jobs_help="runs at once (process: workers; ray: CPUs of the local Ray)")
     p.set_defaults(func=_cmd_sweep)

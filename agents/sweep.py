@@ -13,6 +13,7 @@ says why in full.
 
 from __future__ import annotations
 
+import shlex
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -65,6 +66,31 @@ def train_seed(task: SweepTask) -> dict[str, Any]:
         progress=False,
         command=task.command,
     )
+
+
+def _train_command(
+    algo: str,
+    timesteps: int,
+    seed: int,
+    out: Path,
+    shield: bool,
+    scenario: str,
+    config: str | None,
+    shield_config: str | None,
+    tau: float | None,
+) -> str:
+    """The ``aca-gym train`` command line that reproduces one seed of a sweep (recorded in its summary)."""
+    parts = ["aca-gym", "train", "--algo", algo, "--timesteps", str(timesteps), "--seed", str(seed)]
+    parts += ["--out", str(out), "--scenario", scenario]
+    if not shield:
+        parts.append("--no-shield")
+    if shield and shield_config is not None:
+        parts += ["--shield", str(shield_config)]
+    if shield and tau is not None:
+        parts += ["--tau", repr(float(tau))]
+    if config is not None:
+        parts += ["--config", str(config)]
+    return " ".join(shlex.quote(p) for p in parts)
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -157,8 +183,7 @@ def sweep(
             config,
             shield_config,
             tau,
-            command=f"aca-gym train --algo {algo} --timesteps {timesteps} --seed {s} --out {out / f'seed_{s}'}"
-            f"{'' if shield else ' --no-shield'} --scenario {scenario}",
+            command=_train_command(algo, timesteps, s, out / f"seed_{s}", shield, scenario, config, shield_config, tau),
         )
         for s in seeds
     ]
