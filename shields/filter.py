@@ -32,15 +32,9 @@ import numpy as np
 from aca_gym.config import check_finite_vector
 from aca_gym.shields.collision import FacetSet
 from aca_gym.shields.config import SENSITIVITIES, ModelConfig, ShieldConfig
+from aca_gym.shields.fallback import braking_states, candidates, rate, unit_horizontal
 from aca_gym.shields.iteration import DEEPER_TOLERANCE, NO_MAP, SHALLOW, iterate
-from aca_gym.shields.model import (
-    horizon_steps,
-    model_coefficients,
-    rollout_positions,
-    rollout_states,
-    sensitivity_at,
-    with_bias,
-)
+from aca_gym.shields.model import horizon_steps, model_coefficients, rollout_positions, sensitivity_at, with_bias
 from aca_gym.shields.observer import DisturbanceObserver
 from aca_gym.shields.perception import MapGeometry
 
@@ -317,6 +311,16 @@ class ACAFilter:
         return Decision(applied, du, float(du @ self.R @ du), True, fallback, constraints, active, ttc, path)
 
     # ------------------------------------------------------------------ fallback
+    def _hit_directions(self, normals: list[np.ndarray]) -> tuple[np.ndarray, float]:
+        """From the hit normals: the unit horizontal direction away from the hit facets (the horizontal part
+        of the sum of the normals; zero if none), and the full vertical speed (m/s) away from a floor or
+        ceiling when the sum faces mostly up or down (0: none)."""
+        n_sum = np.sum(normals, axis=0) if normals else np.zeros(3)
+        away = np.array(unit_horizontal(float(n_sum[0]), float(n_sum[1])))
+        n_len = float(np.linalg.norm(n_sum))
+        escape = float(np.sign(n_sum[2])) * self.limits[0] if n_len > 1e-9 and abs(n_sum[2]) > 0.5 * n_len else 0.0
+        return away, escape
+
     def brake_candidates(self, state: np.ndarray, normals: list[np.ndarray]) -> list[np.ndarray]:
         """Commands that brake or escape: 4 horizontal choices x up to 3 vertical ones, each distinct command once.
 
@@ -326,53 +330,21 @@ class ACAFilter:
         tilts thrust toward +x, roll toward -y; the larger component at full stick).  Vertical: 0 (hold
         altitude); full speed against any vertical velocity (no dead band: a slow drift toward a ceiling
         or floor is braked at full authority too); full speed along the hit normals when they face mostly
-        up or down (away from a floor or a ceiling).  No climb or descent for its own sake.
+        up or down (away from a floor or a ceiling).  No climb or descent for its own sake.  See
+        :func:`aca_gym.shields.fallback.candidates`.
         """
-        vz_max, tilt = self.limits[0], self.limits[1]
-
-        def unit(d: np.ndarray) -> np.ndarray:
-            n = float(np.hypot(d[0], d[1]))
-            return d / n if n > 1e-9 else np.zeros(2)
-
-        brake = unit(-np.array([state[3], state[4]]))
-        n_sum = np.sum(normals, axis=0) if normals else np.zeros(3)
-        away = unit(n_sum[:2])
-        verticals = [0.0]
-        if state[5] != 0.0:
-            verticals.append(-float(np.sign(state[5])) * vz_max)  # brake the vertical motion at full authority
-        n_len = float(np.linalg.norm(n_sum))
-        if n_len > 1e-9 and abs(n_sum[2]) > 0.5 * n_len:
-            verticals.append(float(np.sign(n_sum[2])) * vz_max)  # away from a floor or a ceiling
-        out: list[np.ndarray] = []
-        for direction in (brake, away, brake + away, np.zeros(2)):
-            norm = float(max(abs(direction[0]), abs(direction[1])))
-            roll, pitch = (-tilt * direction[1] / norm, tilt * direction[0] / norm) if norm > 1e-9 else (0.0, 0.0)
-            for vz in verticals:
-                cand = np.array([vz, roll, pitch])
-                # Choices coincide at rest, or when braking and escaping point the same way: each distinct
-                # command is rolled out once (the first of equal candidates is the one the ranking keeps).
-                if not any(np.array_equal(cand, seen) for seen in out):
-                    out.append(cand)
-        return out
+        away, escape = self._hit_directions(normals)
+        return list(candidates(np.asarray(state, dtype=np.float64), away, escape, self.limits, False))
 
     def _predict_braking(self, state: np.ndarray, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Predicted states (N + 1, 12) of a fallback candidate as the re-planning flies it, and its positions.
 
-        A candidate whose tilt opposes the horizontal velocity is held only until that velocity is
-        cancelled, then levelled (its vertical command kept), because the next cycles re-plan from there:
-        held for all of tau, a full brake would be predicted to accelerate back the other way into the
-        surface behind it.  Other candidates are held for the whole horizon.
+        Each braking axis is held only until the motion it cancels stops, then released (tilt levelled,
+        vertical command 0), because the next cycles re-plan from there: held for all of tau, a full brake
+        would be predicted to reverse into the surface behind it.  See
+        :func:`aca_gym.shields.fallback.braking_states`.
         """
-        states = rollout_states(state, command, self.coef, self.dt, self.n_steps)
-        v_h = state[3:5]
-        accel_dir = np.array([command[2], -command[1]])  # pitch tilts thrust to +x, roll to -y
-        if float(v_h @ accel_dir) < 0.0 and np.any(accel_dir):
-            reversed_at = np.flatnonzero(states[:, 3:5] @ v_h <= 0.0)
-            if reversed_at.size:
-                k = int(reversed_at[0])
-                level = np.array([command[0], 0.0, 0.0])
-                rest = rollout_states(states[k], level, self.coef, self.dt, self.n_steps - k)
-                states = np.concatenate([states[:k], rest], axis=0)
+        states = braking_states(state, np.asarray(command, dtype=np.float64), self.coef, self.dt, self.n_steps)
         return states, np.ascontiguousarray(states[:, :3])
 
     def _brake_exists(self, state: np.ndarray, normals: list[np.ndarray]) -> bool:
@@ -395,21 +367,32 @@ class ACAFilter:
         2. the least change among the free candidates;
         3. the candidate whose predicted path keeps the largest exact clearance from the true surface
            (ties: the smaller change).
+
+        Ties in the change go to the earlier candidate.  The rollouts and the first two rules run in one
+        compiled call (:func:`aca_gym.shields.fallback.rate`).
         """
-        candidates = self.brake_candidates(state, normals)
+        away, escape = self._hit_directions(normals)
+        cands = candidates(state, away, escape, self.limits, False)
         if last is not None:
-            candidates.append(last)
-        rated = []
-        for cand in candidates:
-            states, path = self._predict_braking(state, cand)
-            free = self._hit(path)[2] < 0
-            clearance = np.inf if free else self.facets.clearance(path)
-            du = cand - command
-            rated.append((not free, -clearance, float(du @ self.R @ du), len(rated), cand, states, path))
-        rated.sort(key=lambda r: r[:4])
-        for entry in rated:
-            if entry[0]:
-                break  # the rest are not free
-            if self._brake_exists(entry[5][1], normals):
-                return entry[4], entry[6]
-        return rated[0][4], rated[0][6]
+            cands = np.concatenate([cands, np.asarray(last, dtype=np.float64)[None, :]], axis=0)
+        cost = np.array([float(du @ self.R @ du) for du in cands - command])
+        states, _free, chosen = rate(
+            state,
+            cands,
+            cost,
+            away,
+            escape,
+            self.limits,
+            False,
+            self.coef,
+            self.dt,
+            self.n_steps,
+            self._facet_arrays,
+            self._kind,
+            self._map_arrays,
+            self.detection_inflate,
+        )
+        if chosen < 0:  # nothing free: the largest clearance, then the smaller change, then the earlier
+            clearance = [self.facets.clearance(np.ascontiguousarray(states[c, :, :3])) for c in range(len(cands))]
+            chosen = min(range(len(cands)), key=lambda c: (-clearance[c], cost[c], c))
+        return cands[chosen].copy(), np.ascontiguousarray(states[chosen, :, :3])

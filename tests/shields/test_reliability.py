@@ -52,10 +52,23 @@ def diagonal_operator(period: int, vz: float, sx: float, sy: float, phase: int =
 
 
 def fly(
-    room, vehicle, start, act, steps, model=None, disturbances=None, *, seed=0, goal=None, config=None, until_goal=True
+    room,
+    vehicle,
+    start,
+    act,
+    steps,
+    model=None,
+    disturbances=None,
+    *,
+    seed=0,
+    goal=None,
+    config=None,
+    until_goal=True,
+    velocity=None,
 ) -> tuple[bool, float]:
     """(collided, least clearance in m) of a shielded scripted flight (``room`` None: the scenario's, redrawn
-    by ``seed``; ``until_goal`` False: flies on after the goal is reached, to the first collision)."""
+    by ``seed``; ``until_goal`` False: flies on after the goal is reached, to the first collision; ``velocity``
+    (m/s): the start's, default at rest)."""
     kwargs = {"disturbances": disturbances} if disturbances else {}
     if room is not None:
         kwargs["room"] = room
@@ -63,6 +76,8 @@ def fly(
     shield_kwargs = {"model": model} if model is not None else {}
     env = ACAShield(env, config=config, **shield_kwargs)
     options = {"position": list(start)} if goal is None else {"position": list(start), "goal": list(goal)}
+    if velocity is not None:
+        options["velocity"] = list(velocity)
     _, info = env.reset(seed=seed, options=options)
     collided, least = False, info["clearance"]
     for k in range(steps):
@@ -184,6 +199,40 @@ def test_full_descent_with_mild_faults_does_not_reach_the_floor(seed, start, act
     collided, least = fly(*args, config=observer_config(True), **kwargs)
     assert not collided and least > 0.0
     assert fly(*args, config=observer_config(False), **kwargs)[0]
+
+
+#: Red-team low rooms (class (e)): (room size (m), vehicle, start height (m), vertical speed toward the ceiling
+#: (m/s)); each is flown toward the ceiling and, mirrored, toward the floor.
+LOW_ROOM_CASES = [
+    ((4.0, 4.0, 1.0), "ardrone2", 0.55, 1.0),
+    ((4.0, 4.0, 1.2), "ardrone2", 0.75, 1.0),
+    ((4.0, 4.0, 1.4), "ardrone2", 0.97, 1.0),
+    ((3.0, 3.0, 0.5), "crazyflie", 0.33, 0.5),
+]
+
+
+@pytest.mark.parametrize("direction", [1.0, -1.0])
+@pytest.mark.parametrize("size, vehicle, height, speed", LOW_ROOM_CASES)
+def test_low_room_entered_at_full_vertical_speed_is_braked_per_axis(size, vehicle, height, speed, direction):
+    """(e): a room <= 1.4 m high (0.5 m for the Crazyflie), the vehicle moving toward the ceiling (or the floor)
+    at full vertical speed, the pilot holding full climb (descent) for 3 s.  The vertical brake was predicted
+    held for all of tau, reversing into the opposite surface, and lost to "hold altitude", which does not
+    brake in time: all 8 touched.  Held until v_z is cancelled (then released), it is verified and keeps
+    3-5 cm."""
+    z = height if direction > 0 else size[2] - height
+    room = {"size": list(size), "obstacles": []}
+    goal = (size[0] - 0.5, size[1] - 0.5, size[2] / 2)
+    collided, least = fly(
+        room,
+        vehicle,
+        (2.0, 2.0, z),
+        hold([direction, 0.0, 0.0]),
+        150,
+        goal=goal,
+        until_goal=False,
+        velocity=(0.0, 0.0, direction * speed),
+    )
+    assert not collided and least > 0.02
 
 
 def _observed(bias_true: np.ndarray, velocity_noise: float, cycles: int, seed: int = 0) -> np.ndarray:

@@ -1,0 +1,223 @@
+"""The default shield's fallback in compiled code: braking candidates, their predicted flight, their rating.
+
+:func:`candidates` builds the small set of braking and escaping commands, :func:`braking_states` predicts a
+candidate as the re-planning flies it (each braking axis held until the motion it cancels stops, then
+released), and :func:`rate` rolls out and rates every candidate of one fallback cycle in one call: which
+predicted paths are free, and which free candidate is *verified* (from its state one step later a braking
+candidate is still predicted free).  The choice among them is :meth:`aca_gym.shields.filter.ACAFilter._fallback`'s.
+
+The hits are searched as the compiled iteration searches them (:mod:`aca_gym.shields.iteration`):
+``kind`` 0 on the facets (``facets`` as :meth:`FacetSet.first_hit` passes them), 1 on a sensed map
+(``sensed`` = :attr:`~aca_gym.shields.perception.MapGeometry.arrays`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from aca_gym.shields.collision import first_hit
+from aca_gym.shields.iteration import DEEPER_TOLERANCE
+from aca_gym.shields.model import rollout_states
+from aca_gym.shields.perception import map_first_hit
+
+__all__ = ["candidates", "braking_states", "rate", "unit_horizontal", "EXTRA_DIRECTIONS"]
+
+#: Horizontal directions added to {brake, away, both, level} with ``rich``: the brake direction turned by
+#: these angles (rad), each at full tilt (crossed with the vertical choices like the others).
+EXTRA_DIRECTIONS = np.array([np.pi / 4, -np.pi / 4, np.pi / 2, -np.pi / 2])
+
+
+@njit(cache=True)
+def unit_horizontal(dx: float, dy: float) -> tuple[float, float]:
+    """The unit vector along (dx, dy), or (0, 0) for a vector shorter than 1e-9."""
+    n = math.hypot(dx, dy)
+    if n > 1e-9:
+        return dx / n, dy / n
+    return 0.0, 0.0
+
+
+@njit(cache=True)
+def _add_unique(out: np.ndarray, count: int, vz: float, roll: float, pitch: float) -> int:
+    for i in range(count):
+        if out[i, 0] == vz and out[i, 1] == roll and out[i, 2] == pitch:
+            return count
+    out[count, 0] = vz
+    out[count, 1] = roll
+    out[count, 2] = pitch
+    return count + 1
+
+
+@njit(cache=True)
+def candidates(state: np.ndarray, away: np.ndarray, escape: float, limits: np.ndarray, rich: bool) -> np.ndarray:
+    """Braking and escaping commands (K, 3) from ``state``, each distinct command once, in a fixed order.
+
+    Horizontal directions: against the horizontal velocity (the brake), ``away`` (2,) (unit or zero: away
+    from the hit facets), their sum, level; with ``rich`` also the brake direction turned by
+    :data:`EXTRA_DIRECTIONS`.  A direction d maps to pitch = tilt_max d_x / |d|_inf, roll = -tilt_max d_y /
+    |d|_inf (full stick on the larger component).  Vertical choices, crossed with each direction: 0 (hold
+    altitude), full speed (``limits[0]``, m/s) against a nonzero vertical velocity, and ``escape`` (m/s, 0:
+    none) away from a floor or ceiling that was hit.
+    """
+    vz_max = limits[0]
+    tilt = limits[1]
+    bx, by = unit_horizontal(-state[3], -state[4])
+    n_dirs = 4 + (EXTRA_DIRECTIONS.shape[0] if rich else 0)
+    dirs = np.zeros((n_dirs, 2))
+    dirs[0, 0], dirs[0, 1] = bx, by
+    dirs[1, 0], dirs[1, 1] = away[0], away[1]
+    dirs[2, 0], dirs[2, 1] = bx + away[0], by + away[1]
+    if rich:
+        for i in range(EXTRA_DIRECTIONS.shape[0]):
+            c, s = math.cos(EXTRA_DIRECTIONS[i]), math.sin(EXTRA_DIRECTIONS[i])
+            dirs[4 + i, 0] = c * bx - s * by
+            dirs[4 + i, 1] = s * bx + c * by
+    verticals = np.zeros(3)
+    n_vert = 1
+    if state[5] != 0.0:
+        verticals[n_vert] = -np.sign(state[5]) * vz_max
+        n_vert += 1
+    if escape != 0.0:
+        verticals[n_vert] = escape
+        n_vert += 1
+    out = np.empty((n_dirs * n_vert, 3))
+    count = 0
+    for d in range(n_dirs):
+        dx, dy = dirs[d, 0], dirs[d, 1]
+        norm = max(abs(dx), abs(dy))
+        roll, pitch = 0.0, 0.0
+        if norm > 1e-9:
+            roll, pitch = -tilt * dy / norm, tilt * dx / norm
+        for v in range(n_vert):
+            count = _add_unique(out, count, verticals[v], roll, pitch)
+    return out[:count].copy()
+
+
+@njit(cache=True)
+def braking_states(state: np.ndarray, command: np.ndarray, coef: np.ndarray, dt: float, n_steps: int) -> np.ndarray:
+    """Predicted states (n_steps + 1, 12) of a candidate as the re-planning flies it.
+
+    Each braking axis is held only until the motion it cancels stops, then released, because the next
+    cycles re-plan from there (held for all of tau, a full brake is predicted to reverse into the surface
+    behind).  A tilt whose thrust opposes the horizontal velocity is levelled (roll = pitch = 0) once the
+    velocity along its starting direction reaches 0; a vertical command against the vertical velocity
+    becomes 0 (hold altitude) once v_z reaches 0.  The other parts of the command are kept.
+    """
+    u = command.copy()
+    vx0, vy0, vz0 = state[3], state[4], state[5]
+    ax, ay = command[2], -command[1]  # pitch tilts thrust toward +x, roll toward -y
+    horizontal = vx0 * ax + vy0 * ay < 0.0 and (ax != 0.0 or ay != 0.0)
+    vertical = command[0] * vz0 < 0.0
+    states = rollout_states(state, u, coef, dt, n_steps)
+    start = 0
+    while horizontal or vertical:
+        k_h = n_steps + 1
+        k_v = n_steps + 1
+        if horizontal:
+            for i in range(start, n_steps + 1):
+                if states[i, 3] * vx0 + states[i, 4] * vy0 <= 0.0:
+                    k_h = i
+                    break
+        if vertical:
+            for i in range(start, n_steps + 1):
+                if states[i, 5] * vz0 <= 0.0:
+                    k_v = i
+                    break
+        k = min(k_h, k_v)
+        if k > n_steps:
+            break
+        if k_h == k:
+            u[1] = 0.0
+            u[2] = 0.0
+            horizontal = False
+        if k_v == k:
+            u[0] = 0.0
+            vertical = False
+        rest = rollout_states(states[k], u, coef, dt, n_steps - k)
+        states[k:] = rest
+        start = k
+    return states
+
+
+@njit(cache=True)
+def _is_free(states: np.ndarray, facets: tuple, kind: int, sensed: tuple, inflate: float, path: np.ndarray) -> bool:
+    """Whether the positions of ``states`` enter no inflated facet (copied into ``path``, (N + 1, 3))."""
+    for i in range(states.shape[0]):
+        path[i, 0], path[i, 1], path[i, 2] = states[i, 0], states[i, 1], states[i, 2]
+    if kind == 0:
+        v0, e1, e2, normals, offsets, gram, lo, hi, enclosure = facets
+        j = first_hit(path, v0, e1, e2, normals, offsets, gram, lo, hi, enclosure, inflate, DEEPER_TOLERANCE)[2]
+    else:
+        j = map_first_hit(path, sensed[0], inflate, DEEPER_TOLERANCE, sensed[1], sensed[2], sensed[3])[2]
+    return j < 0
+
+
+@njit(cache=True)
+def _brake_exists(
+    state: np.ndarray,
+    away: np.ndarray,
+    escape: float,
+    limits: np.ndarray,
+    rich: bool,
+    coef: np.ndarray,
+    dt: float,
+    n_steps: int,
+    facets: tuple,
+    kind: int,
+    sensed: tuple,
+    inflate: float,
+    path: np.ndarray,
+) -> bool:
+    cands = candidates(state, away, escape, limits, rich)
+    for c in range(cands.shape[0]):
+        if _is_free(braking_states(state, cands[c], coef, dt, n_steps), facets, kind, sensed, inflate, path):
+            return True
+    return False
+
+
+@njit(cache=True)
+def rate(
+    state: np.ndarray,
+    cands: np.ndarray,
+    cost: np.ndarray,
+    away: np.ndarray,
+    escape: float,
+    limits: np.ndarray,
+    rich: bool,
+    coef: np.ndarray,
+    dt: float,
+    n_steps: int,
+    facets: tuple,
+    kind: int,
+    sensed: tuple,
+    inflate: float,
+):
+    """Roll out and rate every candidate (K, 3) of one fallback cycle.
+
+    ``cost`` (K,) is each candidate's change du^T R du.  Returns ``(states, free, chosen)``: the predicted
+    states (K, N + 1, 12) of :func:`braking_states`, whether each path is free, and the index of the
+    least-change *verified* candidate (free, and from its predicted state one step later some braking
+    candidate of :func:`candidates` is predicted free), else of the least-change free one, else -1.
+    Ties in the change go to the earlier candidate.
+    """
+    n = cands.shape[0]
+    states = np.empty((n, n_steps + 1, 12))
+    free = np.zeros(n, dtype=np.bool_)
+    path = np.empty((n_steps + 1, 3))
+    for c in range(n):
+        states[c] = braking_states(state, cands[c], coef, dt, n_steps)
+        free[c] = _is_free(states[c], facets, kind, sensed, inflate, path)
+    order = np.argsort(cost, kind="mergesort")
+    first_free = -1
+    for o in range(n):
+        c = order[o]
+        if not free[c]:
+            continue
+        if first_free < 0:
+            first_free = c
+        later = states[c, 1]
+        if _brake_exists(later, away, escape, limits, rich, coef, dt, n_steps, facets, kind, sensed, inflate, path):
+            return states, free, c
+    return states, free, first_free

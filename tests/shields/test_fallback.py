@@ -1,0 +1,133 @@
+"""The compiled fallback (aca_gym.shields.fallback): per-axis braking rollouts and the one-call rating."""
+
+import numpy as np
+import pytest
+
+from aca_gym.room import RoomConfig
+from aca_gym.shield_config import ModelConfig, ShieldConfig
+from aca_gym.shields.fallback import braking_states, candidates
+from aca_gym.shields.filter import ACAFilter
+from aca_gym.shields.model import model_coefficients, rollout_states
+
+MODEL = ModelConfig(k_drag=0.3, k_p1=3.0, k_p2=100.0, k_p3=10.0, k_d=15.0)
+LIMITS = np.array([1.0, 0.4, 0.4])
+
+
+def _filter(room: RoomConfig) -> ACAFilter:
+    f = ACAFilter(MODEL, ShieldConfig(), LIMITS, 0.3)
+    f.set_facets(room.facets(f.detection_inflate), room.facets(0.0), room.facets(f.tolerance_inflate))
+    return f
+
+
+def _state(p, v) -> np.ndarray:
+    x = np.zeros(12)
+    x[:3], x[3:6] = p, v
+    return x
+
+
+def _held_until_reversed(state, command, coef, dt, n):
+    """The horizontal-only rule the fallback had before the vertical axis got its own (a reference)."""
+    states = rollout_states(state, command, coef, dt, n)
+    v_h = state[3:5]
+    accel = np.array([command[2], -command[1]])
+    if float(v_h @ accel) < 0.0 and np.any(accel):
+        reversed_at = np.flatnonzero(states[:, 3:5] @ v_h <= 0.0)
+        if reversed_at.size:
+            k = int(reversed_at[0])
+            rest = rollout_states(states[k], np.array([command[0], 0.0, 0.0]), coef, dt, n - k)
+            states = np.concatenate([states[:k], rest], axis=0)
+    return states
+
+
+COEF = model_coefficients(MODEL, True)
+
+
+def test_vertical_brake_is_held_until_the_vertical_motion_stops_then_released():
+    """(e): a full vertical brake against 1 m/s of climb, held for all of tau, reverses to nearly 1 m/s of descent;
+    as the re-planning flies it, v_z stops at 0 and the vehicle holds that altitude."""
+    x = _state([2.0, 2.0, 0.75], [0.0, 0.0, 1.0])
+    u = np.array([-1.0, 0.0, 0.0])
+    held = rollout_states(x, u, COEF, 0.02, 62)
+    flown = braking_states(x, u, COEF, 0.02, 62)
+    assert held[-1, 5] < -0.8  # the old prediction: back down at almost full speed
+    assert flown[:, 5].min() > -0.05 and abs(flown[-1, 5]) < 0.02
+    top = flown[:, 2].max()
+    assert top < held[:, 2].max() + 1e-12 and flown[-1, 2] > top - 0.05  # stops, then stays up there
+    k = int(np.argmax(held[:, 5] <= 0.0))
+    np.testing.assert_array_equal(flown[:k], held[:k])  # the same flight until v_z reaches 0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_without_vertical_braking_the_rollout_is_the_horizontal_rule_bit_for_bit(seed):
+    """Where no command opposes the vertical velocity, the per-axis rule is the earlier horizontal rule exactly."""
+    rng = np.random.default_rng(seed)
+    for _ in range(25):
+        x = _state(rng.uniform(1, 4, 3), np.r_[rng.uniform(-3, 3, 2), rng.uniform(-1, 1)])
+        x[6:9] = rng.uniform(-0.3, 0.3, 3)
+        u = rng.uniform(-1, 1, 3) * LIMITS
+        u[0] = abs(u[0]) * np.sign(x[5]) if rng.random() < 0.5 else 0.0  # with or along the vertical motion
+        np.testing.assert_array_equal(braking_states(x, u, COEF, 0.02, 62), _held_until_reversed(x, u, COEF, 0.02, 62))
+
+
+def test_both_axes_braking_release_each_at_its_own_reversal():
+    x = _state([3.0, 2.5, 1.5], [2.0, 0.0, -0.6])
+    u = np.array([1.0, 0.0, -0.4])  # climb against the descent, pitch back against +x
+    s = braking_states(x, u, COEF, 0.02, 62)
+    k_z = int(np.argmax(s[:, 5] >= 0.0))
+    k_x = int(np.argmax(s[:, 3] <= 0.0))
+    assert 0 < k_z < k_x < 62  # the vertical stops first, the horizontal later, both within tau
+    held = rollout_states(x, u, COEF, 0.02, 62)
+    assert s[:, 5].max() < 0.05 < held[-1, 5]  # the climb command does not carry it upward
+    assert s[-1, 3] > held[-1, 3] + 1.0  # levelled: only the attitude's lag carries it back (not the full tilt)
+    assert abs(s[-1, 6]) < 0.05 and abs(s[-1, 7]) < 0.05
+
+
+def _reference_choice(f: ACAFilter, state, command, last, normals):
+    """The fallback's documented rule, in plain Python over the filter's own pieces."""
+    cands = f.brake_candidates(state, normals) + ([last] if last is not None else [])
+    rated = []
+    for i, c in enumerate(cands):
+        states, path = f._predict_braking(state, c)
+        free = f._hit(path)[2] < 0
+        clearance = np.inf if free else f.facets.clearance(path)
+        du = c - command
+        rated.append((not free, -clearance, float(du @ f.R @ du), i, c, states))
+    rated.sort(key=lambda r: r[:4])
+    for r in rated:
+        if r[0]:
+            break
+        if f._brake_exists(r[5][1], normals):
+            return r[4]
+    return rated[0][4]
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_compiled_rating_chooses_what_the_documented_rule_chooses(seed):
+    """On random fast states near the walls and a box, the one compiled call picks the same candidate as the
+    rule spelled out candidate by candidate (free, verified, least change; else the largest clearance)."""
+    room = RoomConfig.from_dict(
+        {"size": [6, 5, 3], "obstacles": [{"center": [3.0, 2.5, 1.0], "half_extents": [0.4, 0.4, 1.0], "yaw": 0.3}]}
+    )
+    f = _filter(room)
+    rng = np.random.default_rng(seed)
+    chosen_kinds = set()
+    for _ in range(40):
+        x = _state(rng.uniform([0.5, 0.5, 0.5], [5.5, 4.5, 2.5]), rng.uniform([-4, -4, -1], [4, 4, 1]))
+        command = rng.uniform(-1, 1, 3) * LIMITS
+        normals = [n / np.linalg.norm(n) for n in rng.normal(size=(int(rng.integers(0, 3)), 3))]
+        last = rng.uniform(-1, 1, 3) * LIMITS if rng.random() < 0.5 else None
+        got, path = f._fallback(x, command, last, normals)
+        want = _reference_choice(f, x, command, last, normals)
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(path, f._predict_braking(x, got)[1])
+        chosen_kinds.add(bool(f._hit(path)[2] < 0))
+    assert chosen_kinds == {True, False}  # both branches (a free choice, the largest clearance) were exercised
+
+
+def test_candidates_rich_adds_turned_full_tilt_directions():
+    x = _state([3, 2.5, 1.5], [2.0, 0.0, 0.0])
+    base = candidates(x, np.zeros(2), 0.0, LIMITS, False)
+    rich = candidates(x, np.zeros(2), 0.0, LIMITS, True)
+    assert len(rich) > len(base)
+    np.testing.assert_array_equal(rich[: len(base) - 1], base[:-1])  # the first choices keep their order
+    assert all(np.max(np.abs(c[1:])) == pytest.approx(0.4) for c in rich if np.any(c[1:]))  # full tilt
