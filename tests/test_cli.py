@@ -79,6 +79,22 @@ def test_rollout_streams_carry_no_pybullet_banner():
         (["train", "--algo", "a2c", "--timesteps", "10", "--out", "x"], "--algo"),
         (["evaluate", "--policy", "fake.zip", "--episodes", "1"], "not a stable-baselines3 model zip"),
         (["train", "--algo", "ppo", "--timesteps", "10", "--out", "x", "--config", "missing.yaml"], "missing.yaml"),
+        (
+            ["evaluate", "--policy", "hover", "--shield", "moon"],
+            "unknown shield 'moon'; available: cbf, cp, default, paper, stop",
+        ),
+        (["rollout", "--policy", "hover", "--shield", "moon"], "unknown shield 'moon'"),
+        (
+            ["sweep", "--algo", "sac", "--seeds", "0", "--timesteps", "9", "--out", "x", "--shield", "a"],
+            "unknown shield",
+        ),
+        (["evaluate", "--policy", "hover", "--shield", "cp", "--config", "paper"], "--shield cp and --config paper"),
+        (
+            ["train", "--algo", "sac", "--timesteps", "9", "--out", "x", "--shield-config", "cp", "--shield", "stop"],
+            "--shield-config cp and --shield stop",
+        ),
+        (["train", "--algo", "sac", "--timesteps", "9", "--out", "x", "--shield", "cp", "--no-shield"], "--no-shield"),
+        (["evaluate", "--policy", "hover", "--config", "paper", "--no-shield"], "--config paper names a shield"),
     ],
 )
 def test_bad_input_exits_nonzero_with_one_clear_line(args, fragment, tmp_path):
@@ -494,3 +510,60 @@ def test_evaluate_with_a_sensed_shield_flies_on_the_lidar_map(tmp_path, capsys):
     with pytest.raises(SystemExit) as stop:
         main([*args, "--perception", "psychic"])
     assert stop.value.code == 2 and "--perception" in capsys.readouterr().err
+
+
+def test_shield_spellings_share_one_destination():
+    """--shield on evaluate, train, sweep and rollout; the older spellings still set the same value."""
+    from aca_gym.cli import build_parser
+
+    parser = build_parser()
+    train = ["train", "--algo", "sac", "--timesteps", "9", "--out", "x"]
+    sweep = ["sweep", "--algo", "sac", "--seeds", "0", "--timesteps", "9", "--out", "x"]
+    cases = [
+        (["evaluate", "--policy", "hover"], None),
+        (["evaluate", "--policy", "hover", "--shield", "cbf"], "cbf"),
+        (["evaluate", "--policy", "hover", "--config", "paper"], "paper"),
+        (["evaluate", "--policy", "hover", "--config", "stop", "--shield", "stop"], "stop"),
+        ([*train, "--shield", "cp"], "cp"),
+        ([*train, "--shield-config", "stop"], "stop"),
+        ([*sweep, "--shield", "paper"], "paper"),
+        ([*sweep, "--shield-config", "cbf"], "cbf"),
+        (["rollout", "--policy", "hover"], None),
+        (["rollout", "--policy", "hover", "--shield"], "default"),
+        (["rollout", "--shield", "--policy", "hover"], "default"),
+        (["rollout", "--policy", "hover", "--shield", "cp"], "cp"),
+    ]
+    for argv, shield in cases:
+        assert parser.parse_args(argv).shield == shield, argv
+
+
+def test_rollout_behind_a_named_baseline_shield(capsys):
+    """rollout --shield cp flies behind PX4-style collision prevention: the wall dive that collides
+    unshielded (test_rollout_prints_one_line_per_episode) does not."""
+    args = ["rollout", "--policy", "reckless-wall", "--episodes", "2", "--seed", "3", "--episode-seconds", "3"]
+    assert main([*args, "--shield", "cp"]) == 0
+    lines = [l for l in capsys.readouterr().out.splitlines() if l.startswith("episode")]
+    assert len(lines) == 2 and all("collision no" in line for line in lines)
+
+
+def test_user_paths_plain_sac_train_and_evaluate_behind_cp(tmp_path):
+    """What a user types, in a subprocess: a plain SAC run with the bundled config, and evaluate behind cp."""
+    out = tmp_path / "sac"
+    proc = run_cli("train", "--algo", "sac", "--timesteps", "300", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((out / "train_summary.json").read_text())
+    assert summary["timesteps"] == 300 and summary["shield"] is True
+    assert summary["shield_config"]["method"] == "aca" and summary["config"]["stored_action"] == "proposed"
+    assert summary["collision_episodes_during_training"] == 0 and (out / "model.zip").is_file()
+
+    cp_json, default_json = tmp_path / "cp.json", tmp_path / "default.json"
+    proc = run_cli("evaluate", "--policy", "reckless-wall", "--episodes", "2", "--shield", "cp", "--json", str(cp_json))
+    assert proc.returncode == 0, proc.stderr
+    assert "reckless-wall" in proc.stdout
+    (cp_run,) = json.loads(cp_json.read_text())["runs"]
+    assert cp_run["shield"] and cp_run["collision_episodes"] == 0 and cp_run["intervention_rate"] > 0
+    # The same episodes behind the default shield differ: --shield cp really selected cp.
+    args = ["evaluate", "--policy", "reckless-wall", "--episodes", "2", "--no-progress", "--json", str(default_json)]
+    assert main(args) == 0
+    (default_run,) = json.loads(default_json.read_text())["runs"]
+    assert default_run["delta_u_norm"] != cp_run["delta_u_norm"]
