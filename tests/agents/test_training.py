@@ -1,6 +1,7 @@
 """aca-gym train on tiny budgets: files, summary keys, zero collisions under the shield, configs validated."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -120,3 +121,26 @@ def test_a_run_that_fails_early_leaves_no_empty_tb_folder(tmp_path):
     with pytest.raises(RuntimeError):
         _learn(Failing(), 10, [], True, "ppo_shield", out, created=False)
     assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+
+
+def test_a_sweep_seed_records_the_train_command_that_reproduces_it():
+    """The command in a sweep seed's summary parses back to the same shield, horizon and config."""
+    import shlex
+
+    from aca_gym.agents.sweep import _train_command
+    from aca_gym.cli import build_parser
+
+    command = _train_command("sac", 300, 4, Path("/tmp/sw/seed_4"), True, "cluttered", "my sac.yaml", "cbf", 1.3)
+    args = build_parser().parse_args(shlex.split(command)[1:])
+    assert (args.algo, args.timesteps, args.seed, args.out) == ("sac", 300, 4, "/tmp/sw/seed_4")
+    assert (args.scenario, args.shield, args.tau, args.config, args.no_shield) == (
+        "cluttered",
+        "cbf",
+        1.3,
+        "my sac.yaml",
+        False,
+    )
+    unshielded = build_parser().parse_args(
+        shlex.split(_train_command("ppo", 9, 0, Path("o"), False, "default", None, "cbf", 1.3))[1:]
+    )
+    assert unshielded.no_shield and unshielded.shield is None and unshielded.tau is None
