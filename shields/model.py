@@ -103,20 +103,28 @@ def horizon_steps(tau: float, step: float) -> tuple[int, float]:
 
 
 @njit(cache=True, inline="always")
+def _rodrigues(th2: float) -> tuple[float, float, float]:
+    """(sin(th)/th, cos(th), (1 - cos th)/th^2) of th = sqrt(th2) (rad): Taylor series up to th^8 below
+    th = 0.7 rad (error < 1e-9; no sqrt/sin/cos in the inner loop, tilts are <= 0.4 rad in flight), else exact.
+
+    The series are evaluated by Estrin's scheme (independent products, a short dependency chain) with the
+    reciprocals of the factorials as constants (multiplications, no divisions)."""
+    if th2 < 0.49:
+        t2 = th2 * th2
+        s = (1.0 - th2 * (1.0 / 6.0)) + t2 * ((1.0 / 120.0 - th2 * (1.0 / 5040.0)) + t2 * (1.0 / 362880.0))
+        c1 = (0.5 - th2 * (1.0 / 24.0)) + t2 * ((1.0 / 720.0 - th2 * (1.0 / 40320.0)) + t2 * (1.0 / 3628800.0))
+        c_hi = 1.0 / 40320.0 - th2 * (1.0 / 3628800.0)
+        c = (1.0 - 0.5 * th2) + t2 * ((1.0 / 24.0 - th2 * (1.0 / 720.0)) + t2 * c_hi)
+        return s, c, c1
+    th = math.sqrt(th2)
+    c = math.cos(th)
+    return math.sin(th) / th, c, (1.0 - c) / th2
+
+
+@njit(cache=True, inline="always")
 def _thrust_direction(rx: float, ry: float, rz: float) -> tuple[float, float, float]:
     """Third column of exp([r]): the body z axis in the world frame."""
-    th2 = rx * rx + ry * ry + rz * rz
-    if th2 < 0.49:
-        # Taylor series of sin(th)/th and (1 - cos th)/th^2 up to th^8 (error < 1e-9 for th < 0.7 rad):
-        # no sqrt/sin/cos in the inner loop (tilts are <= 0.4 rad in flight).
-        s = 1.0 - th2 / 6.0 * (1.0 - th2 / 20.0 * (1.0 - th2 / 42.0 * (1.0 - th2 / 72.0)))
-        c1 = 0.5 * (1.0 - th2 / 12.0 * (1.0 - th2 / 30.0 * (1.0 - th2 / 56.0 * (1.0 - th2 / 90.0))))
-        c = 1.0 - th2 * c1
-    else:
-        th = math.sqrt(th2)
-        s = math.sin(th) / th
-        c = math.cos(th)
-        c1 = (1.0 - c) / th2
+    s, c, c1 = _rodrigues(rx * rx + ry * ry + rz * rz)
     # R e_z = cos(th) e_z + sin(th)/th (r x e_z) + (1 - cos th)/th^2 r_z r
     return s * ry + c1 * rz * rx, -s * rx + c1 * rz * ry, c + c1 * rz * rz
 
@@ -353,18 +361,14 @@ def perturbed_positions(
 def _thrust_direction_jacobian(rx: float, ry: float, rz: float) -> tuple:
     """d(R(r) e_z)/dr (9 entries, row-major), of the same formula (series or Rodrigues) as :func:`_thrust_direction`."""
     th2 = rx * rx + ry * ry + rz * rz
+    s, c, c1 = _rodrigues(th2)
     if th2 < 0.49:
-        s = 1.0 - th2 / 6.0 * (1.0 - th2 / 20.0 * (1.0 - th2 / 42.0 * (1.0 - th2 / 72.0)))
-        c1 = 0.5 * (1.0 - th2 / 12.0 * (1.0 - th2 / 30.0 * (1.0 - th2 / 56.0 * (1.0 - th2 / 90.0))))
-        # Derivatives (by th2) of the two polynomials above, and of c = 1 - th2 c1.
-        ds = -1.0 / 6.0 + th2 * (1.0 / 60.0 - th2 * (1.0 / 1680.0 - th2 / 90720.0))
-        dc1 = -1.0 / 24.0 + th2 * (1.0 / 360.0 - th2 * (1.0 / 13440.0 - th2 / 907200.0))
+        # Derivatives (by th2) of the series of s and c1, and of c = 1 - th2 c1.
+        t2 = th2 * th2
+        ds = (th2 * (1.0 / 60.0) - 1.0 / 6.0) + t2 * (th2 * (1.0 / 90720.0) - 1.0 / 1680.0)
+        dc1 = (th2 * (1.0 / 360.0) - 1.0 / 24.0) + t2 * (th2 * (1.0 / 907200.0) - 1.0 / 13440.0)
         dc = -c1 - th2 * dc1
     else:
-        th = math.sqrt(th2)
-        s = math.sin(th) / th
-        c = math.cos(th)
-        c1 = (1.0 - c) / th2
         ds = (c - s) / (2.0 * th2)
         dc = -0.5 * s
         dc1 = (0.5 * s - c1) / th2
@@ -388,27 +392,28 @@ def _thrust_direction_jacobian(rx: float, ry: float, rz: float) -> tuple:
 @njit(cache=True, inline="always")
 def _linearisation(vz, rx, ry, rz, u0, k_drag, k_p1, g, comp):
     """What the tangent of f needs at one stage: b = R(r) e_z, its Jacobian (9, row-major), the collective
-    ``thrust``, its divisor ``den`` and whether the divisor depends on the tilt (not floored)."""
+    ``thrust``, the reciprocal ``inv`` of its divisor and whether the divisor depends on the tilt (not floored)."""
     bx, by, bz = _thrust_direction(rx, ry, rz)
     jac = _thrust_direction_jacobian(rx, ry, rz)
     if comp:
         den = max(bz, MIN_COS_TILT)
-        thrust = (g + k_p1 * (u0 - vz) + k_drag * vz) / den
+        thrust = (g + k_p1 * (u0 - vz) + k_drag * vz) / den  # as in _f
+        inv = 1.0 / den
         tilted = bz > MIN_COS_TILT
     else:
-        den = 1.0
+        inv = 1.0
         thrust = g + k_p1 * (u0 - vz)
         tilted = False
-    return bx, by, bz, jac, thrust, den, tilted
+    return bx, by, bz, jac, thrust, inv, tilted
 
 
 @njit(cache=True, inline="always")
 def _tangent_vertical(t, lin, k_drag, k_p1, comp):
     """d/dt of the tangent dv/du_1 (3-tuple) of the vertical command (its d(r, w)/du_1 is 0: the attitude
     loop sees neither u_1 nor v)."""
-    bx, by, bz, jac, thrust, den, tilted = lin
+    bx, by, bz, jac, thrust, inv, tilted = lin
     if comp:
-        dthrust = (k_p1 * (1.0 - t[2]) + k_drag * t[2]) / den
+        dthrust = (k_p1 * (1.0 - t[2]) + k_drag * t[2]) * inv
     else:
         dthrust = k_p1 * (1.0 - t[2])
     return -k_drag * t[0] + bx * dthrust, -k_drag * t[1] + by * dthrust, -k_drag * t[2] + bz * dthrust
@@ -418,14 +423,14 @@ def _tangent_vertical(t, lin, k_drag, k_p1, comp):
 def _tangent_tilt(t, dr, jx, jy, jz, lin, k_drag, k_p1, comp):
     """d/dt of the tangent dv/du_j (3-tuple) of a tilt command, whose attitude tangent is ``dr`` (the tilted
     axis' angle; the other attitude entries stay 0) and (jx, jy, jz) = d(R e_z)/d(that angle)."""
-    bx, by, bz, jac, thrust, den, tilted = lin
+    bx, by, bz, jac, thrust, inv, tilted = lin
     dbx = jx * dr
     dby = jy * dr
     dbz = jz * dr
     if comp:
-        dthrust = (k_drag - k_p1) * t[2] / den
+        dthrust = (k_drag - k_p1) * t[2] * inv
         if tilted:
-            dthrust -= thrust / den * dbz
+            dthrust -= thrust * inv * dbz
     else:
         dthrust = -k_p1 * t[2]
     return (

@@ -4,6 +4,9 @@
 shielded episodes of reckless operators (6 scenarios, both vehicles, the default and the paper's config),
 recorded with central-difference sensitivities by ``python benchmarks/decision_speed.py --record`` (commit
 5cd2825).  Each episode's facets are stored with it, so the replay needs no simulator.
+
+Times to collision are compared to 1e-9 s, not bit for bit: the rollout's arithmetic may be reordered
+(e.g. a polynomial evaluated by another scheme), which moves a crossing by a few ulp.
 """
 
 import sys
@@ -37,7 +40,7 @@ def test_central_differences_reproduce_the_recorded_decisions_to_1e_9(recorded):
     out = decision_speed.replay_decisions(recorded, sensitivities="central")
     assert np.array_equal(out["flags"], recorded["flags"])
     np.testing.assert_allclose(out["applied"], recorded["applied"], rtol=0, atol=1e-9)
-    np.testing.assert_array_equal(out["ttc"], recorded["ttc"])
+    np.testing.assert_allclose(out["ttc"], recorded["ttc"], rtol=0, atol=1e-9)
 
 
 def test_forward_sensitivities_differ_only_by_the_truncation_error_of_central_differences(recorded):
@@ -46,7 +49,7 @@ def test_forward_sensitivities_differ_only_by_the_truncation_error_of_central_di
     constraint count or active set size (docs/shield.md, "Speed")."""
     out = decision_speed.replay_decisions(recorded)
     assert np.array_equal(out["flags"], recorded["flags"])
-    np.testing.assert_array_equal(out["ttc"], recorded["ttc"])  # detection does not use G
+    np.testing.assert_allclose(out["ttc"], recorded["ttc"], rtol=0, atol=1e-9)  # detection does not use G
     diff = np.abs(out["applied"] - recorded["applied"]).max(axis=1)
     assert diff.max() <= 2e-5
     assert np.all(diff[recorded["flags"][:, 0] == 0] == 0.0)  # pass-through is untouched
