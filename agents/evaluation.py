@@ -23,6 +23,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from aca_gym.agents.belief_plot import find_sensed_map, overlay_belief, take_belief
 from aca_gym.agents.interrupts import DeferredInterrupt
 from aca_gym.metrics import binomial_upper_bound, format_fixed, summarize
 
@@ -124,8 +125,11 @@ class EpisodeRecord:
     applied: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     #: |du| per step (steps,), physical units; zeros without a shield.
     delta_u_norms: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    #: video frames of the episode (only when recorded).
+    #: video frames of the episode (only when recorded; behind a sensed shield with its map as an inset).
     frames: list = field(default_factory=list)
+    #: behind a sensed shield: its map at the episode's end, the layer at the path's median altitude
+    #: (:class:`~aca_gym.agents.belief_plot.BeliefSlice`, a small uint8 array); None otherwise.
+    belief: Any = None
 
 
 class EvaluationInterrupted(KeyboardInterrupt):
@@ -182,8 +186,9 @@ def run_episode(
     positions = [np.asarray(info["state"][:3], dtype=np.float64)]
     commands, applied, du_norms = [], [], []
     state, episode_start = None, np.ones((1,), dtype=bool)
+    sensed = find_sensed_map(env) is not None
     if record_frames:
-        rec.frames.append(env.render())
+        rec.frames.append(_frame(env, positions[-1], sensed))
     done = False
     while not done and (max_steps is None or rec.steps < max_steps):
         action, state = policy.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
@@ -199,7 +204,7 @@ def run_episode(
         shield = info.get("shield")
         applied.append(action if shield is None else np.asarray(shield["action"], dtype=np.float32))
         if record_frames:
-            rec.frames.append(env.render())
+            rec.frames.append(_frame(env, positions[-1], sensed))
         if interrupt is not None:
             interrupt.check()
     rec.collision, rec.success, rec.min_clearance = tally.collision, tally.success, tally.min_clearance
@@ -208,7 +213,20 @@ def run_episode(
     rec.commands = np.asarray(commands, dtype=np.float32).reshape(-1, 3)
     rec.applied = np.asarray(applied, dtype=np.float32).reshape(-1, 3)
     rec.delta_u_norms = np.asarray(du_norms, dtype=np.float64)
+    if sensed:
+        rec.belief = take_belief(env, float(np.median(rec.positions[:, 2])))
     return rec
+
+
+def _frame(env: Any, position: np.ndarray, sensed: bool) -> np.ndarray:
+    """``env.render()``; behind a sensed shield with the map's layer at the vehicle's height as an inset
+    (framed on the room, 0.2 m around it, so the inset keeps its scale)."""
+    frame = env.render()
+    if not sensed:
+        return frame
+    lx, ly, _ = env.unwrapped.room.size
+    belief = take_belief(env, float(position[2]), window=(-0.2, lx + 0.2, -0.2, ly + 0.2))
+    return frame if belief is None else overlay_belief(frame, belief, position)
 
 
 def evaluate(

@@ -1,7 +1,8 @@
 """Figures of evaluation runs and experiments (matplotlib, Agg backend, written atomically).
 
 - :func:`plot_episodes`: trajectories over the room (top view x-y, side view x-z, obstacles drawn) and
-  |du| over time, one colour per run (shielded / unshielded).
+  |du| over time, one colour per run (shielded / unshielded); with a sensed shield also one picture per
+  episode of its map (:mod:`aca_gym.agents.belief_plot`).
 - :func:`plot_commands`: the operator's command against the shielded command over time, per axis.
 - :func:`plot_tau_sweep`: position along the wall normal over time for each tau (the paper's Fig. 4).
 """
@@ -17,7 +18,7 @@ import numpy as np
 from aca_gym.atomic import atomic_path, check_output_path
 from aca_gym.constants import CONTROL_DT
 
-__all__ = ["plot_episodes", "plot_commands", "plot_tau_sweep", "check_plot_path"]
+__all__ = ["plot_episodes", "plot_commands", "plot_tau_sweep", "check_plot_path", "obstacle_footprint"]
 
 PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 
@@ -50,6 +51,14 @@ def _save(fig: Any, path: str | Path) -> Path:
     return path
 
 
+def obstacle_footprint(obstacle: Any) -> np.ndarray:
+    """The top view (4, 2) (m) of a (yawed) box obstacle: its bottom corners' x-y, in order around it."""
+    corners = obstacle.corners()
+    bottom = corners[corners[:, 2] <= obstacle.center[2]][:, :2]
+    order = np.argsort(np.arctan2(bottom[:, 1] - obstacle.center[1], bottom[:, 0] - obstacle.center[0]))
+    return bottom[order]
+
+
 def _draw_room(ax_top: Any, ax_side: Any, room: Any) -> None:
     """Room outline and obstacles: top view (x-y, yawed boxes exact), side view (x-z, box extents)."""
     from matplotlib.patches import Polygon, Rectangle
@@ -59,9 +68,7 @@ def _draw_room(ax_top: Any, ax_side: Any, room: Any) -> None:
     ax_side.add_patch(Rectangle((0, 0), lx, lz, fill=False, lw=1.5, color="k"))
     for ob in room.obstacles:
         corners = ob.corners()
-        bottom = corners[corners[:, 2] <= ob.center[2]][:, :2]
-        order = np.argsort(np.arctan2(bottom[:, 1] - ob.center[1], bottom[:, 0] - ob.center[0]))
-        ax_top.add_patch(Polygon(bottom[order], closed=True, color="0.6"))
+        ax_top.add_patch(Polygon(obstacle_footprint(ob), closed=True, color="0.6"))
         x0, x1 = corners[:, 0].min(), corners[:, 0].max()
         z0, z1 = corners[:, 2].min(), corners[:, 2].max()
         ax_side.add_patch(Rectangle((x0, z0), x1 - x0, z1 - z0, color="0.6"))
@@ -87,6 +94,10 @@ def plot_episodes(
         ``.png``, ``.pdf`` or ``.svg``.
     max_episodes : int
         Draw at most this many episodes per run.
+
+    Episodes flown behind a sensed shield (``record.belief`` set) also get one picture each of what the
+    shield believed (:func:`aca_gym.agents.belief_plot.plot_beliefs`): ``<stem>_map_ep<k><suffix>`` next to
+    ``path``, episode k of the run (every episode, not only the first ``max_episodes``).
     """
     fig, axes = _figure(1, 3, (16, 4.8))
     ax_top, ax_side, ax_du = axes[0]
@@ -113,7 +124,11 @@ def plot_episodes(
     ax_top.legend(loc="upper right", fontsize=8)
     if title:
         fig.suptitle(title)
-    return _save(fig, path)
+    saved = _save(fig, path)
+    from aca_gym.agents.belief_plot import plot_beliefs
+
+    plot_beliefs(runs, path, title=title)
+    return saved
 
 
 def plot_commands(record: Any, command_limits: Sequence[float], path: str | Path, *, title: str = "") -> Path:
