@@ -62,7 +62,9 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 __all__ = [
     "VoxelMap",
@@ -101,15 +103,28 @@ def _set_bit(bits: np.ndarray, i: int, j: int, k: int, on: bool) -> None:
         bits[i, j, k >> 6] &= ~mask
 
 
-@njit(cache=True)
-def _floor_log2(x: np.uint64) -> int:
-    """Index of the highest set bit of ``x`` (> 0)."""
-    n = 0
-    for shift in (32, 16, 8, 4, 2, 1):
-        if x >= (_ONE << np.uint64(shift)):
-            x >>= np.uint64(shift)
-            n += shift
-    return n
+@intrinsic
+def _cttz(typingctx, x):
+    """Trailing zero bits of a uint64, as int64 (64 for 0): one instruction."""
+    if x != types.uint64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.cttz(args[0], ir.Constant(ir.IntType(1), 0))
+
+    return types.int64(types.uint64), codegen
+
+
+@intrinsic
+def _ctlz(typingctx, x):
+    """Leading zero bits of a uint64, as int64 (64 for 0): one instruction."""
+    if x != types.uint64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.ctlz(args[0], ir.Constant(ir.IntType(1), 0))
+
+    return types.int64(types.uint64), codegen
 
 
 @njit(cache=True)
@@ -124,19 +139,19 @@ def _nearest_in_column(closed: np.ndarray, i: int, j: int, k: int) -> int:
     up = 1_000
     m = (~closed[i, j, w]) >> np.uint64(b)
     if m != 0:
-        up = _floor_log2(m & (~m + _ONE))
+        up = _cttz(m)
     elif w + 1 < n_words:
         m = ~closed[i, j, w + 1]
         if m != 0:
-            up = 64 - b + _floor_log2(m & (~m + _ONE))
+            up = 64 - b + _cttz(m)
     down = 1_000
     m = (~closed[i, j, w]) << np.uint64(63 - b)
     if m != 0:
-        down = 63 - _floor_log2(m)
+        down = _ctlz(m)
     elif w > 0:
         m = ~closed[i, j, w - 1]
         if m != 0:
-            down = b + 1 + 63 - _floor_log2(m)
+            down = b + 1 + _ctlz(m)
     return min(up, down)
 
 
