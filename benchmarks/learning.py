@@ -10,11 +10,19 @@ with and without its shield):
 ``baseline:<name>``   trained and deployed behind the baseline shield ``--baseline`` (``cbf`` by default; pick
                       the best one from ``aca-gym compare``)
 
+Two further arms, not in the default set (``--arms``), try the other learner-side options of the train config
+(docs/agents.md, "Learner-side options"):
+
+``shielded+executed`` as ``shielded`` with ``stored_action: executed`` (the replay buffer holds the shield's
+                      executed action); off-policy only: skipped for PPO, whose ratio needs the proposed action
+``shielded+end``      as ``shielded`` with ``end_on_intervention: true`` (an episode ends on the first
+                      intervention)
+
 Columns: final success (mean +- std over seeds, under the arm's deployment), collision episodes during
 training (mean +- std), |du| per control step during training, success at evaluation with and without
 the shield.  Learning curves (``safety/success_rate`` of the training episodes, mean over seeds) go to
-``--plots``.  What an off-policy learner stores: SB3 stores the action passed to ``step``, i.e. the
-policy's *proposed* action; the executed one is ``info["shield"]["action"]`` (docs/compare.md).
+``--plots``.  What an off-policy learner stores: the train config's ``stored_action``; every arm but
+``shielded+executed`` keeps SB3's default, the *proposed* action (the one passed to ``step``).
 
 Budget.  The full size is 2 algorithms x 2 scenarios (default, cluttered) x 5 seeds x 4 trained arms = 80
 runs of ``--timesteps`` agent decisions (defaults: SAC 30,000 decisions = 150,000 control steps at its
@@ -22,14 +30,16 @@ action repeat 5, PPO 60,000).  Measured on this 2-core machine (shared): SAC lea
 once its updates start (4,000 decisions, shielded: 49 s), so one 30,000-decision run is about 8 min; PPO
 runs at about 860 decisions/s (4,096: 4.8 s), about 1.5 min per 60,000 with its evaluation.  The full
 table is therefore about 6 hours serial, about 3 hours with ``--jobs 2``; ``--tiny`` (1 seed, ``default``,
-600 decisions, 3 evaluation episodes) runs every arm in under a minute and separates nothing.
+600 decisions, 3 evaluation episodes) is a smoke run that separates nothing: with ``--arms all`` (11 runs:
+6 trained arms for SAC, 5 for PPO) it took 1.9 min wall at a load of about 5 (34 s of CPU), under ``nice``.
 At that budget PPO at 50 Hz does not learn the task (docs/agents.md) and the arms cannot be separated for
 it; the table says so where the spread over seeds covers the differences.
 
 Usage::
 
     python benchmarks/learning.py --jobs 2                          # the full size (hours)
-    python benchmarks/learning.py --tiny --out /tmp/learning.md     # a smoke run of every arm (minutes)
+    python benchmarks/learning.py --tiny --out /tmp/learning.md     # a smoke run of the default arms
+    python benchmarks/learning.py --tiny --arms all --out /tmp/l.md  # ... of every arm
 
 Writes the section between ``<!-- learning:begin -->`` and ``<!-- learning:end -->`` of ``--out``
 (docs/results.md by default; appended if absent), atomically; ``--json`` also writes the raw runs.
@@ -64,6 +74,7 @@ class Run:
     timesteps: int
     shield: str | None
     penalty: float
+    overrides: tuple[tuple[str, Any], ...]  # train-config fields (stored_action, end_on_intervention)
     eval_episodes: int
     episode_seconds: float | None
     folder: str
@@ -98,6 +109,7 @@ def train_and_evaluate(run: Run) -> dict[str, Any]:
         intervention_penalty=run.penalty if run.shield is not None else None,
         shield_config=run.shield,
         command=f"benchmarks/learning.py run {shlex.quote(str(run))}",
+        config_overrides=dict(run.overrides),
     )
     runs, _ = evaluate_runs(
         str(out / "model.zip"),
@@ -114,6 +126,7 @@ def train_and_evaluate(run: Run) -> dict[str, Any]:
         "collision_episodes_during_training": summary["collision_episodes_during_training"],
         "training_episodes": summary["episodes"],
         "delta_u_norm_during_training": summary["delta_u_norm_mean"],
+        "episodes_ended_on_intervention": summary["episodes_ended_on_intervention"],
         "wall_s": summary["wall_s"],
         "success_with_shield": runs[0]["success_rate"],
         "success_without_shield": runs[1]["success_rate"],
@@ -209,6 +222,37 @@ def _write_section(target: Path, section: list[str]) -> None:
     write_text_atomic(target, text)
 
 
+#: The issue's arms, in table order (``baseline`` stands for ``baseline:<--baseline>``).
+DEFAULT_ARMS = ("unshielded", "shielded", "shielded+penalty", "train-only", "baseline")
+#: Further arms for the other learner-side options of the train config.
+EXTRA_ARMS = ("shielded+executed", "shielded+end")
+
+
+def _arms(
+    text: str, baseline: str, penalty: float
+) -> tuple[list[str], dict[str, tuple[str | None, float, tuple[tuple[str, Any], ...]]]]:
+    """The table's arms in order, and the trained ones: arm -> (shield config, penalty, train-config overrides)."""
+    names = list(DEFAULT_ARMS + EXTRA_ARMS) if text == "all" else [a.strip() for a in text.split(",") if a.strip()]
+    known = DEFAULT_ARMS + EXTRA_ARMS
+    for name in names:
+        if name not in known:
+            raise ValueError(f"--arms: unknown arm {name!r}; known: {', '.join(known)}, all")
+    if "train-only" in names and "shielded" not in names:
+        raise ValueError("--arms: train-only deploys the shielded models without the shield; add shielded")
+    catalogue = {
+        "unshielded": (None, 0.0, ()),
+        "shielded": ("default", 0.0, ()),
+        "shielded+penalty": ("default", penalty, ()),
+        "baseline": (baseline, 0.0, ()),
+        "shielded+executed": ("default", 0.0, (("stored_action", "executed"),)),
+        "shielded+end": ("default", 0.0, (("end_on_intervention", True),)),
+    }
+    label = {"baseline": f"baseline:{baseline}"}
+    arms = [label.get(n, n) for n in names]
+    trained = {label.get(n, n): catalogue[n] for n in names if n != "train-only"}
+    return arms, trained
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algos", default="ppo,sac")
@@ -219,6 +263,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episode-seconds", type=float, default=None, help="evaluation flight time (s)")
     parser.add_argument("--penalty", type=float, default=1.0, help="lambda of the shielded+penalty arm (1.0)")
     parser.add_argument("--baseline", default="cbf", help="the baseline shield arm (cbf)")
+    parser.add_argument(
+        "--arms",
+        default=",".join(DEFAULT_ARMS),
+        help=f"comma-separated arms (default: {','.join(DEFAULT_ARMS)}; 'all' adds {','.join(EXTRA_ARMS)}); "
+        "train-only needs shielded",
+    )
     parser.add_argument("--jobs", type=int, default=1, help="training runs in parallel (processes)")
     parser.add_argument("--tiny", action="store_true", help="1 seed, 1 scenario, 600 decisions, 3 eval episodes")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "results.md")
@@ -239,13 +289,10 @@ def main(argv: list[str] | None = None) -> int:
 
     ShieldConfig.load(args.baseline)  # fails early, naming the file, for an unknown baseline
     algos, scenarios = args.algos.split(","), args.scenarios.split(",")
-    trained = {
-        "unshielded": (None, 0.0),
-        "shielded": ("default", 0.0),
-        "shielded+penalty": ("default", args.penalty),
-        f"baseline:{args.baseline}": (args.baseline, 0.0),
-    }
-    arms = ["unshielded", "shielded", "shielded+penalty", "train-only", f"baseline:{args.baseline}"]
+    try:
+        arms, trained = _arms(args.arms, args.baseline, args.penalty)
+    except ValueError as exc:
+        parser.error(str(exc))
     work = Path(args.workdir or tempfile.mkdtemp(prefix="aca_learning_"))
     runs = [
         Run(
@@ -256,14 +303,16 @@ def main(argv: list[str] | None = None) -> int:
             args.timesteps or (30_000 if algo == "sac" else 60_000),
             shield,
             penalty,
+            overrides,
             args.eval_episodes,
             args.episode_seconds,
             str(work / f"{algo}_{scenario}_{arm.replace(':', '_')}_{seed}"),
         )
         for algo in algos
         for scenario in scenarios
-        for arm, (shield, penalty) in trained.items()
+        for arm, (shield, penalty, overrides) in trained.items()
         for seed in range(args.seeds)
+        if not (algo == "ppo" and dict(overrides).get("stored_action") == "executed")
     ]
     started = time.perf_counter()
     print(f"learning: {len(runs)} training runs in {work}, {args.jobs} at a time", file=sys.stderr, flush=True)
@@ -279,7 +328,8 @@ def main(argv: list[str] | None = None) -> int:
     section = [
         "## Learning under each shield (benchmarks/learning.py)",
         "",
-        f"{len(algos)} algorithms x {len(scenarios)} scenarios x {args.seeds} seeds x 4 trained arms; "
+        f"{len(algos)} algorithms x {len(scenarios)} scenarios x {args.seeds} seeds x {len(trained)} trained arms"
+        f"{' (shielded+executed: off-policy only)' if 'shielded+executed' in trained else ''}; "
         f"{runs[0].timesteps if len({r.timesteps for r in runs}) == 1 else 'SAC 30,000 / PPO 60,000'} agent "
         f"decisions per run; evaluation: {args.eval_episodes} held-out episodes (seeds from {EVAL_SEED}) with "
         f"and without the arm's shield; 'train-only' = the shielded models deployed without the shield; "
