@@ -2,6 +2,7 @@
 
     python benchmarks/perception.py --part map                 # numba voxel map vs OctoMap, per lidar frame
     python benchmarks/perception.py --part decision            # decision time, sensed vs oracle
+    python benchmarks/perception.py --part breakdown           # where the sensed decision's time goes
 
 ``map``: the lidar frames (64 x 8) of one seeded shielded flight in the default scenario are recorded, then fed
 to :class:`aca_gym.shields.perception.SensedMap` (update = ray integration + closing + distance field) and
@@ -124,6 +125,217 @@ def bench_decision(episodes: int, seconds: float) -> None:
         print(f"decision time {perception:>6}: {summary(times)}")
 
 
+class _Timed:
+    """A callable that runs ``fn`` and adds its wall time (s) and one call to ``book[name]`` of the current
+    decision (``book`` is reset by the caller before each decision)."""
+
+    def __init__(self, fn, book: dict, name: str, after=None):
+        self.fn, self.book, self.name, self.after = fn, book, name, after
+
+    def __call__(self, *args):
+        t0 = time.perf_counter()
+        out = self.fn(*args)
+        dt = time.perf_counter() - t0
+        entry = self.book.setdefault(self.name, [0, 0.0])
+        entry[0] += 1
+        entry[1] += dt
+        if self.after is not None:
+            self.after(args, out)
+        return out
+
+
+def _fly_decisions(episodes: int, seconds: float, on_decision, scenario: str = "default") -> list[np.ndarray]:
+    """The sensed beeline flights of :func:`bench_decision`; ``on_decision(env, state, command)`` makes the
+    decision (timed as the caller likes); the flown positions per episode (to check that passes agree)."""
+    flown = []
+    for seed in range(episodes):
+        env = ACAShield(gymnasium.make("ACARoom-v0", scenario=scenario, sensor="lidar"), perception="sensed")
+        env.reset(seed=seed)
+        positions = []
+        for _ in range(int(seconds * 50)):
+            state = env.unwrapped.state
+            to_goal = env.unwrapped.goal - state[:3]
+            action = np.clip([to_goal[2], -to_goal[1], 2.0 * to_goal[0]], -1.0, 1.0).astype(np.float32)
+            on_decision(env, state, action.astype(np.float64) * env.command_limits)
+            _, _, term, trunc, _ = env.step(action)
+            positions.append(np.array(env.unwrapped.state[:3]))
+            if term or trunc:
+                break
+        env.close()
+        flown.append(np.asarray(positions))
+    return flown
+
+
+def bench_breakdown(episodes: int, seconds: float, scenario: str = "default") -> None:
+    """Where the sensed decision time goes, in two passes over the same seeded flights (``--part breakdown``).
+
+    Pass A (compiled code, as flown): each ``decide`` split into the Python-level calls of the filter: the
+    detection first hit on the map, the compiled iteration (``iterate``, its own map hits inside), the
+    tolerance first hit, the fallback's compiled rating (``rate``: candidate rollouts and their map hits,
+    and the verification one cycle later), the fallback's clearance ranking (``MapGeometry.clearance``, only
+    when no candidate is free) and the rest (prediction, candidates, Python).  Pass B (same flights, same
+    decisions): ``iterate``, ``rate`` and its helpers run as Python (``py_func``) so that every map first hit
+    inside them is counted and timed (the compiled query, called from Python: about 1 us of call overhead
+    each, measured and subtracted), each one twice: as flown (cold: distances searched and cached) and
+    again at once (warm: all distances cached), so cold - warm is the on-demand distance search and warm the
+    sampling and trilinear lookups.  Pass B's decisions are joined to pass A's by index (the flights agree
+    bit for bit; checked).
+    """
+    import aca_gym.shields.fallback as fb
+    import aca_gym.shields.filter as flt
+    import aca_gym.shields.iteration as it
+    from aca_gym.shields.perception import map_first_hit
+
+    book: dict = {}
+    totals, rows, kinds, fresh = [], [], [], []
+    last_refresh = [None]
+
+    def patch_geometry(env) -> None:
+        filt = env.filter
+        geom = filt.facets
+        if getattr(geom, "_bench_patched", False):
+            return
+        real_hit = geom.first_hit
+
+        def hit(path, inflate, tol=1e-3):
+            name = "detect first_hit" if inflate == filt.detection_inflate else "tolerance first_hit"
+            return _Timed(real_hit, book, name)(path, inflate, tol)
+
+        geom.first_hit = hit
+        geom.clearance = _Timed(geom.clearance, book, "fallback clearance")
+        geom._bench_patched = True
+
+    def decide_a(env, state, command) -> None:
+        patch_geometry(env)
+        book.clear()
+        refreshes = env.sensed_map.map.refreshes
+        fresh.append(refreshes != last_refresh[0])  # O recomputed since the last decision: distances cold
+        last_refresh[0] = refreshes
+        t0 = time.perf_counter()
+        d = env.filter.decide(state, command)
+        totals.append(time.perf_counter() - t0)
+        rows.append({k: v[1] for k, v in book.items()})
+        kinds.append("fallback" if d.fallback else ("intervened" if d.intervened else "pass"))
+
+    real_iterate, real_rate = flt.iterate, flt.rate
+    flt.iterate = _Timed(real_iterate, book, "iterate")
+    flt.rate = _Timed(real_rate, book, "rate")
+    _fly_decisions(1, 1.0, lambda env, s, c: env.filter.decide(s, c))  # compile everything first
+    totals.clear(), rows.clear(), kinds.clear(), fresh.clear()
+    flown_a = _fly_decisions(episodes, seconds, decide_a, scenario)
+    flt.iterate, flt.rate = real_iterate, real_rate
+
+    # Pass B: Python-mode iterate / rate with every map first hit counted and split cold / warm.
+    inner: list[dict] = []
+    where = ["iterate"]
+
+    def counted_hit(path, grid, inflate, tol, normals, offsets, counter):
+        t0 = time.perf_counter()
+        out = map_first_hit(path, grid, inflate, tol, normals, offsets, counter)
+        cold = time.perf_counter() - t0
+        after = counter[0]
+        saved = (normals.copy(), offsets.copy())
+        t0 = time.perf_counter()
+        map_first_hit(path, grid, inflate, tol, normals, offsets, counter)
+        warm = time.perf_counter() - t0
+        counter[0] = after  # the repeat's hit record is dropped: the ring holds what the flight wrote
+        normals[:], offsets[:] = saved
+        entry = inner[-1].setdefault(where[0], [0, 0.0, 0.0])
+        entry[0] += 1
+        entry[1] += cold
+        entry[2] += warm
+        return out
+
+    def in_rate(fn, label):
+        def run(*args):
+            where[0] = label
+            try:
+                return fn(*args)
+            finally:
+                where[0] = "rate: candidates"
+
+        return run
+
+    saved = (it.map_first_hit, fb.map_first_hit, fb._is_free, fb._brake_exists, flt.iterate, flt.rate)
+    it.map_first_hit = fb.map_first_hit = counted_hit
+    fb._is_free = fb._is_free.py_func
+    fb._brake_exists = in_rate(fb._brake_exists.py_func, "rate: verification")
+
+    def iterate_py(*args):
+        where[0] = "iterate"
+        return it.iterate.py_func(*args)
+
+    def rate_py(*args):
+        where[0] = "rate: candidates"
+        return fb.rate.py_func(*args)
+
+    flt.iterate, flt.rate = iterate_py, rate_py
+
+    def decide_b(env, state, command) -> None:
+        inner.append({})
+        env.filter.decide(state, command)
+
+    try:
+        flown_b = _fly_decisions(episodes, seconds, decide_b, scenario)
+    finally:
+        it.map_first_hit, fb.map_first_hit, fb._is_free, fb._brake_exists, flt.iterate, flt.rate = saved
+    same = len(flown_a) == len(flown_b) and all(np.array_equal(a, b) for a, b in zip(flown_a, flown_b, strict=True))
+    # The call overhead of the compiled query from Python: a path that stays in the start bubble (no hit).
+    overhead = _call_overhead()
+
+    total = np.array(totals)
+    p95 = np.percentile(total, 95)
+    tail = total >= p95
+    print(f"{scenario}, {episodes} beeline flights x {seconds:g} s, lidar; this tree's shield")
+    print(f"decision time sensed: {summary(list(total))}; flights agree in both passes: {same}")
+    counts = {k: kinds.count(k) for k in ("pass", "intervened", "fallback")}
+    tail_kinds = {k: sum(1 for i in np.nonzero(tail)[0] if kinds[i] == k) for k in counts}
+    print(f"decisions: {counts}; at or above the p95 ({p95 * 1e3:.3f} ms): {tail_kinds}")
+    after = np.array(fresh)
+    print(
+        f"decisions right after O was recomputed (a fresh frame flipped voxels; cached distances dropped): "
+        f"{after.sum()} of {len(after)}, {int(after[tail].sum())} of the {int(tail.sum())} in the p95 tail; "
+        f"median {np.median(total[after]) * 1e3:.3f} ms after, {np.median(total[~after]) * 1e3:.3f} ms otherwise"
+    )
+    print(f"map first_hit call overhead from Python (subtracted in pass B): {overhead * 1e6:.2f} us")
+    phases = ["detect first_hit", "iterate", "tolerance first_hit", "rate", "fallback clearance"]
+    for label, mask in (("all decisions", np.ones_like(tail)), ("p95 tail", tail)):
+        idx = np.nonzero(mask)[0]
+        whole = total[idx].sum()
+        print(f"-- {label}: {len(idx)} decisions, {whole * 1e3:.1f} ms in all, mean {whole / len(idx) * 1e3:.3f} ms")
+        parts = {name: sum(rows[i].get(name, 0.0) for i in idx) for name in phases}
+        parts["rest (prediction, candidates, Python)"] = whole - sum(parts.values())
+        for name, value in parts.items():
+            print(f"   {name:40s} {value * 1e3:9.2f} ms  {100 * value / whole:5.1f} %")
+        if not same:
+            continue
+        for region in ("iterate", "rate: candidates", "rate: verification"):
+            n = sum(inner[i].get(region, [0])[0] for i in idx)
+            cold = sum(inner[i].get(region, [0, 0.0])[1] for i in idx) - n * overhead
+            warm = sum(inner[i].get(region, [0, 0.0, 0.0])[2] for i in idx) - n * overhead
+            print(
+                f"   inside {region:20s} {n:6d} map first hits: {cold * 1e3:8.2f} ms as flown "
+                f"({100 * cold / whole:5.1f} % of the decision time), of which distance search "
+                f"{(cold - warm) * 1e3:7.2f} ms, samples + lookups {warm * 1e3:7.2f} ms"
+            )
+
+
+def _call_overhead() -> float:
+    """Seconds per call of the compiled map first hit from Python on a 2-point path in known free space."""
+    from aca_gym.shields.perception import SensedMap
+
+    m = SensedMap(start_bubble=1.0, extent=(4.0, 4.0, 4.0))
+    empty = {"fresh": False, "origin": np.zeros(3), "directions": np.zeros((0, 3)), "ranges": np.zeros(0)}
+    m.reset(np.zeros(3), {**empty, "max_range": 5.0})
+    path = np.zeros((2, 3))
+    m.geometry.first_hit(path, 0.1)
+    n = 20000
+    t0 = time.perf_counter()
+    for _ in range(n):
+        m.geometry.first_hit(path, 0.1)
+    return (time.perf_counter() - t0) / n
+
+
 def bench_battery(scenarios: list[str], operators: list[str], seeds: int, seconds: float) -> None:
     from aca_gym.agents.battery import fly_operator
     from aca_gym.agents.compare import frozen
@@ -167,8 +379,10 @@ def bench_battery(scenarios: list[str], operators: list[str], seeds: int, second
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--part", choices=("map", "decision", "battery"), default="map")
-    parser.add_argument("--scenarios", default="default,cluttered,stress_slabs,stress_pockets")
+    parser.add_argument("--part", choices=("map", "decision", "breakdown", "battery"), default="map")
+    parser.add_argument(
+        "--scenarios", default="default,cluttered,stress_slabs,stress_pockets", help="breakdown: the first only"
+    )
     parser.add_argument("--operators", default="", help="comma-separated; default: the battery's OPERATORS")
     parser.add_argument("--resolution", type=float, default=0.05)
     parser.add_argument("--episodes", type=int, default=3, help="decision: episodes per perception")
@@ -179,6 +393,8 @@ def main() -> None:
         bench_map(args.resolution)
     elif args.part == "decision":
         bench_decision(args.episodes, args.seconds or 5.0)
+    elif args.part == "breakdown":
+        bench_breakdown(args.episodes, args.seconds or 5.0, args.scenarios.split(",")[0])
     else:
         from aca_gym.agents.battery import OPERATORS
 
