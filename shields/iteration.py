@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 from aca_gym.shields.collision import first_hit, surface_normal
-from aca_gym.shields.model import rollout_positions, sensitivity_at
+from aca_gym.shields.model import rollout_positions, rollout_with_sensitivity, sensitivity_at
 from aca_gym.shields.perception import empty_grid, map_first_hit
 from aca_gym.shields.solver import solve_min_change_into
 
@@ -128,6 +128,10 @@ def iterate(
     du = np.zeros(3)
     trial = np.empty(3)
     current = command.copy()
+    # Forward mode: each iterate's rollout integrates its tangents too (G at every step), so the next
+    # iteration's G is a lookup; the first iteration's comes from sensitivity_at (the filter rolled out u).
+    G_path = np.empty((n_steps + 1, 3, 3)) if forward else np.empty((0, 3, 3))
+    have_G = False
     m = 0
     active = 0
     status = 1
@@ -149,7 +153,7 @@ def iterate(
                 placed = True
         if not placed:
             t_idx, violation = _violation(path, k, p_col, normal, inside, depth, margin, offset_mode, deepest, SLACK)
-        G = sensitivity_at(state, current, coef, dt, t_idx, forward, fd)
+        G = G_path[t_idx] if have_G else sensitivity_at(state, current, coef, dt, t_idx, forward, fd)
         a_du = 0.0
         for i in range(3):
             A[m, i] = G[0, i] * normal[0] + G[1, i] * normal[1] + G[2, i] * normal[2]
@@ -170,7 +174,12 @@ def iterate(
         active = n_active
         for i in range(3):
             current[i] = min(max(command[i] + du[i], -limits[i]), limits[i])
-        path = rollout_positions(state, current, coef, dt, n_steps)
+        if forward:
+            path = np.empty((n_steps + 1, 3))
+            rollout_with_sensitivity(state, current, coef, dt, n_steps, path, G_path)
+            have_G = True
+        else:
+            path = rollout_positions(state, current, coef, dt, n_steps)
         if kind == 0:
             k, s, j = first_hit(path, v0, e1, e2, normals, offsets, gram, lo, hi, enclosure, inflate, DEEPER_TOLERANCE)
         else:

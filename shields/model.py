@@ -43,6 +43,7 @@ __all__ = [
     "rollout_positions",
     "perturbed_positions",
     "position_sensitivity",
+    "rollout_with_sensitivity",
     "sensitivity_at",
     "warm_up",
     "model_coefficients",
@@ -464,19 +465,21 @@ def _rk4_sum3(t, c, d1, d2, d3, d4):
 
 
 @njit(cache=True)
-def position_sensitivity(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, n_steps: int) -> np.ndarray:
-    """G = dp(t)/du (3, 3) at t = n_steps dt: the exact derivative of the RK4 rollout, by forward mode.
+def _sensitivity_into(
+    x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, n_steps: int, path: np.ndarray, G: np.ndarray
+) -> None:
+    """The RK4 rollout with its forward-mode tangents (see :func:`position_sensitivity`).
 
-    The tangents dx/du_j are integrated with the derivative of every RK4 stage in the same loop as the
-    state (on scalars, like :func:`rollout_positions`).  Of d(r, w)/du only d(r_x, w_x)/du_2 =
-    d(r_y, w_y)/du_3 is not 0 (the attitude loop is linear, decoupled, and sees neither u_1 nor v), so it is
-    integrated once; ``G[i, j] = d p_i / d u_j``.  It is the limit of :func:`perturbed_positions` as
-    its step goes to 0, and differs from it by the central difference's truncation error, O(h^2).
+    ``G`` (n_steps + 1, 3, 3) receives dp/du at every step, ``path`` (n_steps + 1, 3) the positions (the
+    same numbers as :func:`rollout_positions`: the state is integrated by the same arithmetic); with
+    ``G`` of shape (1, 3, 3) and an empty ``path`` only the final G is written (into ``G[0]``).
     """
+    every = G.shape[0] == n_steps + 1 and path.shape[0] == n_steps + 1
     k_drag, k_p1, k_p2, k_p3, k_d, g = coef[0], coef[1], coef[2], coef[3], coef[4], coef[5]
     comp = _compensated(coef)
     dx, dy, dz = _bias(coef)
     u0, u1, u2 = u[0], u[1], u[2]
+    px, py, pz = x0[0], x0[1], x0[2]
     vx, vy, vz = x0[3], x0[4], x0[5]
     rx, ry, rz = x0[6], x0[7], x0[8]
     wx, wy, wz = x0[9], x0[10], x0[11]
@@ -489,7 +492,12 @@ def position_sensitivity(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: fl
     p2 = (0.0, 0.0, 0.0)
     h = 0.5 * dt
     c = dt / 6.0
-    for _ in range(n_steps):
+    if every:
+        path[0, 0], path[0, 1], path[0, 2] = px, py, pz
+        for i in range(3):
+            for j in range(3):
+                G[0, i, j] = 0.0
+    for step in range(n_steps):
         a = _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp, dx, dy, dz)
         lin = _linearisation(vz, rx, ry, rz, u0, k_drag, k_p1, g, comp)
         j = lin[3]
@@ -621,10 +629,41 @@ def position_sensitivity(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: fl
         wx += c * (a[9] + 2.0 * b[9] + 2.0 * e[9] + d[9])
         wy += c * (a[10] + 2.0 * b[10] + 2.0 * e[10] + d[10])
         wz += c * (a[11] + 2.0 * b[11] + 2.0 * e[11] + d[11])
-    G = np.empty((3, 3))
-    for i in range(3):
-        G[i, 0], G[i, 1], G[i, 2] = p0[i], p1[i], p2[i]
-    return G
+        if every:
+            px += c * (a[0] + 2.0 * b[0] + 2.0 * e[0] + d[0])
+            py += c * (a[1] + 2.0 * b[1] + 2.0 * e[1] + d[1])
+            pz += c * (a[2] + 2.0 * b[2] + 2.0 * e[2] + d[2])
+            path[step + 1, 0], path[step + 1, 1], path[step + 1, 2] = px, py, pz
+            for i in range(3):
+                G[step + 1, i, 0], G[step + 1, i, 1], G[step + 1, i, 2] = p0[i], p1[i], p2[i]
+    if not every:
+        for i in range(3):
+            G[0, i, 0], G[0, i, 1], G[0, i, 2] = p0[i], p1[i], p2[i]
+
+
+@njit(cache=True)
+def position_sensitivity(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, n_steps: int) -> np.ndarray:
+    """G = dp(t)/du (3, 3) at t = n_steps dt: the exact derivative of the RK4 rollout, by forward mode.
+
+    The tangents dx/du_j are integrated with the derivative of every RK4 stage in the same loop as the
+    state (on scalars, like :func:`rollout_positions`).  Of d(r, w)/du only d(r_x, w_x)/du_2 =
+    d(r_y, w_y)/du_3 is not 0 (the attitude loop is linear, decoupled, and sees neither u_1 nor v), so it is
+    integrated once; ``G[i, j] = d p_i / d u_j``.  It is the limit of :func:`perturbed_positions` as
+    its step goes to 0, and differs from it by the central difference's truncation error, O(h^2).
+    """
+    G = np.empty((1, 3, 3))
+    _sensitivity_into(x0, u, coef, dt, n_steps, np.empty((0, 3)), G)
+    return G[0]
+
+
+@njit(cache=True)
+def rollout_with_sensitivity(
+    x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, n_steps: int, path: np.ndarray, G: np.ndarray
+) -> None:
+    """The predicted positions (n_steps + 1, 3) (m) into ``path`` and G(t) = dp(t)/du (n_steps + 1, 3, 3) at
+    every step into ``G``, in one pass: the same numbers as :func:`rollout_positions` and
+    :func:`position_sensitivity` (``G[k]`` that of ``n_steps = k``), for about the cost of the latter."""
+    _sensitivity_into(x0, u, coef, dt, n_steps, path, G)
 
 
 @njit(cache=True)
@@ -663,6 +702,7 @@ def warm_up() -> None:
     rollout_positions(x, u, coef, 0.02, 2)
     perturbed_positions(x, u, coef, 0.02, 2, np.full(3, 1e-3))
     position_sensitivity(x, u, coef, 0.02, 2)
+    rollout_with_sensitivity(x, u, coef, 0.02, 2, np.empty((3, 3)), np.empty((3, 3, 3)))
     sensitivity_at(x, u, coef, 0.02, 2, True, np.full(3, 1e-3))
     sensitivity_at(x, u, coef, 0.02, 2, False, np.full(3, 1e-3))
     compensated = np.append(coef, 1.0)

@@ -12,6 +12,7 @@ from aca_gym.shields.model import (
     position_sensitivity,
     rollout_positions,
     rollout_states,
+    rollout_with_sensitivity,
 )
 
 COEF = np.array(ModelConfig(k_drag=0.3, k_p1=3.0, k_p2=100.0, k_p3=10.0, k_d=15.0).coefficients)
@@ -111,3 +112,24 @@ def test_forward_sensitivity_is_the_limit_of_central_differences(compensated):
         err_coarse, err_fine = np.abs(coarse - G).max(), np.abs(fine - G).max()
         assert err_fine <= 2e-6 and err_fine <= max(0.05 * err_coarse, 1e-9), (trial, err_coarse, err_fine)
     assert position_sensitivity(x0, u, coef, dt, 0).tolist() == np.zeros((3, 3)).tolist()
+
+
+@pytest.mark.parametrize("compensated", [False, True])
+def test_rollout_with_sensitivity_equals_the_rollout_and_the_sensitivity_bit_for_bit(compensated):
+    """One pass gives what the filter's iteration looked up: the path of :func:`rollout_positions` and, at
+    every step k, the G of :func:`position_sensitivity` with ``n_steps = k`` (the same arithmetic)."""
+    rng = np.random.default_rng(5)
+    coef = np.append(COEF, 1.0) if compensated else COEF
+    n, dt = horizon_steps(1.25, 0.02)
+    for tilt in (0.2, 0.9, 1.3):
+        x0 = np.concatenate(
+            [rng.uniform(0, 3, 3), rng.normal(size=3) * 2, rng.normal(size=3) * tilt, rng.normal(size=3)]
+        )
+        u = rng.uniform(-1, 1, 3) * np.array([1.0, 0.4, 0.4])
+        path = np.full((n + 1, 3), np.nan)
+        G = np.full((n + 1, 3, 3), np.nan)
+        rollout_with_sensitivity(x0, u, coef, dt, n, path, G)
+        assert np.array_equal(path, rollout_positions(x0, u, coef, dt, n))
+        for k in range(n + 1):
+            assert np.array_equal(G[k], position_sensitivity(x0, u, coef, dt, k)), k
+        assert np.any(G[n] != 0.0)
