@@ -1,12 +1,15 @@
 """``aca-gym fly``: fly the quadrotor by hand in the PyBullet GUI, in real time at 50 Hz, behind the shield.
 
-The loop (:func:`fly`) polls the input device once per 0.02 s control step, steps a
-:class:`~aca_gym.agents.flight.Flight` (the same stepping the replay uses, so a flight flown here replays
-bit for bit headless), then spends what is left of the step on the window: the camera and the HUD.  Every
-debug-draw call of the PyBullet GUI waits for its render thread (tens of ms per call with software OpenGL),
-so the HUD items are refreshed round-robin only while time is left before the next tick, and each at least
-once a second; physics never waits for the HUD.  The real-time factor (flight time / wall time) is shown in
-the window, reported at the end, and a warning is printed when it stays below :data:`RTF_WARN`.
+The flight is flown in the env's normal DIRECT physics client, exactly the env a battery uses, so a
+flight flown here replays bit for bit headless.  The window is a viewer only
+(:mod:`aca_gym.agents.fly_viewer`): a PyBullet GUI client in a process of its own, with the room, the
+vehicle and the goal built into it, that is handed the vehicle's pose and the HUD after every step and
+sends the keyboard back.  Every call into a GUI client that draws waits for its render thread (tens of ms
+with software OpenGL), so the physics never calls one: the loop (:func:`fly`) polls the input, flies one
+0.02 s control step of a :class:`~aca_gym.agents.flight.Flight`, hands the window the new scene state
+(never waiting for it) and sleeps to the next 20 ms tick.  The real-time factor (flight time / wall time)
+is shown in the window, reported at the end, and a warning is printed when it stays below
+:data:`RTF_WARN`.
 
 HUD (debug text near the top left of the view, lines in the scene): shield on/off, intervened, fallback;
 |du|, time to collision and clearance; the operator's command against the applied one (also as two
@@ -39,12 +42,11 @@ __all__ = [
     "FlyResult",
     "fly",
     "format_command",
+    "scene_state",
 ]
 
 #: Below this real-time factor the tool warns that the machine cannot keep up.
 RTF_WARN = 0.9
-#: Each HUD item is refreshed at least this often (s), even when the machine is behind.
-HUD_MAX_AGE = 1.0
 _GREEN, _ORANGE, _RED, _BLUE, _WHITE, _GREY = (
     (0.1, 0.8, 0.2),
     (1.0, 0.55, 0.0),
@@ -152,84 +154,6 @@ def chase_distance(target: Sequence[float], forward: np.ndarray, size: Sequence[
     return max(0.3, d)
 
 
-class _Camera:
-    """The GUI camera: chase (behind the vehicle, toward +x) or a fixed overview from the y = 0 side."""
-
-    CHASE_YAW, CHASE_PITCH, CHASE_DISTANCE = -90.0, -20.0, 1.6
-
-    def __init__(self, p: Any, client: int, size: Sequence[float]) -> None:
-        self.p, self.client, self.size = p, client, tuple(float(s) for s in size)
-        self.chase = True
-        lx, ly, lz = self.size
-        self.overview = (1.1 * max(lx, ly), 0.0, -45.0, [lx / 2.0, ly / 2.0, 0.3 * lz])
-        self.view = self.overview
-
-    def toggle(self) -> None:
-        self.chase = not self.chase
-
-    def aim(self, position: Sequence[float]) -> tuple[float, float, float, list[float]]:
-        """The (distance, yaw, pitch, target) to show now."""
-        if not self.chase:
-            return self.overview
-        target = [float(x) for x in position]
-        forward, _, _ = camera_basis(self.CHASE_YAW, self.CHASE_PITCH)
-        d = chase_distance(target, forward, self.size, self.CHASE_DISTANCE)
-        return d, self.CHASE_YAW, self.CHASE_PITCH, target
-
-    def apply(self, position: Sequence[float]) -> None:
-        self.view = self.aim(position)
-        d, yaw, pitch, target = self.view
-        self.p.resetDebugVisualizerCamera(d, yaw, pitch, target, physicsClientId=self.client)
-
-
-class _Hud:
-    """Debug text and lines in the GUI, each item replaced in place (``replaceItemUniqueId``)."""
-
-    def __init__(self, p: Any, client: int) -> None:
-        self.p, self.client = p, client
-        self.text_ids: dict[int, int] = {}
-        self.line_ids: dict[str, list[int]] = {}
-
-    def text(self, row: int, text: str, colour: Sequence[float], position: Sequence[float], size: float) -> None:
-        kwargs = {"textColorRGB": list(colour), "textSize": size, "physicsClientId": self.client}
-        old = self.text_ids.get(row)
-        if old is not None:
-            kwargs["replaceItemUniqueId"] = old
-        self.text_ids[row] = self.p.addUserDebugText(text, list(position), **kwargs)
-
-    def polyline(self, key: str, points: np.ndarray, colour: Sequence[float], width: float = 2.0) -> None:
-        """Segments through ``points`` (K, 3); unused segments of an earlier, longer line collapse to a point."""
-        ids = self.line_ids.setdefault(key, [])
-        segments = max(len(points) - 1, 0)
-        for i in range(max(segments, len(ids))):
-            if i < segments:
-                a, b = points[i], points[i + 1]
-            else:
-                a = b = points[-1] if len(points) else np.zeros(3)
-            kwargs = {"lineColorRGB": list(colour), "lineWidth": width, "physicsClientId": self.client}
-            if i < len(ids):
-                kwargs["replaceItemUniqueId"] = ids[i]
-                self.p.addUserDebugLine(list(map(float, a)), list(map(float, b)), **kwargs)
-            else:
-                ids.append(self.p.addUserDebugLine(list(map(float, a)), list(map(float, b)), **kwargs))
-
-
-def _arrow(position: Sequence[float], action: Sequence[float], length: float = 0.5) -> np.ndarray:
-    """Two points: the vehicle and the direction its command pushes it (pitch +x, roll -y, vz +z)."""
-    p0 = np.asarray(position, dtype=np.float64)
-    direction = np.array([action[2], -action[1], action[0]], dtype=np.float64)
-    return np.stack([p0, p0 + length * direction])
-
-
-def _path_points(path: Any, segments: int = 4) -> np.ndarray:
-    """At most ``segments + 1`` points of a predicted path (N + 1, 3), first and last kept."""
-    arr = np.asarray(path, dtype=np.float64).reshape(-1, 3)
-    if len(arr) <= segments + 1:
-        return arr
-    idx = np.unique(np.linspace(0, len(arr) - 1, segments + 1).round().astype(int))
-    return arr[idx]
-
-
 @dataclass
 class FlyResult:
     """The end of a fly session: the last flight's record, the real-time factor and the step counts."""
@@ -240,31 +164,6 @@ class FlyResult:
     late_steps: int
     wall_seconds: float
     resets: int = 0
-
-
-class _ItemClock:
-    """Round-robin refresh of the window items within the time left of each control step."""
-
-    def __init__(self, names: Sequence[str]) -> None:
-        self.names = list(names)
-        self.cost = dict.fromkeys(self.names, 0.0)  # s, running estimate per item
-        self.last = dict.fromkeys(self.names, -math.inf)
-        self.next = 0
-
-    def run(self, draw: Callable[[str], None], deadline: float) -> None:
-        forced = False
-        for _ in range(len(self.names)):
-            name = self.names[self.next]
-            now = time.perf_counter()
-            stale = now - self.last[name] > HUD_MAX_AGE
-            if now + self.cost[name] > deadline and not (stale and not forced):
-                return
-            forced |= stale and now + self.cost[name] > deadline
-            draw(name)
-            end = time.perf_counter()
-            self.cost[name] = 0.7 * self.cost[name] + 0.3 * (end - now) if self.cost[name] else end - now
-            self.last[name] = end
-            self.next = (self.next + 1) % len(self.names)
 
 
 def fly(
@@ -323,8 +222,8 @@ def fly(
     """
     from aca_gym.agents.adversary import check_disturbances
     from aca_gym.agents.flight import Flight, FlightSetup
+    from aca_gym.agents.fly_viewer import KeyEvents, Viewer
     from aca_gym.agents.teleop import GamepadConfig, key_help, make_input
-    from aca_gym.envs._pybullet import pybullet as p
     from aca_gym.envs.render import gui_problem
     from aca_gym.shield_config import ShieldConfig
     from aca_gym.vehicle import VehicleConfig
@@ -348,14 +247,20 @@ def fly(
         disturbances=check_disturbances(disturbances),
         steps=steps,
     )
-    env = setup.make_env(True, render_mode="human")
+    env = setup.make_env(True)  # the DIRECT env a battery flies: the window only shows it
     base = env.unwrapped
-    client = base._client
-    input_device = None
+    input_device = viewer = None
     try:
-        for flag in ("COV_ENABLE_GUI", "COV_ENABLE_SHADOWS"):
-            p.configureDebugVisualizer(getattr(p, flag), 0, physicsClientId=client)
-        input_device = make_input(device, client, CONTROL_DT, input_config)
+        rows = len(hud_lines(HudStatus(shield_on=True, message="x", help_lines=key_help(device))))
+        viewer = Viewer(
+            {
+                "room": base.room.to_dict(),
+                "vehicle": base.vehicle.to_dict(),
+                "goal_radius": min(0.1, base.scenario.goal_tolerance),  # the env's marker size
+                "rows": rows,
+            }
+        )
+        input_device = make_input(device, -1, CONTROL_DT, input_config, events=KeyEvents(viewer))
         help_lines = key_help(device, input_device.config if isinstance(input_device.config, GamepadConfig) else None)
         header = {
             "scenario": scenario,
@@ -371,18 +276,77 @@ def fly(
         for line in help_lines:
             out("  " + line)
         return _loop(
-            p, env, client, input_device, Flight, seed, shield is not None, seconds, help_lines, header, out, ready
+            env, viewer, input_device, Flight, seed, shield is not None, seconds, help_lines, header, out, ready
         )
     finally:
         if input_device is not None:
             input_device.close()
-        _close_quietly(env)
+        if viewer is not None:
+            viewer.close()
+        env.close()
+
+
+def _quaternion(rotation_vector: Sequence[float]) -> list[float]:
+    """The unit quaternion (x, y, z, w) of a rotation vector (rad)."""
+    r = np.asarray(rotation_vector, dtype=np.float64)
+    angle = float(np.linalg.norm(r))
+    if angle < 1e-12:
+        return [0.0, 0.0, 0.0, 1.0]
+    xyz = r / angle * math.sin(angle / 2.0)
+    return [float(xyz[0]), float(xyz[1]), float(xyz[2]), math.cos(angle / 2.0)]
+
+
+def scene_state(
+    true_state: Sequence[float],
+    goal: Sequence[float],
+    room: Mapping[str, Any],
+    status: HudStatus,
+    predicted_path: Any,
+    chase: bool,
+) -> dict[str, Any]:
+    """What the window shows after a step: the vehicle's pose, the goal, the room, the HUD's lines and colours.
+
+    Parameters
+    ----------
+    true_state : sequence of float
+        The env's 12-D true state (position m, velocity m/s, rotation vector rad, rates rad/s).
+    goal : sequence of float
+        Goal position (m).
+    room : mapping
+        The room (``RoomConfig.to_dict()``).
+    status : HudStatus
+    predicted_path : array-like or None
+        The shield's predicted path (N + 1, 3) in m, None when the shield is off.
+    chase : bool
+        Chase camera (else the fixed overview).
+    """
+    from aca_gym.agents.fly_viewer import arrow_points, path_points
+
+    position = [float(x) for x in true_state[:3]]
+    if status.shield_on and predicted_path is not None:
+        path = path_points(predicted_path)
+    else:
+        path = np.asarray(position, dtype=np.float64).reshape(1, 3)
+    applied_colour = _ORANGE if status.intervened else _GREEN
+    return {
+        "position": position,
+        "orientation": _quaternion(true_state[6:9]),
+        "goal": [float(x) for x in goal],
+        "room": room,
+        "chase": bool(chase),
+        "lines": hud_lines(status),
+        "path": path.tolist(),
+        "path_colour": _RED if status.fallback else applied_colour,
+        "arrows": [
+            ("operator", arrow_points(position, status.operator).tolist(), _BLUE),
+            ("applied", arrow_points(position, status.applied).tolist(), applied_colour),
+        ],
+    }
 
 
 def _loop(
-    p: Any,
     env: Any,
-    client: int,
+    viewer: Any,
     device: Any,
     flight_cls: Any,
     seed: int,
@@ -394,53 +358,41 @@ def _loop(
     ready: Callable[[], None] | None,
 ) -> FlyResult:
     base = env.unwrapped
-    camera = _Camera(p, client, base.room.size)
-    hud = _Hud(p, client)
     flight = flight_cls(env, seed)
+    room = base.room.to_dict()
     status = HudStatus(shield_on=shield_on, clearance=float(flight.info["clearance"]), help_lines=help_lines)
     shield_info: dict[str, Any] = {}
+    chase = True
 
-    def draw(name: str) -> None:
-        position = flight.info["true_state"][:3]
-        if name == "camera":
-            camera.apply(position)
-            return
-        if name == "path":
-            path = shield_info.get("predicted_path") if status.shield_on else None
-            colour = _RED if status.fallback else _ORANGE if status.intervened else _GREEN
-            points = _path_points(path) if path is not None else np.asarray(position, dtype=np.float64).reshape(1, 3)
-            hud.polyline("path", points, colour)
-            return
-        if name == "arrows":
-            hud.polyline("operator", _arrow(position, status.operator), _BLUE, 3.0)
-            hud.polyline("applied", _arrow(position, status.applied), _ORANGE if status.intervened else _GREEN, 3.0)
-            return
-        row = int(name[4:])
-        lines = hud_lines(status)
-        text, colour = lines[row] if row < len(lines) else ("", _GREY)
-        hud.text(row, text, colour, hud_text_position(camera.view, row), 1.2)
+    def show() -> None:
+        path = shield_info.get("predicted_path")
+        viewer.show(scene_state(flight.info["true_state"], base.goal, room, status, path, chase))
 
-    rows = len(hud_lines(HudStatus(shield_on=True, message="x", help_lines=help_lines)))
-    clock = _ItemClock(["camera", *(f"text{i}" for i in range(rows)), "path", "arrows"])
-    clock.run(draw, math.inf)
+    show()
+    viewer.wait_ready()
     if ready is not None:
         ready()
     flown_steps = late = resets = 0
     flying_wall = 0.0
+    finished = False
     tick = time.perf_counter()
     try:
-        while p.isConnected(physicsClientId=client):
+        while True:
             begun = time.perf_counter()
             command = device.poll()
-            if "quit" in command.requests:
+            if device.name != "keyboard":
+                viewer.key_batches()  # the keyboard device drains the window's channel itself
+            if viewer.closed or "quit" in command.requests:
                 break
             if "shield" in command.requests:
                 status.shield_on = not status.shield_on
             if "camera" in command.requests:
-                camera.toggle()
+                chase = not chase
             if "reset" in command.requests:
                 flight, resets = flight_cls(env, seed), resets + 1
+                room = base.room.to_dict()
                 status.message, status.clearance = "", float(flight.info["clearance"])
+                shield_info = {}
             stepped = not flight.done
             if stepped:
                 info = flight.step(command.action, status.shield_on)
@@ -448,25 +400,25 @@ def _loop(
                 flown_steps += 1
                 _update_status(status, flight, info, command.action, shield_info)
                 if flight.done:
-                    if seconds is not None and flight.time >= seconds - 1e-9:
-                        break
-                    status.message = _end_message(flight, info)
+                    finished = seconds is not None and flight.time >= seconds - 1e-9
+                    status.message = "" if finished else _end_message(flight, info)
+            show()
             tick += CONTROL_DT
-            if time.perf_counter() > tick:
+            now = time.perf_counter()
+            if now > tick:
                 late += int(stepped)
-                if time.perf_counter() - tick > CONTROL_DT:
-                    tick = time.perf_counter()  # behind by more than a step: do not try to catch up
-            clock.run(draw, tick - 0.002)
+                if now - tick > CONTROL_DT:
+                    tick = now  # behind by more than a step: do not try to catch up
             remaining = tick - time.perf_counter()
             if remaining > 0:
                 time.sleep(remaining)
             if stepped:
                 flying_wall += time.perf_counter() - begun
                 status.real_time_factor = flown_steps * CONTROL_DT / flying_wall
+            if finished:
+                break  # after the last step's tick, so that S s of flight take S s
     except KeyboardInterrupt:
         out("aca-gym fly: interrupted; the flight so far is kept")
-    except p.error:
-        pass  # the window was closed (Esc) in the middle of a call
     rtf = flown_steps * CONTROL_DT / flying_wall if flying_wall > 0 else math.nan
     record = flight.to_json(
         **header, real_time_factor=None if math.isnan(rtf) else rtf, late_steps=late, wall_seconds=flying_wall
@@ -506,21 +458,6 @@ def _end_message(flight: Any, info: dict[str, Any]) -> str:
     else:
         what = f"time is up at {flight.time:.1f} s"
     return f"{what}  --  r: fly again, q: quit"
-
-
-def _close_quietly(env: Any) -> None:
-    """Close the env with the GUI's shutdown chatter (C-level prints on stdout) sent to /dev/null."""
-    import os
-
-    from aca_gym.envs._pybullet import _redirected
-
-    sys.stdout.flush()
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        with _redirected((1,), devnull):
-            env.close()
-    finally:
-        os.close(devnull)
 
 
 def _stderr(line: str) -> None:

@@ -229,7 +229,7 @@ class KeyboardInput:
     Parameters
     ----------
     client : int
-        The PyBullet GUI client.
+        The PyBullet GUI client (read when ``events`` is None).
     config : KeyboardConfig
     dt : float
         Control period (s): how much longer a held key has been held at each poll (for the ramp).
@@ -262,7 +262,7 @@ class KeyboardInput:
         return keyboard_command(events, self._held_for, self.config.ramp_seconds)
 
     def close(self) -> None:
-        """Nothing to release (the window belongs to the env)."""
+        """Nothing to release (the window is not the keyboard's)."""
 
 
 class GamepadInput:
@@ -349,11 +349,15 @@ def key_help(device: str = "keyboard", config: GamepadConfig | None = None) -> l
 
 
 def make_input(
-    device: str, client: int, dt: float, config: str | Mapping[str, Any] | None = None
+    device: str, client: int, dt: float, config: str | Mapping[str, Any] | None = None, events: Any = None
 ) -> KeyboardInput | GamepadInput:
-    """The input device ``keyboard`` or ``gamepad`` with its config (bundled name, YAML path or mapping)."""
+    """The input device ``keyboard`` or ``gamepad`` with its config (bundled name, YAML path or mapping).
+
+    ``events`` (keyboard only): the callable that reads the key events (default: ``getKeyboardEvents`` of
+    the PyBullet client ``client``).
+    """
     if device == "keyboard":
-        return KeyboardInput(client, KeyboardConfig.load(config), dt)
+        return KeyboardInput(client, KeyboardConfig.load(config), dt, events)
     if device == "gamepad":
         return GamepadInput(GamepadConfig.load(config))
     raise ValueError(f"input device = {device!r} must be keyboard or gamepad")
