@@ -366,37 +366,52 @@ def _components(vertex: np.ndarray, n_vertices: int) -> np.ndarray:
     return out
 
 
+@njit(cache=True, inline="always")
+def _closest_point(p0: float, p1: float, p2: float, a: np.ndarray, ab: np.ndarray, ac: np.ndarray):
+    """:func:`closest_point_on_triangle` on scalars (no temporaries): the nearest point as a 3-tuple."""
+    ap0, ap1, ap2 = p0 - a[0], p1 - a[1], p2 - a[2]
+    d1 = ab[0] * ap0 + ab[1] * ap1 + ab[2] * ap2
+    d2 = ac[0] * ap0 + ac[1] * ap1 + ac[2] * ap2
+    if d1 <= 0.0 and d2 <= 0.0:
+        return a[0], a[1], a[2]
+    bp0, bp1, bp2 = ap0 - ab[0], ap1 - ab[1], ap2 - ab[2]
+    d3 = ab[0] * bp0 + ab[1] * bp1 + ab[2] * bp2
+    d4 = ac[0] * bp0 + ac[1] * bp1 + ac[2] * bp2
+    if d3 >= 0.0 and d4 <= d3:
+        return a[0] + ab[0], a[1] + ab[1], a[2] + ab[2]
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        v = d1 / (d1 - d3)
+        return a[0] + v * ab[0], a[1] + v * ab[1], a[2] + v * ab[2]
+    cp0, cp1, cp2 = ap0 - ac[0], ap1 - ac[1], ap2 - ac[2]
+    d5 = ab[0] * cp0 + ab[1] * cp1 + ab[2] * cp2
+    d6 = ac[0] * cp0 + ac[1] * cp1 + ac[2] * cp2
+    if d6 >= 0.0 and d5 <= d6:
+        return a[0] + ac[0], a[1] + ac[1], a[2] + ac[2]
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        w = d2 / (d2 - d6)
+        return a[0] + w * ac[0], a[1] + w * ac[1], a[2] + w * ac[2]
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return (
+            (a[0] + ab[0]) + w * (ac[0] - ab[0]),
+            (a[1] + ab[1]) + w * (ac[1] - ab[1]),
+            (a[2] + ab[2]) + w * (ac[2] - ab[2]),
+        )
+    denom = 1.0 / (va + vb + vc)
+    v = vb * denom
+    w = vc * denom
+    return (a[0] + ab[0] * v) + ac[0] * w, (a[1] + ab[1] * v) + ac[1] * w, (a[2] + ab[2] * v) + ac[2] * w
+
+
 @njit(cache=True)
 def closest_point_on_triangle(p: np.ndarray, a: np.ndarray, ab: np.ndarray, ac: np.ndarray) -> np.ndarray:
     """The point (3,) of triangle ``(a, a + ab, a + ac)`` nearest to ``p`` (Ericson, Real-Time Collision
     Detection, 5.1.5: Voronoi regions of vertices, edges and face)."""
-    ap = p - a
-    d1 = ab[0] * ap[0] + ab[1] * ap[1] + ab[2] * ap[2]
-    d2 = ac[0] * ap[0] + ac[1] * ap[1] + ac[2] * ap[2]
-    if d1 <= 0.0 and d2 <= 0.0:
-        return a.copy()
-    bp = ap - ab
-    d3 = ab[0] * bp[0] + ab[1] * bp[1] + ab[2] * bp[2]
-    d4 = ac[0] * bp[0] + ac[1] * bp[1] + ac[2] * bp[2]
-    if d3 >= 0.0 and d4 <= d3:
-        return a + ab
-    vc = d1 * d4 - d3 * d2
-    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
-        return a + d1 / (d1 - d3) * ab
-    cp = ap - ac
-    d5 = ab[0] * cp[0] + ab[1] * cp[1] + ab[2] * cp[2]
-    d6 = ac[0] * cp[0] + ac[1] * cp[1] + ac[2] * cp[2]
-    if d6 >= 0.0 and d5 <= d6:
-        return a + ac
-    vb = d5 * d2 - d1 * d6
-    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
-        return a + d2 / (d2 - d6) * ac
-    va = d3 * d6 - d5 * d4
-    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
-        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-        return a + ab + w * (ac - ab)
-    denom = 1.0 / (va + vb + vc)
-    return a + ab * (vb * denom) + ac * (vc * denom)
+    q = _closest_point(p[0], p[1], p[2], a, ab, ac)
+    return np.array([q[0], q[1], q[2]])
 
 
 @njit(cache=True)
@@ -421,11 +436,11 @@ def surface_normal(
     q_best = np.empty(3)
     for idx in range(component_start[c], component_start[c + 1]):
         f = order[idx]
-        q = closest_point_on_triangle(p, s_v0[f], s_e1[f], s_e2[f])
+        q = _closest_point(p[0], p[1], p[2], s_v0[f], s_e1[f], s_e2[f])
         d = (p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2
         if d < best:
             best = d
-            q_best[:] = q
+            q_best[0], q_best[1], q_best[2] = q
     n = normals[j].copy()
     if best < 1e-12:
         return n
@@ -529,7 +544,7 @@ def path_clearance(
                 f = near[i]
                 if _box_distance(path[k], s_lo[f], s_hi[f]) > nearest + _TIE:
                     continue
-                q = closest_point_on_triangle(path[k], s_v0[f], s_e1[f], s_e2[f])
+                q = _closest_point(path[k, 0], path[k, 1], path[k, 2], s_v0[f], s_e1[f], s_e2[f])
                 dx, dy, dz = path[k, 0] - q[0], path[k, 1] - q[1], path[k, 2] - q[2]
                 d = np.sqrt(dx * dx + dy * dy + dz * dz)
                 behind = dx * normals[f, 0] + dy * normals[f, 1] + dz * normals[f, 2] < 0.0

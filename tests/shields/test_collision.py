@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from aca_gym.room import RoomConfig
-from aca_gym.shields.collision import FacetSet
+from aca_gym.shields.collision import FacetSet, closest_point_on_triangle
 
 
 def _brute_force_first_hit(path, facets, planes_only=0):
@@ -173,3 +173,25 @@ def test_path_clearance_of_touching_boxes_equals_the_exact_signed_distance():
     got = np.array([facets.clearance(p[None]) for p in points])
     np.testing.assert_allclose(got, np.minimum(exact, 1.0), atol=1e-9)
     assert np.sum(exact < 0) >= 500
+
+
+def test_closest_point_on_triangle_is_the_nearest_point_in_every_voronoi_region():
+    """Points around random triangles (vertex, edge and face regions, both sides): the returned point lies in
+    the triangle and no point of a fine barycentric grid of it is nearer."""
+    rng = np.random.default_rng(7)
+    grid = np.linspace(0.0, 1.0, 81)
+    beta, gamma = np.meshgrid(grid, grid)
+    keep = beta + gamma <= 1.0
+    beta, gamma = beta[keep], gamma[keep]
+    for _ in range(200):
+        a, b, c = rng.normal(size=(3, 3))
+        p = (a + b + c) / 3.0 + rng.normal(size=3) * 1.5
+        q = closest_point_on_triangle(p, a, b - a, c - a)
+        samples = a + beta[:, None] * (b - a) + gamma[:, None] * (c - a)
+        d_grid = np.min(np.linalg.norm(samples - p, axis=1))
+        d = np.linalg.norm(q - p)
+        assert d <= d_grid + 1e-12
+        # q lies in the triangle: its barycentric coordinates are in [0, 1] and sum to at most 1.
+        coords = np.linalg.lstsq(np.stack([b - a, c - a], axis=1), q - a, rcond=None)[0]
+        assert np.all(coords >= -1e-9) and coords.sum() <= 1.0 + 1e-9
+        assert np.linalg.norm(a + np.stack([b - a, c - a], axis=1) @ coords - q) < 1e-9
