@@ -57,9 +57,10 @@ def candidates(state: np.ndarray, away: np.ndarray, escape: float, limits: np.nd
     Horizontal directions: against the horizontal velocity (the brake), ``away`` (2,) (unit or zero: away
     from the hit facets), their sum, level; with ``rich`` also the brake direction turned by
     :data:`EXTRA_DIRECTIONS`.  A direction d maps to pitch = tilt_max d_x / |d|_inf, roll = -tilt_max d_y /
-    |d|_inf (full stick on the larger component).  Vertical choices, crossed with each direction: 0 (hold
-    altitude), full speed (``limits[0]``, m/s) against a nonzero vertical velocity, and ``escape`` (m/s, 0:
-    none) away from a floor or ceiling that was hit.
+    |d|_inf (full stick on the larger component).  Vertical choices, crossed with each direction, in this
+    order: 0 (hold altitude), full speed (``limits[0]``, m/s) against a nonzero vertical velocity,
+    ``escape`` (m/s, 0: none) away from a floor or ceiling that was hit, then whichever of full climb and
+    full descent is not yet there.
     """
     vz_max = limits[0]
     tilt = limits[1]
@@ -74,7 +75,7 @@ def candidates(state: np.ndarray, away: np.ndarray, escape: float, limits: np.nd
             c, s = math.cos(EXTRA_DIRECTIONS[i]), math.sin(EXTRA_DIRECTIONS[i])
             dirs[4 + i, 0] = c * bx - s * by
             dirs[4 + i, 1] = s * bx + c * by
-    verticals = np.zeros(3)
+    verticals = np.zeros(5)
     n_vert = 1
     if state[5] != 0.0:
         verticals[n_vert] = -np.sign(state[5]) * vz_max
@@ -82,6 +83,17 @@ def candidates(state: np.ndarray, away: np.ndarray, escape: float, limits: np.nd
     if escape != 0.0:
         verticals[n_vert] = escape
         n_vert += 1
+    # Full climb and full descent in every cycle: which one brakes must not hang on the sign of a v_z at the
+    # noise level (a heavier vehicle hovering near the floor flips it every cycle; with only the "brake" of
+    # the moment, every other cycle had no climb, and the fallback levelled instead of braking).
+    for sign in (1.0, -1.0):
+        v = sign * vz_max
+        seen = False
+        for i in range(n_vert):
+            seen = seen or verticals[i] == v
+        if not seen:
+            verticals[n_vert] = v
+            n_vert += 1
     out = np.empty((n_dirs * n_vert, 3))
     count = 0
     for d in range(n_dirs):

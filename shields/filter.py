@@ -322,7 +322,7 @@ class ACAFilter:
         return away, escape
 
     def brake_candidates(self, state: np.ndarray, normals: list[np.ndarray]) -> list[np.ndarray]:
-        """Commands that brake or escape: 4 horizontal choices x up to 3 vertical ones, each distinct command once.
+        """Commands that brake or escape: 4 horizontal choices x 3 vertical ones, each distinct command once.
 
         Horizontal: full tilt against the horizontal velocity, full tilt away from the hit facets (the
         horizontal part of the sum of their normals), both (the sum of the two unit directions), level.
@@ -330,7 +330,8 @@ class ACAFilter:
         tilts thrust toward +x, roll toward -y; the larger component at full stick).  Vertical: 0 (hold
         altitude); full speed against any vertical velocity (no dead band: a slow drift toward a ceiling
         or floor is braked at full authority too); full speed along the hit normals when they face mostly
-        up or down (away from a floor or a ceiling).  No climb or descent for its own sake.  See
+        up or down (away from a floor or a ceiling); and always both full climb and full descent, so that
+        the choice does not hang on the sign of a vertical velocity at the noise level.  See
         :func:`aca_gym.shields.fallback.candidates`.
         """
         away, escape = self._hit_directions(normals)

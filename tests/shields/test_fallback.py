@@ -7,7 +7,7 @@ from aca_gym.room import RoomConfig
 from aca_gym.shield_config import ModelConfig, ShieldConfig
 from aca_gym.shields.fallback import braking_states, candidates
 from aca_gym.shields.filter import ACAFilter
-from aca_gym.shields.model import model_coefficients, rollout_states
+from aca_gym.shields.model import model_coefficients, rollout_states, with_bias
 
 MODEL = ModelConfig(k_drag=0.3, k_p1=3.0, k_p2=100.0, k_p3=10.0, k_d=15.0)
 LIMITS = np.array([1.0, 0.4, 0.4])
@@ -131,3 +131,20 @@ def test_candidates_rich_adds_turned_full_tilt_directions():
     assert len(rich) > len(base)
     np.testing.assert_array_equal(rich[: len(base) - 1], base[:-1])  # the first choices keep their order
     assert all(np.max(np.abs(c[1:])) == pytest.approx(0.4) for c in rich if np.any(c[1:]))  # full tilt
+
+
+def test_the_fallback_choice_does_not_hang_on_the_sign_of_a_noise_level_vertical_velocity():
+    """(g): a heavier vehicle holding low above the floor while braking toward a wall flips v_z by +-1-3 cm/s each
+    cycle.  With only the "brake against v_z" of the moment, every other cycle had no climb among the candidates
+    and the fallback levelled instead of braking; the choice must be the same for v_z = +-1 cm/s."""
+    room = RoomConfig.from_dict({"size": [6, 5, 3]})
+    f = _filter(room)
+    f.coef = with_bias(f.coef, np.array([0.0, 0.0, -1.5]))  # the observer's estimate for a 15 % heavier vehicle
+    wall = [np.array([1.0, 0.0, 0.0])]  # the hit normals: the wall only (the floor is hit too, but later)
+    chosen = []
+    for vz in (0.01, -0.01):
+        x = _state([0.95, 2.5, 0.42], [-1.5, 0.0, vz])
+        command = np.array([-1.0, 0.0, -0.4])  # full descent toward the floor, full tilt toward the wall
+        chosen.append(f._fallback(x, command, None, wall)[0])
+    np.testing.assert_array_equal(chosen[0], chosen[1])
+    assert chosen[0][2] > 0.0 and chosen[0][0] > 0.0  # brakes against -x and climbs away from the floor

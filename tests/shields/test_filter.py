@@ -102,10 +102,10 @@ def test_paper_variant_saturates_instead_of_falling_back():
 @pytest.mark.parametrize(
     "v, normals, expected",
     [
-        ([0.0, 0.0, 0.0], [], 1),  # at rest, nothing hit: level hover only
-        ([-1.0, 0.0, 0.0], [np.array([1.0, 0.0, 0.0])], 2),  # braking = escaping (+x), and level
-        ([-1.0, 0.0, -0.5], [np.array([1.0, 0.0, 0.0])], 4),  # the same, x (hold, brake vz)
-        ([0.5, 1.0, 0.0], [np.array([0.0, 0.0, -1.0])], 4),  # ceiling: (brake, level) x (hold, down)
+        ([0.0, 0.0, 0.0], [], 3),  # at rest, nothing hit: level x (hold, climb, descend)
+        ([-1.0, 0.0, 0.0], [np.array([1.0, 0.0, 0.0])], 6),  # (braking = escaping (+x), level) x 3 verticals
+        ([-1.0, 0.0, -0.5], [np.array([1.0, 0.0, 0.0])], 6),  # the same (braking v_z is the full climb)
+        ([0.5, 1.0, 0.0], [np.array([0.0, 0.0, -1.0])], 6),  # ceiling: (brake, level) x (hold, down, up)
     ],
 )
 def test_brake_candidates_are_distinct_and_all_there(v, normals, expected):
