@@ -14,7 +14,7 @@ from numba import njit
 from aca_gym.shields.collision import first_hit, surface_normal
 from aca_gym.shields.model import rollout_positions, rollout_with_sensitivity, sensitivity_at
 from aca_gym.shields.perception import empty_grid, map_first_hit
-from aca_gym.shields.solver import solve_min_change_into
+from aca_gym.shields.solver import solve_min_change_into, solve_min_change_warm
 
 __all__ = ["iterate", "DEEPER_TOLERANCE", "SHALLOW", "SLACK", "NO_MAP"]
 
@@ -132,6 +132,9 @@ def iterate(
     # iteration's G is a lookup; the first iteration's comes from sensitivity_at (the filter rolled out u).
     G_path = np.empty((n_steps + 1, 3, 3)) if forward else np.empty((0, 3, 3))
     have_G = False
+    # The solver first tries the last active set plus the new halfspace (the same result, bit for bit).
+    warm = np.empty(4, dtype=np.int64)
+    n_warm = 0
     m = 0
     active = 0
     status = 1
@@ -161,7 +164,9 @@ def iterate(
             used[m, i] = normal[i]
         b[m] = violation + a_du
         m += 1
-        n_active = solve_min_change_into(A[:m], b[:m], L, lower, upper, trial)
+        warm[n_warm] = m - 1
+        n_active = solve_min_change_warm(A[:m], b[:m], L, lower, upper, trial, warm, n_warm + 1)
+        n_warm = max(n_active, 0)
         if n_active < 0:
             if not saturate:
                 status = 2

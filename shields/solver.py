@@ -20,7 +20,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["InfeasibleError", "solve_min_change", "solve_min_change_unchecked", "solve_min_change_into"]
+__all__ = [
+    "InfeasibleError",
+    "solve_min_change",
+    "solve_min_change_unchecked",
+    "solve_min_change_into",
+    "solve_min_change_warm",
+]
 
 _FEAS_TOL = 1e-11  # relative slack when checking a row (scaled by 1 + |h| + |M_i| |z|)
 _DUAL_TOL = 1e-12  # multipliers above -tol count as >= 0
@@ -32,14 +38,17 @@ class InfeasibleError(ValueError):
 
 
 @njit(cache=True)
-def _candidate(M: np.ndarray, h: np.ndarray, idx: np.ndarray, k: int, z: np.ndarray) -> bool:
-    """Projection of 0 onto {M_S z = h_S} into ``z``; False if rows dependent or a multiplier < 0."""
+def _candidate(
+    M: np.ndarray, h: np.ndarray, idx: np.ndarray, k: int, z: np.ndarray, gram: np.ndarray, lam: np.ndarray
+) -> bool:
+    """Projection of 0 onto {M_S z = h_S} into ``z``; False if rows dependent or a multiplier < 0.
+
+    ``gram`` (>= k, >= k) and ``lam`` (>= k) are scratch space (no allocation per candidate set)."""
     n = M.shape[1]
     for i in range(n):
         z[i] = 0.0
     if k == 0:
         return True
-    gram = np.empty((k, k))
     for a in range(k):
         for c in range(k):
             s = 0.0
@@ -50,7 +59,6 @@ def _candidate(M: np.ndarray, h: np.ndarray, idx: np.ndarray, k: int, z: np.ndar
     for a in range(k):
         scale *= gram[a, a]
     # Solve gram lam = h_S by Gaussian elimination with partial pivoting (k <= n, tiny).
-    lam = np.empty(k)
     for a in range(k):
         lam[a] = h[idx[a]]
     det = 1.0
@@ -113,8 +121,8 @@ def _feasible(M: np.ndarray, h: np.ndarray, z: np.ndarray) -> bool:
 
 
 @njit(cache=True)
-def _enumerate(M: np.ndarray, h: np.ndarray, group: np.ndarray, z: np.ndarray) -> int:
-    """Find the KKT point; return the size of its active set, or -1 if infeasible.
+def _enumerate(M: np.ndarray, h: np.ndarray, group: np.ndarray, z: np.ndarray, found: np.ndarray) -> int:
+    """Find the KKT point; return the size k of its active set (its rows into ``found[:k]``), or -1 if infeasible.
 
     ``group[r]`` >= 0 marks bound rows of one coordinate: two rows of the same group are never active
     together (a lower and an upper bound of one coordinate).
@@ -135,6 +143,8 @@ def _enumerate(M: np.ndarray, h: np.ndarray, group: np.ndarray, z: np.ndarray) -
             return -1
     idx = np.empty(n, dtype=np.int64)
     pos = np.empty(n, dtype=np.int64)
+    gram = np.empty((n, n))
+    lam = np.empty(n)
     for k in range(0, min(n, n_use) + 1):
         # Enumerate k-subsets of the usable rows in lexicographic order.
         for a in range(k):
@@ -149,7 +159,9 @@ def _enumerate(M: np.ndarray, h: np.ndarray, group: np.ndarray, z: np.ndarray) -
                     for c in range(a + 1, k):
                         if group[idx[c]] == ga:
                             ok = False
-            if ok and _candidate(M, h, idx, k, z) and _feasible(M, h, z):
+            if ok and _candidate(M, h, idx, k, z, gram, lam) and _feasible(M, h, z):
+                for c in range(k):
+                    found[c] = idx[c]
                 return k
             # next combination
             a = k - 1
@@ -164,10 +176,10 @@ def _enumerate(M: np.ndarray, h: np.ndarray, group: np.ndarray, z: np.ndarray) -
 
 
 @njit(cache=True)
-def _solve_core(
-    A: np.ndarray, b: np.ndarray, L: np.ndarray, lower: np.ndarray, upper: np.ndarray, du: np.ndarray
-) -> int:
-    """Solve with R = L L^T (L lower triangular); write du; return the active-set size or -1."""
+def _rows(A: np.ndarray, b: np.ndarray, L: np.ndarray, lower: np.ndarray, upper: np.ndarray):
+    """(M, h, group, bound_row): the rows M z >= h of the problem in z = L^T du (halfspaces, then per
+    coordinate its finite lower and upper bound), ``group`` as in :func:`_enumerate`, and ``bound_row[2 i]``,
+    ``bound_row[2 i + 1]`` the rows of coordinate i's lower and upper bound (-1: none)."""
     n = L.shape[0]
     m = A.shape[0]
     n_low = 0
@@ -181,6 +193,7 @@ def _solve_core(
     Graw = np.zeros((rows, n))
     h = np.empty(rows)
     group = np.full(rows, -1, dtype=np.int64)
+    bound_row = np.full(2 * n, -1, dtype=np.int64)
     for r in range(m):
         for i in range(n):
             Graw[r, i] = A[r, i]
@@ -191,11 +204,13 @@ def _solve_core(
             Graw[r, i] = 1.0
             h[r] = lower[i]
             group[r] = i
+            bound_row[2 * i] = r
             r += 1
         if np.isfinite(upper[i]):
             Graw[r, i] = -1.0
             h[r] = -upper[i]
             group[r] = i
+            bound_row[2 * i + 1] = r
             r += 1
     # M = Graw L^{-T}: each row m solves L m = g (forward substitution).
     M = np.empty((rows, n))
@@ -205,16 +220,125 @@ def _solve_core(
             for c in range(i):
                 s -= L[i, c] * M[rr, c]
             M[rr, i] = s / L[i, i]
-    z = np.empty(n)
-    k = _enumerate(M, h, group, z)
-    if k < 0:
-        return -1
-    # du = L^{-T} z (back substitution).
+    return M, h, group, bound_row
+
+
+@njit(cache=True)
+def _back_substitute(L: np.ndarray, z: np.ndarray, du: np.ndarray) -> None:
+    """du = L^{-T} z."""
+    n = L.shape[0]
     for i in range(n - 1, -1, -1):
         s = z[i]
         for c in range(i + 1, n):
             s -= L[c, i] * du[c]
         du[i] = s / L[i, i]
+
+
+@njit(cache=True)
+def _solve_core(
+    A: np.ndarray, b: np.ndarray, L: np.ndarray, lower: np.ndarray, upper: np.ndarray, du: np.ndarray
+) -> int:
+    """Solve with R = L L^T (L lower triangular); write du; return the active-set size or -1."""
+    M, h, group, _ = _rows(A, b, L, lower, upper)
+    n = L.shape[0]
+    z = np.empty(n)
+    k = _enumerate(M, h, group, z, np.empty(n, dtype=np.int64))
+    if k < 0:
+        return -1
+    _back_substitute(L, z, du)
+    return k
+
+
+_WARM_MARGIN = 1e-9  # relative: a warm set counts only if its multipliers and the other rows' slacks exceed this
+
+
+@njit(cache=True)
+def _warm_candidate(M: np.ndarray, h: np.ndarray, group: np.ndarray, idx: np.ndarray, k: int, z: np.ndarray) -> bool:
+    """Whether the rows ``idx[:k]`` (ascending) are the active set that :func:`_enumerate` would return, with
+    its z written into ``z``: a KKT point (as there) that is not degenerate: every multiplier and every other
+    row's slack is clearly positive, so no other set of rows can pass the enumeration's test (the optimum
+    is unique and so is its representation by independent, strictly active rows)."""
+    n = M.shape[1]
+    for a in range(k):
+        for c in range(a + 1, k):
+            if group[idx[a]] >= 0 and group[idx[a]] == group[idx[c]]:
+                return False
+    lam = np.empty(n)
+    if not _candidate(M, h, idx, k, z, np.empty((n, n)), lam) or not _feasible(M, h, z):
+        return False
+    lam_scale = 0.0
+    for a in range(k):
+        lam_scale = max(lam_scale, abs(lam[a]))
+    for a in range(k):
+        if lam[a] <= _WARM_MARGIN * (1.0 + lam_scale):
+            return False
+    zn = 0.0
+    for i in range(n):
+        zn += z[i] * z[i]
+    zn = np.sqrt(zn)
+    for r in range(M.shape[0]):
+        member = False
+        for a in range(k):
+            if idx[a] == r:
+                member = True
+        if member:
+            continue
+        s = 0.0
+        mn = 0.0
+        for i in range(n):
+            s += M[r, i] * z[i]
+            mn += M[r, i] * M[r, i]
+        if s - h[r] <= _WARM_MARGIN * (1.0 + abs(h[r]) + np.sqrt(mn) * zn):
+            return False
+    return True
+
+
+@njit(cache=True)
+def solve_min_change_warm(
+    A: np.ndarray,
+    b: np.ndarray,
+    L: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    du: np.ndarray,
+    warm: np.ndarray,
+    n_warm: int,
+) -> int:
+    """:func:`solve_min_change_into` that first tries a guessed active set: the same du and active-set
+    size, bit for bit (the guess is taken only when it is the set the enumeration would find).
+
+    ``warm[:n_warm]`` names rows: ``r >= 0`` halfspace r, ``-1 - 2 i`` / ``-2 - 2 i`` the lower / upper
+    bound of coordinate i.  On return ``warm[:k]`` names the active set found (k the return value; -1:
+    infeasible), e.g. for the next solve with one more halfspace.
+    """
+    M, h, group, bound_row = _rows(A, b, L, lower, upper)
+    n = L.shape[0]
+    z = np.empty(n)
+    idx = np.empty(n, dtype=np.int64)
+    k = -1
+    if 0 < n_warm <= n:
+        ok = True
+        for a in range(n_warm):
+            w = warm[a]
+            r = w if w >= 0 else bound_row[-1 - w]
+            if r < 0 or r >= M.shape[0]:
+                ok = False
+            idx[a] = r
+        if ok:
+            idx[:n_warm].sort()
+            if _warm_candidate(M, h, group, idx, n_warm, z):
+                k = n_warm
+    if k < 0:
+        k = _enumerate(M, h, group, z, idx)
+        if k < 0:
+            return -1
+    for a in range(k):
+        r = idx[a]
+        warm[a] = r
+        for w in range(2 * n):
+            if bound_row[w] == r:
+                warm[a] = -1 - w
+    _back_substitute(L, z, du)
     return k
 
 

@@ -6,6 +6,7 @@ import pytest
 from scipy.optimize import linprog, nnls
 
 from aca_gym.shields import InfeasibleError, solve_min_change
+from aca_gym.shields.solver import solve_min_change_into, solve_min_change_warm
 
 
 def _random_problem(rng, m, bounded=True):
@@ -122,3 +123,44 @@ def test_bound_only_infeasibility_and_parallel_contradiction():
 def test_bad_input_is_a_value_error_naming_it(args, match):
     with pytest.raises(ValueError, match=match):
         solve_min_change(*args)
+
+
+def test_a_warm_started_solve_equals_the_cold_one_bit_for_bit():
+    """Halfspaces added one at a time, each solve warm-started from the last active set plus the new row (as
+    the filter's iteration does), on random and on degenerate problems (repeated rows, a bound exactly
+    tight): the same du bit for bit and the same active-set size as without the guess; the reported set is
+    the active one (its rows hold with equality)."""
+    rng = np.random.default_rng(11)
+    L = np.linalg.cholesky(np.diag([1.0, 4.0, 4.0]))
+    limits = np.array([1.0, 0.4, 0.4])
+    hits = 0
+    for trial in range(300):
+        A = rng.normal(size=(8, 3))
+        b = rng.normal(size=8) * 0.3
+        if trial % 3 == 1:
+            A[3] = A[1]  # a repeated halfspace: a degenerate optimum
+            b[3] = b[1]
+        command = rng.uniform(-1.0, 1.0, 3) * limits
+        lower, upper = -limits - command, limits - command
+        warm = np.empty(4, dtype=np.int64)
+        n_warm = 0
+        for m in range(1, 9):
+            cold = np.empty(3)
+            k_cold = solve_min_change_into(A[:m], b[:m], L, lower, upper, cold)
+            warm[n_warm] = m - 1
+            guess = warm[: n_warm + 1].copy()
+            du = np.empty(3)
+            k = solve_min_change_warm(A[:m], b[:m], L, lower, upper, du, warm, n_warm + 1)
+            assert k == k_cold
+            if k < 0:
+                break
+            assert np.array_equal(du, cold)
+            hits += int(np.array_equal(np.sort(guess), np.sort(warm[:k])))
+            for w in warm[:k]:  # the named rows are tight at du
+                if w >= 0:
+                    assert A[w] @ du == pytest.approx(b[w], abs=1e-9)
+                else:
+                    i, up = divmod(-1 - int(w), 2)
+                    assert du[i] == pytest.approx(upper[i] if up else lower[i], abs=1e-12)
+            n_warm = k
+    assert hits > 100  # the guess is taken often enough to matter
