@@ -157,7 +157,8 @@ def _backend(args: argparse.Namespace) -> dict[str, object]:
 def _cmd_rollout(args: argparse.Namespace) -> int:
     from aca_gym.agents.runs import evaluate_runs, format_episode_line
 
-    evaluate_runs(
+    _check_outputs(plot=args.plot)
+    _, records = evaluate_runs(
         args.policy,
         episodes=args.episodes,
         seed=args.seed,
@@ -171,6 +172,11 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
         sensor=args.sensor,
         **_backend(args),
     )
+    if args.plot:
+        from aca_gym.agents.plots import plot_episodes
+
+        label = f"shield {args.shield}" if args.shield is not None else "shield off"
+        plot_episodes([(label, records[0])], args.plot, title=f"{args.policy} on {args.scenario}")
     return 0
 
 
@@ -383,6 +389,10 @@ def _cmd_fly(args: argparse.Namespace) -> int:
     return run_fly(args)
 
 
+_PLOT_HELP = (
+    "trajectories over the room and du over time; with --perception sensed also PATH stem + _map_ep<k> per "
+    "episode: the shield's voxel map (known free, unknown = shadow, occupied) at the path's median altitude"
+)
 IDENTIFY_HELP = "identify the shield's model coefficients from flight data (writes a model YAML)"
 
 
@@ -435,6 +445,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("rollout", help="fly episodes and print steps, collision, min clearance and return per episode")
     _add_policy_args(p, episodes=3)
     _add_shield_argument(p, optional_value=True)
+    p.add_argument("--plot", default=None, metavar="PATH.png", help=_PLOT_HELP)
     add_backend_arguments(p)
     p.set_defaults(func=_cmd_rollout)
 
@@ -456,7 +467,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--json", default=None, metavar="PATH", help='write {"runs": [...], "interrupted": bool} (atomically)'
     )
     p.add_argument("--csv", default=None, metavar="PATH", help="write one CSV row per run (atomically)")
-    p.add_argument("--plot", default=None, metavar="PATH.png", help="trajectories over the room and du over time")
+    p.add_argument("--plot", default=None, metavar="PATH.png", help=_PLOT_HELP)
     p.add_argument("--video", default=None, metavar="PATH.mp4|gif", help="record the first episode (rgb_array)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_backend_arguments(p)

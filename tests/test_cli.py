@@ -567,3 +567,15 @@ def test_user_paths_plain_sac_train_and_evaluate_behind_cp(tmp_path):
     assert main(args) == 0
     (default_run,) = json.loads(default_json.read_text())["runs"]
     assert default_run["delta_u_norm"] != cp_run["delta_u_norm"]
+
+
+def test_rollout_plot_with_a_sensed_shield_writes_the_map_of_each_episode(tmp_path, capsys):
+    plot = tmp_path / "rollout.png"
+    args = ["rollout", "--policy", "reckless-wall", "--episodes", "2", "--episode-seconds", "2", "--shield"]
+    assert main([*args, "--perception", "sensed", "--plot", str(plot)]) == 0
+    assert plot.stat().st_size > 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rollout.png", "rollout_map_ep0.png", "rollout_map_ep1.png"]
+    capsys.readouterr()
+    oracle = tmp_path / "oracle.png"
+    assert main([*args, "--plot", str(oracle)]) == 0
+    assert not (tmp_path / "oracle_map_ep0.png").exists()  # the oracle's map is the room itself: no belief plot
