@@ -183,6 +183,9 @@ def fly(
 ) -> FlyResult:
     """Fly in the PyBullet GUI until ``q``/Esc/the window is closed, or ``seconds`` of flight time.
 
+    The window is a process of its own (``multiprocessing`` spawn), so a script that calls this at import
+    level needs the usual ``if __name__ == "__main__":`` guard.
+
     Parameters
     ----------
     scenario : str
@@ -218,7 +221,8 @@ def fly(
     Raises
     ------
     ValueError
-        No display (the reason), bad arguments, or an input device that cannot be opened.
+        No display (the reason), bad arguments, an input device that cannot be opened, or a window
+        process that ended before it came up.
     """
     from aca_gym.agents.adversary import check_disturbances
     from aca_gym.agents.flight import Flight, FlightSetup

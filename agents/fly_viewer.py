@@ -42,7 +42,7 @@ __all__ = [
 VIEWER_NICENESS = 10
 #: Scene states queued for the window at most; more are dropped (the window is behind).
 STATE_BACKLOG = 2
-_KEY_IS_DOWN = 1
+_KEY_IS_DOWN, _KEY_WAS_TRIGGERED, _KEY_WAS_RELEASED = 1, 2, 4
 _TEXT_SIZE = 1.2
 
 
@@ -50,16 +50,22 @@ def merge_key_events(batches: Sequence[Mapping[int, int]]) -> dict[int, int]:
     """One keyboard poll from the event dicts received since the last one (oldest first).
 
     Each dict is a ``getKeyboardEvents()`` reading (key code -> flags: is down 1, triggered 2, released
-    4).  Triggered and released flags of every reading are kept (a tap between two polls is not lost);
-    "is down" is the newest reading's.
+    4), which holds every key down at that moment.  Triggered and released flags of every reading are kept
+    (a tap between two polls is not lost); "is down" is the newest reading's.  A key released without having
+    been down in the reading before was pressed and released between two readings (the window reports only
+    a key's last state): it counts as triggered too.
     """
     merged: dict[int, int] = {}
+    down: dict[int, int] = {}
     for batch in batches:
         for key, flags in batch.items():
-            merged[key] = merged.get(key, 0) | int(flags)
-    newest = batches[-1] if batches else {}
+            flags = int(flags)
+            if flags & _KEY_WAS_RELEASED and not flags & _KEY_WAS_TRIGGERED and not down.get(key):
+                flags |= _KEY_WAS_TRIGGERED
+            merged[key] = merged.get(key, 0) | flags
+        down = {key: int(flags) & _KEY_IS_DOWN for key, flags in batch.items()}
     for key in merged:
-        merged[key] = (merged[key] & ~_KEY_IS_DOWN) | (int(newest.get(key, 0)) & _KEY_IS_DOWN)
+        merged[key] = (merged[key] & ~_KEY_IS_DOWN) | down.get(key, 0)
     return {key: flags for key, flags in merged.items() if flags}
 
 

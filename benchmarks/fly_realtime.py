@@ -6,7 +6,8 @@ Run by hand under a display (the PyBullet GUI opens):
         [--scenario default] [--seconds 4] [--no-shield] [--hold Up|none] [--runs 3]
 
 ``--hold KEY`` holds that key with xdotool from the moment the loop starts (Up flies toward +x, the wall x =
-Lx, so the shield intervenes); ``none`` flies hands off.  Every PyBullet function the fly loop, the env
+Lx, so the shield intervenes; without the shield it hits the wall and ``q`` ends the session a second after
+``--seconds``); ``none`` flies hands off.  Every PyBullet function the fly loop, the env
 and the viewer call is wrapped with a timer, split by the client it was called on (``gui`` or
 ``direct``).  Prints the machine's load average, each run's real-time factor, the median, and a table of
 calls, total seconds and milliseconds per call.  Speed is measured here, never asserted in a test.
@@ -101,17 +102,17 @@ class CallTimer:
         return timed
 
 
-def _hold(key: str) -> subprocess.Popen | None:
-    """Focus the Bullet window and hold ``key`` (xdotool), in the background."""
-    if key == "none":
-        return None
+def _hold(key: str, seconds: float) -> subprocess.Popen:
+    """Focus the Bullet window, hold ``key`` (xdotool; ``none``: no key) for ``seconds`` + 1 s, then press
+    ``q`` (ends the session after a collision, when the flight stops before ``--seconds``), in the background."""
     if shutil.which("xdotool") is None:
-        raise SystemExit("--hold needs xdotool (apt-get install -y xdotool)")
+        raise SystemExit("the benchmark needs xdotool (apt-get install -y xdotool)")
+    down, up = ("", "") if key == "none" else (f"xdotool keydown {key}; ", f"xdotool keyup {key}; ")
     script = (
         'win=$(xdotool search --sync --name Bullet | head -1); xdotool windowfocus --sync "$win"; '
-        f"xdotool keydown {key}"
+        f"{down}sleep {seconds + 1.0:g}; {up}xdotool key q"
     )
-    return subprocess.Popen(["bash", "-c", script])
+    return subprocess.Popen(["bash", "-c", script], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 def main() -> None:
@@ -127,11 +128,11 @@ def main() -> None:
     walls = 0.0
     print(f"load average before: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}")
     for run in range(args.runs):
-        holder: list[subprocess.Popen | None] = []
+        holder: list[subprocess.Popen] = []
 
         def ready(holder: list = holder) -> None:
             TIMER.reset()
-            holder.append(_hold(args.hold))
+            holder.append(_hold(args.hold, args.seconds))
 
         stats_file = tempfile.NamedTemporaryFile(suffix=".json", delete=False).name
         os.environ[STATS_ENV] = stats_file  # the window process (spawned: it imports this file) writes there
@@ -143,11 +144,11 @@ def main() -> None:
             out=lambda line: None,
             ready=ready,
         )
+        for proc in holder:
+            proc.kill()  # the window is gone: its q is not needed
+            proc.wait(timeout=10)
         if args.hold != "none":
             subprocess.run(["xdotool", "keyup", args.hold], check=False)
-        for proc in holder:
-            if proc is not None:
-                proc.wait(timeout=10)
         with open(stats_file) as f:
             viewer_stats = json.load(f)
         os.unlink(stats_file)
