@@ -33,6 +33,7 @@ __all__ = [
     "FALLBACKS",
     "MODEL_STRUCTURES",
     "OBSERVER_AXES",
+    "OBSERVER_MODELS",
     "METHODS",
     "PERCEPTIONS",
     "SENSITIVITIES",
@@ -57,6 +58,8 @@ PERCEPTIONS = ("oracle", "sensed")
 SENSITIVITIES = ("forward", "central")
 #: Which world axes the disturbance observer estimates.
 OBSERVER_AXES = ("xyz", "z")
+#: The disturbance observer's error model: an additive acceleration bias, or a thrust scale and a horizontal bias.
+OBSERVER_MODELS = ("bias", "scale")
 #: Bundled prediction models: the tilt-compensated fit (``configs/models/<vehicle>.yaml``) or the paper's Eq. 13
 #: (``configs/models/eq13/<vehicle>.yaml``).
 MODEL_STRUCTURES = ("tilt-compensated", "eq13")
@@ -191,7 +194,16 @@ class ShieldConfig(Config):
     observer_axes: str = param(
         "xyz",
         choices=OBSERVER_AXES,
-        doc="which acceleration errors the observer estimates: 'xyz' (all three world axes) or 'z' (vertical only)",
+        doc="which acceleration errors the observer estimates: 'xyz' (all three world axes) or 'z' (vertical only; "
+        "with observer_model 'scale': the thrust scale only)",
+    )
+    observer_model: str = param(
+        "scale",
+        choices=OBSERVER_MODELS,
+        doc="the observer's error model: 'bias' (a constant world-frame acceleration d, m/s^2, added to v') or "
+        "'scale' (a thrust scale s, -, on the collective, estimated from the residual along the thrust, and a "
+        "horizontal bias d_x, d_y from the rest; no vertical bias: at hover it cannot be told from s); "
+        "docs/shield.md, Failure classes (d) and (g)",
     )
     perception: str = param(
         "oracle",

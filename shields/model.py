@@ -18,10 +18,16 @@ with the collective thrust per unit mass ``a`` of one of two structures:
 ``R(r) = exp([r])`` (Rodrigues); only its third column (the thrust direction, whose z component is
 cos(tilt)) is needed.  The coefficient vector ``coef`` is ``(k_drag, k_p1, k_p2, k_p3, k_d, g)`` (Eq. 13)
 or ``(k_drag, k_p1, k_p2, k_p3, k_d, g, 1.0)`` (tilt-compensated); :func:`model_coefficients` builds it
-from a model config.  A 10-entry vector ``(..., g, comp, d_x, d_y, d_z)`` (``comp`` 0 or 1 selects the
-collective) adds a constant world-frame acceleration bias ``d`` (m/s^2) to v' (the disturbance
-observer's estimate, :mod:`aca_gym.shields.observer`); :func:`with_bias` builds it.  A constant bias does
-not change the equations of the sensitivities dp/du, only the path they are evaluated along.
+from a model config.  An 11-entry vector ``(..., g, comp, d_x, d_y, d_z, s)`` (``comp`` 0 or 1 selects the
+collective) adds a constant world-frame acceleration bias ``d`` (m/s^2) to v' and multiplies the
+collective by the thrust scale ``s`` (-; the ratio of the true to the modelled thrust acceleration: a mass,
+rotor-gain or battery error), the disturbance observer's estimate (:mod:`aca_gym.shields.observer`)::
+
+    v' = -k_drag v + s R(r) [0, 0, a]^T - [0, 0, g]^T + d
+
+:func:`with_bias` builds it.  A constant bias does not change the equations of the sensitivities dp/du,
+only the path they are evaluated along; the scale multiplies every derivative of the thrust term.  With
+s = 1 and d = 0 every kernel returns the unbiased model's numbers bit for bit (x 1.0 and + 0.0 are exact).
 
 Every kernel is ``numba.njit(cache=True)``: compiled once per machine and cached on disk
 (``NUMBA_CACHE_DIR``); :func:`warm_up` compiles them outside any timed region.
@@ -48,6 +54,7 @@ __all__ = [
     "warm_up",
     "model_coefficients",
     "with_bias",
+    "thrust_acceleration",
     "MIN_COS_TILT",
 ]
 
@@ -72,20 +79,25 @@ def model_coefficients(model: object, tilt_compensation: bool | None = None) -> 
 
 
 def with_bias(coef: np.ndarray, bias: np.ndarray) -> np.ndarray:
-    """The 10-entry coefficient vector of ``coef`` (6, 7 or 10) with the acceleration bias ``bias`` (3,) (m/s^2).
+    """The 11-entry coefficient vector of ``coef`` (6, 7, 10 or 11) with the observer's estimate ``bias``.
 
     Parameters
     ----------
     coef : numpy.ndarray
-        A coefficient vector of :func:`model_coefficients` (or one with a bias, which is replaced).
-    bias : array_like, shape (3,)
-        World-frame acceleration added to v' (m/s^2).
+        A coefficient vector of :func:`model_coefficients` (or one with an estimate, which is replaced).
+    bias : array_like, shape (3,) or (4,)
+        ``(d_x, d_y, d_z)``: world-frame acceleration added to v' (m/s^2), with the thrust scale 1; or
+        ``(d_x, d_y, d_z, s)``: the same and the thrust scale s (-) that multiplies the collective.
     """
+    bias = np.asarray(bias, dtype=np.float64)
+    if bias.shape not in ((3,), (4,)):
+        raise ValueError(f"bias has shape {bias.shape}; it must be (3,) (d_x, d_y, d_z) or (4,) (d_x, d_y, d_z, s)")
     comp = float(coef[6]) if coef.shape[0] > 6 else 0.0
-    out = np.empty(10)
+    out = np.empty(11)
     out[:6] = coef[:6]
     out[6] = comp
-    out[7:] = bias
+    out[7:10] = bias[:3]
+    out[10] = bias[3] if bias.shape[0] == 4 else 1.0
     return out
 
 
@@ -131,16 +143,18 @@ def _thrust_direction(rx: float, ry: float, rz: float) -> tuple[float, float, fl
 
 
 @njit(cache=True, inline="always")
-def _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp, dx, dy, dz):
+def _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp, dx, dy, dz, ts):
     """f(x, u) on scalars (the position does not enter): returns (p', v', r', w') as 12 floats.
 
     ``comp`` selects the collective: 0 the paper's Eq. 13, 1 tilt-compensated (module docstring);
-    (dx, dy, dz) is the constant acceleration bias (m/s^2) added to v'."""
+    (dx, dy, dz) is the constant acceleration bias (m/s^2) added to v', ``ts`` the thrust scale (-) that
+    multiplies the collective (1: the model's own thrust; x 1.0 is exact, so 1 reproduces the unscaled model
+    bit for bit)."""
     bx, by, bz = _thrust_direction(rx, ry, rz)
     if comp:
-        thrust = (g + k_p1 * (u0 - vz) + k_drag * vz) / max(bz, MIN_COS_TILT)
+        thrust = (g + k_p1 * (u0 - vz) + k_drag * vz) / max(bz, MIN_COS_TILT) * ts
     else:
-        thrust = g + k_p1 * (u0 - vz)
+        thrust = (g + k_p1 * (u0 - vz)) * ts
     return (
         vx,
         vy,
@@ -171,10 +185,19 @@ def _bias(coef: np.ndarray) -> tuple[float, float, float]:
     return 0.0, 0.0, 0.0
 
 
+@njit(cache=True, inline="always")
+def _scale(coef: np.ndarray) -> float:
+    """The thrust scale (-) of a coefficient vector: entry 10, else 1."""
+    if coef.shape[0] > 10:
+        return coef[10]
+    return 1.0
+
+
 @njit(cache=True)
 def derivative(x: np.ndarray, u: np.ndarray, coef: np.ndarray, out: np.ndarray) -> None:
     """Write f(x, u) (12,) into ``out``; see the module docstring for the equations."""
     dx, dy, dz = _bias(coef)
+    ts = _scale(coef)
     f = _f(
         x[3],
         x[4],
@@ -198,6 +221,7 @@ def derivative(x: np.ndarray, u: np.ndarray, coef: np.ndarray, out: np.ndarray) 
         dx,
         dy,
         dz,
+        ts,
     )
     for i in range(12):
         out[i] = f[i]
@@ -214,6 +238,7 @@ def _integrate_into(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, 
     k_drag, k_p1, k_p2, k_p3, k_d, g = coef[0], coef[1], coef[2], coef[3], coef[4], coef[5]
     comp = _compensated(coef)
     dx, dy, dz = _bias(coef)
+    ts = _scale(coef)
     u0, u1, u2 = u[0], u[1], u[2]
     x = np.empty(12)  # the state, unpacked into scalars for the loop
     for i in range(12):
@@ -225,7 +250,7 @@ def _integrate_into(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, 
     h = 0.5 * dt
     c = dt / 6.0
     for k in range(n_steps):
-        a = _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp, dx, dy, dz)
+        a = _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp, dx, dy, dz, ts)
         b = _f(
             vx + h * a[3],
             vy + h * a[4],
@@ -249,6 +274,7 @@ def _integrate_into(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, 
             dx,
             dy,
             dz,
+            ts,
         )
         e = _f(
             vx + h * b[3],
@@ -273,6 +299,7 @@ def _integrate_into(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, 
             dx,
             dy,
             dz,
+            ts,
         )
         d = _f(
             vx + dt * e[3],
@@ -297,6 +324,7 @@ def _integrate_into(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float, 
             dx,
             dy,
             dz,
+            ts,
         )
         px += c * (a[0] + 2.0 * b[0] + 2.0 * e[0] + d[0])
         py += c * (a[1] + 2.0 * b[1] + 2.0 * e[1] + d[1])
@@ -331,6 +359,14 @@ def rollout_positions(x0: np.ndarray, u: np.ndarray, coef: np.ndarray, dt: float
     out = np.empty((n_steps + 1, 3))
     _integrate_into(x0, u, coef, dt, n_steps, out)
     return out
+
+
+@njit(cache=True)
+def thrust_acceleration(x: np.ndarray, u: np.ndarray, coef: np.ndarray) -> tuple[float, float, float]:
+    """The unscaled model's thrust acceleration R(r) e_z a (m/s^2, world frame, 3 floats) in state ``x`` (12,)
+    under ``u`` (3,): the term of v' that the thrust scale multiplies (the derivative of v' by s)."""
+    lin = _linearisation(x[5], x[6], x[7], x[8], u[0], coef[0], coef[1], coef[5], _compensated(coef), 1.0)
+    return lin[0] * lin[4], lin[1] * lin[4], lin[2] * lin[4]
 
 
 @njit(cache=True)
@@ -391,32 +427,33 @@ def _thrust_direction_jacobian(rx: float, ry: float, rz: float) -> tuple:
 
 
 @njit(cache=True, inline="always")
-def _linearisation(vz, rx, ry, rz, u0, k_drag, k_p1, g, comp):
+def _linearisation(vz, rx, ry, rz, u0, k_drag, k_p1, g, comp, ts):
     """What the tangent of f needs at one stage: b = R(r) e_z, its Jacobian (9, row-major), the collective
-    ``thrust``, the reciprocal ``inv`` of its divisor and whether the divisor depends on the tilt (not floored)."""
+    ``thrust`` of the unscaled model, the reciprocal ``inv`` of its divisor, whether the divisor depends on the
+    tilt (not floored), and the thrust scale ``ts`` that multiplies the collective and all its derivatives."""
     bx, by, bz = _thrust_direction(rx, ry, rz)
     jac = _thrust_direction_jacobian(rx, ry, rz)
     if comp:
         den = max(bz, MIN_COS_TILT)
-        thrust = (g + k_p1 * (u0 - vz) + k_drag * vz) / den  # as in _f
+        thrust = (g + k_p1 * (u0 - vz) + k_drag * vz) / den  # as in _f, before the scale
         inv = 1.0 / den
         tilted = bz > MIN_COS_TILT
     else:
         inv = 1.0
         thrust = g + k_p1 * (u0 - vz)
         tilted = False
-    return bx, by, bz, jac, thrust, inv, tilted
+    return bx, by, bz, jac, thrust, inv, tilted, ts
 
 
 @njit(cache=True, inline="always")
 def _tangent_vertical(t, lin, k_drag, k_p1, comp):
     """d/dt of the tangent dv/du_1 (3-tuple) of the vertical command (its d(r, w)/du_1 is 0: the attitude
     loop sees neither u_1 nor v)."""
-    bx, by, bz, jac, thrust, inv, tilted = lin
+    bx, by, bz, jac, thrust, inv, tilted, ts = lin
     if comp:
-        dthrust = (k_p1 * (1.0 - t[2]) + k_drag * t[2]) * inv
+        dthrust = (k_p1 * (1.0 - t[2]) + k_drag * t[2]) * inv * ts
     else:
-        dthrust = k_p1 * (1.0 - t[2])
+        dthrust = k_p1 * (1.0 - t[2]) * ts
     return -k_drag * t[0] + bx * dthrust, -k_drag * t[1] + by * dthrust, -k_drag * t[2] + bz * dthrust
 
 
@@ -424,7 +461,7 @@ def _tangent_vertical(t, lin, k_drag, k_p1, comp):
 def _tangent_tilt(t, dr, jx, jy, jz, lin, k_drag, k_p1, comp):
     """d/dt of the tangent dv/du_j (3-tuple) of a tilt command, whose attitude tangent is ``dr`` (the tilted
     axis' angle; the other attitude entries stay 0) and (jx, jy, jz) = d(R e_z)/d(that angle)."""
-    bx, by, bz, jac, thrust, inv, tilted = lin
+    bx, by, bz, jac, thrust, inv, tilted, ts = lin
     dbx = jx * dr
     dby = jy * dr
     dbz = jz * dr
@@ -434,6 +471,9 @@ def _tangent_tilt(t, dr, jx, jy, jz, lin, k_drag, k_p1, comp):
             dthrust -= thrust * inv * dbz
     else:
         dthrust = -k_p1 * t[2]
+    # The scaled collective ts * thrust and its derivative ts * dthrust (ts is a constant of the rollout).
+    dthrust = dthrust * ts
+    thrust = thrust * ts
     return (
         -k_drag * t[0] + dbx * thrust + bx * dthrust,
         -k_drag * t[1] + dby * thrust + by * dthrust,
@@ -478,6 +518,7 @@ def _sensitivity_into(
     k_drag, k_p1, k_p2, k_p3, k_d, g = coef[0], coef[1], coef[2], coef[3], coef[4], coef[5]
     comp = _compensated(coef)
     dx, dy, dz = _bias(coef)
+    ts = _scale(coef)
     u0, u1, u2 = u[0], u[1], u[2]
     px, py, pz = x0[0], x0[1], x0[2]
     vx, vy, vz = x0[3], x0[4], x0[5]
@@ -498,8 +539,8 @@ def _sensitivity_into(
             for j in range(3):
                 G[0, i, j] = 0.0
     for step in range(n_steps):
-        a = _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp, dx, dy, dz)
-        lin = _linearisation(vz, rx, ry, rz, u0, k_drag, k_p1, g, comp)
+        a = _f(vx, vy, vz, rx, ry, rz, wx, wy, wz, u0, u1, u2, k_drag, k_p1, k_p2, k_p3, k_d, g, comp, dx, dy, dz, ts)
+        lin = _linearisation(vz, rx, ry, rz, u0, k_drag, k_p1, g, comp, ts)
         j = lin[3]
         a0 = _tangent_vertical(t0, lin, k_drag, k_p1, comp)
         a1 = _tangent_tilt(t1, at[0], j[0], j[3], j[6], lin, k_drag, k_p1, comp)
@@ -530,8 +571,9 @@ def _sensitivity_into(
             dx,
             dy,
             dz,
+            ts,
         )
-        lin = _linearisation(s[2], s[3], s[4], s[5], u0, k_drag, k_p1, g, comp)
+        lin = _linearisation(s[2], s[3], s[4], s[5], u0, k_drag, k_p1, g, comp, ts)
         j = lin[3]
         q0, q1, q2 = _shifted3(t0, h, a0), _shifted3(t1, h, a1), _shifted3(t2, h, a2)
         qa = (at[0] + h * aa[0], at[1] + h * aa[1])
@@ -564,8 +606,9 @@ def _sensitivity_into(
             dx,
             dy,
             dz,
+            ts,
         )
-        lin = _linearisation(s[2], s[3], s[4], s[5], u0, k_drag, k_p1, g, comp)
+        lin = _linearisation(s[2], s[3], s[4], s[5], u0, k_drag, k_p1, g, comp, ts)
         j = lin[3]
         r0, r1, r2 = _shifted3(t0, h, b0), _shifted3(t1, h, b1), _shifted3(t2, h, b2)
         ra = (at[0] + h * ba[0], at[1] + h * ba[1])
@@ -598,8 +641,9 @@ def _sensitivity_into(
             dx,
             dy,
             dz,
+            ts,
         )
-        lin = _linearisation(s[2], s[3], s[4], s[5], u0, k_drag, k_p1, g, comp)
+        lin = _linearisation(s[2], s[3], s[4], s[5], u0, k_drag, k_p1, g, comp, ts)
         j = lin[3]
         z0, z1, z2 = _shifted3(t0, dt, e0), _shifted3(t1, dt, e1), _shifted3(t2, dt, e2)
         za = (at[0] + dt * ea[0], at[1] + dt * ea[1])
@@ -710,3 +754,9 @@ def warm_up() -> None:
     rollout_positions(x, u, compensated, 0.02, 2)
     perturbed_positions(x, u, compensated, 0.02, 2, np.full(3, 1e-3))
     position_sensitivity(x, u, compensated, 0.02, 2)
+    scaled = with_bias(compensated, np.array([0.0, 0.0, 0.0, 1.0]))
+    rollout_states(x, u, scaled, 0.02, 2)
+    rollout_positions(x, u, scaled, 0.02, 2)
+    position_sensitivity(x, u, scaled, 0.02, 2)
+    rollout_with_sensitivity(x, u, scaled, 0.02, 2, np.empty((3, 3)), np.empty((3, 3, 3)))
+    thrust_acceleration(x, u, scaled)

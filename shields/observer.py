@@ -1,37 +1,67 @@
-"""A disturbance observer: the model's constant acceleration error, estimated online from the states seen.
+"""A disturbance observer: the model's error, estimated online from the states seen.
 
 Every control cycle it compares the velocity measured now with the one the shield's model, with the
-current estimate ``d`` added, predicts for the command applied in the last cycle from the state seen then,
-and low-pass filters the difference per unit time::
+current estimate added, predicts for the command applied in the last cycle from the state seen then, and
+folds the residual per unit time into the estimate with a first-order low-pass::
 
-    v̂_k = v(T; x_{k-1}, u_{k-1}, d_{k-1})                     (one control period of the biased model)
-    d_k = d_{k-1} + T / (T_c + T) (v_k - v̂_k) / T             (m/s^2)
+    v̂_k = v(T; x_{k-1}, u_{k-1}, estimate_{k-1})             (one control period of the corrected model)
+    r_k = (v_k - v̂_k) / T                                     (m/s^2, world frame)
 
-with T the control period and T_c the time constant.  Its fixed point is exact for a constant bias (the
-residual vanishes when d is the bias, whatever the model's velocity loops do within a period).  ``d``
-enters the prediction as a constant world-frame acceleration added to v'
-(:func:`aca_gym.shields.model.with_bias`).  It captures what the model cannot know: a mass or thrust
-error (a heavier vehicle sinks at a steady rate under a hover command, because the onboard vertical loop
-has no integral term), a steady wind.  It starts at 0.
+with T the control period and T_c the time constant, gain K = T / (T_c + T).  Two error models
+(``ShieldConfig.observer_model``):
+
+``"bias"``
+    A constant world-frame acceleration d (m/s^2) added to v': ``d_k = d_{k-1} + K r_k``.
+
+``"scale"``
+    A thrust scale s (-, the ratio of the true to the modelled thrust acceleration: a mass, rotor-gain or
+    battery error is of this kind; it scales the braking acceleration under tilt as much as the lift at
+    hover) and a horizontal bias (d_x, d_y) (m/s^2, a wind, a gust, a drag error).  With q the unscaled
+    model's thrust acceleration R(r) e_z a (:func:`~aca_gym.shields.model.thrust_acceleration`, the
+    derivative of v' by s; mean of the period's first and last predicted states), the residual is split
+    along q and the horizontal plane, ``r = delta_s q + (delta_x, delta_y, 0)``::
+
+        delta_s = r_z / q_z,        (delta_x, delta_y) = (r_x, r_y) - delta_s (q_x, q_y)
+        s_k = s_{k-1} + K delta_s,  d_k = d_{k-1} + K (delta_x, delta_y)
+
+    Both parts are exact for their own kind of error: a scale error leaves no horizontal part, a
+    horizontal force changes nothing along z.  A vertical bias is not estimated (d_z = 0): at hover it
+    cannot be told from a scale error (q = g e_z), so the whole vertical residual is taken as a scale;
+    a true vertical force (a vertical wind) then reads as s - 1 = d_z / g, exact at hover and off by the
+    ratio of the collective to g elsewhere.  When q_z < g / 4 (the collective nearly off, which the
+    vehicles' command limits never reach) the cycle's vertical residual is not used.  s is kept in
+    [0.5, 2] (:data:`SCALE_RANGE`): a thrust error beyond a factor of 2 is not a mismatch the shield can
+    fly through.
+
+Their fixed points are exact for a constant error of their kind (the residual vanishes when the estimate
+is the error, whatever the model's velocity loops do within a period).  The estimate enters the
+prediction through :func:`aca_gym.shields.model.with_bias`.  It starts at d = 0 (and s = 1).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from aca_gym.shields.model import horizon_steps, rollout_states, with_bias
+from aca_gym.constants import GRAVITY
+from aca_gym.shields.config import OBSERVER_MODELS
+from aca_gym.shields.model import horizon_steps, rollout_states, thrust_acceleration, with_bias
 
-__all__ = ["DisturbanceObserver"]
+__all__ = ["DisturbanceObserver", "OBSERVER_MODELS", "SCALE_RANGE"]
+
+#: Bounds (-) of the thrust-scale estimate.
+SCALE_RANGE = (0.5, 2.0)
+#: Least vertical thrust acceleration (m/s^2) at which a cycle's vertical residual informs the scale.
+MIN_VERTICAL_THRUST = 0.25 * GRAVITY
 
 
 class DisturbanceObserver:
-    """Low-pass estimate of the model's acceleration error (m/s^2, world frame, (3,)).
+    """Low-pass estimate of the model's error: :attr:`bias`, (3,) ``d`` (m/s^2) or (4,) ``(d_x, d_y, 0, s)``.
 
     Parameters
     ----------
     coef : numpy.ndarray
-        The model's coefficient vector (:func:`~aca_gym.shields.model.model_coefficients`); any bias in it
-        is replaced by the estimate.
+        The model's coefficient vector (:func:`~aca_gym.shields.model.model_coefficients`); any estimate in
+        it is replaced by the observer's.
     control_period : float
         T (s), > 0: the time between two observed states.
     time_constant : float
@@ -39,33 +69,59 @@ class DisturbanceObserver:
     step : float
         Largest RK4 step (s) of the one-cycle prediction.
     axes : numpy.ndarray, shape (3,)
-        1 for each world axis (x, y, z) whose bias is estimated, 0 for those held at 0.
+        1 for each world axis (x, y, z) whose error is estimated, 0 for those held (bias 0, scale 1); with
+        ``model="scale"`` the z entry switches the thrust scale.
+    model : {"bias", "scale"}
+        The error model (module docstring).
     """
 
     def __init__(
-        self, coef: np.ndarray, control_period: float, time_constant: float, step: float, axes: np.ndarray
+        self,
+        coef: np.ndarray,
+        control_period: float,
+        time_constant: float,
+        step: float,
+        axes: np.ndarray,
+        model: str = "bias",
     ) -> None:
         if not np.isfinite(control_period) or control_period <= 0:
             raise ValueError(f"control_period = {control_period!r} s must lie in (0, inf)")
         if not np.isfinite(time_constant) or time_constant <= 0:
             raise ValueError(f"time_constant = {time_constant!r} s must lie in (0, inf)")
+        if model not in OBSERVER_MODELS:
+            raise ValueError(f"model = {model!r} must be one of {', '.join(OBSERVER_MODELS)}")
+        self.model = model
         self.coef = with_bias(np.asarray(coef, dtype=np.float64), np.zeros(3))
         self.period = float(control_period)
         self.gain = self.period / (float(time_constant) + self.period)
         self.n_steps, self.dt = horizon_steps(self.period, step)
         self.axes = np.asarray(axes, dtype=np.float64)
-        #: The current estimate d (m/s^2).
-        self.bias = np.zeros(3)
+        #: The current estimate: d (3,) (m/s^2), or (d_x, d_y, d_z = 0, s) (4,) with ``model="scale"``.
+        self.bias = np.zeros(3) if model == "bias" else np.array([0.0, 0.0, 0.0, 1.0])
         self._last: tuple[np.ndarray, np.ndarray] | None = None
 
     def update(self, state: np.ndarray) -> np.ndarray:
-        """Fold in the state (12,) seen now (the outcome of the last :meth:`applied` command); return d (3,)."""
+        """Fold in the state (12,) seen now (the outcome of the last :meth:`applied` command); return the estimate."""
         if self._last is not None:
             previous, command = self._last
-            biased = with_bias(self.coef, self.bias)
-            predicted = rollout_states(previous, command, biased, self.dt, self.n_steps)[-1]
-            self.bias += self.gain * self.axes * (state[3:6] - predicted[3:6]) / self.period
+            corrected = with_bias(self.coef, self.bias)
+            predicted = rollout_states(previous, command, corrected, self.dt, self.n_steps)
+            residual = (state[3:6] - predicted[-1, 3:6]) / self.period
+            if self.model == "bias":
+                self.bias += self.gain * self.axes * residual
+            else:
+                self._update_scale(residual, previous, predicted[-1], command)
         return self.bias
+
+    def _update_scale(self, residual: np.ndarray, start: np.ndarray, end: np.ndarray, command: np.ndarray) -> None:
+        """The ``"scale"`` step: split ``residual`` (m/s^2) along the period's mean thrust acceleration and the
+        horizontal plane (module docstring)."""
+        first = np.array(thrust_acceleration(start, command, self.coef))
+        q = 0.5 * (first + np.array(thrust_acceleration(end, command, self.coef)))
+        delta_s = residual[2] / q[2] if q[2] >= MIN_VERTICAL_THRUST and self.axes[2] else 0.0
+        horizontal = residual[:2] - delta_s * q[:2]
+        self.bias[:2] += self.gain * self.axes[:2] * horizontal
+        self.bias[3] = min(max(self.bias[3] + self.gain * delta_s, SCALE_RANGE[0]), SCALE_RANGE[1])
 
     def applied(self, state: np.ndarray, command: np.ndarray) -> None:
         """Record the state (12,) and the command (3,) applied from it, for the next :meth:`update`."""

@@ -15,3 +15,4 @@ return_paths: false
 disturbance_observer: true       # estimate the model's acceleration error online (docs/shield.md)
 observer_time_constant: 0.3      # s, its low-pass time constant
 observer_axes: xyz
+observer_model: scale            # thrust scale + horizontal bias (docs/shield.md, failure classes (d), (g))
