@@ -362,6 +362,9 @@ def _loop(
     ready: Callable[[], None] | None,
 ) -> FlyResult:
     base = env.unwrapped
+    # One hands-off step before the flight (while the window comes up) loads the compiled step and shield
+    # code; the flight then starts from a fresh reset (as after r), so the warm-up leaves no trace.
+    flight_cls(env, seed).step(np.zeros(3, dtype=np.float32), True)
     flight = flight_cls(env, seed)
     room = base.room.to_dict()
     status = HudStatus(shield_on=shield_on, clearance=float(flight.info["clearance"]), help_lines=help_lines)

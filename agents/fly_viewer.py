@@ -17,7 +17,6 @@ received since the last poll into one ``getKeyboardEvents``-like dict.
 
 from __future__ import annotations
 
-import itertools
 import os
 import queue
 import time
@@ -28,6 +27,7 @@ import numpy as np
 
 __all__ = [
     "VIEWER_NICENESS",
+    "CAMERA_DEADBAND",
     "STATE_BACKLOG",
     "merge_key_events",
     "KeyEvents",
@@ -40,10 +40,13 @@ __all__ = [
 #: The window process runs at this niceness above the flying process's, so on a busy machine it is the window
 #: that slows down, not the physics.
 VIEWER_NICENESS = 10
+#: The chase camera follows the vehicle in steps: it moves when its target is this far off (m, per axis).
+CAMERA_DEADBAND = 0.15
 #: Scene states queued for the window at most; more are dropped (the window is behind).
 STATE_BACKLOG = 2
 _KEY_IS_DOWN, _KEY_WAS_TRIGGERED, _KEY_WAS_RELEASED = 1, 2, 4
 _TEXT_SIZE = 1.2
+_LEVEL = (0.0, 0.0, 0.0, 1.0)
 
 
 def merge_key_events(batches: Sequence[Mapping[int, int]]) -> dict[int, int]:
@@ -196,6 +199,7 @@ class _Camera:
         lx, ly, lz = self.size
         self.overview = (1.1 * max(lx, ly), 0.0, -45.0, [lx / 2.0, ly / 2.0, 0.3 * lz])
         self.view = self.overview
+        self.aimed = False
 
     def aim(self, position: Sequence[float]) -> tuple[float, float, float, list[float]]:
         """The (distance, yaw, pitch, target) to show now."""
@@ -208,8 +212,20 @@ class _Camera:
         d = chase_distance(target, forward, self.size, self.CHASE_DISTANCE)
         return d, self.CHASE_YAW, self.CHASE_PITCH, target
 
+    def moved(self, position: Sequence[float], chase: bool) -> bool:
+        """Whether the camera must move for the vehicle at ``position`` (m): never aimed, the view switched,
+        or the chase view's target or distance is off by more than :data:`CAMERA_DEADBAND`."""
+        if chase != self.chase or not self.aimed:
+            return True
+        if not chase:
+            return False
+        d, _, _, target = self.aim(position)
+        off = max(abs(a - b) for a, b in zip(target, self.view[3], strict=True))
+        return off > CAMERA_DEADBAND or abs(d - self.view[0]) > CAMERA_DEADBAND
+
     def apply(self, position: Sequence[float]) -> None:
         """Aim the GUI camera at the vehicle's ``position`` (m)."""
+        self.aimed = True
         self.view = self.aim(position)
         d, yaw, pitch, target = self.view
         self.p.resetDebugVisualizerCamera(d, yaw, pitch, target, physicsClientId=self.client)
@@ -228,9 +244,15 @@ class _Hud:
         self.p, self.client = p, client
         self.text_ids: dict[int, int] = {}
         self.line_ids: dict[str, list[int]] = {}
+        self.drawn: dict[tuple[str, Any], tuple] = {}
 
     def text(self, row: int, text: str, colour: Sequence[float], position: Sequence[float]) -> None:
-        """Text row ``row`` at ``position`` (m)."""
+        """Text row ``row`` at ``position`` (m); no call when the row is already drawn so (a replaced item
+        is briefly absent from the window, and each call costs a frame)."""
+        drawn = (text, tuple(colour), tuple(float(x) for x in position))
+        if self.drawn.get(("text", row)) == drawn:
+            return
+        self.drawn[("text", row)] = drawn
         kwargs = {"textColorRGB": list(colour), "textSize": _TEXT_SIZE, "physicsClientId": self.client}
         old = self.text_ids.get(row)
         if old is not None:
@@ -238,7 +260,12 @@ class _Hud:
         self.text_ids[row] = self.p.addUserDebugText(text, list(position), **kwargs)
 
     def polyline(self, key: str, points: np.ndarray, colour: Sequence[float], width: float = 2.0) -> None:
-        """Segments through ``points`` (K, 3); unused segments of an earlier, longer line collapse to a point."""
+        """Segments through ``points`` (K, 3); unused segments of an earlier, longer line collapse to a point.
+        No call when the line is already drawn so."""
+        drawn = (np.asarray(points, dtype=np.float64).tobytes(), tuple(colour), float(width))
+        if self.drawn.get(("line", key)) == drawn:
+            return
+        self.drawn[("line", key)] = drawn
         ids = self.line_ids.setdefault(key, [])
         segments = max(len(points) - 1, 0)
         for i in range(max(segments, len(ids))):
@@ -283,7 +310,7 @@ def run_viewer(scene: dict[str, Any], states: Any, keys: Any, stop: Any) -> None
     from aca_gym.envs._pybullet import pybullet as p
     from aca_gym.envs.render import add_goal_marker
     from aca_gym.envs.room_builder import RoomBuilder
-    from aca_gym.envs.vehicle import LEVEL, Quadrotor
+    from aca_gym.envs.vehicle import Quadrotor
     from aca_gym.room import RoomConfig
     from aca_gym.vehicle import VehicleConfig
 
@@ -320,9 +347,8 @@ def run_viewer(scene: dict[str, Any], states: Any, keys: Any, stop: Any) -> None
 
     try:
         ready = False
-        for name in itertools.cycle(names):
-            if stop.is_set() or not p.isConnected(physicsClientId=client):
-                break
+        index = 0
+        while not stop.is_set() and p.isConnected(physicsClientId=client):
             newest = _newest(states)
             if newest is not None:
                 state = newest
@@ -331,13 +357,8 @@ def run_viewer(scene: dict[str, Any], states: Any, keys: Any, stop: Any) -> None
                     builder.build(RoomConfig.coerce(room))
                 if state["goal"] != goal:
                     goal = state["goal"]
-                    p.resetBasePositionAndOrientation(goal_marker, goal, LEVEL, physicsClientId=client)
+                    p.resetBasePositionAndOrientation(goal_marker, goal, _LEVEL, physicsClientId=client)
                 p.resetBasePositionAndOrientation(body, state["position"], state["orientation"], physicsClientId=client)
-            if state is not None and name == names[0]:
-                # The camera moves only between passes over the HUD items: every text row of a pass is placed
-                # for the view it is seen in, so the rows stay together in the corner of the window.
-                camera.chase = state["chase"]
-                camera.apply(state["position"])
             events = p.getKeyboardEvents(physicsClientId=client)
             if events != last_keys:
                 keys.put(events)
@@ -345,10 +366,17 @@ def run_viewer(scene: dict[str, Any], states: Any, keys: Any, stop: Any) -> None
             if state is None:
                 time.sleep(0.005)
                 continue
-            draw(name)
-            if not ready and name == names[-1]:
+            if index == 0 and camera.moved(state["position"], state["chase"]):
+                # Each text row is placed for the view it is seen in, so the camera moves only between passes
+                # over the HUD items (the text rows first), and only when the vehicle has moved far enough:
+                # while it hovers, the rows stay still and together in the corner of the window.
+                camera.chase = state["chase"]
+                camera.apply(state["position"])
+            draw(names[index])
+            if not ready and index == len(names) - 1:
                 keys.put("ready")
                 ready = True
+            index = (index + 1) % len(names)
     except p.error:
         pass  # the window was closed (Esc) in the middle of a call
     finally:
