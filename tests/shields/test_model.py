@@ -13,9 +13,20 @@ from aca_gym.shields.model import (
     rollout_positions,
     rollout_states,
     rollout_with_sensitivity,
+    thrust_acceleration,
+    with_bias,
 )
 
 COEF = np.array(ModelConfig(k_drag=0.3, k_p1=3.0, k_p2=100.0, k_p3=10.0, k_d=15.0).coefficients)
+#: The disturbance observer's estimates the sensitivity tests run with: none, a thrust scale s != 1 with a
+#: bias (d_x, d_y, d_z, s), and the (3,) bias of the additive model.
+ESTIMATES = [None, (0.3, -0.2, 0.4, 0.8), (0.3, -0.2, -1.3, 1.2), (0.3, -0.2, -1.3)]
+
+
+def coefficients(compensated: bool, estimate=None) -> np.ndarray:
+    """COEF, tilt-compensated or Eq. 13, with an observer estimate (see :data:`ESTIMATES`)."""
+    coef = np.append(COEF, 1.0) if compensated else COEF
+    return coef if estimate is None else with_bias(coef, np.array(estimate))
 
 
 def _f(x, u):
@@ -90,12 +101,14 @@ def test_central_difference_sensitivity_matches_a_direct_perturbation():
     assert G[-1, 0, 2] > 0.5 and G[-1, 1, 1] < -0.5 and G[-1, 2, 0] > 0.3
 
 
+@pytest.mark.parametrize("estimate", ESTIMATES)
 @pytest.mark.parametrize("compensated", [False, True])
-def test_forward_sensitivity_is_the_limit_of_central_differences(compensated):
+def test_forward_sensitivity_is_the_limit_of_central_differences(compensated, estimate):
     """The forward-mode G equals central differences up to their O(h^2) truncation error, on random states
-    with small and large tilts (both branches of R(r) e_z; the compensated collective's floor at 0.5)."""
+    with small and large tilts (both branches of R(r) e_z; the compensated collective's floor at 0.5), with
+    and without the observer's thrust scale and bias."""
     rng = np.random.default_rng(2)
-    coef = np.append(COEF, 1.0) if compensated else COEF
+    coef = coefficients(compensated, estimate)
     n, dt = horizon_steps(1.25, 0.02)
     scale = np.array([1.0, 0.4, 0.4])
     for trial in range(60):
@@ -114,12 +127,13 @@ def test_forward_sensitivity_is_the_limit_of_central_differences(compensated):
     assert position_sensitivity(x0, u, coef, dt, 0).tolist() == np.zeros((3, 3)).tolist()
 
 
+@pytest.mark.parametrize("estimate", ESTIMATES[:2])
 @pytest.mark.parametrize("compensated", [False, True])
-def test_rollout_with_sensitivity_equals_the_rollout_and_the_sensitivity_bit_for_bit(compensated):
+def test_rollout_with_sensitivity_equals_the_rollout_and_the_sensitivity_bit_for_bit(compensated, estimate):
     """One pass gives what the filter's iteration looked up: the path of :func:`rollout_positions` and, at
     every step k, the G of :func:`position_sensitivity` with ``n_steps = k`` (the same arithmetic)."""
     rng = np.random.default_rng(5)
-    coef = np.append(COEF, 1.0) if compensated else COEF
+    coef = coefficients(compensated, estimate)
     n, dt = horizon_steps(1.25, 0.02)
     for tilt in (0.2, 0.9, 1.3):
         x0 = np.concatenate(
@@ -133,3 +147,40 @@ def test_rollout_with_sensitivity_equals_the_rollout_and_the_sensitivity_bit_for
         for k in range(n + 1):
             assert np.array_equal(G[k], position_sensitivity(x0, u, coef, dt, k)), k
         assert np.any(G[n] != 0.0)
+
+
+@pytest.mark.parametrize("compensated", [False, True])
+def test_unit_scale_and_zero_bias_are_the_unbiased_model_bit_for_bit(compensated):
+    """with_bias(coef, (0, 0, 0, 1)) and with_bias(coef, (0, 0, 0)) predict exactly what coef does: the
+    decisions with the observer off (or at its start) do not depend on the estimate's terms."""
+    rng = np.random.default_rng(7)
+    coef = coefficients(compensated)
+    n, dt = horizon_steps(1.25, 0.02)
+    for tilt in (0.2, 0.9, 1.3):
+        x0 = np.concatenate(
+            [rng.uniform(0, 3, 3), rng.normal(size=3) * 2, rng.normal(size=3) * tilt, rng.normal(size=3)]
+        )
+        u = rng.uniform(-1, 1, 3) * np.array([1.0, 0.4, 0.4])
+        for neutral in (np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0])):
+            other = with_bias(coef, neutral)
+            assert other.shape == (11,) and other[10] == 1.0
+            assert np.array_equal(rollout_states(x0, u, other, dt, n), rollout_states(x0, u, coef, dt, n))
+            assert np.array_equal(position_sensitivity(x0, u, other, dt, n), position_sensitivity(x0, u, coef, dt, n))
+
+
+@pytest.mark.parametrize("compensated", [False, True])
+def test_thrust_scale_multiplies_the_thrust_term_only(compensated):
+    """v'(s) = v'(1) + (s - 1) thrust_acceleration: the scale multiplies R(r) e_z a and nothing else (the
+    attitude loop and the drag keep their terms), at any tilt."""
+    rng = np.random.default_rng(8)
+    coef = coefficients(compensated)
+    for tilt in (0.2, 0.9, 1.3):
+        x = np.concatenate([rng.uniform(0, 3, 3), rng.normal(size=3), rng.normal(size=3) * tilt, rng.normal(size=3)])
+        u = rng.uniform(-1, 1, 3) * np.array([1.0, 0.4, 0.4])
+        one, scaled = np.empty(12), np.empty(12)
+        derivative(x, u, with_bias(coef, np.array([0.1, 0.2, 0.3, 1.0])), one)
+        derivative(x, u, with_bias(coef, np.array([0.1, 0.2, 0.3, 0.7])), scaled)
+        expected = one.copy()
+        expected[3:6] -= 0.3 * np.array(thrust_acceleration(x, u, coef))
+        np.testing.assert_allclose(scaled, expected, atol=1e-12)
+        assert np.linalg.norm(thrust_acceleration(x, u, coef)) > 1.0
