@@ -5,9 +5,13 @@ the window never takes part in the physics.  :class:`Viewer` starts :func:`run_v
 (``spawn``), which opens a GUI client, builds the room into it with the env's own
 :class:`~aca_gym.envs.room_builder.RoomBuilder`, the vehicle with :class:`~aca_gym.envs.vehicle.Quadrotor`
 (never stepped: it is posed) and the goal marker, and then loops as fast as the render allows: take the
-newest scene state, pose the vehicle and the goal, aim the camera, read the keyboard, redraw one HUD item.
-Every debug-draw call of a GUI client waits for its render thread (tens of ms with software OpenGL), so
-doing this in the flying process would hold the physics back; in the child it only slows the HUD.
+newest scene state, pose the vehicle and the goal, read the keyboard, redraw one HUD item (a text row, the
+predicted path or the arrows; an item already drawn as it should be is skipped).  Every debug-draw call
+of a GUI client waits for its render thread (tens of ms with software OpenGL), so doing this in the
+flying process would hold the physics back; in the child it only slows the HUD.  The HUD's text rows are
+placed in the world just in front of the camera, for the view they are seen in; so the chase camera moves
+only between passes over the items (text rows first), and only when the vehicle is more than
+:data:`CAMERA_DEADBAND` away from where it looks.
 
 Channels (``multiprocessing`` queues, never blocking the flying process): scene states go to the child,
 at most :data:`STATE_BACKLOG` queued (a state that does not fit is dropped: the next one replaces it
@@ -238,7 +242,7 @@ class _Camera:
 
 
 class _Hud:
-    """Debug text and lines in the GUI, each item replaced in place (``replaceItemUniqueId``)."""
+    """Debug text and lines in the GUI (lines replaced in place, ``replaceItemUniqueId``; text added anew)."""
 
     def __init__(self, p: Any, client: int) -> None:
         self.p, self.client = p, client
@@ -247,17 +251,19 @@ class _Hud:
         self.drawn: dict[tuple[str, Any], tuple] = {}
 
     def text(self, row: int, text: str, colour: Sequence[float], position: Sequence[float]) -> None:
-        """Text row ``row`` at ``position`` (m); no call when the row is already drawn so (a replaced item
-        is briefly absent from the window, and each call costs a frame)."""
+        """Text row ``row`` at ``position`` (m); no call when the row is already drawn so (each call costs a
+        frame).  The new text is added before the old one is removed: a text replaced in place
+        (``replaceItemUniqueId``) is missing from the window for a frame, and the HUD's rows would blink."""
         drawn = (text, tuple(colour), tuple(float(x) for x in position))
         if self.drawn.get(("text", row)) == drawn:
             return
         self.drawn[("text", row)] = drawn
-        kwargs = {"textColorRGB": list(colour), "textSize": _TEXT_SIZE, "physicsClientId": self.client}
         old = self.text_ids.get(row)
+        self.text_ids[row] = self.p.addUserDebugText(
+            text, list(position), textColorRGB=list(colour), textSize=_TEXT_SIZE, physicsClientId=self.client
+        )
         if old is not None:
-            kwargs["replaceItemUniqueId"] = old
-        self.text_ids[row] = self.p.addUserDebugText(text, list(position), **kwargs)
+            self.p.removeUserDebugItem(old, physicsClientId=self.client)
 
     def polyline(self, key: str, points: np.ndarray, colour: Sequence[float], width: float = 2.0) -> None:
         """Segments through ``points`` (K, 3); unused segments of an earlier, longer line collapse to a point.

@@ -46,6 +46,7 @@ TIMED = (
     "resetDebugVisualizerCamera",
     "addUserDebugText",
     "addUserDebugLine",
+    "removeUserDebugItem",
     "configureDebugVisualizer",
     "isConnected",
 )
