@@ -28,6 +28,10 @@ from aca_gym.sensor_config import SensorConfig, coerce_sensor
 
 __all__ = ["VehicleConfig", "GRAVITY", "CONTROL_HZ"]
 
+#: Largest tilt (rad) the diagonal command may reach (about 77 deg): beyond it the collective needed to hold
+#: altitude grows past 4.5 x the weight.
+_DIAGONAL_TILT_LIMIT = 1.35
+
 
 @dataclass(frozen=True)
 class VehicleConfig(Config):
@@ -72,7 +76,12 @@ class VehicleConfig(Config):
         1.0, unit="m/s", low=0.0, low_open=True, high=20.0, doc="command limit of the desired vertical velocity u1"
     )
     tilt_max: float = param(
-        0.4, unit="rad", low=0.0, low_open=True, high=1.2, doc="command limit of the desired roll u2 and pitch u3"
+        0.4,
+        unit="rad",
+        low=0.0,
+        low_open=True,
+        high=0.95,
+        doc="command limit of the desired roll u2 and pitch u3 (both at the limit tilt sqrt(2) x tilt_max)",
     )
     vz_gain: float = param(3.0, unit="1/s", low=0.0, low_open=True, doc="vertical velocity loop gain k_p1")
     attitude_gain: float = param(100.0, unit="1/s^2", low=0.0, low_open=True, doc="roll/pitch stiffness k_p2")
@@ -99,12 +108,24 @@ class VehicleConfig(Config):
                 f"VehicleConfig.min_rotor_thrust = {self.min_rotor_thrust:g} N must be below "
                 f"max_rotor_thrust = {self.max_rotor_thrust:g} N"
             )
-        needed = self.mass * GRAVITY / math.cos(self.tilt_max)
-        if 4.0 * self.max_rotor_thrust < 1.1 * needed:
+        # Every command of the action space must be flyable without saturating the collective: the largest
+        # tilt is the diagonal (roll = pitch = tilt_max, sqrt(2) tilt_max), and the vertical loop asks for
+        # g + vz_gain vz_max from rest at full climb.  A vehicle short of that thrust cannot follow its own
+        # commands (the attitude loop loses authority, yaw drifts), which no prediction model covers.
+        diagonal = math.sqrt(2.0) * self.tilt_max
+        if diagonal >= _DIAGONAL_TILT_LIMIT:
             raise ValueError(
-                f"VehicleConfig.max_rotor_thrust = {self.max_rotor_thrust:g} N is too low: four rotors must "
-                f"give at least 1.1 x the {needed:.3g} N needed to hold altitude at tilt_max = "
-                f"{self.tilt_max:g} rad, i.e. max_rotor_thrust >= {1.1 * needed / 4.0:.3g} N"
+                f"VehicleConfig.tilt_max = {self.tilt_max:g} rad is too large: with roll and pitch both at the "
+                f"limit the vehicle tilts sqrt(2) x tilt_max = {diagonal:.3g} rad; tilt_max must be < "
+                f"{_DIAGONAL_TILT_LIMIT / math.sqrt(2.0):.3g} rad"
+            )
+        needed = self.mass * (GRAVITY + self.vz_gain * self.vz_max) / math.cos(diagonal)
+        if 4.0 * self.max_rotor_thrust < needed:
+            raise ValueError(
+                f"VehicleConfig.max_rotor_thrust = {self.max_rotor_thrust:g} N is too low: four rotors must give "
+                f"the {needed:.3g} N of a full climb (vz_max = {self.vz_max:g} m/s, vz_gain = {self.vz_gain:g} "
+                f"1/s) at the diagonal tilt sqrt(2) x tilt_max = {diagonal:.3g} rad, i.e. max_rotor_thrust >= "
+                f"{needed / 4.0:.3g} N (or lower tilt_max, vz_max or vz_gain)"
             )
         if 4.0 * self.min_rotor_thrust > 0.9 * self.mass * GRAVITY:
             raise ValueError(

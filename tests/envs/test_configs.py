@@ -56,12 +56,23 @@ def test_paper_scenarios_have_the_described_obstacles():
         ({"radius": 0.0}, "VehicleConfig.radius"),
         ({"rotor_count": 6}, "unknown key 'rotor_count'"),
         ({"tilt_max": "big"}, "VehicleConfig.tilt_max must be a number"),
+        ({"tilt_max": 1.0}, r"VehicleConfig.tilt_max = 1 rad is out of range \(0, 0.95\]"),
+        # Enough for a level hover at tilt_max on one axis (the earlier check), not for a full climb at the
+        # diagonal tilt (roll = pitch = tilt_max): the red team's 1.24 N and 1.4 N AR.Drones saturated there.
+        ({"max_rotor_thrust": 1.24}, r"max_rotor_thrust = 1.24 N is too low.*diagonal tilt.*>= 1.59 N"),
+        ({"max_rotor_thrust": 1.4}, r"max_rotor_thrust = 1.4 N is too low"),
     ],
 )
 def test_bad_vehicle_values_name_the_field(change, message):
     data = {**VehicleConfig.load("ardrone2").to_dict(), **change}
     with pytest.raises((ValueError, TypeError), match=message):
         VehicleConfig.from_dict(data)
+
+
+def test_a_vehicle_with_thrust_for_a_full_climb_at_the_diagonal_tilt_is_accepted():
+    base = VehicleConfig.load("ardrone2")
+    assert base.replace(max_rotor_thrust=1.6).max_rotor_thrust == 1.6  # 6.4 N >= the 6.37 N needed
+    assert base.replace(max_rotor_thrust=1.4, vz_max=0.2).vz_max == 0.2  # a gentler climb needs 5.18 N
 
 
 def _scenario(tmp_path, **changes):
