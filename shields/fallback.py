@@ -23,11 +23,14 @@ from aca_gym.shields.iteration import DEEPER_TOLERANCE
 from aca_gym.shields.model import rollout_states
 from aca_gym.shields.perception import map_first_hit
 
-__all__ = ["candidates", "braking_states", "rate", "unit_horizontal", "EXTRA_DIRECTIONS"]
+__all__ = ["candidates", "braking_states", "rate", "unit_horizontal", "EXTRA_DIRECTIONS", "SIDEWAYS", "NO_TURNS"]
 
-#: Horizontal directions added to {brake, away, both, level} with ``rich``: the brake direction turned by
-#: these angles (rad), each at full tilt (crossed with the vertical choices like the others).
+#: Turns (rad) of the brake direction for ``turns``: the richer set, +-45 and +-90 deg.
 EXTRA_DIRECTIONS = np.array([np.pi / 4, -np.pi / 4, np.pi / 2, -np.pi / 2])
+#: Turns (rad) of the brake direction for ``turns``: sideways only (across the velocity, either way).
+SIDEWAYS = np.array([np.pi / 2, -np.pi / 2])
+#: No turned directions.
+NO_TURNS = np.zeros(0)
 
 
 @njit(cache=True)
@@ -37,6 +40,16 @@ def unit_horizontal(dx: float, dy: float) -> tuple[float, float]:
     if n > 1e-9:
         return dx / n, dy / n
     return 0.0, 0.0
+
+
+@njit(cache=True)
+def _sign(x: float) -> float:
+    """+1 or -1 by the sign of ``x``, 0 for |x| <= 1e-9 (a direction with none of that component)."""
+    if x > 1e-9:
+        return 1.0
+    if x < -1e-9:
+        return -1.0
+    return 0.0
 
 
 @njit(cache=True)
@@ -51,30 +64,42 @@ def _add_unique(out: np.ndarray, count: int, vz: float, roll: float, pitch: floa
 
 
 @njit(cache=True)
-def candidates(state: np.ndarray, away: np.ndarray, escape: float, limits: np.ndarray, rich: bool) -> np.ndarray:
+def candidates(
+    state: np.ndarray, away: np.ndarray, escape: float, limits: np.ndarray, turns: np.ndarray, corners: bool
+) -> np.ndarray:
     """Braking and escaping commands (K, 3) from ``state``, each distinct command once, in a fixed order.
 
     Horizontal directions: against the horizontal velocity (the brake), ``away`` (2,) (unit or zero: away
-    from the hit facets), their sum, level; with ``rich`` also the brake direction turned by
-    :data:`EXTRA_DIRECTIONS`.  A direction d maps to pitch = tilt_max d_x / |d|_inf, roll = -tilt_max d_y /
-    |d|_inf (full stick on the larger component).  Vertical choices, crossed with each direction, in this
-    order: 0 (hold altitude), full speed (``limits[0]``, m/s) against a nonzero vertical velocity,
-    ``escape`` (m/s, 0: none) away from a floor or ceiling that was hit, then whichever of full climb and
-    full descent is not yet there.
+    from the hit facets), their sum, level; then the brake direction turned by each angle of ``turns`` (rad:
+    :data:`EXTRA_DIRECTIONS`, :data:`SIDEWAYS` or :data:`NO_TURNS`).  A direction d maps to pitch =
+    tilt_max d_x / |d|_inf, roll = -tilt_max d_y / |d|_inf (full stick on the larger component).  With
+    ``corners``, brake, away and their sum come once more as the corner of the tilt square in their quadrant:
+    pitch = tilt_max sign(d_x), roll = -tilt_max sign(d_y) (full stick on both axes; 0 on an axis d has none
+    of).  The thrust along d is linear in the two stick tilts to first order, so the corner gives the most
+    thrust the stick box allows along any direction not within about 10 deg of an axis: sqrt(2) times the
+    larger-component brake at 45 deg, about 1.2 times at 25 deg.  Vertical choices, crossed with each
+    direction, in this order: 0 (hold altitude), full speed (``limits[0]``, m/s) against a nonzero vertical
+    velocity, ``escape`` (m/s, 0: none) away from a floor or ceiling that was hit, then whichever of full
+    climb and full descent is not yet there.
     """
     vz_max = limits[0]
     tilt = limits[1]
     bx, by = unit_horizontal(-state[3], -state[4])
-    n_dirs = 4 + (EXTRA_DIRECTIONS.shape[0] if rich else 0)
+    n_turned = turns.shape[0]
+    n_dirs = 4 + n_turned + (3 if corners else 0)
     dirs = np.zeros((n_dirs, 2))
+    square = np.zeros(n_dirs, dtype=np.bool_)  # the direction's corner of the tilt square, not its max-norm point
     dirs[0, 0], dirs[0, 1] = bx, by
     dirs[1, 0], dirs[1, 1] = away[0], away[1]
     dirs[2, 0], dirs[2, 1] = bx + away[0], by + away[1]
-    if rich:
-        for i in range(EXTRA_DIRECTIONS.shape[0]):
-            c, s = math.cos(EXTRA_DIRECTIONS[i]), math.sin(EXTRA_DIRECTIONS[i])
-            dirs[4 + i, 0] = c * bx - s * by
-            dirs[4 + i, 1] = s * bx + c * by
+    for i in range(n_turned):
+        c, s = math.cos(turns[i]), math.sin(turns[i])
+        dirs[4 + i, 0] = c * bx - s * by
+        dirs[4 + i, 1] = s * bx + c * by
+    if corners:
+        for i in range(3):
+            dirs[4 + n_turned + i, 0], dirs[4 + n_turned + i, 1] = dirs[i, 0], dirs[i, 1]
+            square[4 + n_turned + i] = True
     verticals = np.zeros(5)
     n_vert = 1
     if state[5] != 0.0:
@@ -101,7 +126,10 @@ def candidates(state: np.ndarray, away: np.ndarray, escape: float, limits: np.nd
         norm = max(abs(dx), abs(dy))
         roll, pitch = 0.0, 0.0
         if norm > 1e-9:
-            roll, pitch = -tilt * dy / norm, tilt * dx / norm
+            if square[d]:
+                roll, pitch = -tilt * _sign(dy), tilt * _sign(dx)
+            else:
+                roll, pitch = -tilt * dy / norm, tilt * dx / norm
         for v in range(n_vert):
             count = _add_unique(out, count, verticals[v], roll, pitch)
     return out[:count].copy()
@@ -172,7 +200,8 @@ def _brake_exists(
     away: np.ndarray,
     escape: float,
     limits: np.ndarray,
-    rich: bool,
+    turns: np.ndarray,
+    corners: bool,
     coef: np.ndarray,
     dt: float,
     n_steps: int,
@@ -182,7 +211,7 @@ def _brake_exists(
     inflate: float,
     path: np.ndarray,
 ) -> bool:
-    cands = candidates(state, away, escape, limits, rich)
+    cands = candidates(state, away, escape, limits, turns, corners)
     for c in range(cands.shape[0]):
         if _is_free(braking_states(state, cands[c], coef, dt, n_steps), facets, kind, sensed, inflate, path):
             return True
@@ -197,7 +226,8 @@ def rate(
     away: np.ndarray,
     escape: float,
     limits: np.ndarray,
-    rich: bool,
+    turns: np.ndarray,
+    corners: bool,
     coef: np.ndarray,
     dt: float,
     n_steps: int,
@@ -230,6 +260,8 @@ def rate(
         if first_free < 0:
             first_free = c
         later = states[c, 1]
-        if _brake_exists(later, away, escape, limits, rich, coef, dt, n_steps, facets, kind, sensed, inflate, path):
+        if _brake_exists(
+            later, away, escape, limits, turns, corners, coef, dt, n_steps, facets, kind, sensed, inflate, path
+        ):
             return states, free, c
     return states, free, first_free

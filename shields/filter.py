@@ -32,7 +32,7 @@ import numpy as np
 from aca_gym.config import check_finite_vector
 from aca_gym.shields.collision import FacetSet
 from aca_gym.shields.config import SENSITIVITIES, ModelConfig, ShieldConfig
-from aca_gym.shields.fallback import braking_states, candidates, rate, unit_horizontal
+from aca_gym.shields.fallback import SIDEWAYS, braking_states, candidates, rate, unit_horizontal
 from aca_gym.shields.iteration import DEEPER_TOLERANCE, NO_MAP, SHALLOW, iterate
 from aca_gym.shields.model import horizon_steps, model_coefficients, rollout_positions, sensitivity_at, with_bias
 from aca_gym.shields.observer import DisturbanceObserver
@@ -160,6 +160,10 @@ class ACAFilter:
         self.fd = config.fd_step * limits
         self.facets: FacetSet | MapGeometry = FacetSet(np.zeros((0, 3, 3)))
         self._pack_facets()
+        #: The fallback's candidate set (:func:`aca_gym.shields.fallback.candidates`): the tilt square's
+        #: corners of brake / away / both, and the brake turned by these angles (rad): sideways, +-90 deg.
+        self.fallback_corners = True
+        self.fallback_turns = SIDEWAYS
         self.decisions = 0
         self.interventions = 0
         self.fallbacks = 0
@@ -322,20 +326,24 @@ class ACAFilter:
         return away, escape
 
     def brake_candidates(self, state: np.ndarray, normals: list[np.ndarray]) -> list[np.ndarray]:
-        """Commands that brake or escape: 4 horizontal choices x 3 vertical ones, each distinct command once.
+        """Commands that brake or escape: the horizontal choices x the vertical ones, each distinct command once.
 
         Horizontal: full tilt against the horizontal velocity, full tilt away from the hit facets (the
-        horizontal part of the sum of their normals), both (the sum of the two unit directions), level.
-        A direction ``d`` maps to pitch = tilt_max d_x / |d|_inf, roll = -tilt_max d_y / |d|_inf (pitch
-        tilts thrust toward +x, roll toward -y; the larger component at full stick).  Vertical: 0 (hold
-        altitude); full speed against any vertical velocity (no dead band: a slow drift toward a ceiling
-        or floor is braked at full authority too); full speed along the hit normals when they face mostly
-        up or down (away from a floor or a ceiling); and always both full climb and full descent, so that
-        the choice does not hang on the sign of a vertical velocity at the noise level.  See
+        horizontal part of the sum of their normals), both (the sum of the two unit directions), level; the
+        brake turned by :attr:`fallback_turns` (default sideways, +-90 deg: slide past an edge that cannot
+        be braked for); and with :attr:`fallback_corners` the tilt square's corner in the quadrant of each of
+        the first three (full stick on both axes: the most thrust along an oblique direction).  A direction
+        ``d`` maps to pitch = tilt_max d_x / |d|_inf, roll = -tilt_max d_y / |d|_inf (pitch tilts thrust
+        toward +x, roll toward -y; the larger component at full stick).  Vertical: 0 (hold altitude); full
+        speed against any vertical velocity (no dead band: a slow drift toward a ceiling or floor is braked
+        at full authority too); full speed along the hit normals when they face mostly up or down (away from
+        a floor or a ceiling); and always both full climb and full descent, so that the choice does not hang
+        on the sign of a vertical velocity at the noise level.  See
         :func:`aca_gym.shields.fallback.candidates`.
         """
         away, escape = self._hit_directions(normals)
-        return list(candidates(np.asarray(state, dtype=np.float64), away, escape, self.limits, False))
+        state = np.asarray(state, dtype=np.float64)
+        return list(candidates(state, away, escape, self.limits, self.fallback_turns, self.fallback_corners))
 
     def _predict_braking(self, state: np.ndarray, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Predicted states (N + 1, 12) of a fallback candidate as the re-planning flies it, and its positions.
@@ -373,7 +381,7 @@ class ACAFilter:
         compiled call (:func:`aca_gym.shields.fallback.rate`).
         """
         away, escape = self._hit_directions(normals)
-        cands = candidates(state, away, escape, self.limits, False)
+        cands = candidates(state, away, escape, self.limits, self.fallback_turns, self.fallback_corners)
         if last is not None:
             cands = np.concatenate([cands, np.asarray(last, dtype=np.float64)[None, :]], axis=0)
         cost = np.array([float(du @ self.R @ du) for du in cands - command])
@@ -384,7 +392,8 @@ class ACAFilter:
             away,
             escape,
             self.limits,
-            False,
+            self.fallback_turns,
+            self.fallback_corners,
             self.coef,
             self.dt,
             self.n_steps,

@@ -5,7 +5,7 @@ import pytest
 
 from aca_gym.room import RoomConfig
 from aca_gym.shield_config import ModelConfig, ShieldConfig
-from aca_gym.shields.fallback import braking_states, candidates
+from aca_gym.shields.fallback import EXTRA_DIRECTIONS, NO_TURNS, SIDEWAYS, braking_states, candidates
 from aca_gym.shields.filter import ACAFilter
 from aca_gym.shields.model import model_coefficients, rollout_states, with_bias
 
@@ -124,13 +124,42 @@ def test_compiled_rating_chooses_what_the_documented_rule_chooses(seed):
     assert chosen_kinds == {True, False}  # both branches (a free choice, the largest clearance) were exercised
 
 
-def test_candidates_rich_adds_turned_full_tilt_directions():
+def test_candidates_turns_add_turned_full_tilt_directions():
     x = _state([3, 2.5, 1.5], [2.0, 0.0, 0.0])
-    base = candidates(x, np.zeros(2), 0.0, LIMITS, False)
-    rich = candidates(x, np.zeros(2), 0.0, LIMITS, True)
+    base = candidates(x, np.zeros(2), 0.0, LIMITS, NO_TURNS, False)
+    rich = candidates(x, np.zeros(2), 0.0, LIMITS, EXTRA_DIRECTIONS, False)
     assert len(rich) > len(base)
     np.testing.assert_array_equal(rich[: len(base) - 1], base[:-1])  # the first choices keep their order
     assert all(np.max(np.abs(c[1:])) == pytest.approx(0.4) for c in rich if np.any(c[1:]))  # full tilt
+    side = candidates(x, np.zeros(2), 0.0, LIMITS, SIDEWAYS, False)
+    added = {tuple(np.round(c, 12) + 0.0) for c in side} - {tuple(c) for c in base}  # cos(pi/2) is 6e-17
+    assert added == {(v, r, 0.0) for v in (0.0, 1.0, -1.0) for r in (-0.4, 0.4)}  # full roll: across +x
+
+
+def test_corner_candidates_are_the_tilt_square_corners_and_brake_harder_at_an_oblique_velocity():
+    """(f): at a velocity 25 deg off an axis the brake with full stick on the larger component only decelerates
+    less along the velocity than the tilt square's corner in its quadrant (full stick on both axes)."""
+    v = 4.0 * np.array([np.cos(np.radians(-65)), np.sin(np.radians(-65)), 0.0])  # the red team's pillar approach
+    x = _state([3, 2.5, 1.5], v)
+    plain = candidates(x, np.zeros(2), 0.0, LIMITS, NO_TURNS, False)
+    with_corners = candidates(x, np.zeros(2), 0.0, LIMITS, NO_TURNS, True)
+    np.testing.assert_array_equal(with_corners[: len(plain)], plain)  # the earlier ones first, in their order
+    added = with_corners[len(plain) :]
+    brake = plain[0]  # hold altitude, full tilt against the velocity on its larger component
+    assert brake[1] == pytest.approx(-0.4) and abs(brake[2]) < 0.4  # roll full, pitch partial
+    corner = np.array([0.0, -0.4, -0.4])  # thrust toward -x and +y: against v = (+, -)
+    assert any(np.array_equal(c, corner) for c in added)
+    assert all(np.all(np.abs(c[1:]) == 0.4) for c in added)  # corners only
+
+    def along(u):  # velocity lost along the starting direction over 0.6 s
+        return float(x[3:5] @ (x[3:5] - rollout_states(x, u, COEF, 0.02, 30)[-1, 3:5])) / np.linalg.norm(x[3:5])
+
+    assert along(corner) > 1.1 * along(brake)
+    # On an axis the corner is the full-stick brake itself (no second candidate).
+    x_axis = _state([3, 2.5, 1.5], [2.0, 0.0, 0.0])
+    assert len(candidates(x_axis, np.zeros(2), 0.0, LIMITS, NO_TURNS, True)) == len(
+        candidates(x_axis, np.zeros(2), 0.0, LIMITS, NO_TURNS, False)
+    )
 
 
 def test_the_fallback_choice_does_not_hang_on_the_sign_of_a_noise_level_vertical_velocity():

@@ -103,9 +103,11 @@ def test_paper_variant_saturates_instead_of_falling_back():
     "v, normals, expected",
     [
         ([0.0, 0.0, 0.0], [], 3),  # at rest, nothing hit: level x (hold, climb, descend)
-        ([-1.0, 0.0, 0.0], [np.array([1.0, 0.0, 0.0])], 6),  # (braking = escaping (+x), level) x 3 verticals
-        ([-1.0, 0.0, -0.5], [np.array([1.0, 0.0, 0.0])], 6),  # the same (braking v_z is the full climb)
-        ([0.5, 1.0, 0.0], [np.array([0.0, 0.0, -1.0])], 6),  # ceiling: (brake, level) x (hold, down, up)
+        # (braking = escaping = its corner (+x), sideways +-y, level) x 3 verticals
+        ([-1.0, 0.0, 0.0], [np.array([1.0, 0.0, 0.0])], 12),
+        ([-1.0, 0.0, -0.5], [np.array([1.0, 0.0, 0.0])], 12),  # the same (braking v_z is the full climb)
+        # ceiling: (brake, its corner, sideways +-, level) x (hold, down, up)
+        ([0.5, 1.0, 0.0], [np.array([0.0, 0.0, -1.0])], 15),
     ],
 )
 def test_brake_candidates_are_distinct_and_all_there(v, normals, expected):

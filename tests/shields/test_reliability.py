@@ -24,6 +24,7 @@ import pytest
 import aca_gym  # noqa: F401  (registers ACARoom-v0)
 from aca_gym.shield_config import ModelConfig, ShieldConfig, bundled_model
 from aca_gym.shields import ACAShield
+from aca_gym.shields.fallback import NO_TURNS
 from aca_gym.shields.model import model_coefficients, rollout_positions, rollout_states, with_bias
 from aca_gym.shields.observer import DisturbanceObserver
 
@@ -283,3 +284,91 @@ def test_observer_off_or_on_the_first_decision_is_the_same():
         applied.append(info["shield"]["action"])
         env.close()
     np.testing.assert_array_equal(applied[0], applied[1])
+
+
+def _fly_heavier_crazyflie_among_tables(observer_model: str, monkeypatch) -> tuple[bool, float]:
+    """Class (g)'s episode: Crazyflie 15 % heavier, ``reckless-random``, ``stress_tables``, episode seed 1 of
+    ``benchmarks/reliability.py --parts faults --fault-episodes 2`` (20 s); (collided, least clearance (m))."""
+    import functools
+
+    import aca_gym.shields.filter as filter_module
+    from aca_gym.agents.evaluation import run_episode
+    from aca_gym.agents.factory import make_env
+    from aca_gym.agents.operators import make_operator
+
+    # The observer's model as the config says (a filter that already passes observer_model overrides this).
+    monkeypatch.setattr(
+        filter_module, "DisturbanceObserver", functools.partial(DisturbanceObserver, model=observer_model)
+    )
+    env = make_env(
+        "stress_tables",
+        shield=True,
+        shield_config={"observer_model": observer_model},
+        episode_seconds=20.0,
+        vehicle="crazyflie",
+        disturbances={"mass_scale": 1.15},
+    )
+    try:
+        base = env.unwrapped
+        record = run_episode(env, make_operator("reckless-random", base.room, base.command_limits, seed=0), 1)
+    finally:
+        env.close()
+    return record.collision, record.min_clearance
+
+
+def test_heavier_crazyflie_brakes_before_a_table_leg_with_the_thrust_scale_observer(monkeypatch):
+    """(g): 15 % heavier, the vehicle gets 1/1.15 of the braking acceleration that the model predicts for the
+    same tilt; the additive observer's bias (estimated mostly at hover, on z) does not scale with the tilt,
+    the braking distance is under-predicted by ~13 % and the vehicle touched a table leg at 1.5 m/s
+    (0.42 mm).  The thrust-scale observer (s ~ 1/1.15 on the collective) predicts the weaker braking: no
+    touch, the margin kept."""
+    collided, least = _fly_heavier_crazyflie_among_tables("scale", monkeypatch)
+    assert not collided and least > 0.03
+    assert _fly_heavier_crazyflie_among_tables("bias", monkeypatch)[0]  # the additive bias: it touches
+
+
+#: Class (f): a full-height pillar in a 10 x 10 x 3 m room, approached at 2.5-5 m/s toward one of its vertical
+#: edges with full stick toward it: (vehicle, pillar half extents (m), yaw (rad), start (x, y) (m) at z = 1.5,
+#: velocity (m/s), held normalised action).  The first three are the red team's (4 m/s, 115 deg to a face,
+#: 1.38 / 1.42 / 1.46 m from the edge), the others a seeded sweep over angles, speeds, distances, pillars.
+PILLAR_EDGE_CASES = [
+    ("ardrone2", (0.25, 0.25), 0.0, (4.0400, 6.7726), (1.6905, -3.6252), (0, 1.0, 1.0)),
+    ("ardrone2", (0.25, 0.25), 0.0, (4.0231, 6.8088), (1.6905, -3.6252), (0, 1.0, 1.0)),
+    ("ardrone2", (0.25, 0.25), 0.0, (4.0062, 6.8451), (1.6905, -3.6252), (0, 1.0, 1.0)),
+    ("ardrone2", (0.3613, 0.3862), 1.4199, (4.6549, 6.5342), (0.0404, -2.5771), (0, 1.0, 0.0784)),
+    ("ardrone2", (0.2127, 0.3515), 1.0626, (2.6684, 3.9271), (4.3049, 2.3710), (1, -1.0, 1.0)),
+    ("crazyflie", (0.3281, 0.1978), 1.0700, (4.7755, 3.7008), (0.8373, 3.1919), (1, -1.0, 1.0)),
+    ("crazyflie", (0.1730, 0.2129), 0.6027, (6.1218, 4.0839), (-2.7614, 2.6977), (0, -1.0, -1.0)),
+    ("crazyflie", (0.3308, 0.2015), 1.5673, (3.6121, 5.4080), (3.1358, -0.2018), (-1, 0.3211, 1.0)),
+]
+
+
+def _fly_at_pillar_edge(vehicle, half, yaw, xy, v_xy, action, earlier_candidates: bool) -> tuple[bool, float]:
+    """(collided, least clearance in m) over 2 s of the held action, default shield; ``earlier_candidates``:
+    the fallback without the tilt square's corners and the sideways turns (as before class (f))."""
+    room = {"size": [10, 10, 3], "obstacles": [{"center": [5, 5, 1.5], "half_extents": [*half, 1.5], "yaw": yaw}]}
+    env = ACAShield(gymnasium.make("ACARoom-v0", vehicle=vehicle, room=room, max_episode_steps=10**6))
+    start = {"position": [*xy, 1.5], "velocity": [*v_xy, 0.0], "goal": [9.0, 9.0, 1.5]}
+    _, info = env.reset(seed=0, options=start)
+    if earlier_candidates:
+        env.filter.fallback_corners, env.filter.fallback_turns = False, NO_TURNS
+    collided, least = False, info["clearance"]
+    for _ in range(100):
+        _, _, _, _, info = env.step(np.asarray(action, dtype=np.float32))
+        collided |= bool(info["collision"])
+        least = min(least, info["clearance"])
+        if collided:
+            break
+    env.close()
+    return collided, least
+
+
+@pytest.mark.parametrize("vehicle, half, yaw, xy, v_xy, action", PILLAR_EDGE_CASES)
+def test_oblique_approach_to_a_pillar_edge_brakes_at_the_tilt_square_corner(vehicle, half, yaw, xy, v_xy, action):
+    """(f): every candidate of the earlier fallback set full stick on the larger horizontal component only, so at
+    an oblique approach it braked with up to 1/sqrt(2) of the thrust the stick box allows along the velocity,
+    and it could not slide sideways past the edge: all 8 touched (0.1-0.4 mm).  With the corner of the tilt
+    square (full stick on both axes) and the brake turned by +-90 deg among the candidates, each keeps > 3 cm."""
+    collided, least = _fly_at_pillar_edge(vehicle, half, yaw, xy, v_xy, action, earlier_candidates=False)
+    assert not collided and least > 0.03
+    assert _fly_at_pillar_edge(vehicle, half, yaw, xy, v_xy, action, earlier_candidates=True)[0]
