@@ -320,11 +320,12 @@ def test_heavier_crazyflie_brakes_before_a_table_leg_with_the_thrust_scale_obser
     """(g): 15 % heavier, the vehicle gets 1/1.15 of the braking acceleration that the model predicts for the
     same tilt; the additive observer's bias (estimated mostly at hover, on z) does not scale with the tilt,
     the braking distance is under-predicted by ~13 % and the vehicle touched a table leg at 1.5 m/s
-    (0.42 mm).  The thrust-scale observer (s ~ 1/1.15 on the collective) predicts the weaker braking: no
-    touch, the margin kept."""
+    (0.42 mm; with the fallback's sideways and corner candidates it enters 2.4 cm into the margin).  The
+    thrust-scale observer (s ~ 1/1.15 on the collective) predicts the weaker braking: the margin is kept."""
     collided, least = _fly_heavier_crazyflie_among_tables("scale", monkeypatch)
-    assert not collided and least > 0.03
-    assert _fly_heavier_crazyflie_among_tables("bias", monkeypatch)[0]  # the additive bias: it touches
+    assert not collided and least > 0.045
+    # The additive bias under-predicts the braking distance: the vehicle enters the margin more than 1 cm deeper.
+    assert _fly_heavier_crazyflie_among_tables("bias", monkeypatch)[1] < least - 0.01
 
 
 #: Class (f): a full-height pillar in a 10 x 10 x 3 m room, approached at 2.5-5 m/s toward one of its vertical
