@@ -127,10 +127,14 @@ def record(out: Path = DATA) -> dict[str, int]:
     }
 
 
-def load_filters(data: dict, **options) -> list:
+def load_filters(data: dict, recorded_fallback: bool = False, **options) -> list:
     """One fresh :class:`ACAFilter` per recorded episode, configured and with the facets as recorded
-    (``options``: more keyword arguments of the filter, e.g. ``sensitivities="central"``)."""
+    (``options``: more keyword arguments of the filter, e.g. ``sensitivities="central"``).
+
+    ``recorded_fallback``: the fallback candidates of the recording's code (no tilt-square corners, no
+    sideways turns; docs/shield.md, Failure classes (f)) instead of today's."""
     from aca_gym.shields.config import bundled_model, load_shield_config
+    from aca_gym.shields.fallback import NO_TURNS
     from aca_gym.shields.filter import ACAFilter
 
     filters = []
@@ -145,14 +149,19 @@ def load_filters(data: dict, **options) -> list:
             **options,
         )
         f.set_facets(data[f"facets{e}"], data[f"surface{e}"], data.get(f"tolerance{e}"))
+        if recorded_fallback:
+            f.fallback_corners, f.fallback_turns = False, NO_TURNS
         filters.append(f)
     return filters
 
 
-def replay_decisions(data: dict, repeats: int = 1, times: np.ndarray | None = None, **options) -> dict[str, np.ndarray]:
+def replay_decisions(
+    data: dict, repeats: int = 1, times: np.ndarray | None = None, recorded_fallback: bool = False, **options
+) -> dict[str, np.ndarray]:
     """Re-decide every recorded decision in order; the outputs (like the recorded arrays) and, if ``times``
-    is given, each decision's median time over ``repeats`` calls (ns) written into it."""
-    filters = load_filters(data, **options)
+    is given, each decision's median time over ``repeats`` calls (ns) written into it (``recorded_fallback``:
+    see :func:`load_filters`)."""
+    filters = load_filters(data, recorded_fallback, **options)
     n = len(data["episode"])
     applied = np.empty((n, 3))
     flags = np.empty((n, 4), dtype=np.int64)

@@ -154,7 +154,7 @@ class ACAFilter:
         if config.disturbance_observer and control_period is not None:
             axes = np.array([1.0, 1.0, 1.0]) if config.observer_axes == "xyz" else np.array([0.0, 0.0, 1.0])
             self.observer = DisturbanceObserver(
-                self.coef, control_period, config.observer_time_constant, config.step, axes
+                self.coef, control_period, config.observer_time_constant, config.step, axes, model=config.observer_model
             )
             self.coef = with_bias(self.coef, self.observer.bias)
         self.fd = config.fd_step * limits

@@ -36,8 +36,9 @@ def test_the_recording_covers_pass_through_interventions_and_fallbacks(recorded)
 
 
 def test_central_differences_reproduce_the_recorded_decisions_to_1e_9(recorded):
-    """With the recorded code's sensitivities every change since (compiled iteration, solver) is exact."""
-    out = decision_speed.replay_decisions(recorded, sensitivities="central")
+    """With the recorded code's sensitivities and fallback candidates every change since (compiled iteration,
+    solver, compiled fallback) is exact."""
+    out = decision_speed.replay_decisions(recorded, sensitivities="central", recorded_fallback=True)
     assert np.array_equal(out["flags"], recorded["flags"])
     np.testing.assert_allclose(out["applied"], recorded["applied"], rtol=0, atol=1e-9)
     np.testing.assert_allclose(out["ttc"], recorded["ttc"], rtol=0, atol=1e-9)
@@ -47,9 +48,21 @@ def test_forward_sensitivities_differ_only_by_the_truncation_error_of_central_di
     """Forward-mode G is the exact derivative; central differences with fd_step 1e-3 are off by O(h^2),
     up to ~5e-7 in G, which moves the applied command by at most ~1e-5 and changes no decision's kind,
     constraint count or active set size (docs/shield.md, "Speed")."""
-    out = decision_speed.replay_decisions(recorded)
+    out = decision_speed.replay_decisions(recorded, recorded_fallback=True)
     assert np.array_equal(out["flags"], recorded["flags"])
     np.testing.assert_allclose(out["ttc"], recorded["ttc"], rtol=0, atol=1e-9)  # detection does not use G
     diff = np.abs(out["applied"] - recorded["applied"]).max(axis=1)
     assert diff.max() <= 2e-5
     assert np.all(diff[recorded["flags"][:, 0] == 0] == 0.0)  # pass-through is untouched
+
+
+def test_todays_fallback_candidates_change_only_fallback_decisions(recorded):
+    """The tilt-square corners and the sideways turns (Failure classes (f)) add fallback candidates: the
+    pass-through and QP decisions stay exactly as recorded, no decision changes its kind, and the changed
+    fallback decisions are few (7 of 54 at the change, one episode's consecutive cycles)."""
+    new = decision_speed.replay_decisions(recorded, sensitivities="central")
+    assert np.array_equal(new["flags"][:, :2], recorded["flags"][:, :2])
+    fallback = recorded["flags"][:, 1] == 1
+    changed = np.abs(new["applied"] - recorded["applied"]).max(axis=1) > 1e-9
+    assert not np.any(changed & ~fallback)
+    assert 0 < changed.sum() <= 0.2 * fallback.sum()
