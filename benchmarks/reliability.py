@@ -266,7 +266,11 @@ def faults(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str], l
         "| fault | vehicle | episodes | shielded collisions | 95% bound | unshielded collisions |",
         "|---|---|---:|---:|---:|---:|",
     ]
-    for v in VEHICLES:
+    sets = [name for name in args.fault_sets.split(",") if name]
+    unknown = sorted(set(sets) - {"mild", "sweeps"})
+    if unknown:
+        raise SystemExit(f"--fault-sets: unknown set {unknown[0]!r}; known: mild, sweeps")
+    for v in VEHICLES if "mild" in sets else ():
         for label, dist in mild_faults(v)[: args.mild_limit]:
             rows = _map(fly_cell, cells_for(dist, v), args)
             raw.extend({**r, "fault": label} for r in rows)
@@ -282,7 +286,7 @@ def faults(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str], l
         "| fault | size | episodes | shielded collision rate | unshielded rate | margin for 0 |",
         "|---|---:|---:|---:|---:|---|",
     ]
-    for name, sizes in list(fault_sweeps("ardrone2").items())[: args.sweep_limit]:
+    for name, sizes in list(fault_sweeps("ardrone2").items())[: args.sweep_limit] if "sweeps" in sets else ():
         for size, dist in sizes[: args.sweep_sizes]:
             rows = _map(fly_cell, cells_for(dist, "ardrone2"), args)
             raw.extend({**r, "fault": name, "size": size} for r in rows)
@@ -308,6 +312,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--quick", action="store_true", help="every part at tiny counts (about 2 minutes)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--parts", default="battery,attacks,faults", help="comma-separated parts to run")
+    p.add_argument("--fault-sets", default="mild,sweeps", help="faults part: the mild set, the sweeps, or both")
     for flag, kind, what in (
         ("--episodes", int, "battery episodes per cell"),
         ("--seconds", float, "episode length (s)"),
