@@ -131,8 +131,9 @@ def load_filters(data: dict, recorded_fallback: bool = False, **options) -> list
     """One fresh :class:`ACAFilter` per recorded episode, configured and with the facets as recorded
     (``options``: more keyword arguments of the filter, e.g. ``sensitivities="central"``).
 
-    ``recorded_fallback``: the fallback candidates of the recording's code (no tilt-square corners, no
-    sideways turns; docs/shield.md, Failure classes (f)) instead of today's."""
+    ``recorded_fallback``: the fallback of the recording's code (no tilt-square corners, no sideways turns:
+    docs/shield.md, Failure classes (f); a climb or descent beside a horizontal brake predicted held for all
+    of tau, the brake released to level: (i), (h)) instead of today's."""
     from aca_gym.shields.config import bundled_model, load_shield_config
     from aca_gym.shields.fallback import NO_TURNS
     from aca_gym.shields.filter import ACAFilter
@@ -151,6 +152,7 @@ def load_filters(data: dict, recorded_fallback: bool = False, **options) -> list
         f.set_facets(data[f"facets{e}"], data[f"surface{e}"], data.get(f"tolerance{e}"))
         if recorded_fallback:
             f.fallback_corners, f.fallback_turns = False, NO_TURNS
+            f.fallback_tied_vertical = f.fallback_trim = False
         filters.append(f)
     return filters
 

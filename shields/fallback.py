@@ -20,10 +20,19 @@ from numba import njit
 
 from aca_gym.shields.collision import first_hit
 from aca_gym.shields.iteration import DEEPER_TOLERANCE
-from aca_gym.shields.model import rollout_states
+from aca_gym.shields.model import _bias, _scale, rollout_states
 from aca_gym.shields.perception import map_first_hit
 
-__all__ = ["candidates", "braking_states", "rate", "unit_horizontal", "EXTRA_DIRECTIONS", "SIDEWAYS", "NO_TURNS"]
+__all__ = [
+    "candidates",
+    "braking_states",
+    "trim_tilt",
+    "rate",
+    "unit_horizontal",
+    "EXTRA_DIRECTIONS",
+    "SIDEWAYS",
+    "NO_TURNS",
+]
 
 #: Turns (rad) of the brake direction for ``turns``: the richer set, +-45 and +-90 deg.
 EXTRA_DIRECTIONS = np.array([np.pi / 4, -np.pi / 4, np.pi / 2, -np.pi / 2])
@@ -136,20 +145,57 @@ def candidates(
 
 
 @njit(cache=True)
-def braking_states(state: np.ndarray, command: np.ndarray, coef: np.ndarray, dt: float, n_steps: int) -> np.ndarray:
+def trim_tilt(coef: np.ndarray, tilt_max: float) -> tuple[float, float]:
+    """The (roll, pitch) (rad) at which hold-altitude thrust cancels the model's horizontal bias (d_x, d_y).
+
+    With hold altitude the tilt-compensated vertical loop settles at v_z* = ((s - 1) g + d_z) / (s k_p1 -
+    (s - 1) k_drag) (0 without a thrust-scale error s or vertical bias d_z), where the thrust's vertical part
+    is L = g + k_drag v_z* - d_z; its horizontal part is then L tan(tilt) along the tilt, so each axis is
+    atan(-d / L) (pitch tilts thrust toward +x, roll toward -y), clipped to +-``tilt_max``.  Exact for one
+    axis with the tilt-compensated collective; exactly (0, 0) without a horizontal bias.
+    """
+    dx, dy, dz = _bias(coef)
+    if dx == 0.0 and dy == 0.0:
+        return 0.0, 0.0
+    k_drag, k_p1, g, s = coef[0], coef[1], coef[5], _scale(coef)
+    vz = ((s - 1.0) * g + dz) / (s * k_p1 - (s - 1.0) * k_drag)
+    lift = g + k_drag * vz - dz
+    roll = min(max(math.atan(dy / lift), -tilt_max), tilt_max)
+    pitch = min(max(math.atan(-dx / lift), -tilt_max), tilt_max)
+    return roll, pitch
+
+
+@njit(cache=True)
+def braking_states(
+    state: np.ndarray,
+    command: np.ndarray,
+    coef: np.ndarray,
+    dt: float,
+    n_steps: int,
+    tied: bool = False,
+    trim_limit: float = 0.0,
+) -> np.ndarray:
     """Predicted states (n_steps + 1, 12) of a candidate as the re-planning flies it.
 
     Each braking axis is held only until the motion it cancels stops, then released, because the next
     cycles re-plan from there (held for all of tau, a full brake is predicted to reverse into the surface
     behind).  A tilt whose thrust opposes the horizontal velocity is levelled (roll = pitch = 0) once the
     velocity along its starting direction reaches 0; a vertical command against the vertical velocity
-    becomes 0 (hold altitude) once v_z reaches 0.  The other parts of the command are kept.
+    becomes 0 (hold altitude) once v_z reaches 0.  With ``tied``, a nonzero vertical command that does not
+    oppose v_z (a climb or descent along the vertical motion, or from v_z = 0) beside a horizontal brake
+    serves that brake (a climb raises the collective, and with it the braking thrust under tilt) and is
+    released with it: it becomes 0 when the horizontal brake is released.  With ``trim_limit`` > 0 (rad) the
+    horizontal brake is released not to level but to the tilt that holds the vehicle at rest against the
+    model's horizontal bias (:func:`trim_tilt`, clipped to +-``trim_limit``): levelled under a steady wind,
+    the vehicle is predicted blown back into the surface it braked for, which the re-planning would not
+    do.  Without a bias both are level.  The other parts of the command are kept.
     """
     u = command.copy()
     vx0, vy0, vz0 = state[3], state[4], state[5]
     ax, ay = command[2], -command[1]  # pitch tilts thrust toward +x, roll toward -y
     horizontal = vx0 * ax + vy0 * ay < 0.0 and (ax != 0.0 or ay != 0.0)
     vertical = command[0] * vz0 < 0.0
+    tied_vertical = tied and horizontal and not vertical and command[0] != 0.0
     states = rollout_states(state, u, coef, dt, n_steps)
     start = 0
     while horizontal or vertical:
@@ -169,9 +215,10 @@ def braking_states(state: np.ndarray, command: np.ndarray, coef: np.ndarray, dt:
         if k > n_steps:
             break
         if k_h == k:
-            u[1] = 0.0
-            u[2] = 0.0
+            u[1], u[2] = trim_tilt(coef, trim_limit) if trim_limit > 0.0 else (0.0, 0.0)
             horizontal = False
+            if tied_vertical:
+                u[0] = 0.0
         if k_v == k:
             u[0] = 0.0
             vertical = False
@@ -202,6 +249,8 @@ def _brake_exists(
     limits: np.ndarray,
     turns: np.ndarray,
     corners: bool,
+    tied: bool,
+    trim: bool,
     coef: np.ndarray,
     dt: float,
     n_steps: int,
@@ -213,7 +262,14 @@ def _brake_exists(
 ) -> bool:
     cands = candidates(state, away, escape, limits, turns, corners)
     for c in range(cands.shape[0]):
-        if _is_free(braking_states(state, cands[c], coef, dt, n_steps), facets, kind, sensed, inflate, path):
+        if _is_free(
+            braking_states(state, cands[c], coef, dt, n_steps, tied, limits[1] if trim else 0.0),
+            facets,
+            kind,
+            sensed,
+            inflate,
+            path,
+        ):
             return True
     return False
 
@@ -228,6 +284,8 @@ def rate(
     limits: np.ndarray,
     turns: np.ndarray,
     corners: bool,
+    tied: bool,
+    trim: bool,
     coef: np.ndarray,
     dt: float,
     n_steps: int,
@@ -238,7 +296,8 @@ def rate(
 ):
     """Roll out and rate every candidate (K, 3) of one fallback cycle.
 
-    ``cost`` (K,) is each candidate's change du^T R du.  Returns ``(states, free, chosen)``: the predicted
+    ``cost`` (K,) is each candidate's change du^T R du; ``tied``, ``trim`` (release to the trim
+    tilt, at most ``limits[1]``): see :func:`braking_states`.  Returns ``(states, free, chosen)``: the predicted
     states (K, N + 1, 12) of :func:`braking_states`, whether each path is free, and the index of the
     least-change *verified* candidate (free, and from its predicted state one step later some braking
     candidate of :func:`candidates` is predicted free), else of the least-change free one, else -1.
@@ -249,7 +308,7 @@ def rate(
     free = np.zeros(n, dtype=np.bool_)
     path = np.empty((n_steps + 1, 3))
     for c in range(n):
-        states[c] = braking_states(state, cands[c], coef, dt, n_steps)
+        states[c] = braking_states(state, cands[c], coef, dt, n_steps, tied, limits[1] if trim else 0.0)
         free[c] = _is_free(states[c], facets, kind, sensed, inflate, path)
     order = np.argsort(cost, kind="mergesort")
     first_free = -1
@@ -261,7 +320,22 @@ def rate(
             first_free = c
         later = states[c, 1]
         if _brake_exists(
-            later, away, escape, limits, turns, corners, coef, dt, n_steps, facets, kind, sensed, inflate, path
+            later,
+            away,
+            escape,
+            limits,
+            turns,
+            corners,
+            tied,
+            trim,
+            coef,
+            dt,
+            n_steps,
+            facets,
+            kind,
+            sensed,
+            inflate,
+            path,
         ):
             return states, free, c
     return states, free, first_free

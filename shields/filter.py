@@ -164,6 +164,12 @@ class ACAFilter:
         #: corners of brake / away / both, and the brake turned by these angles (rad): sideways, +-90 deg.
         self.fallback_corners = True
         self.fallback_turns = SIDEWAYS
+        #: Whether a fallback candidate's climb or descent beside a horizontal brake is predicted released
+        #: with that brake (:func:`aca_gym.shields.fallback.braking_states` ``tied``), not held for all of tau.
+        self.fallback_tied_vertical = True
+        #: Whether a fallback candidate's horizontal brake is predicted released to the tilt that holds the
+        #: vehicle at rest against the observer's horizontal estimate (``braking_states`` ``trim_limit``), not level.
+        self.fallback_trim = True
         self.decisions = 0
         self.interventions = 0
         self.fallbacks = 0
@@ -353,7 +359,11 @@ class ACAFilter:
         would be predicted to reverse into the surface behind it.  See
         :func:`aca_gym.shields.fallback.braking_states`.
         """
-        states = braking_states(state, np.asarray(command, dtype=np.float64), self.coef, self.dt, self.n_steps)
+        command = np.asarray(command, dtype=np.float64)
+        trim_limit = self.limits[1] if self.fallback_trim else 0.0
+        states = braking_states(
+            state, command, self.coef, self.dt, self.n_steps, self.fallback_tied_vertical, trim_limit
+        )
         return states, np.ascontiguousarray(states[:, :3])
 
     def _brake_exists(self, state: np.ndarray, normals: list[np.ndarray]) -> bool:
@@ -394,6 +404,8 @@ class ACAFilter:
             self.limits,
             self.fallback_turns,
             self.fallback_corners,
+            self.fallback_tied_vertical,
+            self.fallback_trim,
             self.coef,
             self.dt,
             self.n_steps,

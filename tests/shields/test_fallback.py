@@ -5,7 +5,7 @@ import pytest
 
 from aca_gym.room import RoomConfig
 from aca_gym.shield_config import ModelConfig, ShieldConfig
-from aca_gym.shields.fallback import EXTRA_DIRECTIONS, NO_TURNS, SIDEWAYS, braking_states, candidates
+from aca_gym.shields.fallback import EXTRA_DIRECTIONS, NO_TURNS, SIDEWAYS, braking_states, candidates, trim_tilt
 from aca_gym.shields.filter import ACAFilter
 from aca_gym.shields.model import model_coefficients, rollout_states, with_bias
 
@@ -80,6 +80,59 @@ def test_both_axes_braking_release_each_at_its_own_reversal():
     assert s[:, 5].max() < 0.05 < held[-1, 5]  # the climb command does not carry it upward
     assert s[-1, 3] > held[-1, 3] + 1.0  # levelled: only the attitude's lag carries it back (not the full tilt)
     assert abs(s[-1, 6]) < 0.05 and abs(s[-1, 7]) < 0.05
+
+
+def test_a_climb_beside_a_horizontal_brake_is_released_with_the_brake():
+    """(i): with ``tied`` a climb along the vertical motion (not a vertical brake) flies as held until the
+    horizontal brake is levelled, then becomes hold altitude: the vehicle stops climbing instead of being
+    predicted into the ceiling.  Without a horizontal brake the climb is held for all of tau."""
+    x = _state([2.0, 2.0, 1.3], [1.5, 0.0, 1.0])
+    u = np.array([1.0, 0.0, -0.4])  # full climb, pitch back against +x
+    held = braking_states(x, u, COEF, 0.02, 62)
+    tied = braking_states(x, u, COEF, 0.02, 62, True)
+    k = int(np.argmax(held[:, 3] <= 0.0))
+    assert 0 < k < 50
+    np.testing.assert_array_equal(tied[: k + 1], held[: k + 1])  # the same flight until the brake is levelled
+    assert held[-1, 5] > 0.9 and abs(tied[-1, 5]) < 0.2  # then hold altitude: v_z decays toward 0
+    assert tied[-1, 2] < held[-1, 2] - 0.2
+    level_climb = np.array([1.0, 0.0, 0.0])  # no horizontal brake: nothing to tie the climb to
+    np.testing.assert_array_equal(
+        braking_states(x, level_climb, COEF, 0.02, 62, True), braking_states(x, level_climb, COEF, 0.02, 62)
+    )
+    vertical_brake = np.array([-1.0, 0.0, -0.4])  # against v_z: the vertical rule, unchanged by ``tied``
+    np.testing.assert_array_equal(
+        braking_states(x, vertical_brake, COEF, 0.02, 62, True), braking_states(x, vertical_brake, COEF, 0.02, 62)
+    )
+
+
+@pytest.mark.parametrize("scale", [1.0, 0.9, 1.15])
+def test_the_trim_tilt_holds_the_vehicle_at_rest_against_a_horizontal_bias(scale):
+    """(h): at :func:`trim_tilt`, with hold altitude and the vertical loop settled, the thrust cancels a steady
+    horizontal force (any thrust scale); a brake against that force released to the trim ends near rest,
+    released to level the force carries the vehicle back.  Without a horizontal bias the trim is level, and
+    the rollout is the level release bit for bit."""
+    coef = with_bias(COEF, np.array([3.2, 0.0, 0.0, scale]))  # one axis: exact
+    roll, pitch = trim_tilt(coef, 0.4)
+    assert roll == 0.0 and -0.4 < pitch < 0.0  # thrust toward -x against the +x force
+    x = _state([3.0, 2.5, 1.5], [0.0, 0.0, (scale - 1.0) * 9.81 / (scale * 3.0 - (scale - 1.0) * 0.3)])
+    x[7] = pitch
+    rest = rollout_states(x, np.array([0.0, roll, pitch]), coef, 0.02, 100)
+    assert np.abs(rest[:, 3:6] - x[3:6]).max() < 1e-9
+    x = _state([3.0, 2.5, 1.5], [-1.0, 0.0, 0.0])  # moving against the +x force, braked toward +x
+    u = np.array([0.0, 0.0, 0.4])
+    level = braking_states(x, u, coef, 0.02, 100)
+    trimmed = braking_states(x, u, coef, 0.02, 100, False, 0.4)
+    assert 0 < int(np.argmax(level[:, 3] >= 0.0)) < 50
+    assert level[-1, 3] > 0.5 and trimmed[-1, 3] < 0.5 * level[-1, 3]  # levelled, blown back toward +x
+    assert trimmed[-1, 0] < level[-1, 0] - 0.3
+    two_axes = trim_tilt(with_bias(COEF, np.array([3.2, -1.0, 0.0, 1.0])), 0.4)
+    assert two_axes[0] < 0.0 and two_axes[1] < 0.0  # thrust toward +y (roll < 0) against a -y force
+    assert abs(trim_tilt(with_bias(COEF, np.array([50.0, 0.0, 0.0, 1.0])), 0.4)[1]) == 0.4  # clipped
+    unbiased = with_bias(COEF, np.array([0.0, 0.0, 0.5, scale]))
+    assert trim_tilt(unbiased, 0.4) == (0.0, 0.0)
+    np.testing.assert_array_equal(
+        braking_states(x, u, unbiased, 0.02, 62, True, 0.4), braking_states(x, u, unbiased, 0.02, 62)
+    )
 
 
 def _reference_choice(f: ACAFilter, state, command, last, normals):

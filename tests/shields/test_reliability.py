@@ -344,17 +344,18 @@ PILLAR_EDGE_CASES = [
 ]
 
 
-def _fly_at_pillar_edge(vehicle, half, yaw, xy, v_xy, action, earlier_candidates: bool) -> tuple[bool, float]:
-    """(collided, least clearance in m) over 2 s of the held action, default shield; ``earlier_candidates``:
-    the fallback without the tilt square's corners and the sideways turns (as before class (f))."""
-    room = {"size": [10, 10, 3], "obstacles": [{"center": [5, 5, 1.5], "half_extents": [*half, 1.5], "yaw": yaw}]}
-    env = ACAShield(gymnasium.make("ACARoom-v0", vehicle=vehicle, room=room, max_episode_steps=10**6))
-    start = {"position": [*xy, 1.5], "velocity": [*v_xy, 0.0], "goal": [9.0, 9.0, 1.5]}
-    _, info = env.reset(seed=0, options=start)
-    if earlier_candidates:
-        env.filter.fallback_corners, env.filter.fallback_turns = False, NO_TURNS
+def _fly_held(room, vehicle, start, velocity, action, steps, *, seed=0, disturbances=None, **filter_attributes):
+    """(collided, least clearance in m) of a held normalised ``action`` for ``steps`` cycles from ``start`` (m)
+    moving at ``velocity`` (m/s), default shield; ``filter_attributes`` are set on the filter after the reset
+    (e.g. ``fallback_corners=False``)."""
+    kwargs = {"disturbances": disturbances} if disturbances else {}
+    env = ACAShield(gymnasium.make("ACARoom-v0", vehicle=vehicle, room=room, max_episode_steps=10**6, **kwargs))
+    goal = [room["size"][0] - 0.5, room["size"][1] - 0.5, 1.5]
+    _, info = env.reset(seed=seed, options={"position": list(start), "velocity": list(velocity), "goal": goal})
+    for name, value in filter_attributes.items():
+        setattr(env.filter, name, value)
     collided, least = False, info["clearance"]
-    for _ in range(100):
+    for _ in range(steps):
         _, _, _, _, info = env.step(np.asarray(action, dtype=np.float32))
         collided |= bool(info["collision"])
         least = min(least, info["clearance"])
@@ -362,6 +363,16 @@ def _fly_at_pillar_edge(vehicle, half, yaw, xy, v_xy, action, earlier_candidates
             break
     env.close()
     return collided, least
+
+
+def _fly_at_pillar_edge(vehicle, half, yaw, xy, v_xy, action, earlier_candidates: bool) -> tuple[bool, float]:
+    """(collided, least clearance in m) over 2 s of the held action, default shield; ``earlier_candidates``:
+    the fallback as before class (f): without the tilt square's corners and the sideways turns (and without
+    the later release rules of classes (h) and (i), which save two of these cases with the earlier set too)."""
+    room = {"size": [10, 10, 3], "obstacles": [{"center": [5, 5, 1.5], "half_extents": [*half, 1.5], "yaw": yaw}]}
+    earlier = {"fallback_corners": False, "fallback_turns": NO_TURNS, "fallback_tied_vertical": False}
+    switches = {**earlier, "fallback_trim": False} if earlier_candidates else {}
+    return _fly_held(room, vehicle, (*xy, 1.5), (*v_xy, 0.0), action, 100, **switches)
 
 
 @pytest.mark.parametrize("vehicle, half, yaw, xy, v_xy, action", PILLAR_EDGE_CASES)
@@ -373,3 +384,48 @@ def test_oblique_approach_to_a_pillar_edge_brakes_at_the_tilt_square_corner(vehi
     collided, least = _fly_at_pillar_edge(vehicle, half, yaw, xy, v_xy, action, earlier_candidates=False)
     assert not collided and least > 0.03
     assert _fly_at_pillar_edge(vehicle, half, yaw, xy, v_xy, action, earlier_candidates=True)[0]
+
+
+#: Class (i), the red team's ``B0_pillar_197_hold_FEASIBLE``: a yawed full-height pillar, the AR.Drone moving
+#: at (1.86, 1.74, 1.0) m/s toward it, the pilot holding full climb and full diagonal stick toward it.
+PILLAR_CLIMB_ROOM = {
+    "size": [6, 5, 3],
+    "obstacles": [{"center": [3, 2.5, 1.5], "half_extents": [0.25, 0.25, 1.5], "yaw": 0.4}],
+}
+PILLAR_CLIMB_START = ((2.0751636, 1.5310841, 1.2816636), (1.8592654, 1.7390864, 1.0))
+
+
+@pytest.mark.parametrize("tied", [True, False])
+def test_a_climb_that_helps_a_horizontal_brake_is_predicted_released_with_it(tied):
+    """(i): the fallback brakes diagonally with full climb (more collective: more braking thrust under tilt).
+    Predicted held for all of tau, the climb reaches the ceiling, so after 10 cycles hold altitude ranked
+    better; against v_z = 0.9 m/s hold altitude lowers the collective by ~25 % and the brake with it: the
+    vehicle touched the pillar (0.12 mm).  Predicted as the re-planning flies it (the climb released when the
+    horizontal brake is), the climb stays chosen and the margin is kept."""
+    collided, least = _fly_held(
+        PILLAR_CLIMB_ROOM, "ardrone2", *PILLAR_CLIMB_START, (1.0, -1.0, 1.0), 60, seed=197, fallback_tied_vertical=tied
+    )
+    if tied:
+        assert not collided and least > 0.03
+    else:
+        assert collided
+
+
+#: Class (h), the red team's ``W_wind0.33_push+x`` family: an empty 6 x 5 x 3 m room, a steady wind of 0.33 /
+#: 0.35 of the AR.Drone's weight toward +x, the pilot holding full pitch toward the +x wall (and full climb).
+WIND_CASES = [(1.359666, 0.0), (1.359666, 1.0), (1.442070, 0.0), (1.442070, 1.0)]
+
+
+@pytest.mark.parametrize("wind, climb", WIND_CASES)
+def test_a_brake_against_a_steady_wind_is_predicted_released_to_the_trim_tilt(wind, climb):
+    """(h): at the wall the fallback's brake was predicted levelled once v_x reaches 0, and levelled the wind
+    blows the vehicle back into the wall: every brake with hold altitude was predicted deep in the wall, the
+    one with full descent (less collective, never stopping) ranked best, and with too little thrust against
+    the wind the vehicle touched.  Released to the tilt that holds it at rest against the observer's wind
+    estimate, hold altitude + full pitch back is predicted (and flies) free."""
+    room = {"size": [6, 5, 3], "obstacles": []}
+    args = (room, "ardrone2", (3.0, 2.5, 1.5), (0.0, 0.0, 0.0), (climb, 0.0, 1.0), 300)
+    disturbances = {"wind": [wind, 0.0, 0.0]}
+    collided, least = _fly_held(*args, disturbances=disturbances)
+    assert not collided and least > 0.03
+    assert _fly_held(*args, disturbances=disturbances, fallback_trim=False, fallback_tied_vertical=False)[0]
