@@ -211,6 +211,16 @@ class ShieldConfig(Config):
         doc="'oracle' (the env's true facets, obstacle_facets) or 'sensed' (the shield's own voxel map from "
         "info['sensor']: O = occupied + unknown, docs/shield.md 'Sensed perception'; needs an env sensor)",
     )
+    map_fill: float = param(
+        0.0,
+        unit="m",
+        low=0.0,
+        high=1.5,
+        doc="perception 'sensed': half-size of the cube by which the map's observed free space is closed before O "
+        "is taken (VoxelMap fill). 0 (default): no closing, every voxel no ray crossed is O, as the paper's O asks. "
+        "A closing fills gaps between rays, but also any obstacle thinner than the gap that lies between free "
+        "voxels: with 0.15 m a 2 cm slab seen edge-on was filled and hit (docs/shield.md, Sensed perception)",
+    )
     sensitivities: str = param(
         "forward",
         choices=SENSITIVITIES,

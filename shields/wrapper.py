@@ -235,7 +235,9 @@ class ACAShield(gymnasium.Wrapper):
             )
         if self.sensed_map is None:
             inflate = self.filter.detection_inflate
-            self.sensed_map = SensedMap(start_bubble=inflate + 0.1, max_distance=max(0.5, inflate + 0.15))
+            self.sensed_map = SensedMap(
+                start_bubble=inflate + 0.1, max_distance=max(0.5, inflate + 0.15), fill=self.config.map_fill
+            )
         self.sensed_map.reset(reading["origin"], reading)
         self.filter.set_geometry(self.sensed_map.geometry)
 

@@ -180,3 +180,25 @@ def test_sensed_episodes_are_deterministic():
     (a, la), (b, lb) = run(), run()
     assert np.array_equal(a, b) and np.array_equal(la, lb)
     assert np.abs(a[:, :3]).sum() > 0.0  # the shield did act
+
+
+@pytest.mark.parametrize("seed", [10, 14])
+def test_a_thin_slab_between_observed_free_voxels_stays_in_o(seed):
+    """``stress_low_ceiling`` draws a 2 cm slab; seen edge-on by the lidar, the free voxels above and below
+    it were closed over it by the map's fill (0.15 m) and the reckless-obstacle pilot was flown into it.
+    The default (map_fill 0: a voxel no ray crossed stays O) flies the same seeds clear."""
+    from aca_gym.agents.battery import fly_operator
+    from aca_gym.shields.config import load_shield_config
+
+    outcomes = {}
+    for fill in (0.15, 0.0):
+        config = load_shield_config("default").replace(perception="sensed", map_fill=fill)
+        env = ACAShield(
+            gymnasium.make("ACARoom-v0", scenario="stress_low_ceiling", sensor="lidar", max_episode_steps=10**6),
+            config=config,
+        )
+        outcomes[fill] = fly_operator(env, "reckless-obstacle", seed, 20.0)
+        env.close()
+    assert outcomes[0.15].collision
+    assert not outcomes[0.0].collision and outcomes[0.0].min_clearance > 0.0
+    assert ShieldConfig().map_fill == 0.0 and load_shield_config("default").map_fill == 0.0
