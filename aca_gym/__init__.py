@@ -12,6 +12,9 @@ from gymnasium.envs.registration import register, registry
 __version__ = "0.1.0"
 
 from aca_gym.constants import CONTROL_DT, EPISODE_SECONDS  # noqa: F401  (re-exported: public names)
+from aca_gym.numba_cache import use_versioned_cache
+
+use_versioned_cache()  # before numba is imported: a cache folder per version of the compiled sources
 
 if "ACARoom-v0" not in registry:
     register(

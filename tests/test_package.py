@@ -105,3 +105,25 @@ def test_atomic_write_replaces_whole_file_with_normal_permissions(tmp_path):
             raise RuntimeError("writer died")
     assert target.read_text() == '{\n  "a": 1\n}\n'
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.json"]
+
+
+def test_numba_caches_in_a_folder_per_version_of_the_compiled_sources(tmp_path):
+    """numba checks only a cached function's own file; the shield inlines other modules' kernels, so a
+    stale cache could run old code. Importing aca_gym points numba at <base>/aca_gym-<hash of the sources>,
+    also in worker processes that inherit the variable."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import os, aca_gym; from numba.core import config; "
+        "from aca_gym.numba_cache import compiled_sources_digest as d; "
+        "print(os.environ['NUMBA_CACHE_DIR'], config.CACHE_DIR, d())"
+    )
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    folder, numba_dir, digest = out.stdout.split()
+    assert folder == numba_dir == str(tmp_path / f"aca_gym-{digest}") and len(digest) == 16
+    env["NUMBA_CACHE_DIR"] = folder  # a worker inherits the versioned folder: the same, not nested
+    again = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert again.stdout.split()[0] == folder
