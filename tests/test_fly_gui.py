@@ -35,7 +35,8 @@ def gui_flight(tmp_path_factory: pytest.TempPathFactory) -> dict:
     _tools()
     tmp = tmp_path_factory.mktemp("fly")
     (tmp / "room.yaml").write_text(ROOM)
-    flight, ready, shot = tmp / "flight.json", tmp / "ready", tmp / "fly.png"
+    flight, ready = tmp / "flight.json", tmp / "ready"
+    shots = [tmp / f"fly{k}.png" for k in (1, 2, 3)]
     driver = textwrap.dedent(
         f"""
         set -e
@@ -46,8 +47,12 @@ def gui_flight(tmp_path_factory: pytest.TempPathFactory) -> dict:
         for i in $(seq 600); do [ -f "{ready}" ] && break; sleep 0.2; done
         xdotool windowfocus --sync "$win"
         xdotool keydown Up
-        sleep 1.5
-        import -window "$win" "{shot}"
+        sleep 1.2
+        import -window "$win" "{shots[0]}"
+        sleep 0.4
+        import -window "$win" "{shots[1]}"
+        sleep 0.4
+        import -window "$win" "{shots[2]}"
         wait $pid
         status=$?
         xdotool keyup Up || true
@@ -62,7 +67,7 @@ def gui_flight(tmp_path_factory: pytest.TempPathFactory) -> dict:
     )
     out = (tmp / "out.txt").read_text() if (tmp / "out.txt").exists() else ""
     assert run.returncode == 0, f"fly under xvfb failed ({run.returncode}): {run.stderr[-2000:]} {out}"
-    return {"path": flight, "record": json.loads(flight.read_text()), "shot": shot, "out": out}
+    return {"path": flight, "record": json.loads(flight.read_text()), "shots": shots, "out": out}
 
 
 def test_up_arrow_flies_toward_plus_x_and_the_shield_stops_it(gui_flight: dict) -> None:
@@ -97,10 +102,13 @@ def _near(image: np.ndarray, colour: tuple[int, int, int], tol: int = 40) -> np.
 def test_screenshot_shows_the_hud(gui_flight: dict) -> None:
     import imageio.v2 as imageio
 
-    image = np.asarray(imageio.imread(gui_flight["shot"]))[:, :, :3]
-    h, w, _ = image.shape
-    hud = image[: int(0.45 * h), : int(0.6 * w)]  # the HUD's corner: text only, the scene there is grey walls
-    rest = image[int(0.55 * h) :, :]
+    # The window redraws one HUD item per pass (each PyBullet debug-draw call waits for the render thread,
+    # docs/fly.md), so one shot may catch a row being replaced: three shots 0.4 s apart, the most complete one.
+    images = [np.asarray(imageio.imread(path))[:, :, :3] for path in gui_flight["shots"]]
+    h, w, _ = images[0].shape
+    corners = [image[: int(0.45 * h), : int(0.6 * w)] for image in images]  # the HUD's corner: text only
+    best = int(np.argmax([_near(c, HUD_GREEN).sum() + _near(c, HUD_BLUE).sum() for c in corners]))
+    hud, rest = corners[best], images[best][int(0.55 * h) :, :]
     assert _near(hud, HUD_GREEN).sum() > 30, "no green 'SHIELD ON' text in the HUD corner"
     assert _near(hud, HUD_BLUE).sum() > 30, "no blue operator-command text in the HUD corner"
     dark = np.all(hud < 60, axis=-1).sum()
