@@ -135,7 +135,7 @@ def load_filters(data: dict, recorded_fallback: bool = False, **options) -> list
     docs/shield.md, Failure classes (f); a climb or descent beside a horizontal brake predicted held for all
     of tau, the brake released to level: (i), (h)) instead of today's."""
     from aca_gym.shields.config import bundled_model, load_shield_config
-    from aca_gym.shields.fallback import NO_TURNS
+    from aca_gym.shields.fallback import EARLIER_FALLBACK
     from aca_gym.shields.filter import ACAFilter
 
     filters = []
@@ -151,8 +151,8 @@ def load_filters(data: dict, recorded_fallback: bool = False, **options) -> list
         )
         f.set_facets(data[f"facets{e}"], data[f"surface{e}"], data.get(f"tolerance{e}"))
         if recorded_fallback:
-            f.fallback_corners, f.fallback_turns = False, NO_TURNS
-            f.fallback_tied_vertical = f.fallback_trim = False
+            for name, value in EARLIER_FALLBACK.items():
+                setattr(f, name, value)
         filters.append(f)
     return filters
 

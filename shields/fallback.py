@@ -32,6 +32,7 @@ __all__ = [
     "EXTRA_DIRECTIONS",
     "SIDEWAYS",
     "NO_TURNS",
+    "EARLIER_FALLBACK",
 ]
 
 #: Turns (rad) of the brake direction for ``turns``: the richer set, +-45 and +-90 deg.
@@ -40,6 +41,15 @@ EXTRA_DIRECTIONS = np.array([np.pi / 4, -np.pi / 4, np.pi / 2, -np.pi / 2])
 SIDEWAYS = np.array([np.pi / 2, -np.pi / 2])
 #: No turned directions.
 NO_TURNS = np.zeros(0)
+#: The :class:`~aca_gym.shields.filter.ACAFilter` fallback switches that give the fallback as it was before the
+#: failure classes (f), (h) and (i): no tilt-square corners or sideways turns, a climb beside a brake held for
+#: all of tau, a released brake levelled (the recorded decisions' code; the regression tests' "before").
+EARLIER_FALLBACK = {
+    "fallback_corners": False,
+    "fallback_turns": NO_TURNS,
+    "fallback_tied_vertical": False,
+    "fallback_trim": False,
+}
 
 
 @njit(cache=True)

@@ -24,7 +24,7 @@ import pytest
 import aca_gym  # noqa: F401  (registers ACARoom-v0)
 from aca_gym.shield_config import ModelConfig, ShieldConfig, bundled_model
 from aca_gym.shields import ACAShield
-from aca_gym.shields.fallback import NO_TURNS
+from aca_gym.shields.fallback import EARLIER_FALLBACK
 from aca_gym.shields.model import model_coefficients, rollout_positions, rollout_states, with_bias
 from aca_gym.shields.observer import DisturbanceObserver
 
@@ -370,8 +370,7 @@ def _fly_at_pillar_edge(vehicle, half, yaw, xy, v_xy, action, earlier_candidates
     the fallback as before class (f): without the tilt square's corners and the sideways turns (and without
     the later release rules of classes (h) and (i), which save two of these cases with the earlier set too)."""
     room = {"size": [10, 10, 3], "obstacles": [{"center": [5, 5, 1.5], "half_extents": [*half, 1.5], "yaw": yaw}]}
-    earlier = {"fallback_corners": False, "fallback_turns": NO_TURNS, "fallback_tied_vertical": False}
-    switches = {**earlier, "fallback_trim": False} if earlier_candidates else {}
+    switches = EARLIER_FALLBACK if earlier_candidates else {}
     return _fly_held(room, vehicle, (*xy, 1.5), (*v_xy, 0.0), action, 100, **switches)
 
 
