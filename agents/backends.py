@@ -21,8 +21,8 @@ backend and for any number of workers::
 
 Ctrl-C: the serial backend lets KeyboardInterrupt through (the episode loops defer it to a step
 boundary, :mod:`aca_gym.agents.interrupts`); the process and ray backends stop their workers (workers
-ignore SIGINT, the driver cancels what is pending) and raise :class:`MapInterrupted` holding the tasks
-that finished.
+ignore SIGINT; a local Ray is shut down, on a cluster the few tasks in flight finish and are dropped) and
+raise :class:`MapInterrupted` holding the tasks that finished.
 
 Workers build envs from an :class:`EnvSpec` and keep the last few (:func:`cached`), so a worker that flies
 many episodes of one env builds it once; an episode resets its env with its own seed, so it does not
@@ -285,11 +285,10 @@ class Executor:
             self._pool.terminate()
             self._pool.join()
             self._pool = None
-        for ref in self._pending:
-            try:
-                self._ray.cancel(ref, force=True)
-            except Exception:  # noqa: BLE001  (a task that finished meanwhile cannot be cancelled)
-                pass
+        # No ray.cancel: a cancel that races a task's completion aborts the driver inside Ray's core worker
+        # ("Tried to complete task that was not pending", ray-project/ray PR 54798; seen with Ray 2.61 in 1 of
+        # 6 Ctrl-C runs here).  A local Ray is shut down below (close) with its workers; on a cluster the
+        # tasks in flight (at most 2 x workers, one episode each) finish there and their results are dropped.
         self._pending = {}
 
 
