@@ -41,6 +41,10 @@ Usage::
     python benchmarks/learning.py --tiny --out /tmp/learning.md     # a smoke run of the default arms
     python benchmarks/learning.py --tiny --arms all --out /tmp/l.md  # ... of every arm
 
+Each run's result goes to ``<workdir>/<run>/result.json`` (atomically) when the run ends; started again
+with the same ``--workdir``, the benchmark reuses the runs already done, so an interrupted table resumes.
+``--timesteps`` is one count or one per algorithm (``sac=10000,ppo=30000``).
+
 Writes the section between ``<!-- learning:begin -->`` and ``<!-- learning:end -->`` of ``--out``
 (docs/results.md by default; appended if absent), atomically; ``--json`` also writes the raw runs.
 """
@@ -93,8 +97,39 @@ def _tb_curve(folder: Path) -> list[tuple[int, float]]:
     return sorted(points)
 
 
+RESULT_FILE = "result.json"  # one run's result, in its folder: what a resumed benchmark reuses
+
+
 def train_and_evaluate(run: Run) -> dict[str, Any]:
-    """Train one arm's model, evaluate it with and without its shield on the held-out seeds."""
+    """Train one arm's model, evaluate it with and without its shield on the held-out seeds.
+
+    The result is written atomically to ``<run.folder>/result.json`` as soon as the run ends; a run whose
+    folder already holds the result of the same :class:`Run` is not trained again (``--workdir`` of an
+    interrupted benchmark resumes it).
+    """
+    import json
+
+    from aca_gym.atomic import write_json_atomic
+
+    out = Path(run.folder)
+    stored = out / RESULT_FILE
+    if stored.exists():
+        previous = json.loads(stored.read_text(encoding="utf-8"))
+        if previous.get("run") == json.loads(json.dumps(run.__dict__)):
+            print(f"learning: {out.name}: reused {stored}", file=sys.stderr, flush=True)
+            return previous
+    result = _train_and_evaluate(run)
+    write_json_atomic(stored, result)
+    print(
+        f"learning: {out.name}: {result['wall_s']:.0f} s, success on/off "
+        f"{result['success_with_shield']:.2f}/{result['success_without_shield']:.2f}",
+        file=sys.stderr,
+        flush=True,
+    )
+    return result
+
+
+def _train_and_evaluate(run: Run) -> dict[str, Any]:
     from aca_gym.agents.runs import evaluate_runs
     from aca_gym.agents.training import train
 
@@ -253,12 +288,53 @@ def _arms(
     return arms, trained
 
 
+#: Agent decisions per run at the full size.
+DEFAULT_TIMESTEPS = {"sac": 30_000, "ppo": 60_000}
+
+
+def _timesteps(text: str) -> dict[str, int] | int:
+    """``--timesteps``: ``N`` or ``algo=N,algo=M`` (each N >= 1)."""
+
+    def count(value: str) -> int:
+        try:
+            n = int(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"--timesteps: {value!r} is not an integer") from None
+        if n < 1:
+            raise argparse.ArgumentTypeError(f"--timesteps must be >= 1, got {n}")
+        return n
+
+    if "=" not in text:
+        return count(text)
+    out: dict[str, int] = {}
+    for item in text.split(","):
+        algo, _, value = item.partition("=")
+        if algo.strip() not in DEFAULT_TIMESTEPS:
+            raise argparse.ArgumentTypeError(
+                f"--timesteps: unknown algorithm {algo.strip()!r}; known: {', '.join(DEFAULT_TIMESTEPS)}"
+            )
+        out[algo.strip()] = count(value)
+    return out
+
+
+def _decisions(timesteps: dict[str, int] | int | None, algo: str) -> int:
+    if isinstance(timesteps, int):
+        return timesteps
+    return (timesteps or {}).get(algo, DEFAULT_TIMESTEPS[algo])
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algos", default="ppo,sac")
     parser.add_argument("--scenarios", default="default,cluttered")
     parser.add_argument("--seeds", type=int, default=5, help="training seeds per arm (5)")
-    parser.add_argument("--timesteps", type=int, default=None, help="agent decisions per run (SAC 30000, PPO 60000)")
+    parser.add_argument(
+        "--timesteps",
+        type=_timesteps,
+        default=None,
+        help="agent decisions per run: N for every algorithm, or per algorithm as sac=N,ppo=M "
+        f"(default {','.join(f'{a}={n}' for a, n in DEFAULT_TIMESTEPS.items())})",
+    )
     parser.add_argument("--eval-episodes", type=int, default=20)
     parser.add_argument("--episode-seconds", type=float, default=None, help="evaluation flight time (s)")
     parser.add_argument("--penalty", type=float, default=1.0, help="lambda of the shielded+penalty arm (1.0)")
@@ -300,7 +376,7 @@ def main(argv: list[str] | None = None) -> int:
             scenario,
             arm,
             seed,
-            args.timesteps or (30_000 if algo == "sac" else 60_000),
+            _decisions(args.timesteps, algo),
             shield,
             penalty,
             overrides,
@@ -325,15 +401,17 @@ def main(argv: list[str] | None = None) -> int:
         r["arm"] = r["run"]["arm"]
     results += [{**r, "arm": "train-only"} for r in results if r["arm"] == "shielded"]
     wall = time.perf_counter() - started
+    training_min = sum(r["wall_s"] for r in results if r["arm"] != "train-only") / 60
     section = [
         "## Learning under each shield (benchmarks/learning.py)",
         "",
         f"{len(algos)} algorithms x {len(scenarios)} scenarios x {args.seeds} seeds x {len(trained)} trained arms"
         f"{' (shielded+executed: off-policy only)' if 'shielded+executed' in trained else ''}; "
-        f"{runs[0].timesteps if len({r.timesteps for r in runs}) == 1 else 'SAC 30,000 / PPO 60,000'} agent "
+        f"{' / '.join(f'{a.upper()} {_decisions(args.timesteps, a):,}' for a in algos)} agent "
         f"decisions per run; evaluation: {args.eval_episodes} held-out episodes (seeds from {EVAL_SEED}) with "
         f"and without the arm's shield; 'train-only' = the shielded models deployed without the shield; "
-        f"{wall / 60:.1f} min wall on this machine. Mean +- std over seeds. Where the spread covers the "
+        f"{wall / 60:.1f} min wall for this invocation, {training_min:.0f} min of training summed over runs, "
+        f"--jobs {args.jobs} on this 2-core machine. Mean +- std over seeds. Where the spread covers the "
         f"differences between arms, this budget does not separate them.",
         "",
         *_table(results, arms),
