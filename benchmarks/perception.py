@@ -2,6 +2,7 @@
 
     python benchmarks/perception.py --part map                 # numba voxel map vs OctoMap, per lidar frame
     python benchmarks/perception.py --part decision            # decision time, sensed vs oracle
+    python benchmarks/perception.py --part decision --decision-workload reckless --episodes 2
     python benchmarks/perception.py --part breakdown           # where the sensed decision's time goes
 
 ``map``: the lidar frames (64 x 8) of one seeded shielded flight in the default scenario are recorded, then fed
@@ -104,25 +105,49 @@ def bench_map(resolution: float) -> None:
     )
 
 
-def bench_decision(episodes: int, seconds: float) -> None:
+def bench_decision(episodes: int, seconds: float, operators: list[str] | None = None) -> None:
+    """Decision time of the filter (oracle and sensed, the same seeds): the beeline flights by default, or the
+    scripted ``operators`` (``--decision-workload reckless``: the battery's reckless operators, one timed
+    ``decide`` per control step inside the shield's own ``step``)."""
+    from aca_gym.agents.operators import make_operator
+
     for perception in ("oracle", "sensed"):
         times = []
-        for seed in range(episodes):
-            env = ACAShield(gymnasium.make("ACARoom-v0", sensor="lidar"), perception=perception)
-            env.reset(seed=seed)
-            filt = env.filter
-            for _ in range(int(seconds * 50)):
-                state = env.unwrapped.state
-                to_goal = env.unwrapped.goal - state[:3]
-                action = np.clip([to_goal[2], -to_goal[1], 2.0 * to_goal[0]], -1.0, 1.0).astype(np.float32)
-                t0 = time.perf_counter()
-                filt.decide(state, action.astype(np.float64) * env.command_limits)
-                times.append(time.perf_counter() - t0)
-                _, _, term, trunc, _ = env.step(action)
-                if term or trunc:
-                    break
-            env.close()
-        print(f"decision time {perception:>6}: {summary(times)}")
+        for name in operators or [None]:
+            for seed in range(episodes):
+                env = ACAShield(gymnasium.make("ACARoom-v0", sensor="lidar"), perception=perception)
+                obs, _ = env.reset(seed=seed)
+                filt = env.filter
+                operator = None
+                if name is not None:
+                    base = env.unwrapped
+                    operator = make_operator(name, base.room, base.command_limits, seed=seed)
+                    operator.reset(base.room, seed=seed)
+                    real = filt.decide
+
+                    def timed(state, command, real=real, times=times):
+                        t0 = time.perf_counter()
+                        out = real(state, command)
+                        times.append(time.perf_counter() - t0)
+                        return out
+
+                    filt.decide = timed
+                for _ in range(int(seconds * 50)):
+                    if operator is None:
+                        state = env.unwrapped.state
+                        to_goal = env.unwrapped.goal - state[:3]
+                        action = np.clip([to_goal[2], -to_goal[1], 2.0 * to_goal[0]], -1.0, 1.0).astype(np.float32)
+                        t0 = time.perf_counter()
+                        filt.decide(state, action.astype(np.float64) * env.command_limits)
+                        times.append(time.perf_counter() - t0)
+                    else:
+                        action, _ = operator.predict(obs)
+                    obs, _, term, trunc, _ = env.step(action)
+                    if term or trunc:
+                        break
+                env.close()
+        label = "beeline" if operators is None else f"{len(operators)} operators"
+        print(f"decision time {perception:>6} ({label} x {episodes} seeds): {summary(times)}")
 
 
 class _Timed:
@@ -384,6 +409,12 @@ def main() -> None:
         "--scenarios", default="default,cluttered,stress_slabs,stress_pockets", help="breakdown: the first only"
     )
     parser.add_argument("--operators", default="", help="comma-separated; default: the battery's OPERATORS")
+    parser.add_argument(
+        "--decision-workload",
+        choices=("beeline", "reckless"),
+        default="beeline",
+        help="decision: seeded beeline flights of 5 s, or the battery's reckless operators (20 s each)",
+    )
     parser.add_argument("--resolution", type=float, default=0.05)
     parser.add_argument("--episodes", type=int, default=3, help="decision: episodes per perception")
     parser.add_argument("--seeds", type=int, default=1, help="battery: seeds per scenario and operator")
@@ -392,7 +423,13 @@ def main() -> None:
     if args.part == "map":
         bench_map(args.resolution)
     elif args.part == "decision":
-        bench_decision(args.episodes, args.seconds or 5.0)
+        if args.decision_workload == "reckless":
+            from aca_gym.agents.battery import OPERATORS
+
+            operators = args.operators.split(",") if args.operators else list(OPERATORS)
+            bench_decision(args.episodes, args.seconds or 20.0, operators)
+        else:
+            bench_decision(args.episodes, args.seconds or 5.0)
     elif args.part == "breakdown":
         bench_breakdown(args.episodes, args.seconds or 5.0, args.scenarios.split(",")[0])
     else:

@@ -44,7 +44,7 @@ def _load_old(source: str) -> None:
     spec.loader.exec_module(package)
 
 
-def child(episodes: int, seconds: float) -> dict:
+def child(episodes: int, seconds: float, map_fill: float) -> dict:
     """Median and p95 (ms) of the decision time (oracle, sensed) and of the sensed map update per step."""
     import gymnasium
 
@@ -54,7 +54,7 @@ def child(episodes: int, seconds: float) -> dict:
     for perception in ("oracle", "sensed"):
         times, updates = [], []
         for seed in range(episodes):
-            env = ACAShield(gymnasium.make("ACARoom-v0", sensor="lidar"), perception=perception)
+            env = ACAShield(gymnasium.make("ACARoom-v0", sensor="lidar"), perception=perception, map_fill=map_fill)
             env.reset(seed=seed)
             filt = env.filter
             for _ in range(int(seconds * 50)):
@@ -85,13 +85,14 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3, help="measured rounds (one more compiles)")
     parser.add_argument("--episodes", type=int, default=3)
     parser.add_argument("--seconds", type=float, default=5.0)
+    parser.add_argument("--map-fill", type=float, default=0.0, help="the sensed shield's map_fill (m; default 0)")
     parser.add_argument("--child", choices=("old", "new"), help=argparse.SUPPRESS)
     parser.add_argument("--source", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
         if args.child == "old":
             _load_old(args.source)
-        print(json.dumps(child(args.episodes, args.seconds)))
+        print(json.dumps(child(args.episodes, args.seconds, args.map_fill)))
         return
     work = tempfile.mkdtemp(prefix="sensed_decision_")
     source = os.path.join(work, "perception.py")
@@ -119,6 +120,8 @@ def main() -> None:
                 str(args.episodes),
                 "--seconds",
                 str(args.seconds),
+                "--map-fill",
+                str(args.map_fill),
             ]
             line = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env).stdout.splitlines()[-1]
             if r > 0:

@@ -172,6 +172,32 @@ def test_distances_are_the_exact_clamped_transform_of_the_closed_free_space():
     assert np.allclose(vm.field(lo, hi), reference[box], atol=1e-12, rtol=0)
 
 
+@pytest.mark.parametrize("fill", [0.0, 0.15])
+def test_cached_distances_stay_exact_across_frames_that_change_the_map(fill):
+    """Distances queried before each frame (so cached) and again after it equal the exact transform of the new
+    known free space: a refresh marks stale every cached distance a flipped voxel can alter.  The frames move
+    the sensor, add range noise, and put a new box where the cached distances were small (free -> occupied)."""
+    from scipy import ndimage
+
+    rng = np.random.default_rng(7)
+    m = SensedMap(fill=fill)
+    m.reset(START, reading(START))
+    vm = m.map
+    lo, hi = np.array([90, 80, 40]), np.array([150, 130, 80])
+    box = tuple(slice(a, b) for a, b in zip(lo, hi, strict=True))
+    appeared = (np.array([1.5, 2.0, 1.2]), np.array([1.6, 2.5, 1.8]))
+    refreshes = vm.refreshes
+    for step, x in enumerate((0.0, 0.05, 0.1, 0.15, 0.2, 0.25)):
+        vm.field(lo, hi)  # fill the cache with the current map's distances
+        origin = START + [x, 0.02 * step, 0.0]
+        frame = reading(origin, boxes=(PILLAR, appeared) if step >= 3 else (PILLAR,))
+        frame["ranges"] = frame["ranges"] + rng.normal(0.0, 0.02, frame["ranges"].shape)
+        m.update(frame)
+        reference = np.minimum(ndimage.distance_transform_edt(vm.known_free()) * vm.resolution, vm.max_distance)
+        assert np.allclose(vm.field(lo, hi), reference[box], atol=1e-12, rtol=0), f"frame {step}"
+    assert vm.refreshes - refreshes == 6, "every frame changed the map"
+
+
 def test_the_known_free_space_is_the_closing_of_the_observed_free_space_minus_occupied():
     from scipy import ndimage
 
