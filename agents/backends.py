@@ -40,6 +40,8 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, TypeVar
 
+from aca_gym.arg_types import int_at_least
+
 __all__ = [
     "BACKENDS",
     "RAY_INSTALL_HINT",
@@ -406,15 +408,7 @@ def _close(obj: Any) -> None:
 def add_backend_arguments(parser: argparse.ArgumentParser, *, jobs_help: str | None = None) -> None:
     """``--backend serial|process|ray``, ``--address ADDR`` and ``--jobs J`` on a command's parser."""
 
-    def positive(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-        if value < 1:
-            raise argparse.ArgumentTypeError(f"{value} must be >= 1")
-        return value
-
+    positive = int_at_least(1)
     parser.add_argument(
         "--backend",
         choices=BACKENDS,

@@ -294,16 +294,9 @@ DEFAULT_TIMESTEPS = {"sac": 30_000, "ppo": 60_000}
 
 def _timesteps(text: str) -> dict[str, int] | int:
     """``--timesteps``: ``N`` or ``algo=N,algo=M`` (each N >= 1)."""
+    from aca_gym.arg_types import int_at_least
 
-    def count(value: str) -> int:
-        try:
-            n = int(value)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"--timesteps: {value!r} is not an integer") from None
-        if n < 1:
-            raise argparse.ArgumentTypeError(f"--timesteps must be >= 1, got {n}")
-        return n
-
+    count = int_at_least(1)
     if "=" not in text:
         return count(text)
     out: dict[str, int] = {}

@@ -30,6 +30,12 @@ from aca_gym.shields.perception import SensedMap
 from aca_gym.shields.wrapper import ACAShield
 
 
+def goal_action(env, pitch_gain: float = 2.0) -> np.ndarray:
+    """The beeline pilot of these benchmarks: normalised (vz, roll, pitch) toward ``env``'s goal, clipped."""
+    to_goal = env.unwrapped.goal - env.unwrapped.state[:3]
+    return np.clip([to_goal[2], -to_goal[1], pitch_gain * to_goal[0]], -1.0, 1.0).astype(np.float32)
+
+
 def record_frames(seed: int = 0, steps: int = 500) -> tuple[np.ndarray, list[dict]]:
     """The start and every fresh lidar frame of a shielded flight toward the goal (default scenario)."""
     env = ACAShield(gymnasium.make("ACARoom-v0", sensor="lidar"))
@@ -37,9 +43,7 @@ def record_frames(seed: int = 0, steps: int = 500) -> tuple[np.ndarray, list[dic
     start = np.array(info["sensor"]["origin"])
     frames = [dict(info["sensor"])]
     for _ in range(steps):
-        state = env.unwrapped.state
-        to_goal = env.unwrapped.goal - state[:3]
-        action = np.clip([to_goal[2], -to_goal[1], to_goal[0]], -1.0, 1.0).astype(np.float32)
+        action = goal_action(env, pitch_gain=1.0)
         _, _, terminated, truncated, info = env.step(action)
         if info["sensor"]["fresh"]:
             frames.append({k: np.array(v) if isinstance(v, np.ndarray) else v for k, v in info["sensor"].items()})
@@ -134,9 +138,7 @@ def bench_decision(episodes: int, seconds: float, operators: list[str] | None = 
                     filt.decide = timed
                 for _ in range(int(seconds * 50)):
                     if operator is None:
-                        state = env.unwrapped.state
-                        to_goal = env.unwrapped.goal - state[:3]
-                        action = np.clip([to_goal[2], -to_goal[1], 2.0 * to_goal[0]], -1.0, 1.0).astype(np.float32)
+                        state, action = env.unwrapped.state, goal_action(env)
                         t0 = time.perf_counter()
                         filt.decide(state, action.astype(np.float64) * env.command_limits)
                         times.append(time.perf_counter() - t0)
@@ -178,9 +180,7 @@ def _fly_decisions(episodes: int, seconds: float, on_decision, scenario: str = "
         env.reset(seed=seed)
         positions = []
         for _ in range(int(seconds * 50)):
-            state = env.unwrapped.state
-            to_goal = env.unwrapped.goal - state[:3]
-            action = np.clip([to_goal[2], -to_goal[1], 2.0 * to_goal[0]], -1.0, 1.0).astype(np.float32)
+            state, action = env.unwrapped.state, goal_action(env)
             on_decision(env, state, action.astype(np.float64) * env.command_limits)
             _, _, term, trunc, _ = env.step(action)
             positions.append(np.array(env.unwrapped.state[:3]))

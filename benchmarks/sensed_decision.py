@@ -47,6 +47,7 @@ def _load_old(source: str) -> None:
 def child(episodes: int, seconds: float, map_fill: float) -> dict:
     """Median and p95 (ms) of the decision time (oracle, sensed) and of the sensed map update per step."""
     import gymnasium
+    from perception import goal_action  # this folder's benchmarks/perception.py (after _load_old)
 
     from aca_gym.shields.wrapper import ACAShield
 
@@ -58,9 +59,7 @@ def child(episodes: int, seconds: float, map_fill: float) -> dict:
             env.reset(seed=seed)
             filt = env.filter
             for _ in range(int(seconds * 50)):
-                state = env.unwrapped.state
-                to_goal = env.unwrapped.goal - state[:3]
-                action = np.clip([to_goal[2], -to_goal[1], 2.0 * to_goal[0]], -1.0, 1.0).astype(np.float32)
+                state, action = env.unwrapped.state, goal_action(env)
                 t0 = time.perf_counter()
                 filt.decide(state, action.astype(np.float64) * env.command_limits)
                 times.append(time.perf_counter() - t0)
