@@ -258,6 +258,7 @@ class OnboardSensor:
             "directions": directions,
             "ranges": ranges,
             "max_range": self.max_range,
+            "noise_std": self.config.noise_std,
         }
         return self._frame
 

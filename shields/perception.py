@@ -11,9 +11,14 @@ Each sensor frame (contract 8: ``origin`` (3,) m, unit ``directions`` (N, 3), ``
 m) updates it along every ray:
 
 * a return (``range < max_range``): the endpoint's voxel gets ``hit`` (occupied evidence); the voxels the ray
-  crosses up to ``range - free_backoff`` get ``miss`` (free evidence);
-* no return (``range >= max_range``): the voxels up to ``max_range`` get ``miss``;
-* NaN (a dropout) or a range <= 0 (the origin inside an obstacle): no update.
+  crosses up to ``range - max(free_backoff, 3 noise_std)`` get ``miss`` (free evidence), ``noise_std`` being the
+  range noise the reading declares (``info["sensor"]["noise_std"]``, 0 if absent);
+* no return (``range >= max_range``): the voxels up to ``max_range - 3 noise_std`` get ``miss``;
+* NaN (a dropout) or a range <= 0 (the origin inside an obstacle): no update;
+* ``sticky_hits`` (default): a return makes its voxel occupied whatever its free evidence, and misses never
+  lower an occupied voxel.  The room is static, and a surface that fills only part of a voxel (a 1 cm pole in
+  a 5 cm voxel) is crossed by rays that pass beside it: with plain log-odds their misses freed a voxel two
+  returns had marked, and a red team flew into such poles.
 
 Per frame each voxel is updated at most once (a voxel already at ``clamp_low`` is skipped by a miss),
 occupied evidence first (a voxel some ray ends in is not
@@ -71,6 +76,8 @@ __all__ = [
     "MapGeometry",
     "SensedMap",
     "check_reading",
+    "reading_noise",
+    "NOISE_SIGMAS",
     "HIT_SLOTS",
     "FREE",
     "UNKNOWN",
@@ -85,6 +92,8 @@ HIT_SLOTS = 64
 #: Labels of :meth:`VoxelMap.labels`.
 FREE, UNKNOWN, OCCUPIED = 0, 1, 2
 
+#: Standard deviations of a sensor's range noise before a return that are never marked free.
+NOISE_SIGMAS = 3.0
 _BISECTIONS = 20  # bisection steps that place a crossing between two path samples (to ~1e-6 of their spacing)
 
 
@@ -157,20 +166,24 @@ def _nearest_in_column(closed: np.ndarray, i: int, j: int, k: int) -> int:
 
 # ---------------------------------------------------------------------------------------------- updates
 @njit(cache=True)
-def _update(logodds, seen, saturated, value, lo_clamp, hi_clamp, i, j, k, free_bits, occ_bits, changed):
+def _update(logodds, seen, saturated, value, lo_clamp, hi_clamp, i, j, k, free_bits, occ_bits, changed, sticky):
     """Add ``value`` to voxel (i, j, k) once per frame (``seen``), keeping the bitsets in step.
 
     ``saturated``: the voxels at ``lo_clamp``, which a miss leaves unchanged (skipped without reading the
-    log-odds).  ``changed`` (7,): the box (i0, j0, k0, i1, j1, k1) of every voxel ever free, grown here, and
-    in [6] the number of free/non-free and occupied/non-occupied flips.
+    log-odds).  ``sticky``: a hit starts from no less than 0 (one return makes any voxel occupied) and a miss
+    leaves an occupied voxel unchanged (a ray through a voxel beside a thin surface inside it is no evidence
+    that the voxel is free).  ``changed`` (7,): the box (i0, j0, k0, i1, j1, k1) of every voxel ever free,
+    grown here, and in [6] the number of free/non-free and occupied/non-occupied flips.
     """
     w = k >> 6
     bit = _ONE << np.uint64(k & 63)
     if (seen[i, j, w] & bit) != 0 or (value < 0.0 and (saturated[i, j, w] & bit) != 0):
         return
+    if sticky and value < 0.0 and (occ_bits[i, j, w] & bit) != 0:
+        return
     seen[i, j, w] |= bit
     old = logodds[i, j, k]
-    new = min(max(old + value, lo_clamp), hi_clamp)
+    new = min(max((max(old, 0.0) if sticky and value > 0.0 else old) + value, lo_clamp), hi_clamp)
     logodds[i, j, k] = new
     if new <= lo_clamp:
         saturated[i, j, w] |= bit
@@ -207,12 +220,14 @@ def _integrate(
     lo_clamp: float,
     hi_clamp: float,
     backoff: float,
+    no_return_backoff: float,
     free_bits: np.ndarray,
     occ_bits: np.ndarray,
     changed: np.ndarray,
+    sticky: bool,
 ) -> None:
     """One frame of log-odds updates (module docstring); ``logodds`` (nx, ny, nz) float32; ``seen`` (cleared
-    here) and ``saturated`` bitsets (see :func:`_update`)."""
+    here) and ``saturated`` bitsets, ``sticky`` (see :func:`_update`)."""
     seen[:] = 0
     nx, ny, nz = logodds.shape
     n = ranges.shape[0]
@@ -225,7 +240,7 @@ def _integrate(
         j = int(math.floor((origin[1] + rng * directions[r, 1] - corner[1]) / res))
         k = int(math.floor((origin[2] + rng * directions[r, 2] - corner[2]) / res))
         if 0 <= i < nx and 0 <= j < ny and 0 <= k < nz:
-            _update(logodds, seen, saturated, hit, lo_clamp, hi_clamp, i, j, k, free_bits, occ_bits, changed)
+            _update(logodds, seen, saturated, hit, lo_clamp, hi_clamp, i, j, k, free_bits, occ_bits, changed, sticky)
     # Pass 2: free space along each ray (3D DDA, Amanatides & Woo).
     cell = np.empty(3, dtype=np.int64)
     step = np.empty(3, dtype=np.int64)
@@ -236,7 +251,7 @@ def _integrate(
         rng = ranges[r]
         if not (rng > 0.0):
             continue
-        length = max_range if rng >= max_range else rng - backoff
+        length = max_range - no_return_backoff if rng >= max_range else rng - backoff
         if length <= 0.0:
             continue
         for a in range(3):
@@ -271,6 +286,7 @@ def _integrate(
                 free_bits,
                 occ_bits,
                 changed,
+                sticky,
             )
             a = 0
             if t_max[1] < t_max[a]:
@@ -687,6 +703,24 @@ def check_reading(reading: Any) -> tuple[bool, np.ndarray, np.ndarray, np.ndarra
     return bool(reading.get("fresh", True)), origin, directions, ranges, max_range
 
 
+def reading_noise(reading: Mapping[str, Any]) -> float:
+    """The range-noise std (m) a reading declares (``info["sensor"]["noise_std"]``; 0 if absent).
+
+    Raises
+    ------
+    ValueError
+        If it is not a finite number >= 0.
+    """
+    value = reading.get("noise_std", 0.0)
+    try:
+        noise = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f'info["sensor"]["noise_std"] must be a number (m) in [0, inf), got {value!r}') from None
+    if not math.isfinite(noise) or noise < 0.0:
+        raise ValueError(f'info["sensor"]["noise_std"] = {value!r} m must lie in [0, inf)')
+    return noise
+
+
 class VoxelMap:
     """Log-odds occupancy of a fixed voxel grid, its known free space and its distance from O (module docstring).
 
@@ -713,6 +747,10 @@ class VoxelMap:
         between neighbouring rays, which would make O fill the room.  The closing fills gaps up to twice
         this wide that are free on both sides, and never an occupied voxel or a shadow wider than that;
         0: no filling.  Default 0.15 (gaps of 0.3 m: the 64 x 8 lidar's neighbouring rays at about 3 m).
+    sticky_hits : bool
+        True (default): one return makes a voxel occupied and no later miss frees it (the room is static; a
+        thin pole or plate fills a small part of its voxel, so rays passing beside it inside the voxel
+        would otherwise clear what another ray hit).  False: plain log-odds (OctoMap's rule).
     """
 
     def __init__(
@@ -727,6 +765,7 @@ class VoxelMap:
         free_backoff: float = 0.05,
         max_distance: float = 0.5,
         fill: float = 0.15,
+        sticky_hits: bool = True,
     ) -> None:
         ext = np.asarray(extent, dtype=np.float64)
         if ext.shape != (3,) or not np.all(np.isfinite(ext)) or np.any(ext <= 0):
@@ -743,6 +782,9 @@ class VoxelMap:
         if not np.isfinite(fill) or fill < 0 or fill > 62.0 * self.resolution:
             raise ValueError(f"fill = {fill!r} m must lie in [0, {62.0 * self.resolution:g}] (62 voxels)")
         self.fill = float(fill)
+        if not isinstance(sticky_hits, (bool, np.bool_)):
+            raise TypeError(f"sticky_hits must be True or False, got {sticky_hits!r}")
+        self.sticky_hits = bool(sticky_hits)
         self.shape = tuple(int(n) for n in np.maximum(np.ceil(ext / self.resolution - 1e-9), 3).astype(np.int64))
         cells = self.shape[0] * self.shape[1] * self.shape[2]
         if cells > 200_000_000:
@@ -859,8 +901,20 @@ class VoxelMap:
         self._touch(lo, hi)
         self._refresh(np.concatenate([lo, hi, [1]]))
 
-    def integrate(self, origin: np.ndarray, directions: np.ndarray, ranges: np.ndarray, max_range: float) -> None:
+    def integrate(
+        self,
+        origin: np.ndarray,
+        directions: np.ndarray,
+        ranges: np.ndarray,
+        max_range: float,
+        noise_std: float = 0.0,
+    ) -> None:
         """Update the map with one frame of rays (m, unit vectors, m, m), then O.
+
+        ``noise_std`` (m, >= 0): the sensor's range noise.  No voxel within :data:`NOISE_SIGMAS` standard
+        deviations before a return is marked free (nor ``free_backoff``, whichever is longer), and a ray
+        without a return is free only up to ``max_range`` minus as much (a return that noise pushed past
+        ``max_range`` reads as none).
 
         Raises
         ------
@@ -890,10 +944,12 @@ class VoxelMap:
             self.miss,
             self.clamp_low,
             self.clamp_high,
-            self.free_backoff,
+            max(self.free_backoff, NOISE_SIGMAS * noise_std),
+            NOISE_SIGMAS * noise_std,
             self._free_bits,
             self._occ_bits,
             changed,
+            self.sticky_hits,
         )
         self.frames += 1
         self._refresh(changed)
@@ -1031,6 +1087,6 @@ class SensedMap:
         fresh, origin, directions, ranges, max_range = check_reading(reading)
         if not fresh:
             return False
-        self.map.integrate(origin, directions, ranges, max_range)
+        self.map.integrate(origin, directions, ranges, max_range, reading_noise(reading))
         self.frames += 1
         return True

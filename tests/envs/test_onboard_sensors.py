@@ -76,7 +76,7 @@ def test_every_frame_has_the_ray_form(kind):
     assert isinstance(cfg, SensorConfig) and cfg.kind == kind
     for info in infos:
         s = info["sensor"]
-        assert set(s) == {"kind", "fresh", "time", "origin", "directions", "ranges", "max_range"}
+        assert set(s) == {"kind", "fresh", "time", "origin", "directions", "ranges", "max_range", "noise_std"}
         assert s["kind"] == kind and s["max_range"] == cfg.max_range
         assert s["origin"].dtype == np.float64 and s["origin"].shape == (3,)
         assert s["directions"].dtype == np.float64 and s["directions"].shape == (cfg.rays, 3)

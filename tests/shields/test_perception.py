@@ -111,6 +111,40 @@ def test_occupied_evidence_wins_within_a_frame_and_log_odds_clamp():
     assert vm.label_at(START + [1.0, 0.0, 0.0]) == OCCUPIED
 
 
+@pytest.mark.parametrize("sticky", [True, False])
+def test_a_return_inside_a_voxel_is_not_cleared_by_rays_passing_beside_it(sticky):
+    """A thin pole fills a small part of its voxel: one frame's ray ends on it, later frames' rays pass it
+    inside the same voxel.  With sticky hits (the default) the voxel stays occupied; plain log-odds free it."""
+    vm = VoxelMap(START, fill=0.0, sticky_hits=sticky)
+    pole = START + [1.0, 0.0, 0.0]
+    i, j, k = vm.index(pole)
+    inside = vm.corner + (np.array([i, j, k]) + [0.5, 0.8, 0.5]) * vm.resolution  # same voxel, 1.5 cm aside
+    vm.integrate(START, np.array([[1.0, 0.0, 0.0]]), np.array([np.linalg.norm(pole - START)]), 5.0)
+    assert vm.label_at(pole) == OCCUPIED
+    beside = (inside - START) / np.linalg.norm(inside - START)
+    for _ in range(6):
+        vm.integrate(START, beside[None, :], np.array([3.0]), 5.0)  # passes through the voxel, ends beyond
+    assert vm.label_at(pole) == (OCCUPIED if sticky else FREE)
+    assert vm.label_at(START + 2.0 * beside) == FREE  # the passing ray still carves free space beyond
+
+
+def test_the_declared_range_noise_keeps_free_space_three_sigma_short_of_returns_and_of_max_range():
+    """noise_std 0.2 m: a return at 2 m frees up to 1.4 m (not 1.95 m), a ray without one up to 4.4 m of 5."""
+    d = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    labels = {}
+    for noise in (0.0, 0.2):
+        m = SensedMap(fill=0.0, start_bubble=0.1)
+        frame = {"origin": START, "directions": d, "ranges": np.array([2.0, 5.0]), "max_range": 5.0}
+        m.reset(START, {**frame, "noise_std": noise})
+        labels[noise] = [m.map.label_at(START + [x, 0.0, 0.0]) for x in (1.3, 1.5, 1.9)]
+        labels[noise] += [m.map.label_at(START + [0.0, y, 0.0]) for y in (4.3, 4.7)]
+    assert labels[0.0] == [FREE, FREE, FREE, FREE, FREE]
+    assert labels[0.2] == [FREE, UNKNOWN, UNKNOWN, FREE, UNKNOWN]
+    for bad in (-0.1, float("nan"), "loud"):
+        with pytest.raises(ValueError, match="noise_std"):
+            SensedMap().reset(START, {**reading(START), "noise_std": bad})
+
+
 def test_first_hit_of_a_head_on_path_gives_the_faces_normal_and_offset(sensed):
     geom = sensed.geometry
     path = np.linspace(START, [2.9, 2.2, 1.5], 63)
@@ -247,6 +281,8 @@ def test_bad_readings_and_options_name_the_field():
         SensedMap(start_bubble=-1.0)
     with pytest.raises(ValueError, match="fill"):
         SensedMap(fill=-0.1)
+    with pytest.raises(TypeError, match="sticky_hits"):
+        VoxelMap(START, sticky_hits="yes")
     m = SensedMap(extent=(2.0, 2.0, 2.0))
     m.reset(START, reading(START))
     with pytest.raises(ValueError, match="outside the map"):
