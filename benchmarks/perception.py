@@ -361,16 +361,18 @@ def _call_overhead() -> float:
     return (time.perf_counter() - t0) / n
 
 
-def bench_battery(scenarios: list[str], operators: list[str], seeds: int, seconds: float) -> None:
+def bench_battery(
+    scenarios: list[str], operators: list[str], seeds: int, seconds: float, perceptions: tuple[str, ...]
+) -> None:
     from aca_gym.agents.battery import fly_operator
     from aca_gym.agents.compare import frozen
 
     rows = {
         p: {"episodes": 0, "collisions": 0, "beeline": 0, "goals": 0, "frozen": 0, "du": [], "wall": 0.0}
-        for p in ("oracle", "sensed")
+        for p in perceptions
     }
     for scenario in scenarios:
-        for perception in ("oracle", "sensed"):
+        for perception in perceptions:
             env = ACAShield(
                 gymnasium.make("ACARoom-v0", scenario=scenario, sensor="lidar", max_episode_steps=10**6),
                 perception=perception,
@@ -415,6 +417,9 @@ def main() -> None:
         default="beeline",
         help="decision: seeded beeline flights of 5 s, or the battery's reckless operators (20 s each)",
     )
+    parser.add_argument(
+        "--perceptions", default="oracle,sensed", help="battery: which shields fly each episode (oracle,sensed)"
+    )
     parser.add_argument("--resolution", type=float, default=0.05)
     parser.add_argument("--episodes", type=int, default=3, help="decision: episodes per perception")
     parser.add_argument("--seeds", type=int, default=1, help="battery: seeds per scenario and operator")
@@ -436,7 +441,10 @@ def main() -> None:
         from aca_gym.agents.battery import OPERATORS
 
         operators = args.operators.split(",") if args.operators else list(OPERATORS)
-        bench_battery(args.scenarios.split(","), operators, args.seeds, args.seconds or 20.0)
+        perceptions = tuple(p.strip() for p in args.perceptions.split(","))
+        if not perceptions or any(p not in ("oracle", "sensed") for p in perceptions):
+            parser.error(f"--perceptions: a comma-separated subset of oracle,sensed, got {args.perceptions!r}")
+        bench_battery(args.scenarios.split(","), operators, args.seeds, args.seconds or 20.0, perceptions)
 
 
 if __name__ == "__main__":
