@@ -8,7 +8,7 @@ import pytest
 import aca_gym  # noqa: F401  (registers ACARoom-v0)
 from aca_gym.shields import ACAShield
 from aca_gym.shields.config import ShieldConfig
-from aca_gym.shields.perception import FREE, UNKNOWN
+from aca_gym.shields.perception import FREE, UNKNOWN, SensedMap
 
 EMPTY_ROOM = {"size": [6.0, 5.0, 3.0], "obstacles": []}
 PILLAR_ROOM = {"size": [6.0, 5.0, 3.0], "obstacles": [{"center": [4.5, 2.5, 1.5], "half_extents": [0.3, 0.3, 1.5]}]}
@@ -183,22 +183,31 @@ def test_sensed_episodes_are_deterministic():
 
 
 @pytest.mark.parametrize("seed", [10, 14])
-def test_a_thin_slab_between_observed_free_voxels_stays_in_o(seed):
-    """``stress_low_ceiling`` draws a 2 cm slab; seen edge-on by the lidar, the free voxels above and below
-    it were closed over it by the map's fill (0.15 m) and the reckless-obstacle pilot was flown into it.
-    The default (map_fill 0: a voxel no ray crossed stays O) flies the same seeds clear."""
+def test_a_thin_slab_between_observed_free_voxels_stays_in_o(seed, monkeypatch):
+    """``stress_low_ceiling`` draws a 2 cm slab, seen edge-on by the lidar.  With plain log-odds, rays passing
+    beside it freed the voxels a return had marked, the map's fill (0.15 m) closed the free space over it, and
+    the reckless-obstacle pilot was flown into it.  Sticky hits (the default) keep it in O with the fill too,
+    and the default map_fill 0 (a voxel no ray crossed stays O) flies the same seeds clear."""
+    import functools
+
+    import aca_gym.shields.wrapper as wrapper
     from aca_gym.agents.battery import fly_operator
     from aca_gym.shields.config import load_shield_config
 
-    outcomes = {}
-    for fill in (0.15, 0.0):
+    def fly(fill: float, sticky: bool):
+        monkeypatch.setattr(wrapper, "SensedMap", functools.partial(SensedMap, sticky_hits=sticky))
         config = load_shield_config("default").replace(perception="sensed", map_fill=fill)
         env = ACAShield(
             gymnasium.make("ACARoom-v0", scenario="stress_low_ceiling", sensor="lidar", max_episode_steps=10**6),
             config=config,
         )
-        outcomes[fill] = fly_operator(env, "reckless-obstacle", seed, 20.0)
-        env.close()
-    assert outcomes[0.15].collision
-    assert not outcomes[0.0].collision and outcomes[0.0].min_clearance > 0.0
+        try:
+            return fly_operator(env, "reckless-obstacle", seed, 20.0)
+        finally:
+            env.close()
+
+    assert fly(0.15, sticky=False).collision
+    for fill in (0.15, 0.0):
+        outcome = fly(fill, sticky=True)
+        assert not outcome.collision and outcome.min_clearance > 0.0, fill
     assert ShieldConfig().map_fill == 0.0 and load_shield_config("default").map_fill == 0.0
