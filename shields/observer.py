@@ -41,6 +41,7 @@ prediction through :func:`aca_gym.shields.model.with_bias`.  It starts at d = 0 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from aca_gym.constants import GRAVITY
 from aca_gym.shields.config import OBSERVER_MODELS
@@ -104,25 +105,63 @@ class DisturbanceObserver:
         """Fold in the state (12,) seen now (the outcome of the last :meth:`applied` command); return the estimate."""
         if self._last is not None:
             previous, command = self._last
-            corrected = with_bias(self.coef, self.bias)
-            predicted = rollout_states(previous, command, corrected, self.dt, self.n_steps)
-            residual = (state[3:6] - predicted[-1, 3:6]) / self.period
-            if self.model == "bias":
-                self.bias += self.gain * self.axes * residual
-            else:
-                self._update_scale(residual, previous, predicted[-1], command)
+            observe(
+                np.ascontiguousarray(state, dtype=np.float64),
+                previous,
+                command,
+                self.coef,
+                self.bias,
+                self.dt,
+                self.n_steps,
+                self.period,
+                self.gain,
+                self.axes,
+                self.model == "scale",
+            )
         return self.bias
-
-    def _update_scale(self, residual: np.ndarray, start: np.ndarray, end: np.ndarray, command: np.ndarray) -> None:
-        """The ``"scale"`` step: split ``residual`` (m/s^2) along the period's mean thrust acceleration and the
-        horizontal plane (module docstring)."""
-        first = np.array(thrust_acceleration(start, command, self.coef))
-        q = 0.5 * (first + np.array(thrust_acceleration(end, command, self.coef)))
-        delta_s = residual[2] / q[2] if q[2] >= MIN_VERTICAL_THRUST and self.axes[2] else 0.0
-        horizontal = residual[:2] - delta_s * q[:2]
-        self.bias[:2] += self.gain * self.axes[:2] * horizontal
-        self.bias[3] = min(max(self.bias[3] + self.gain * delta_s, SCALE_RANGE[0]), SCALE_RANGE[1])
 
     def applied(self, state: np.ndarray, command: np.ndarray) -> None:
         """Record the state (12,) and the command (3,) applied from it, for the next :meth:`update`."""
         self._last = (state.copy(), np.array(command, dtype=np.float64))
+
+
+@njit(cache=True)
+def observe(
+    state: np.ndarray,
+    previous: np.ndarray,
+    command: np.ndarray,
+    coef: np.ndarray,
+    bias: np.ndarray,
+    dt: float,
+    n_steps: int,
+    period: float,
+    gain: float,
+    axes: np.ndarray,
+    scale_model: bool,
+) -> None:
+    """One observer step, in place on ``bias`` ((3,), or (4,) with ``scale_model``): the module docstring's
+    update from the state seen now (12,), the state one period before (12,) and the command applied then (3,).
+
+    ``coef`` is the observer's 11-entry vector without an estimate; the one-period prediction uses it with
+    ``bias`` (:func:`~aca_gym.shields.model.with_bias`), in ``n_steps`` RK4 steps of ``dt`` (s) over ``period``
+    (s); ``gain`` is K; ``axes`` (3,) the estimated world axes.  One compiled call per control cycle.
+    """
+    corrected = coef.copy()  # with_bias(coef, bias), coef being 11 entries already
+    corrected[7], corrected[8], corrected[9] = bias[0], bias[1], bias[2]
+    corrected[10] = bias[3] if bias.shape[0] == 4 else 1.0
+    end = rollout_states(previous, command, corrected, dt, n_steps)[n_steps]
+    r0 = (state[3] - end[3]) / period
+    r1 = (state[4] - end[4]) / period
+    r2 = (state[5] - end[5]) / period
+    if not scale_model:
+        bias[0] += gain * axes[0] * r0
+        bias[1] += gain * axes[1] * r1
+        bias[2] += gain * axes[2] * r2
+        return
+    f0, f1, f2 = thrust_acceleration(previous, command, coef)
+    e0, e1, e2 = thrust_acceleration(end, command, coef)
+    q0, q1, q2 = 0.5 * (f0 + e0), 0.5 * (f1 + e1), 0.5 * (f2 + e2)
+    delta_s = r2 / q2 if q2 >= MIN_VERTICAL_THRUST and axes[2] != 0.0 else 0.0
+    bias[0] += gain * axes[0] * (r0 - delta_s * q0)
+    bias[1] += gain * axes[1] * (r1 - delta_s * q1)
+    bias[3] = min(max(bias[3] + gain * delta_s, SCALE_RANGE[0]), SCALE_RANGE[1])

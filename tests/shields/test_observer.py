@@ -118,3 +118,45 @@ def test_bad_observer_model_and_bias_shape_are_value_errors():
     with pytest.raises(ValueError, match="observer_model"):
         ShieldConfig.load(None).replace(observer_model="gain")
     assert ShieldConfig.load("paper").disturbance_observer is False
+
+
+def _reference_step(observer: DisturbanceObserver, state: np.ndarray) -> np.ndarray:
+    """The module docstring's update written out in NumPy: what the compiled :func:`observe` must equal."""
+    from aca_gym.shields.model import thrust_acceleration
+    from aca_gym.shields.observer import MIN_VERTICAL_THRUST
+
+    bias = observer.bias.copy()
+    previous, command = observer._last
+    end = rollout_states(previous, command, with_bias(observer.coef, bias), observer.dt, observer.n_steps)[-1]
+    residual = (state[3:6] - end[3:6]) / observer.period
+    if observer.model == "bias":
+        return bias + observer.gain * observer.axes * residual
+    q = 0.5 * (
+        np.array(thrust_acceleration(previous, command, observer.coef))
+        + thrust_acceleration(end, command, observer.coef)
+    )
+    delta_s = residual[2] / q[2] if q[2] >= MIN_VERTICAL_THRUST and observer.axes[2] else 0.0
+    bias[:2] += observer.gain * observer.axes[:2] * (residual[:2] - delta_s * q[:2])
+    bias[3] = min(max(bias[3] + observer.gain * delta_s, SCALE_RANGE[0]), SCALE_RANGE[1])
+    return bias
+
+
+@pytest.mark.parametrize("model", ["bias", "scale"])
+@pytest.mark.parametrize("axes", [(1.0, 1.0, 1.0), (1.0, 0.0, 0.0), (0.0, 1.0, 1.0)])
+def test_the_compiled_step_equals_the_formula_bit_for_bit(model, axes):
+    """300 cycles of random states and commands (tilts to 0.4 rad, velocities to 4 m/s): each compiled update
+    equals the NumPy formula exactly, so compiling it changed no decision."""
+    coef = model_coefficients(bundled_model("ardrone2", "tilt-compensated"))
+    observer = DisturbanceObserver(coef, PERIOD, 0.3, 0.02, np.asarray(axes, dtype=np.float64), model=model)
+    rng = np.random.default_rng(11)
+    state = np.zeros(12)
+    state[2] = 1.0
+    observer.update(state)
+    for _ in range(300):
+        observer.applied(state, rng.uniform([-1.0, -0.4, -0.4], [1.0, 0.4, 0.4]))
+        state = np.concatenate(
+            [rng.uniform(0, 3, 3), rng.uniform(-4, 4, 3), rng.uniform(-0.4, 0.4, 3), rng.uniform(-2, 2, 3)]
+        )
+        expected = _reference_step(observer, state)
+        assert np.array_equal(observer.update(state), expected)
+    assert np.any(observer.bias[:2] != 0.0) or not any(axes[:2])
