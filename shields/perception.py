@@ -713,12 +713,15 @@ def reading_noise(reading: Mapping[str, Any]) -> float:
     """
     value = reading.get("noise_std", 0.0)
     try:
-        noise = float(value)
+        return _noise_std(float(value))
     except (TypeError, ValueError):
-        raise ValueError(f'info["sensor"]["noise_std"] must be a number (m) in [0, inf), got {value!r}') from None
-    if not math.isfinite(noise) or noise < 0.0:
-        raise ValueError(f'info["sensor"]["noise_std"] = {value!r} m must lie in [0, inf)')
-    return noise
+        raise ValueError(f'info["sensor"]["noise_std"] = {value!r} must be a number (m) in [0, inf)') from None
+
+
+def _noise_std(value: float) -> float:
+    if not math.isfinite(value) or value < 0.0:
+        raise ValueError(f"noise_std = {value!r} m must lie in [0, inf)")
+    return value
 
 
 class VoxelMap:
@@ -928,6 +931,7 @@ class VoxelMap:
                 f"(corner {self.corner.tolist()}, extent {(np.asarray(self.shape) * self.resolution).tolist()} m): "
                 f"give a larger map extent"
             )
+        noise_std = _noise_std(float(noise_std))
         self._touch_rays(origin, directions, ranges, max_range)
         changed = self._empty_box()
         _integrate(

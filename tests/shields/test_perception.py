@@ -283,6 +283,8 @@ def test_bad_readings_and_options_name_the_field():
         SensedMap(fill=-0.1)
     with pytest.raises(TypeError, match="sticky_hits"):
         VoxelMap(START, sticky_hits="yes")
+    with pytest.raises(ValueError, match="noise_std"):
+        VoxelMap(START).integrate(START, lidar(), np.ones(512), 5.0, noise_std=-0.1)
     m = SensedMap(extent=(2.0, 2.0, 2.0))
     m.reset(START, reading(START))
     with pytest.raises(ValueError, match="outside the map"):
