@@ -425,22 +425,19 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=1, help="battery: seeds per scenario and operator")
     parser.add_argument("--seconds", type=float, default=None, help="episode length (s); decision 5, battery 20")
     args = parser.parse_args()
+    from aca_gym.agents.battery import OPERATORS
+
+    operators = args.operators.split(",") if args.operators else list(OPERATORS)
     if args.part == "map":
         bench_map(args.resolution)
     elif args.part == "decision":
         if args.decision_workload == "reckless":
-            from aca_gym.agents.battery import OPERATORS
-
-            operators = args.operators.split(",") if args.operators else list(OPERATORS)
             bench_decision(args.episodes, args.seconds or 20.0, operators)
         else:
             bench_decision(args.episodes, args.seconds or 5.0)
     elif args.part == "breakdown":
         bench_breakdown(args.episodes, args.seconds or 5.0, args.scenarios.split(",")[0])
     else:
-        from aca_gym.agents.battery import OPERATORS
-
-        operators = args.operators.split(",") if args.operators else list(OPERATORS)
         perceptions = tuple(p.strip() for p in args.perceptions.split(","))
         if not perceptions or any(p not in ("oracle", "sensed") for p in perceptions):
             parser.error(f"--perceptions: a comma-separated subset of oracle,sensed, got {args.perceptions!r}")

@@ -277,10 +277,8 @@ def faults(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str], l
             eps, coll, _ = _sum(rows, "shielded")
             _, ucoll, _ = _sum(rows, "unshielded")
             lines.append(f"| {label} | {v} | {eps} | {coll} | {_ucb(coll, eps)} | {ucoll} |")
-    lines += (
-        []
-        if "sweeps" not in sets
-        else [
+    if "sweeps" in sets:
+        lines += [
             "",
             "**Fault sweeps (AR.Drone)**: collision rate against the fault's size; where the default "
             "shield collides, the least margin (m) of "
@@ -289,7 +287,6 @@ def faults(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str], l
             "| fault | size | episodes | shielded collision rate | unshielded rate | margin for 0 |",
             "|---|---:|---:|---:|---:|---|",
         ]
-    )
     for name, sizes in list(fault_sweeps("ardrone2").items())[: args.sweep_limit] if "sweeps" in sets else ():
         for size, dist in sizes[: args.sweep_sizes]:
             rows = _map(fly_cell, cells_for(dist, "ardrone2"), args)
