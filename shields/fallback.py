@@ -28,6 +28,7 @@ __all__ = [
     "braking_states",
     "trim_tilt",
     "rate",
+    "verified",
     "unit_horizontal",
     "EXTRA_DIRECTIONS",
     "SIDEWAYS",
@@ -42,13 +43,15 @@ SIDEWAYS = np.array([np.pi / 2, -np.pi / 2])
 #: No turned directions.
 NO_TURNS = np.zeros(0)
 #: The :class:`~aca_gym.shields.filter.ACAFilter` fallback switches that give the fallback as it was before the
-#: failure classes (f), (h) and (i): no tilt-square corners or sideways turns, a climb beside a brake held for
-#: all of tau, a released brake levelled (the recorded decisions' code; the regression tests' "before").
+#: failure classes (f), (h), (i) and (k): no tilt-square corners or sideways turns, a climb beside a brake held
+#: for all of tau, a released brake levelled, the iteration's result applied unverified (the recorded
+#: decisions' code; the regression tests' "before").
 EARLIER_FALLBACK = {
     "fallback_corners": False,
     "fallback_turns": NO_TURNS,
     "fallback_tied_vertical": False,
     "fallback_trim": False,
+    "verify_iterate": False,
 }
 
 
@@ -282,6 +285,39 @@ def _brake_exists(
         ):
             return True
     return False
+
+
+@njit(cache=True)
+def verified(
+    state: np.ndarray,
+    command: np.ndarray,
+    away: np.ndarray,
+    escape: float,
+    limits: np.ndarray,
+    turns: np.ndarray,
+    corners: bool,
+    tied: bool,
+    trim: bool,
+    coef: np.ndarray,
+    dt: float,
+    n_steps: int,
+    facets: tuple,
+    kind: int,
+    sensed: tuple,
+    inflate: float,
+) -> bool:
+    """Whether ``command`` (3,) is *verified* from ``state`` (12,): from the state the model predicts one step
+    (``dt``, one control cycle) later under it, some braking candidate of :func:`candidates` is predicted free.
+
+    The test of recursive feasibility that :func:`rate` applies to the fallback's candidates, for any command
+    (the filter applies it to the iteration's result too): a command after which no brake is known to exist
+    is not applied.
+    """
+    later = rollout_states(state, command, coef, dt, 1)[1]
+    path = np.empty((n_steps + 1, 3))
+    return _brake_exists(
+        later, away, escape, limits, turns, corners, tied, trim, coef, dt, n_steps, facets, kind, sensed, inflate, path
+    )
 
 
 @njit(cache=True)

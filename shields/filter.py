@@ -17,8 +17,10 @@ Given the state x (12,) and the operator's command u (3,) in physical units:
    deepest point of the path behind the hit facet (``constraint_time="deepest"``);
 4. solve min du^T R du subject to every constraint so far and the command bounds (exactly,
    :mod:`aca_gym.shields.solver`), re-extrapolate under u + du and repeat, at most ``max_constraints`` times;
-5. fallback (``fallback="brake"``) when the problem is infeasible or the last iterate still collides:
-   the best of a small set of braking candidates, see :meth:`ACAFilter._fallback`.  The paper's variant
+5. fallback (``fallback="brake"``) when the problem is infeasible, the last iterate still collides, or the
+   result is not *verified* (one control cycle after it, no braking candidate is predicted free:
+   :attr:`ACAFilter.verify_iterate`): the best of a small set of braking candidates, see
+   :meth:`ACAFilter._fallback`.  The paper's variant
    (``fallback="last"``) applies the last iterate instead, and on an infeasible problem solves it without
    the command bounds and saturates the result (the paper has no bounds; the vehicle clamps commands).
 """
@@ -32,7 +34,7 @@ import numpy as np
 from aca_gym.config import check_finite_vector
 from aca_gym.shields.collision import FacetSet
 from aca_gym.shields.config import SENSITIVITIES, ModelConfig, ShieldConfig
-from aca_gym.shields.fallback import SIDEWAYS, braking_states, candidates, rate, unit_horizontal
+from aca_gym.shields.fallback import SIDEWAYS, braking_states, candidates, rate, unit_horizontal, verified
 from aca_gym.shields.iteration import DEEPER_TOLERANCE, NO_MAP, SHALLOW, iterate
 from aca_gym.shields.model import horizon_steps, model_coefficients, rollout_positions, sensitivity_at, with_bias
 from aca_gym.shields.observer import DisturbanceObserver
@@ -170,6 +172,10 @@ class ACAFilter:
         #: Whether a fallback candidate's horizontal brake is predicted released to the tilt that holds the
         #: vehicle at rest against the observer's horizontal estimate (``braking_states`` ``trim_limit``), not level.
         self.fallback_trim = True
+        #: Whether the iteration's result (with ``fallback="brake"``) is applied only when it is *verified*:
+        #: one control cycle later a braking candidate is still predicted free (else the fallback decides).
+        #: The fallback's own choice has always been verified; this extends the rule to every applied command.
+        self.verify_iterate = True
         self.decisions = 0
         self.interventions = 0
         self.fallbacks = 0
@@ -288,7 +294,9 @@ class ACAFilter:
             self._kind,
             self._map_arrays,
         )
-        if status == 0 or (status == 1 and (self.config.fallback == "last" or self._within_tolerance(path))):
+        if self.config.fallback == "last" and status != 2:
+            return self._decision(command, current, False, m, active, ttc, path)
+        if (status == 0 or (status == 1 and self._within_tolerance(path))) and self._verified(state, current, normals):
             return self._decision(command, current, False, m, active, ttc, path)
         self.fallbacks += 1
         current, path = self._fallback(state, command, current if status == 1 else None, list(normals))
@@ -365,6 +373,31 @@ class ACAFilter:
             state, command, self.coef, self.dt, self.n_steps, self.fallback_tied_vertical, trim_limit
         )
         return states, np.ascontiguousarray(states[:, :3])
+
+    def _verified(self, state: np.ndarray, command: np.ndarray, normals: np.ndarray) -> bool:
+        """Whether ``command`` may be applied by the rule of recursive feasibility
+        (:func:`aca_gym.shields.fallback.verified`; always, with :attr:`verify_iterate` off)."""
+        if not self.verify_iterate:
+            return True
+        away, escape = self._hit_directions(list(normals))
+        return verified(
+            state,
+            command,
+            away,
+            escape,
+            self.limits,
+            self.fallback_turns,
+            self.fallback_corners,
+            self.fallback_tied_vertical,
+            self.fallback_trim,
+            self.coef,
+            self.dt,
+            self.n_steps,
+            self._facet_arrays,
+            self._kind,
+            self._map_arrays,
+            self.detection_inflate,
+        )
 
     def _brake_exists(self, state: np.ndarray, normals: list[np.ndarray]) -> bool:
         """Whether some braking candidate from ``state`` is predicted free (a path that enters no inflated facet)."""

@@ -22,11 +22,13 @@ import numpy as np
 import pytest
 
 import aca_gym  # noqa: F401  (registers ACARoom-v0)
+from aca_gym.constants import GRAVITY
 from aca_gym.shield_config import ModelConfig, ShieldConfig, bundled_model
 from aca_gym.shields import ACAShield
 from aca_gym.shields.fallback import EARLIER_FALLBACK
 from aca_gym.shields.model import model_coefficients, rollout_positions, rollout_states, with_bias
 from aca_gym.shields.observer import DisturbanceObserver
+from aca_gym.vehicle import VehicleConfig
 
 MODELS = Path(__file__).resolve().parents[2] / "configs" / "models"
 EMPTY_LOW_ROOM = {"size": [6.0, 5.0, 2.0], "obstacles": []}
@@ -286,9 +288,23 @@ def test_observer_off_or_on_the_first_decision_is_the_same():
     np.testing.assert_array_equal(applied[0], applied[1])
 
 
-def _fly_heavier_crazyflie_among_tables(observer_model: str, monkeypatch) -> tuple[bool, float]:
+def _switch_on_reset(env, filter_attributes: dict) -> None:
+    """Set ``filter_attributes`` on the shield's filter after every reset of ``env`` (the reset makes a new one)."""
+    reset = env.reset
+
+    def reset_and_switch(**kwargs):
+        out = reset(**kwargs)
+        for name, value in filter_attributes.items():
+            setattr(env.filter, name, value)
+        return out
+
+    env.reset = reset_and_switch
+
+
+def _fly_heavier_crazyflie_among_tables(observer_model: str, monkeypatch, **filter_attributes) -> tuple[bool, float]:
     """Class (g)'s episode: Crazyflie 15 % heavier, ``reckless-random``, ``stress_tables``, episode seed 1 of
-    ``benchmarks/reliability.py --parts faults --fault-episodes 2`` (20 s); (collided, least clearance (m))."""
+    ``benchmarks/reliability.py --parts faults --fault-episodes 2`` (20 s); (collided, least clearance (m));
+    ``filter_attributes`` are set on the filter after the reset."""
     import functools
 
     import aca_gym.shields.filter as filter_module
@@ -308,6 +324,7 @@ def _fly_heavier_crazyflie_among_tables(observer_model: str, monkeypatch) -> tup
         vehicle="crazyflie",
         disturbances={"mass_scale": 1.15},
     )
+    _switch_on_reset(env, filter_attributes)
     try:
         base = env.unwrapped
         record = run_episode(env, make_operator("reckless-random", base.room, base.command_limits, seed=0), 1)
@@ -321,11 +338,14 @@ def test_heavier_crazyflie_brakes_before_a_table_leg_with_the_thrust_scale_obser
     same tilt; the additive observer's bias (estimated mostly at hover, on z) does not scale with the tilt,
     the braking distance is under-predicted by ~13 % and the vehicle touched a table leg at 1.5 m/s
     (0.42 mm; with the fallback's sideways and corner candidates it enters 2.4 cm into the margin).  The
-    thrust-scale observer (s ~ 1/1.15 on the collective) predicts the weaker braking: the margin is kept."""
+    thrust-scale observer (s ~ 1/1.15 on the collective) predicts the weaker braking: the margin is kept.
+    (Class (k)'s verified iterate keeps the margin here with the additive bias too, +5.03 cm: the comparison
+    of the two observers is made without it.)"""
     collided, least = _fly_heavier_crazyflie_among_tables("scale", monkeypatch)
     assert not collided and least > 0.045
     # The additive bias under-predicts the braking distance: the vehicle enters the margin more than 1 cm deeper.
-    assert _fly_heavier_crazyflie_among_tables("bias", monkeypatch)[1] < least - 0.01
+    unverified = {"verify_iterate": False}
+    assert _fly_heavier_crazyflie_among_tables("bias", monkeypatch, **unverified)[1] < least - 0.01
 
 
 #: Class (f): a full-height pillar in a 10 x 10 x 3 m room, approached at 2.5-5 m/s toward one of its vertical
@@ -421,10 +441,50 @@ def test_a_brake_against_a_steady_wind_is_predicted_released_to_the_trim_tilt(wi
     blows the vehicle back into the wall: every brake with hold altitude was predicted deep in the wall, the
     one with full descent (less collective, never stopping) ranked best, and with too little thrust against
     the wind the vehicle touched.  Released to the tilt that holds it at rest against the observer's wind
-    estimate, hold altitude + full pitch back is predicted (and flies) free."""
+    estimate, hold altitude + full pitch back is predicted (and flies) free.  ("Before" also applies the
+    iteration's results unverified, as the code of the time did: the verified iterate of class (k) saves one
+    of the four cases on its own.)"""
     room = {"size": [6, 5, 3], "obstacles": []}
     args = (room, "ardrone2", (3.0, 2.5, 1.5), (0.0, 0.0, 0.0), (climb, 0.0, 1.0), 300)
     disturbances = {"wind": [wind, 0.0, 0.0]}
     collided, least = _fly_held(*args, disturbances=disturbances)
     assert not collided and least > 0.03
-    assert _fly_held(*args, disturbances=disturbances, fallback_trim=False, fallback_tied_vertical=False)[0]
+    before = {"fallback_trim": False, "fallback_tied_vertical": False, "verify_iterate": False}
+    assert _fly_held(*args, disturbances=disturbances, **before)[0]
+
+
+def _fly_slabs_with_all_mild_faults(**filter_attributes) -> tuple[bool, float]:
+    """Class (k): (collided, least clearance in m) of episode 1 of ``reckless-descent-diagonal`` in
+    ``stress_slabs`` (20 s), AR.Drone, every mild fault at once (benchmarks/reliability.py ``mild_faults``),
+    default shield with ``filter_attributes`` set on its filter after the reset."""
+    from aca_gym.agents.evaluation import run_episode
+    from aca_gym.agents.factory import make_env
+    from aca_gym.agents.operators import make_operator
+
+    weight = 0.05 * VehicleConfig.load("ardrone2").mass * GRAVITY
+    faults = {
+        "latency_steps": 1,
+        "mass_scale": 1.15,
+        "drag_scale": 0.75,
+        "state_noise": {"position": 0.01, "velocity": 0.02, "attitude": 0.0, "rate": 0.0},
+        "gust": round(weight, 5),
+    }
+    env = make_env("stress_slabs", shield=True, episode_seconds=20.0, vehicle="ardrone2", disturbances=faults)
+    base = env.unwrapped
+    _switch_on_reset(env, filter_attributes)
+    try:
+        record = run_episode(env, make_operator("reckless-descent-diagonal", base.room, base.command_limits, seed=0), 1)
+    finally:
+        env.close()
+    return record.collision, record.min_clearance
+
+
+def test_an_iterate_after_which_no_brake_is_free_is_not_applied():
+    """(k): under all mild faults at once the vehicle threads a low slab's 3 cm window near the floor; the
+    iteration's results were applied unverified until no brake was free from the state they led to, and
+    the fallback's best (full climb at the tilt square's corner) touched the slab's lower edge (-0.42 mm).
+    Applied only when one cycle later a brake is still predicted free (the rule the fallback's own choice
+    already had), the episode keeps the margin's layer."""
+    collided, least = _fly_slabs_with_all_mild_faults()
+    assert not collided and least > 0.03
+    assert _fly_slabs_with_all_mild_faults(verify_iterate=False)[0]
