@@ -198,7 +198,7 @@ def attacks(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str], 
     ]
     jobs = []
     for sc in scenarios:
-        for v in VEHICLES:
+        for v in VEHICLES if "cma" in args.attack_methods else ():
             jobs.append(
                 (
                     "cma",
@@ -212,7 +212,8 @@ def attacks(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str], 
                     },
                 )
             )
-        jobs.append(("ppo", sc, "ardrone2", {"budget": args.ppo_budget, "seconds": args.ppo_seconds}))
+        if "ppo" in args.attack_methods:
+            jobs.append(("ppo", sc, "ardrone2", {"budget": args.ppo_budget, "seconds": args.ppo_seconds}))
     for method, sc, v, opts in jobs:
         r = attack(
             method,
@@ -314,6 +315,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--parts", default="battery,attacks,faults", help="comma-separated parts to run")
     p.add_argument("--fault-sets", default="mild,sweeps", help="faults part: the mild set, the sweeps, or both")
+    p.add_argument("--attack-methods", default="cma,ppo", help="attacks part: cma, ppo, or both (comma-separated)")
     for flag, kind, what in (
         ("--episodes", int, "battery episodes per cell"),
         ("--seconds", float, "episode length (s)"),
@@ -369,6 +371,10 @@ def main(argv: list[str] | None = None) -> int:
     unknown = sorted(set(parts_asked) - {"battery", "attacks", "faults"})
     if unknown:
         p.error(f"--parts: unknown part {unknown[0]!r}; known: battery, attacks, faults")
+    args.attack_methods = [m for m in args.attack_methods.split(",") if m]
+    unknown = sorted(set(args.attack_methods) - {"cma", "ppo"})
+    if unknown:
+        p.error(f"--attack-methods: unknown method {unknown[0]!r}; known: cma, ppo")
     stress = stress_scenarios()[: args.stress_limit]
     if not stress:
         raise SystemExit("no configs/scenarios/stress_*.yaml found")
