@@ -35,6 +35,7 @@ import numpy as np
 from numba import njit
 
 __all__ = [
+    "DEEPER_TOLERANCE",
     "FacetSet",
     "first_hit",
     "closest_point_on_triangle",
@@ -44,6 +45,10 @@ __all__ = [
     "path_clearance",
     "NO_HIT",
 ]
+
+#: m: a start inside the inflation layer is a hit once the path goes this much deeper (the shield's detection
+#: rule, shared by the iteration, the fallback and the baselines, so "time to collision" means the same for all).
+DEEPER_TOLERANCE = 1e-3
 
 #: Return value of :func:`first_hit` when the path is free: (segment, fraction, facet).
 NO_HIT = (-1, 0.0, -1)

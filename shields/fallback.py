@@ -18,8 +18,7 @@ import math
 import numpy as np
 from numba import njit
 
-from aca_gym.shields.collision import first_hit
-from aca_gym.shields.iteration import DEEPER_TOLERANCE
+from aca_gym.shields.collision import DEEPER_TOLERANCE, first_hit
 from aca_gym.shields.model import _bias, _scale, rollout_states
 from aca_gym.shields.perception import map_first_hit
 
@@ -29,6 +28,7 @@ __all__ = [
     "trim_tilt",
     "rate",
     "verified",
+    "hit_directions",
     "unit_horizontal",
     "EXTRA_DIRECTIONS",
     "SIDEWAYS",
@@ -62,6 +62,25 @@ def unit_horizontal(dx: float, dy: float) -> tuple[float, float]:
     if n > 1e-9:
         return dx / n, dy / n
     return 0.0, 0.0
+
+
+@njit(cache=True)
+def hit_directions(normals: np.ndarray, vz_max: float) -> tuple[np.ndarray, float]:
+    """From the hit normals (m, 3): the unit horizontal direction (2,) away from the hit facets (the horizontal
+    part of the sum of the normals; zero if none), and the full vertical speed ``vz_max`` (m/s) away from a
+    floor or ceiling when the sum faces mostly up or down (0: none)."""
+    sx, sy, sz = 0.0, 0.0, 0.0
+    for i in range(normals.shape[0]):
+        sx += normals[i, 0]
+        sy += normals[i, 1]
+        sz += normals[i, 2]
+    away = np.empty(2)
+    away[0], away[1] = unit_horizontal(sx, sy)
+    length = math.sqrt(sx * sx + sy * sy + sz * sz)
+    escape = 0.0
+    if length > 1e-9 and abs(sz) > 0.5 * length:
+        escape = (1.0 if sz > 0.0 else -1.0) * vz_max
+    return away, escape
 
 
 @njit(cache=True)

@@ -34,7 +34,7 @@ import numpy as np
 from aca_gym.config import check_finite_vector
 from aca_gym.shields.collision import FacetSet
 from aca_gym.shields.config import SENSITIVITIES, ModelConfig, ShieldConfig
-from aca_gym.shields.fallback import SIDEWAYS, braking_states, candidates, rate, unit_horizontal, verified
+from aca_gym.shields.fallback import SIDEWAYS, braking_states, candidates, hit_directions, rate, verified
 from aca_gym.shields.iteration import DEEPER_TOLERANCE, NO_MAP, SHALLOW, iterate
 from aca_gym.shields.model import horizon_steps, model_coefficients, rollout_positions, sensitivity_at, with_bias
 from aca_gym.shields.observer import DisturbanceObserver
@@ -293,10 +293,15 @@ class ACAFilter:
             j,
             self._kind,
             self._map_arrays,
+            self.verify_iterate and self.config.fallback == "brake",
+            self.fallback_turns,
+            self.fallback_corners,
+            self.fallback_tied_vertical,
+            self.fallback_trim,
         )
         if self.config.fallback == "last" and status != 2:
             return self._decision(command, current, False, m, active, ttc, path)
-        if (status == 0 or (status == 1 and self._within_tolerance(path))) and self._verified(state, current, normals):
+        if status == 0 or (status == 1 and self._within_tolerance(path) and self._verified(state, current, normals)):
             return self._decision(command, current, False, m, active, ttc, path)
         self.fallbacks += 1
         current, path = self._fallback(state, command, current if status == 1 else None, list(normals))
@@ -329,15 +334,12 @@ class ACAFilter:
         return Decision(applied, du, float(du @ self.R @ du), True, fallback, constraints, active, ttc, path)
 
     # ------------------------------------------------------------------ fallback
-    def _hit_directions(self, normals: list[np.ndarray]) -> tuple[np.ndarray, float]:
+    def _hit_directions(self, normals: list[np.ndarray] | np.ndarray) -> tuple[np.ndarray, float]:
         """From the hit normals: the unit horizontal direction away from the hit facets (the horizontal part
         of the sum of the normals; zero if none), and the full vertical speed (m/s) away from a floor or
-        ceiling when the sum faces mostly up or down (0: none)."""
-        n_sum = np.sum(normals, axis=0) if normals else np.zeros(3)
-        away = np.array(unit_horizontal(float(n_sum[0]), float(n_sum[1])))
-        n_len = float(np.linalg.norm(n_sum))
-        escape = float(np.sign(n_sum[2])) * self.limits[0] if n_len > 1e-9 and abs(n_sum[2]) > 0.5 * n_len else 0.0
-        return away, escape
+        ceiling when the sum faces mostly up or down (0: none); :func:`aca_gym.shields.fallback.hit_directions`."""
+        array = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+        return hit_directions(np.ascontiguousarray(array), float(self.limits[0]))
 
     def brake_candidates(self, state: np.ndarray, normals: list[np.ndarray]) -> list[np.ndarray]:
         """Commands that brake or escape: the horizontal choices x the vertical ones, each distinct command once.

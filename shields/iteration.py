@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from aca_gym.shields.collision import first_hit, surface_normal
+from aca_gym.shields.collision import DEEPER_TOLERANCE, first_hit, surface_normal
+from aca_gym.shields.fallback import hit_directions, verified
 from aca_gym.shields.model import rollout_positions, rollout_with_sensitivity, sensitivity_at
 from aca_gym.shields.perception import empty_grid, map_first_hit
 from aca_gym.shields.solver import solve_min_change_into, solve_min_change_warm
@@ -65,7 +66,6 @@ def _violation(
     return t_idx, c - (normal[0] * path[t_idx, 0] + normal[1] * path[t_idx, 1] + normal[2] * path[t_idx, 2])
 
 
-DEEPER_TOLERANCE = 1e-3  # m: a start inside the inflation layer is a hit once the path goes this much deeper
 SHALLOW = 0.2  # fraction of the margin a last iterate may enter and still be applied (not the fallback)
 SLACK = 1e-3  # m: added to c in "inflate" mode, so that linearisation error does not leave p(t*) a hair behind
 # The sensed-map argument of _iterate on the facet path (same types as MapGeometry.arrays, never read).
@@ -98,6 +98,11 @@ def iterate(
     j: int,
     kind: int,
     sensed: tuple,
+    verify: bool,
+    turns: np.ndarray,
+    corners: bool,
+    tied: bool,
+    trim: bool,
 ):
     """The iterations of one intervening cycle in one compiled call (steps 3-5 of the module docstring).
 
@@ -110,8 +115,13 @@ def iterate(
     :attr:`~aca_gym.shields.perception.MapGeometry.arrays`; ``facets`` then carries the map's hit slots as
     normals, offsets and enclosure flags).
 
-    Returns ``(status, du, current, m, active, path, normals)``: status 0 the last iterate's path is free,
-    1 the iterations ran out, 2 infeasible; m constraints built, their normals (m, 3).
+    With ``verify``, a free last iterate is also tested for recursive feasibility
+    (:func:`aca_gym.shields.fallback.verified`, with the fallback's candidate switches ``turns``, ``corners``,
+    ``tied``, ``trim``): status 3 when from its state one cycle later no braking candidate is predicted free.
+
+    Returns ``(status, du, current, m, active, path, normals)``: status 0 the last iterate's path is free
+    (and verified, with ``verify``), 1 the iterations ran out, 2 infeasible, 3 free but not verified; m
+    constraints built, their normals (m, 3).
     """
     v0, e1, e2, normals, offsets, gram, lo, hi, enclosure = facets
     s_v0, s_e1, s_e2, order, component_start, component = surface
@@ -192,4 +202,26 @@ def iterate(
         if j < 0:
             status = 0
             break
-    return status, du, current, m, active, path, used[:m].copy()
+    normals_used = used[:m].copy()
+    if status == 0 and verify:
+        away, escape = hit_directions(normals_used, limits[0])
+        if not verified(
+            state,
+            current,
+            away,
+            escape,
+            limits,
+            turns,
+            corners,
+            tied,
+            trim,
+            coef,
+            dt,
+            n_steps,
+            facets,
+            kind,
+            sensed,
+            inflate,
+        ):
+            status = 3
+    return status, du, current, m, active, path, normals_used

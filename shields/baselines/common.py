@@ -4,13 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from aca_gym.shields.collision import DEEPER_TOLERANCE
 from aca_gym.shields.filter import ACAFilter, Decision
 
 __all__ = ["BaselineFilter", "brake_command", "DEEPER_TOLERANCE"]
-
-#: m: a start inside the inflation layer counts as a hit once the predicted path goes this much deeper
-#: (the ACA filter's own detection rule, so "time to collision" means the same for every method).
-DEEPER_TOLERANCE = 1e-3
 
 
 def brake_command(state: np.ndarray, limits: np.ndarray, stop_speed: float) -> np.ndarray:
