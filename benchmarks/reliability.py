@@ -302,15 +302,68 @@ def faults(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str], l
                     if _sum(trial, "shielded")[1] == 0:
                         fix = f"{margin:g}"
                         break
+            raw.append({"fault": name, "size": size, "margin_for_zero": fix})
             lines.append(f"| {name} | {size:g} | {eps} | {coll / eps:.3f} | {ucoll / max(ueps, 1):.3f} | {fix} |")
     lines.append("")
     return lines, raw
+
+
+def plot_fault_sweeps(rows: list[dict[str, Any]], path: str | Path) -> None:
+    """One panel per swept fault: its size against the shielded and unshielded collision rates (PNG at
+    ``path``), each size where the default shield collided labelled with the margin (m) that brought it to 0.
+
+    ``rows``: the faults part's raw rows (``--json`` ``["faults"]``); rows without a ``size`` (the mild set)
+    are ignored, and ``margin_for_zero`` rows (absent in files written before it was recorded) label sizes.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    faults: dict[str, dict[float, dict[str, list[int]]]] = {}
+    labels: dict[tuple[str, float], str] = {}
+    for r in rows:
+        if "size" not in r:
+            continue
+        if "margin_for_zero" in r:
+            labels[(r["fault"], r["size"])] = r["margin_for_zero"]
+            continue
+        cell = faults.setdefault(r["fault"], {}).setdefault(r["size"], {"s": [0, 0], "u": [0, 0]})
+        cell["s"][0] += r["shielded"]["collisions"]
+        cell["s"][1] += r["shielded"]["episodes"]
+        cell["u"][0] += r["unshielded"]["collisions"]
+        cell["u"][1] += r["unshielded"]["episodes"]
+    if not faults:
+        raise ValueError("no fault-sweep rows (rows with a 'size') to plot")
+    fig, axes = plt.subplots(1, len(faults), figsize=(3.2 * len(faults), 3.0), squeeze=False)
+    for ax, (name, sizes) in zip(axes[0], faults.items(), strict=True):
+        xs = sorted(sizes)
+        shielded = [sizes[x]["s"][0] / max(sizes[x]["s"][1], 1) for x in xs]
+        unshielded = [sizes[x]["u"][0] / max(sizes[x]["u"][1], 1) for x in xs]
+        ax.plot(xs, unshielded, "o--", color="0.6", label="unshielded")
+        ax.plot(xs, shielded, "o-", color="C3", label="default shield")
+        for x, y in zip(xs, shielded, strict=True):
+            label = labels.get((name, x), "-")
+            if y > 0 and label != "-":
+                ax.annotate(f"margin {label}", (x, y), textcoords="offset points", xytext=(0, 6), fontsize=7)
+        ax.set_title(name, fontsize=8)
+        ax.set_ylim(-0.05, 1.05)
+        ax.set_xlabel("size")
+        ax.tick_params(labelsize=7)
+    axes[0][0].set_ylabel("collision rate (per episode)")
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    tmp = Path(str(path) + ".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", required=True, help="markdown file for the reliability section (written atomically)")
     p.add_argument("--json", default=None, help="also write the raw rows")
+    p.add_argument("--plot", default=None, help="write the fault sweeps' plot (PNG) here (with the sweeps)")
     p.add_argument("--quick", action="store_true", help="every part at tiny counts (about 2 minutes)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--parts", default="battery,attacks,faults", help="comma-separated parts to run")
@@ -405,6 +458,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.quick:
         header += ["*Quick mode: tiny counts, a smoke run of every part; not evidence.*", ""]
     write_text_atomic(args.out, "\n".join(header + parts))
+    if args.plot and any("size" in r for r in raw.get("faults", [])):
+        plot_fault_sweeps(raw["faults"], args.plot)
     if args.json:
         write_json_atomic(args.json, raw)
     print(f"wrote {args.out}")
