@@ -382,11 +382,12 @@ class ACAFilter:
         if not self.verify_iterate:
             return True
         away, escape = self._hit_directions(list(normals))
-        return verified(
-            state,
-            command,
-            away,
-            escape,
+        return verified(state, command, away, escape, *self._braking_context())
+
+    def _braking_context(self) -> tuple:
+        """The arguments after ``(..., away, escape)`` of the compiled fallback calls (``verified``, ``rate``):
+        the limits, the candidate switches, the model and its steps, and where the hits are searched."""
+        return (
             self.limits,
             self.fallback_turns,
             self.fallback_corners,
@@ -430,25 +431,7 @@ class ACAFilter:
         if last is not None:
             cands = np.concatenate([cands, np.asarray(last, dtype=np.float64)[None, :]], axis=0)
         cost = np.array([float(du @ self.R @ du) for du in cands - command])
-        states, _free, chosen = rate(
-            state,
-            cands,
-            cost,
-            away,
-            escape,
-            self.limits,
-            self.fallback_turns,
-            self.fallback_corners,
-            self.fallback_tied_vertical,
-            self.fallback_trim,
-            self.coef,
-            self.dt,
-            self.n_steps,
-            self._facet_arrays,
-            self._kind,
-            self._map_arrays,
-            self.detection_inflate,
-        )
+        states, _free, chosen = rate(state, cands, cost, away, escape, *self._braking_context())
         if chosen < 0:  # nothing free: the largest clearance, then the smaller change, then the earlier
             clearance = [self.facets.clearance(np.ascontiguousarray(states[c, :, :3])) for c in range(len(cands))]
             chosen = min(range(len(cands)), key=lambda c: (-clearance[c], cost[c], c))
