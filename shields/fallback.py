@@ -43,15 +43,16 @@ SIDEWAYS = np.array([np.pi / 2, -np.pi / 2])
 #: No turned directions.
 NO_TURNS = np.zeros(0)
 #: The :class:`~aca_gym.shields.filter.ACAFilter` fallback switches that give the fallback as it was before the
-#: failure classes (f), (h), (i) and (k): no tilt-square corners or sideways turns, a climb beside a brake held
-#: for all of tau, a released brake levelled, the iteration's result applied unverified (the recorded
-#: decisions' code; the regression tests' "before").
+#: failure classes (f), (h), (i), (k) and (l): no tilt-square corners or sideways turns, a climb beside a brake
+#: held for all of tau, a released brake levelled, the iteration's result applied unverified, no hysteresis
+#: (the recorded decisions' code; the regression tests' "before").
 EARLIER_FALLBACK = {
     "fallback_corners": False,
     "fallback_turns": NO_TURNS,
     "fallback_tied_vertical": False,
     "fallback_trim": False,
     "verify_iterate": False,
+    "fallback_hysteresis": 0.0,
 }
 
 

@@ -176,6 +176,11 @@ class ACAFilter:
         #: one control cycle later a braking candidate is still predicted free (else the fallback decides).
         #: The fallback's own choice has always been verified; this extends the rule to every applied command.
         self.verify_iterate = True
+        #: Hysteresis (m) of the fallback's last rule (no candidate free: the largest predicted clearance): the
+        #: previous cycle's fallback command is kept while its clearance is within this much of the best
+        #: (class (l); default the 20 % of the margin a last iterate may enter; 0: none).
+        self.fallback_hysteresis = SHALLOW * config.margin if config.margin_mode == "inflate" else 0.0
+        self._previous_fallback: np.ndarray | None = None
         self.decisions = 0
         self.interventions = 0
         self.fallbacks = 0
@@ -253,10 +258,12 @@ class ACAFilter:
             The operator's command (m/s, rad, rad), float64, within ``[-limits, limits]``.
         """
         if self.observer is None:
-            return self._decide(state, command)
-        self.coef = with_bias(self.coef, self.observer.update(state))
-        decision = self._decide(state, command)
-        self.observer.applied(state, decision.command)
+            decision = self._decide(state, command)
+        else:
+            self.coef = with_bias(self.coef, self.observer.update(state))
+            decision = self._decide(state, command)
+            self.observer.applied(state, decision.command)
+        self._previous_fallback = decision.command if decision.fallback else None
         return decision
 
     def _decide(self, state: np.ndarray, command: np.ndarray) -> Decision:
@@ -421,18 +428,33 @@ class ACAFilter:
            (recursive feasibility: no command is applied after which no brake is known to exist);
         2. the least change among the free candidates;
         3. the candidate whose predicted path keeps the largest exact clearance from the true surface
-           (ties: the smaller change).
+           (ties: the smaller change); but the previous cycle's fallback command, when there was one, is
+           kept while its clearance is within :attr:`fallback_hysteresis` of that largest (class (l): the
+           near-ties of this rule otherwise change the command every cycle, and the vehicle, never flying
+           one command long enough to follow its prediction, drifts into the surface).
 
-        Ties in the change go to the earlier candidate.  The rollouts and the first two rules run in one
-        compiled call (:func:`aca_gym.shields.fallback.rate`).
+        The previous cycle's fallback command is a candidate too (with :attr:`fallback_hysteresis` > 0), for
+        rules 1 and 2 only after every other one.  Ties in the change go to the earlier candidate.  The
+        rollouts and the first two rules run in one compiled call (:func:`aca_gym.shields.fallback.rate`).
         """
         away, escape = self._hit_directions(normals)
         cands = candidates(state, away, escape, self.limits, self.fallback_turns, self.fallback_corners)
         if last is not None:
             cands = np.concatenate([cands, np.asarray(last, dtype=np.float64)[None, :]], axis=0)
         cost = np.array([float(du @ self.R @ du) for du in cands - command])
+        previous = -1
+        if self._previous_fallback is not None and self.fallback_hysteresis > 0.0:
+            same = np.flatnonzero((cands == self._previous_fallback).all(axis=1))
+            if same.size:
+                previous = int(same[0])
+            else:
+                cands = np.concatenate([cands, self._previous_fallback[None, :]], axis=0)
+                cost = np.append(cost, np.inf)  # rules 1 and 2: after every other candidate
+                previous = len(cands) - 1
         states, _free, chosen = rate(state, cands, cost, away, escape, *self._braking_context())
         if chosen < 0:  # nothing free: the largest clearance, then the smaller change, then the earlier
             clearance = [self.facets.clearance(np.ascontiguousarray(states[c, :, :3])) for c in range(len(cands))]
             chosen = min(range(len(cands)), key=lambda c: (-clearance[c], cost[c], c))
+            if previous >= 0 and clearance[previous] >= clearance[chosen] - self.fallback_hysteresis:
+                chosen = previous
         return cands[chosen].copy(), np.ascontiguousarray(states[chosen, :, :3])
