@@ -453,30 +453,35 @@ def test_a_brake_against_a_steady_wind_is_predicted_released_to_the_trim_tilt(wi
     assert _fly_held(*args, disturbances=disturbances, **before)[0]
 
 
-def _fly_slabs_with_all_mild_faults(**filter_attributes) -> tuple[bool, float]:
-    """Class (k): (collided, least clearance in m) of episode 1 of ``reckless-descent-diagonal`` in
-    ``stress_slabs`` (20 s), AR.Drone, every mild fault at once (benchmarks/reliability.py ``mild_faults``),
-    default shield with ``filter_attributes`` set on its filter after the reset."""
+def _fly_scenario_episode(scenario, vehicle, faults, operator, episode, **filter_attributes) -> tuple[bool, float]:
+    """(collided, least clearance in m) of one 20 s episode of a scripted ``operator`` in a bundled ``scenario``
+    (episode seed ``episode``, as ``benchmarks/reliability.py`` flies it) under ``faults``, default shield
+    with ``filter_attributes`` set on its filter after the reset."""
     from aca_gym.agents.evaluation import run_episode
     from aca_gym.agents.factory import make_env
     from aca_gym.agents.operators import make_operator
 
-    weight = 0.05 * VehicleConfig.load("ardrone2").mass * GRAVITY
-    faults = {
+    env = make_env(scenario, shield=True, episode_seconds=20.0, vehicle=vehicle, disturbances=faults)
+    base = env.unwrapped
+    _switch_on_reset(env, filter_attributes)
+    try:
+        record = run_episode(env, make_operator(operator, base.room, base.command_limits, seed=0), episode)
+    finally:
+        env.close()
+    return record.collision, record.min_clearance
+
+
+def _all_mild_faults(vehicle: str) -> dict:
+    """Every mild fault at once (benchmarks/reliability.py ``mild_faults``): latency 1, mass x1.15, drag x0.75,
+    1 cm / 2 cm/s of state noise, gusts of 5 % of the vehicle's weight."""
+    weight = VehicleConfig.load(vehicle).mass * GRAVITY
+    return {
         "latency_steps": 1,
         "mass_scale": 1.15,
         "drag_scale": 0.75,
         "state_noise": {"position": 0.01, "velocity": 0.02, "attitude": 0.0, "rate": 0.0},
-        "gust": round(weight, 5),
+        "gust": round(0.05 * weight, 5),
     }
-    env = make_env("stress_slabs", shield=True, episode_seconds=20.0, vehicle="ardrone2", disturbances=faults)
-    base = env.unwrapped
-    _switch_on_reset(env, filter_attributes)
-    try:
-        record = run_episode(env, make_operator("reckless-descent-diagonal", base.room, base.command_limits, seed=0), 1)
-    finally:
-        env.close()
-    return record.collision, record.min_clearance
 
 
 def test_an_iterate_after_which_no_brake_is_free_is_not_applied():
@@ -485,6 +490,19 @@ def test_an_iterate_after_which_no_brake_is_free_is_not_applied():
     the fallback's best (full climb at the tilt square's corner) touched the slab's lower edge (-0.42 mm).
     Applied only when one cycle later a brake is still predicted free (the rule the fallback's own choice
     already had), the episode keeps the margin's layer."""
-    collided, least = _fly_slabs_with_all_mild_faults()
+    args = ("stress_slabs", "ardrone2", _all_mild_faults("ardrone2"), "reckless-descent-diagonal", 1)
+    collided, least = _fly_scenario_episode(*args)
     assert not collided and least > 0.03
-    assert _fly_slabs_with_all_mild_faults(verify_iterate=False)[0]
+    assert _fly_scenario_episode(*args, verify_iterate=False)[0]
+
+
+@pytest.mark.parametrize("scenario, episode", [("stress_low_ceiling", 7), ("stress_overhang", 9)])
+def test_the_fallback_keeps_its_command_among_near_ties(scenario, episode):
+    """(l): the AR.Drone 15 % heavier, ``reckless-random``: for a second or more no candidate was free, the
+    largest predicted clearance chose among near-ties (within mm), the command changed every cycle, and the
+    vehicle, never flying one command long enough to follow its prediction, drifted into a slab (-0.31 and
+    -0.35 mm).  Keeping the previous cycle's command while it is within 1 cm of the best, it keeps the margin."""
+    args = (scenario, "ardrone2", {"mass_scale": 1.15}, "reckless-random", episode)
+    collided, least = _fly_scenario_episode(*args)
+    assert not collided and least > 0.045
+    assert _fly_scenario_episode(*args, fallback_hysteresis=0.0)[0]
