@@ -26,6 +26,7 @@ __all__ = [
     "candidates",
     "braking_states",
     "trim_tilt",
+    "with_trim_hover",
     "rate",
     "verified",
     "hit_directions",
@@ -43,9 +44,9 @@ SIDEWAYS = np.array([np.pi / 2, -np.pi / 2])
 #: No turned directions.
 NO_TURNS = np.zeros(0)
 #: The :class:`~aca_gym.shields.filter.ACAFilter` fallback switches that give the fallback as it was before the
-#: failure classes (f), (h), (i), (k) and (l): no tilt-square corners or sideways turns, a climb beside a brake
-#: held for all of tau, a released brake levelled, the iteration's result applied unverified, no hysteresis
-#: (the recorded decisions' code; the regression tests' "before").
+#: failure classes (f), (h), (i), (k), (l) and (m): no tilt-square corners or sideways turns, a climb beside a
+#: brake held for all of tau, a released brake levelled, the iteration's result applied unverified, no
+#: hysteresis, no gentle candidates (the recorded decisions' code; the regression tests' "before").
 EARLIER_FALLBACK = {
     "fallback_corners": False,
     "fallback_turns": NO_TURNS,
@@ -53,6 +54,7 @@ EARLIER_FALLBACK = {
     "fallback_trim": False,
     "verify_iterate": False,
     "fallback_hysteresis": 0.0,
+    "fallback_gentle": False,
 }
 
 
@@ -198,6 +200,45 @@ def trim_tilt(coef: np.ndarray, tilt_max: float) -> tuple[float, float]:
     return roll, pitch
 
 
+#: s: the time in which the gentle brake of :func:`with_trim_hover` cancels the horizontal velocity.
+GENTLE_BRAKE_TIME = 0.5
+
+
+@njit(cache=True)
+def _append_unique(cands: np.ndarray, vz: float, roll: float, pitch: float) -> np.ndarray:
+    for i in range(cands.shape[0]):
+        if cands[i, 0] == vz and cands[i, 1] == roll and cands[i, 2] == pitch:
+            return cands
+    out = np.empty((cands.shape[0] + 1, 3))
+    out[:-1] = cands
+    out[-1, 0], out[-1, 1], out[-1, 2] = vz, roll, pitch
+    return out
+
+
+@njit(cache=True)
+def with_trim_hover(cands: np.ndarray, state: np.ndarray, coef: np.ndarray, tilt_max: float) -> np.ndarray:
+    """``cands`` (K, 3) and, last, two gentle commands at hold altitude (each unless already there):
+
+    * *trim hover*: the :func:`trim_tilt`, predicted to hold the vehicle's velocity against the model's
+      horizontal bias (level hover without a bias, which :func:`candidates` always has);
+    * *gentle brake*: the trim tilt plus the tilt whose thrust cancels the horizontal velocity in
+      :data:`GENTLE_BRAKE_TIME` (g tan(tilt) = |v| / T along -v), clipped to +-``tilt_max`` per axis.
+
+    Near two surfaces at once a full-tilt brake overshoots toward the other one; these hold or slow the
+    vehicle where it is.
+    """
+    roll, pitch = trim_tilt(coef, tilt_max)
+    ax = math.atan(-state[3] / (GENTLE_BRAKE_TIME * coef[5]))
+    ay = math.atan(-state[4] / (GENTLE_BRAKE_TIME * coef[5]))
+    brake_roll = min(max(roll - ay, -tilt_max), tilt_max)
+    brake_pitch = min(max(pitch + ax, -tilt_max), tilt_max)
+    vz_max = np.abs(cands[:, 0]).max() if cands.shape[0] else 0.0
+    for vz in (0.0, vz_max, -vz_max):
+        cands = _append_unique(cands, vz, roll, pitch)
+        cands = _append_unique(cands, vz, brake_roll, brake_pitch)
+    return cands
+
+
 @njit(cache=True)
 def braking_states(
     state: np.ndarray,
@@ -284,6 +325,7 @@ def _brake_exists(
     corners: bool,
     tied: bool,
     trim: bool,
+    gentle: bool,
     coef: np.ndarray,
     dt: float,
     n_steps: int,
@@ -294,6 +336,8 @@ def _brake_exists(
     path: np.ndarray,
 ) -> bool:
     cands = candidates(state, away, escape, limits, turns, corners)
+    if gentle:
+        cands = with_trim_hover(cands, state, coef, limits[1])
     for c in range(cands.shape[0]):
         if _is_free(
             braking_states(state, cands[c], coef, dt, n_steps, tied, limits[1] if trim else 0.0),
@@ -318,6 +362,7 @@ def verified(
     corners: bool,
     tied: bool,
     trim: bool,
+    gentle: bool,
     coef: np.ndarray,
     dt: float,
     n_steps: int,
@@ -335,9 +380,8 @@ def verified(
     """
     later = rollout_states(state, command, coef, dt, 1)[1]
     path = np.empty((n_steps + 1, 3))
-    return _brake_exists(
-        later, away, escape, limits, turns, corners, tied, trim, coef, dt, n_steps, facets, kind, sensed, inflate, path
-    )
+    switches = (turns, corners, tied, trim, gentle)
+    return _brake_exists(later, away, escape, limits, *switches, coef, dt, n_steps, facets, kind, sensed, inflate, path)
 
 
 @njit(cache=True)
@@ -352,6 +396,7 @@ def rate(
     corners: bool,
     tied: bool,
     trim: bool,
+    gentle: bool,
     coef: np.ndarray,
     dt: float,
     n_steps: int,
@@ -366,7 +411,8 @@ def rate(
     tilt, at most ``limits[1]``): see :func:`braking_states`.  Returns ``(states, free, chosen)``: the predicted
     states (K, N + 1, 12) of :func:`braking_states`, whether each path is free, and the index of the
     least-change *verified* candidate (free, and from its predicted state one step later some braking
-    candidate of :func:`candidates` is predicted free), else of the least-change free one, else -1.
+    candidate of :func:`candidates`, with ``gentle`` also of :func:`with_trim_hover`, is predicted free), else
+    of the least-change free one, else -1.
     Ties in the change go to the earlier candidate.
     """
     n = cands.shape[0]
@@ -394,6 +440,7 @@ def rate(
             corners,
             tied,
             trim,
+            gentle,
             coef,
             dt,
             n_steps,

@@ -34,7 +34,15 @@ import numpy as np
 from aca_gym.config import check_finite_vector
 from aca_gym.shields.collision import FacetSet
 from aca_gym.shields.config import SENSITIVITIES, ModelConfig, ShieldConfig
-from aca_gym.shields.fallback import SIDEWAYS, braking_states, candidates, hit_directions, rate, verified
+from aca_gym.shields.fallback import (
+    SIDEWAYS,
+    braking_states,
+    candidates,
+    hit_directions,
+    rate,
+    verified,
+    with_trim_hover,
+)
 from aca_gym.shields.iteration import DEEPER_TOLERANCE, NO_MAP, SHALLOW, iterate
 from aca_gym.shields.model import horizon_steps, model_coefficients, rollout_positions, sensitivity_at, with_bias
 from aca_gym.shields.observer import DisturbanceObserver
@@ -172,14 +180,18 @@ class ACAFilter:
         #: Whether a fallback candidate's horizontal brake is predicted released to the tilt that holds the
         #: vehicle at rest against the observer's horizontal estimate (``braking_states`` ``trim_limit``), not level.
         self.fallback_trim = True
+        #: Whether the fallback's candidates include two gentle ones at hold altitude: the trim tilt (hold the
+        #: velocity against the observer's horizontal estimate) and a brake that cancels the horizontal velocity
+        #: in 0.5 s (:func:`aca_gym.shields.fallback.with_trim_hover`; class (m): between two surfaces).
+        self.fallback_gentle = True
         #: Whether the iteration's result (with ``fallback="brake"``) is applied only when it is *verified*:
         #: one control cycle later a braking candidate is still predicted free (else the fallback decides).
         #: The fallback's own choice has always been verified; this extends the rule to every applied command.
         self.verify_iterate = True
         #: Hysteresis (m) of the fallback's last rule (no candidate free: the largest predicted clearance): the
         #: previous cycle's fallback command is kept while its clearance is within this much of the best
-        #: (class (l); default the 20 % of the margin a last iterate may enter; 0: none).
-        self.fallback_hysteresis = SHALLOW * config.margin if config.margin_mode == "inflate" else 0.0
+        #: (class (l); 0, the default: none; with the gentle candidates it did worse, docs/shield.md).
+        self.fallback_hysteresis = 0.0
         self._previous_fallback: np.ndarray | None = None
         self.decisions = 0
         self.interventions = 0
@@ -305,6 +317,7 @@ class ACAFilter:
             self.fallback_corners,
             self.fallback_tied_vertical,
             self.fallback_trim,
+            self.fallback_gentle,
         )
         if self.config.fallback == "last" and status != 2:
             return self._decision(command, current, False, m, active, ttc, path)
@@ -366,7 +379,10 @@ class ACAFilter:
         """
         away, escape = self._hit_directions(normals)
         state = np.asarray(state, dtype=np.float64)
-        return list(candidates(state, away, escape, self.limits, self.fallback_turns, self.fallback_corners))
+        cands = candidates(state, away, escape, self.limits, self.fallback_turns, self.fallback_corners)
+        if self.fallback_gentle:
+            cands = with_trim_hover(cands, state, self.coef, float(self.limits[1]))
+        return list(cands)
 
     def _predict_braking(self, state: np.ndarray, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Predicted states (N + 1, 12) of a fallback candidate as the re-planning flies it, and its positions.
@@ -400,6 +416,7 @@ class ACAFilter:
             self.fallback_corners,
             self.fallback_tied_vertical,
             self.fallback_trim,
+            self.fallback_gentle,
             self.coef,
             self.dt,
             self.n_steps,
@@ -439,6 +456,8 @@ class ACAFilter:
         """
         away, escape = self._hit_directions(normals)
         cands = candidates(state, away, escape, self.limits, self.fallback_turns, self.fallback_corners)
+        if self.fallback_gentle:
+            cands = with_trim_hover(cands, state, self.coef, float(self.limits[1]))
         if last is not None:
             cands = np.concatenate([cands, np.asarray(last, dtype=np.float64)[None, :]], axis=0)
         cost = np.array([float(du @ self.R @ du) for du in cands - command])

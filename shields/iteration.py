@@ -103,6 +103,7 @@ def iterate(
     corners: bool,
     tied: bool,
     trim: bool,
+    gentle: bool,
 ):
     """The iterations of one intervening cycle in one compiled call (steps 3-5 of the module docstring).
 
@@ -117,7 +118,8 @@ def iterate(
 
     With ``verify``, a free last iterate is also tested for recursive feasibility
     (:func:`aca_gym.shields.fallback.verified`, with the fallback's candidate switches ``turns``, ``corners``,
-    ``tied``, ``trim``): status 3 when from its state one cycle later no braking candidate is predicted free.
+    ``tied``, ``trim``, ``gentle``): status 3 when from its state one cycle later no braking candidate is
+    predicted free.
 
     Returns ``(status, du, current, m, active, path, normals)``: status 0 the last iterate's path is free
     (and verified, with ``verify``), 1 the iterations ran out, 2 infeasible, 3 free but not verified; m
@@ -215,6 +217,7 @@ def iterate(
             corners,
             tied,
             trim,
+            gentle,
             coef,
             dt,
             n_steps,

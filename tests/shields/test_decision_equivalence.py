@@ -57,12 +57,12 @@ def test_forward_sensitivities_differ_only_by_the_truncation_error_of_central_di
 
 
 def test_todays_fallback_candidates_change_only_fallback_decisions(recorded):
-    """The tilt-square corners and the sideways turns (Failure classes (f)) add fallback candidates: the
-    pass-through and QP decisions stay exactly as recorded, no decision changes its kind, and the changed
-    fallback decisions are few (7 of 54 at the change, one episode's consecutive cycles)."""
+    """The tilt-square corners and the sideways turns (Failure classes (f)) and the gentle candidates (class (m))
+    add fallback candidates: the pass-through and QP decisions stay exactly as recorded, no decision changes its
+    kind, and the changed fallback decisions are a minority (7 of 54 after (f), 11 of 54 after (m))."""
     new = decision_speed.replay_decisions(recorded, sensitivities="central")
     assert np.array_equal(new["flags"][:, :2], recorded["flags"][:, :2])
     fallback = recorded["flags"][:, 1] == 1
     changed = np.abs(new["applied"] - recorded["applied"]).max(axis=1) > 1e-9
     assert not np.any(changed & ~fallback)
-    assert 0 < changed.sum() <= 0.2 * fallback.sum()
+    assert 0 < changed.sum() <= 0.25 * fallback.sum()

@@ -102,12 +102,14 @@ def test_paper_variant_saturates_instead_of_falling_back():
 @pytest.mark.parametrize(
     "v, normals, expected",
     [
-        ([0.0, 0.0, 0.0], [], 3),  # at rest, nothing hit: level x (hold, climb, descend)
-        # (braking = escaping = its corner (+x), sideways +-y, level) x 3 verticals
-        ([-1.0, 0.0, 0.0], [np.array([1.0, 0.0, 0.0])], 12),
-        ([-1.0, 0.0, -0.5], [np.array([1.0, 0.0, 0.0])], 12),  # the same (braking v_z is the full climb)
-        # ceiling: (brake, its corner, sideways +-, level) x (hold, down, up)
-        ([0.5, 1.0, 0.0], [np.array([0.0, 0.0, -1.0])], 15),
+        # at rest, nothing hit: level x (hold, climb, descend); the gentle candidates are level there too
+        ([0.0, 0.0, 0.0], [], 3),
+        # (braking = escaping = its corner (+x), sideways +-y, level, the gentle brake) x 3 verticals (without
+        # an observer's estimate the trim tilt is level)
+        ([-1.0, 0.0, 0.0], [np.array([1.0, 0.0, 0.0])], 15),
+        ([-1.0, 0.0, -0.5], [np.array([1.0, 0.0, 0.0])], 15),  # the same (braking v_z is the full climb)
+        # ceiling: (brake, its corner, sideways +-, level, the gentle brake) x (hold, down, up)
+        ([0.5, 1.0, 0.0], [np.array([0.0, 0.0, -1.0])], 18),
     ],
 )
 def test_brake_candidates_are_distinct_and_all_there(v, normals, expected):

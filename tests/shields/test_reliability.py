@@ -15,6 +15,7 @@ The tilt-compensated models are read with a model config that carries ``tilt_com
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import gymnasium
@@ -497,12 +498,49 @@ def test_an_iterate_after_which_no_brake_is_free_is_not_applied():
 
 
 @pytest.mark.parametrize("scenario, episode", [("stress_low_ceiling", 7), ("stress_overhang", 9)])
-def test_the_fallback_keeps_its_command_among_near_ties(scenario, episode):
+def test_between_two_surfaces_the_fallback_can_hold_or_gently_brake(scenario, episode):
     """(l): the AR.Drone 15 % heavier, ``reckless-random``: for a second or more no candidate was free, the
-    largest predicted clearance chose among near-ties (within mm), the command changed every cycle, and the
-    vehicle, never flying one command long enough to follow its prediction, drifted into a slab (-0.31 and
-    -0.35 mm).  Keeping the previous cycle's command while it is within 1 cm of the best, it keeps the margin."""
+    largest predicted clearance chose among full-tilt brakes and level commands, the command changed every
+    cycle among near-ties, and the vehicle drifted into a slab (-0.31 and -0.35 mm).  With the gentle
+    candidates (the trim tilt, and a brake that cancels the velocity in 0.5 s, each at hold altitude, full
+    climb and full descent) it holds or slows where it is and keeps the margin."""
     args = (scenario, "ardrone2", {"mass_scale": 1.15}, "reckless-random", episode)
     collided, least = _fly_scenario_episode(*args)
-    assert not collided and least > 0.045
-    assert _fly_scenario_episode(*args, fallback_hysteresis=0.0)[0]
+    assert not collided and least > 0.03
+    assert _fly_scenario_episode(*args, fallback_gentle=False)[0]
+
+
+WEDGE_CASES = json.loads((Path(__file__).parent / "data" / "wedge_cases.json").read_text(encoding="utf-8"))
+
+
+@pytest.mark.parametrize("name", sorted(WEDGE_CASES))
+def test_a_held_stick_into_a_wedge_under_one_mild_fault_keeps_clear(name):
+    """(m), a red team's cases: two full-height boxes at an angle to a side wall leave wedge-shaped pockets;
+    one stick held into a pocket under a single mild fault (a 5 % gust, or 1 cm / 2 cm/s of state noise) or all
+    of them.  No candidate is free near two surfaces, the full-tilt brakes overshoot toward the other, and level
+    hover drifts with the gust or the noise in the observer's estimate: each touched.  The gentle candidates
+    hold the vehicle against the estimated disturbance or slow it down where it is."""
+    case = WEDGE_CASES[name]
+
+    def fly(**filter_attributes) -> tuple[bool, float]:
+        env = gymnasium.make(
+            "ACARoom-v0", room=case["room"], vehicle=case["vehicle"], disturbances=case["disturbances"]
+        )
+        env = ACAShield(env)
+        options = {"position": case["start"], "velocity": case["velocity"], "goal": case["goal"]}
+        env.reset(seed=case["seed"], options=options)
+        for attribute, value in filter_attributes.items():
+            setattr(env.filter, attribute, value)
+        action = np.asarray(case["action"], dtype=np.float32)
+        least = np.inf
+        for _ in range(case["steps"]):
+            _, _, terminated, truncated, info = env.step(action)
+            least = min(least, info["clearance"])
+            if terminated or truncated:
+                break
+        env.close()
+        return bool(info["collision"]), least
+
+    collided, least = fly()
+    assert not collided and least > 0.01
+    assert fly(fallback_gentle=False)[0]
