@@ -15,7 +15,7 @@ The tilt-compensated models are read with a model config that carries ``tilt_com
 
 from __future__ import annotations
 
-import json
+import sys
 from pathlib import Path
 
 import gymnasium
@@ -30,6 +30,10 @@ from aca_gym.shields.fallback import EARLIER_FALLBACK
 from aca_gym.shields.model import model_coefficients, rollout_positions, rollout_states, with_bias
 from aca_gym.shields.observer import DisturbanceObserver
 from aca_gym.vehicle import VehicleConfig
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+
+import replay_cases  # noqa: E402
 
 MODELS = Path(__file__).resolve().parents[2] / "configs" / "models"
 EMPTY_LOW_ROOM = {"size": [6.0, 5.0, 2.0], "obstacles": []}
@@ -510,7 +514,7 @@ def test_between_two_surfaces_the_fallback_can_hold_or_gently_brake(scenario, ep
     assert _fly_scenario_episode(*args, fallback_gentle=False)[0]
 
 
-WEDGE_CASES = json.loads((Path(__file__).parent / "data" / "wedge_cases.json").read_text(encoding="utf-8"))
+WEDGE_CASES = replay_cases.load_cases(Path(__file__).parent / "data" / "wedge_cases.json")
 
 
 @pytest.mark.parametrize("name", sorted(WEDGE_CASES))
@@ -520,27 +524,6 @@ def test_a_held_stick_into_a_wedge_under_one_mild_fault_keeps_clear(name):
     of them.  No candidate is free near two surfaces, the full-tilt brakes overshoot toward the other, and level
     hover drifts with the gust or the noise in the observer's estimate: each touched.  The gentle candidates
     hold the vehicle against the estimated disturbance or slow it down where it is."""
-    case = WEDGE_CASES[name]
-
-    def fly(**filter_attributes) -> tuple[bool, float]:
-        env = gymnasium.make(
-            "ACARoom-v0", room=case["room"], vehicle=case["vehicle"], disturbances=case["disturbances"]
-        )
-        env = ACAShield(env)
-        options = {"position": case["start"], "velocity": case["velocity"], "goal": case["goal"]}
-        env.reset(seed=case["seed"], options=options)
-        for attribute, value in filter_attributes.items():
-            setattr(env.filter, attribute, value)
-        action = np.asarray(case["action"], dtype=np.float32)
-        least = np.inf
-        for _ in range(case["steps"]):
-            _, _, terminated, truncated, info = env.step(action)
-            least = min(least, info["clearance"])
-            if terminated or truncated:
-                break
-        env.close()
-        return bool(info["collision"]), least
-
-    collided, least = fly()
+    collided, least, _ = replay_cases.fly_case(WEDGE_CASES[name])
     assert not collided and least > 0.01
-    assert fly(fallback_gentle=False)[0]
+    assert replay_cases.fly_case(WEDGE_CASES[name], fallback_gentle=False)[0]
