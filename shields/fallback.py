@@ -27,7 +27,6 @@ __all__ = [
     "braking_states",
     "trim_tilt",
     "with_trim_hover",
-    "vertical_trim",
     "rate",
     "verified",
     "hit_directions",
@@ -223,10 +222,7 @@ def with_trim_hover(cands: np.ndarray, state: np.ndarray, coef: np.ndarray, tilt
     * *trim hover*: the :func:`trim_tilt`, predicted to hold the vehicle's velocity against the model's
       horizontal bias (level hover without a bias, which :func:`candidates` always has);
     * *gentle brake*: the trim tilt plus the tilt whose thrust cancels the horizontal velocity in
-      :data:`GENTLE_BRAKE_TIME` (g tan(tilt) = |v| / T along -v), clipped to +-``tilt_max`` per axis;
-
-    each at the :func:`vertical_trim` (hold v_z = 0 against the estimated thrust scale and vertical bias), hold
-    altitude, full climb and full descent.
+      :data:`GENTLE_BRAKE_TIME` (g tan(tilt) = |v| / T along -v), clipped to +-``tilt_max`` per axis.
 
     Near two surfaces at once a full-tilt brake overshoots toward the other one; these hold or slow the
     vehicle where it is.
@@ -237,24 +233,10 @@ def with_trim_hover(cands: np.ndarray, state: np.ndarray, coef: np.ndarray, tilt
     brake_roll = min(max(roll - ay, -tilt_max), tilt_max)
     brake_pitch = min(max(pitch + ax, -tilt_max), tilt_max)
     vz_max = np.abs(cands[:, 0]).max() if cands.shape[0] else 0.0
-    for vz in (vertical_trim(coef, vz_max), 0.0, vz_max, -vz_max):
+    for vz in (0.0, vz_max, -vz_max):
         cands = _append_unique(cands, vz, roll, pitch)
         cands = _append_unique(cands, vz, brake_roll, brake_pitch)
     return cands
-
-
-@njit(cache=True)
-def vertical_trim(coef: np.ndarray, vz_max: float) -> float:
-    """The vertical command (m/s) at which the model's level vehicle holds v_z = 0 against its thrust scale s
-    and vertical bias d_z: s (g + k_p1 u) - g + d_z = 0, i.e. u = ((1 - s) g - d_z) / (s k_p1), clipped to
-    +-``vz_max``; exactly 0 without a scale error or a vertical bias (a lighter vehicle climbs under "hold
-    altitude", u = 0, at a steady rate the vertical loop does not remove)."""
-    dz = _bias(coef)[2]
-    scale = _scale(coef)
-    if scale == 1.0 and dz == 0.0:
-        return 0.0
-    u = ((1.0 - scale) * coef[5] - dz) / (scale * coef[1])
-    return min(max(u, -vz_max), vz_max)
 
 
 @njit(cache=True)

@@ -218,8 +218,7 @@ def test_corner_candidates_are_the_tilt_square_corners_and_brake_harder_at_an_ob
 def test_the_fallback_choice_does_not_hang_on_the_sign_of_a_noise_level_vertical_velocity():
     """(g): a heavier vehicle holding low above the floor while braking toward a wall flips v_z by +-1-3 cm/s each
     cycle.  With only the "brake against v_z" of the moment, every other cycle had no climb among the candidates
-    and the fallback levelled instead of braking; for v_z = +-1 cm/s the choice must brake the same way and climb.
-    (The climb's rate may differ: full climb, or the vertical trim of the gentle candidates, class (m).)"""
+    and the fallback levelled instead of braking; the choice must be the same for v_z = +-1 cm/s."""
     room = RoomConfig.from_dict({"size": [6, 5, 3]})
     f = _filter(room)
     f.coef = with_bias(f.coef, np.array([0.0, 0.0, -1.5]))  # the observer's estimate for a 15 % heavier vehicle
@@ -229,6 +228,5 @@ def test_the_fallback_choice_does_not_hang_on_the_sign_of_a_noise_level_vertical
         x = _state([0.95, 2.5, 0.42], [-1.5, 0.0, vz])
         command = np.array([-1.0, 0.0, -0.4])  # full descent toward the floor, full tilt toward the wall
         chosen.append(f._fallback(x, command, None, wall)[0])
-    np.testing.assert_array_equal(chosen[0][1:], chosen[1][1:])  # the same tilt
-    for command in chosen:
-        assert command[2] > 0.0 and command[0] > 0.0  # brakes against -x and climbs away from the floor
+    np.testing.assert_array_equal(chosen[0], chosen[1])
+    assert chosen[0][2] > 0.0 and chosen[0][0] > 0.0  # brakes against -x and climbs away from the floor

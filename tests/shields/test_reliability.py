@@ -498,8 +498,7 @@ def test_an_iterate_after_which_no_brake_is_free_is_not_applied():
     args = ("stress_slabs", "ardrone2", _all_mild_faults("ardrone2"), "reckless-descent-diagonal", 1)
     collided, least = _fly_scenario_episode(*args)
     assert not collided and least > 0.03
-    # (The gentle candidates of (m), with their vertical trim, keep this one clear on their own too.)
-    assert _fly_scenario_episode(*args, verify_iterate=False, fallback_gentle=False)[0]
+    assert _fly_scenario_episode(*args, verify_iterate=False)[0]
 
 
 @pytest.mark.parametrize("scenario, episode", [("stress_low_ceiling", 7), ("stress_overhang", 9)])
@@ -528,20 +527,3 @@ def test_a_held_stick_into_a_wedge_under_one_mild_fault_keeps_clear(name):
     collided, least, _ = replay_cases.fly_case(WEDGE_CASES[name])
     assert not collided and least > 0.01
     assert replay_cases.fly_case(WEDGE_CASES[name], fallback_gentle=False)[0]
-
-
-LIGHTER_VEHICLE_CASES = replay_cases.load_cases(Path(__file__).parent / "data" / "lighter_vehicle_cases.json")
-
-
-@pytest.mark.parametrize("name", sorted(LIGHTER_VEHICLE_CASES))
-def test_a_lighter_vehicle_between_a_box_top_and_the_ceiling_holds_its_altitude(name):
-    """(n), a second red team's cases on the code of (m): a vehicle 15 % lighter than the model (alone, or with
-    all mild faults) in a concave corner.  A lighter vehicle climbs under "hold altitude" (the vertical loop
-    leaves a steady rate), so between a box top and the ceiling no vertical candidate held it, and the fallback
-    chose full descent onto the box again and again: each touched (-0.0 to -0.4 mm).  The gentle candidates at
-    the vertical trim (the command that holds v_z = 0 against the estimated thrust scale) keep it clear; the
-    same commands without the shield collide."""
-    case = LIGHTER_VEHICLE_CASES[name]
-    collided, least, _ = replay_cases.fly_case(case)
-    assert not collided and least > 0.003
-    assert replay_cases.fly_case(case, shield=False)[0]
