@@ -36,7 +36,7 @@ def gui_flight(tmp_path_factory: pytest.TempPathFactory) -> dict:
     tmp = tmp_path_factory.mktemp("fly")
     (tmp / "room.yaml").write_text(ROOM)
     flight, ready = tmp / "flight.json", tmp / "ready"
-    shots = [tmp / f"fly{k}.png" for k in (1, 2, 3)]
+    shots = [tmp / f"fly{k}.png" for k in (1, 2, 3, 4, 5)]
     driver = textwrap.dedent(
         f"""
         set -e
@@ -53,6 +53,10 @@ def gui_flight(tmp_path_factory: pytest.TempPathFactory) -> dict:
         import -window "$win" "{shots[1]}"
         sleep 0.4
         import -window "$win" "{shots[2]}"
+        sleep 0.2
+        import -window "$win" "{shots[3]}" || true  # the flight may have ended: the first three are enough
+        sleep 0.2
+        import -window "$win" "{shots[4]}" || true
         wait $pid
         status=$?
         xdotool keyup Up || true
@@ -103,14 +107,17 @@ def test_screenshot_shows_the_hud(gui_flight: dict) -> None:
     import imageio.v2 as imageio
 
     # The window redraws one HUD item per pass (each PyBullet debug-draw call waits for the render thread,
-    # docs/fly.md), so one shot may catch a row being replaced: three shots 0.4 s apart, the most complete one.
-    images = [np.asarray(imageio.imread(path))[:, :, :3] for path in gui_flight["shots"]]
+    # docs/fly.md), so one shot may catch a row being replaced, and under load the HUD lags: three to five
+    # shots 0.2-0.4 s apart, the most complete one.
+    images = [np.asarray(imageio.imread(path))[:, :, :3] for path in gui_flight["shots"] if path.exists()]
+    assert len(images) >= 3
     h, w, _ = images[0].shape
     corners = [image[: int(0.45 * h), : int(0.6 * w)] for image in images]  # the HUD's corner: text only
     best = int(np.argmax([_near(c, HUD_GREEN).sum() + _near(c, HUD_BLUE).sum() for c in corners]))
     hud, rest = corners[best], images[best][int(0.55 * h) :, :]
-    assert _near(hud, HUD_GREEN).sum() > 30, "no green 'SHIELD ON' text in the HUD corner"
-    assert _near(hud, HUD_BLUE).sum() > 30, "no blue operator-command text in the HUD corner"
+    # Each row in some shot (a row being replaced is missing from one shot, not from all of them).
+    assert max(_near(c, HUD_GREEN).sum() for c in corners) > 30, "no green 'SHIELD ON' text in the HUD corner"
+    assert max(_near(c, HUD_BLUE).sum() for c in corners) > 30, "no blue operator-command text in the HUD corner"
     dark = np.all(hud < 60, axis=-1).sum()
     assert dark > 200, "no dark HUD text (clearance, |du|) in the HUD corner"
     assert np.std(rest.astype(float)) > 1.0, "the scene below the HUD is blank"
