@@ -26,7 +26,8 @@ __all__ = [
     "candidates",
     "braking_states",
     "trim_tilt",
-    "with_trim_hover",
+    "with_gentle",
+    "fallback_candidates",
     "rate",
     "verified",
     "hit_directions",
@@ -45,15 +46,14 @@ SIDEWAYS = np.array([np.pi / 2, -np.pi / 2])
 NO_TURNS = np.zeros(0)
 #: The :class:`~aca_gym.shields.filter.ACAFilter` fallback switches that give the fallback as it was before the
 #: failure classes (f), (h), (i), (k), (l) and (m): no tilt-square corners or sideways turns, a climb beside a
-#: brake held for all of tau, a released brake levelled, the iteration's result applied unverified, no
-#: hysteresis, no gentle candidates (the recorded decisions' code; the regression tests' "before").
+#: brake held for all of tau, a released brake levelled, the iteration's result applied unverified, no gentle
+#: candidates (the recorded decisions' code; the regression tests' "before").
 EARLIER_FALLBACK = {
     "fallback_corners": False,
     "fallback_turns": NO_TURNS,
     "fallback_tied_vertical": False,
     "fallback_trim": False,
     "verify_iterate": False,
-    "fallback_hysteresis": 0.0,
     "fallback_gentle": False,
 }
 
@@ -200,7 +200,7 @@ def trim_tilt(coef: np.ndarray, tilt_max: float) -> tuple[float, float]:
     return roll, pitch
 
 
-#: s: the time in which the gentle brake of :func:`with_trim_hover` cancels the horizontal velocity.
+#: s: the time in which the gentle brake of :func:`with_gentle` cancels the horizontal velocity.
 GENTLE_BRAKE_TIME = 0.5
 
 
@@ -216,27 +216,44 @@ def _append_unique(cands: np.ndarray, vz: float, roll: float, pitch: float) -> n
 
 
 @njit(cache=True)
-def with_trim_hover(cands: np.ndarray, state: np.ndarray, coef: np.ndarray, tilt_max: float) -> np.ndarray:
-    """``cands`` (K, 3) and, last, two gentle commands at hold altitude (each unless already there):
+def with_gentle(cands: np.ndarray, state: np.ndarray, coef: np.ndarray, limits: np.ndarray) -> np.ndarray:
+    """``cands`` (K, 3) and, after them, the gentle candidates (each unless already there): at hold altitude,
+    full climb and full descent (``limits[0]``, m/s),
 
     * *trim hover*: the :func:`trim_tilt`, predicted to hold the vehicle's velocity against the model's
-      horizontal bias (level hover without a bias, which :func:`candidates` always has);
+      horizontal bias (level without a bias);
     * *gentle brake*: the trim tilt plus the tilt whose thrust cancels the horizontal velocity in
-      :data:`GENTLE_BRAKE_TIME` (g tan(tilt) = |v| / T along -v), clipped to +-``tilt_max`` per axis.
+      :data:`GENTLE_BRAKE_TIME` (g tan(tilt) = |v| / T along -v), clipped to +-``limits[1]`` per axis.
 
     Near two surfaces at once a full-tilt brake overshoots toward the other one; these hold or slow the
-    vehicle where it is.
+    vehicle where it is (class (m)).
     """
+    vz_max, tilt_max = limits[0], limits[1]
     roll, pitch = trim_tilt(coef, tilt_max)
     ax = math.atan(-state[3] / (GENTLE_BRAKE_TIME * coef[5]))
     ay = math.atan(-state[4] / (GENTLE_BRAKE_TIME * coef[5]))
     brake_roll = min(max(roll - ay, -tilt_max), tilt_max)
     brake_pitch = min(max(pitch + ax, -tilt_max), tilt_max)
-    vz_max = np.abs(cands[:, 0]).max() if cands.shape[0] else 0.0
     for vz in (0.0, vz_max, -vz_max):
         cands = _append_unique(cands, vz, roll, pitch)
         cands = _append_unique(cands, vz, brake_roll, brake_pitch)
     return cands
+
+
+@njit(cache=True)
+def fallback_candidates(
+    state: np.ndarray,
+    away: np.ndarray,
+    escape: float,
+    limits: np.ndarray,
+    turns: np.ndarray,
+    corners: bool,
+    gentle: bool,
+    coef: np.ndarray,
+) -> np.ndarray:
+    """The fallback's candidates (K, 3): :func:`candidates`, and with ``gentle`` those of :func:`with_gentle`."""
+    cands = candidates(state, away, escape, limits, turns, corners)
+    return with_gentle(cands, state, coef, limits) if gentle else cands
 
 
 @njit(cache=True)
@@ -335,9 +352,7 @@ def _brake_exists(
     inflate: float,
     path: np.ndarray,
 ) -> bool:
-    cands = candidates(state, away, escape, limits, turns, corners)
-    if gentle:
-        cands = with_trim_hover(cands, state, coef, limits[1])
+    cands = fallback_candidates(state, away, escape, limits, turns, corners, gentle, coef)
     for c in range(cands.shape[0]):
         if _is_free(
             braking_states(state, cands[c], coef, dt, n_steps, tied, limits[1] if trim else 0.0),
@@ -372,7 +387,7 @@ def verified(
     inflate: float,
 ) -> bool:
     """Whether ``command`` (3,) is *verified* from ``state`` (12,): from the state the model predicts one step
-    (``dt``, one control cycle) later under it, some braking candidate of :func:`candidates` is predicted free.
+    (``dt``, one control cycle) later under it, some candidate of :func:`fallback_candidates` is predicted free.
 
     The test of recursive feasibility that :func:`rate` applies to the fallback's candidates, for any command
     (the filter applies it to the iteration's result too): a command after which no brake is known to exist
@@ -411,7 +426,7 @@ def rate(
     tilt, at most ``limits[1]``): see :func:`braking_states`.  Returns ``(states, free, chosen)``: the predicted
     states (K, N + 1, 12) of :func:`braking_states`, whether each path is free, and the index of the
     least-change *verified* candidate (free, and from its predicted state one step later some braking
-    candidate of :func:`candidates`, with ``gentle`` also of :func:`with_trim_hover`, is predicted free), else
+    candidate of :func:`fallback_candidates` is predicted free), else
     of the least-change free one, else -1.
     Ties in the change go to the earlier candidate.
     """

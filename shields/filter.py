@@ -34,15 +34,7 @@ import numpy as np
 from aca_gym.config import check_finite_vector
 from aca_gym.shields.collision import FacetSet
 from aca_gym.shields.config import SENSITIVITIES, ModelConfig, ShieldConfig
-from aca_gym.shields.fallback import (
-    SIDEWAYS,
-    braking_states,
-    candidates,
-    hit_directions,
-    rate,
-    verified,
-    with_trim_hover,
-)
+from aca_gym.shields.fallback import SIDEWAYS, braking_states, fallback_candidates, hit_directions, rate, verified
 from aca_gym.shields.iteration import DEEPER_TOLERANCE, NO_MAP, SHALLOW, iterate
 from aca_gym.shields.model import horizon_steps, model_coefficients, rollout_positions, sensitivity_at, with_bias
 from aca_gym.shields.observer import DisturbanceObserver
@@ -180,19 +172,14 @@ class ACAFilter:
         #: Whether a fallback candidate's horizontal brake is predicted released to the tilt that holds the
         #: vehicle at rest against the observer's horizontal estimate (``braking_states`` ``trim_limit``), not level.
         self.fallback_trim = True
-        #: Whether the fallback's candidates include two gentle ones at hold altitude: the trim tilt (hold the
-        #: velocity against the observer's horizontal estimate) and a brake that cancels the horizontal velocity
-        #: in 0.5 s (:func:`aca_gym.shields.fallback.with_trim_hover`; class (m): between two surfaces).
+        #: Whether the fallback's candidates include the gentle ones, at hold altitude, full climb and full
+        #: descent: the trim tilt (hold the velocity against the observer's horizontal estimate) and a brake that
+        #: cancels the horizontal velocity in 0.5 s (:func:`aca_gym.shields.fallback.with_gentle`; class (m)).
         self.fallback_gentle = True
         #: Whether the iteration's result (with ``fallback="brake"``) is applied only when it is *verified*:
         #: one control cycle later a braking candidate is still predicted free (else the fallback decides).
         #: The fallback's own choice has always been verified; this extends the rule to every applied command.
         self.verify_iterate = True
-        #: Hysteresis (m) of the fallback's last rule (no candidate free: the largest predicted clearance): the
-        #: previous cycle's fallback command is kept while its clearance is within this much of the best
-        #: (class (l); 0, the default: none; with the gentle candidates it did worse, docs/shield.md).
-        self.fallback_hysteresis = 0.0
-        self._previous_fallback: np.ndarray | None = None
         self.decisions = 0
         self.interventions = 0
         self.fallbacks = 0
@@ -275,7 +262,6 @@ class ACAFilter:
             self.coef = with_bias(self.coef, self.observer.update(state))
             decision = self._decide(state, command)
             self.observer.applied(state, decision.command)
-        self._previous_fallback = decision.command if decision.fallback else None
         return decision
 
     def _decide(self, state: np.ndarray, command: np.ndarray) -> Decision:
@@ -375,14 +361,17 @@ class ACAFilter:
         at full authority too); full speed along the hit normals when they face mostly up or down (away from
         a floor or a ceiling); and always both full climb and full descent, so that the choice does not hang
         on the sign of a vertical velocity at the noise level.  See
-        :func:`aca_gym.shields.fallback.candidates`.
+        :func:`aca_gym.shields.fallback.candidates`; with :attr:`fallback_gentle` also the gentle ones
+        (:func:`aca_gym.shields.fallback.with_gentle`).
         """
         away, escape = self._hit_directions(normals)
         state = np.asarray(state, dtype=np.float64)
-        cands = candidates(state, away, escape, self.limits, self.fallback_turns, self.fallback_corners)
-        if self.fallback_gentle:
-            cands = with_trim_hover(cands, state, self.coef, float(self.limits[1]))
-        return list(cands)
+        return list(self._candidates(state, away, escape))
+
+    def _candidates(self, state: np.ndarray, away: np.ndarray, escape: float) -> np.ndarray:
+        """:func:`aca_gym.shields.fallback.fallback_candidates` with this filter's switches (K, 3)."""
+        switches = (self.fallback_turns, self.fallback_corners, self.fallback_gentle)
+        return fallback_candidates(state, away, escape, self.limits, *switches, self.coef)
 
     def _predict_braking(self, state: np.ndarray, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Predicted states (N + 1, 12) of a fallback candidate as the re-planning flies it, and its positions.
@@ -445,35 +434,18 @@ class ACAFilter:
            (recursive feasibility: no command is applied after which no brake is known to exist);
         2. the least change among the free candidates;
         3. the candidate whose predicted path keeps the largest exact clearance from the true surface
-           (ties: the smaller change); but the previous cycle's fallback command, when there was one, is
-           kept while its clearance is within :attr:`fallback_hysteresis` of that largest (class (l): the
-           near-ties of this rule otherwise change the command every cycle, and the vehicle, never flying
-           one command long enough to follow its prediction, drifts into the surface).
+           (ties: the smaller change).
 
-        The previous cycle's fallback command is a candidate too (with :attr:`fallback_hysteresis` > 0), for
-        rules 1 and 2 only after every other one.  Ties in the change go to the earlier candidate.  The
-        rollouts and the first two rules run in one compiled call (:func:`aca_gym.shields.fallback.rate`).
+        Ties in the change go to the earlier candidate.  The rollouts and the first two rules run in one
+        compiled call (:func:`aca_gym.shields.fallback.rate`).
         """
         away, escape = self._hit_directions(normals)
-        cands = candidates(state, away, escape, self.limits, self.fallback_turns, self.fallback_corners)
-        if self.fallback_gentle:
-            cands = with_trim_hover(cands, state, self.coef, float(self.limits[1]))
+        cands = self._candidates(state, away, escape)
         if last is not None:
             cands = np.concatenate([cands, np.asarray(last, dtype=np.float64)[None, :]], axis=0)
         cost = np.array([float(du @ self.R @ du) for du in cands - command])
-        previous = -1
-        if self._previous_fallback is not None and self.fallback_hysteresis > 0.0:
-            same = np.flatnonzero((cands == self._previous_fallback).all(axis=1))
-            if same.size:
-                previous = int(same[0])
-            else:
-                cands = np.concatenate([cands, self._previous_fallback[None, :]], axis=0)
-                cost = np.append(cost, np.inf)  # rules 1 and 2: after every other candidate
-                previous = len(cands) - 1
         states, _free, chosen = rate(state, cands, cost, away, escape, *self._braking_context())
         if chosen < 0:  # nothing free: the largest clearance, then the smaller change, then the earlier
             clearance = [self.facets.clearance(np.ascontiguousarray(states[c, :, :3])) for c in range(len(cands))]
             chosen = min(range(len(cands)), key=lambda c: (-clearance[c], cost[c], c))
-            if previous >= 0 and clearance[previous] >= clearance[chosen] - self.fallback_hysteresis:
-                chosen = previous
         return cands[chosen].copy(), np.ascontiguousarray(states[chosen, :, :3])
