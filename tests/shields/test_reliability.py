@@ -23,16 +23,15 @@ import numpy as np
 import pytest
 
 import aca_gym  # noqa: F401  (registers ACARoom-v0)
-from aca_gym.constants import GRAVITY
 from aca_gym.shield_config import ModelConfig, ShieldConfig, bundled_model
 from aca_gym.shields import ACAShield
 from aca_gym.shields.fallback import EARLIER_FALLBACK
 from aca_gym.shields.model import model_coefficients, rollout_positions, rollout_states, with_bias
 from aca_gym.shields.observer import DisturbanceObserver
-from aca_gym.vehicle import VehicleConfig
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 
+import reliability  # noqa: E402
 import replay_cases  # noqa: E402
 
 MODELS = Path(__file__).resolve().parents[2] / "configs" / "models"
@@ -313,29 +312,13 @@ def _fly_heavier_crazyflie_among_tables(observer_model: str, monkeypatch, **filt
     import functools
 
     import aca_gym.shields.filter as filter_module
-    from aca_gym.agents.evaluation import run_episode
-    from aca_gym.agents.factory import make_env
-    from aca_gym.agents.operators import make_operator
 
     # The observer's model as the config says (a filter that already passes observer_model overrides this).
     monkeypatch.setattr(
         filter_module, "DisturbanceObserver", functools.partial(DisturbanceObserver, model=observer_model)
     )
-    env = make_env(
-        "stress_tables",
-        shield=True,
-        shield_config={"observer_model": observer_model},
-        episode_seconds=20.0,
-        vehicle="crazyflie",
-        disturbances={"mass_scale": 1.15},
-    )
-    _switch_on_reset(env, filter_attributes)
-    try:
-        base = env.unwrapped
-        record = run_episode(env, make_operator("reckless-random", base.room, base.command_limits, seed=0), 1)
-    finally:
-        env.close()
-    return record.collision, record.min_clearance
+    args = ("stress_tables", "crazyflie", {"mass_scale": 1.15}, "reckless-random", 1)
+    return _fly_scenario_episode(*args, shield_config={"observer_model": observer_model}, **filter_attributes)
 
 
 def test_heavier_crazyflie_brakes_before_a_table_leg_with_the_thrust_scale_observer(monkeypatch):
@@ -458,15 +441,24 @@ def test_a_brake_against_a_steady_wind_is_predicted_released_to_the_trim_tilt(wi
     assert _fly_held(*args, disturbances=disturbances, **before)[0]
 
 
-def _fly_scenario_episode(scenario, vehicle, faults, operator, episode, **filter_attributes) -> tuple[bool, float]:
+def _fly_scenario_episode(
+    scenario, vehicle, faults, operator, episode, shield_config=None, **filter_attributes
+) -> tuple[bool, float]:
     """(collided, least clearance in m) of one 20 s episode of a scripted ``operator`` in a bundled ``scenario``
-    (episode seed ``episode``, as ``benchmarks/reliability.py`` flies it) under ``faults``, default shield
-    with ``filter_attributes`` set on its filter after the reset."""
+    (episode seed ``episode``, as ``benchmarks/reliability.py`` flies it) under ``faults``, the shield of
+    ``shield_config`` (default: the default) with ``filter_attributes`` set on its filter after the reset."""
     from aca_gym.agents.evaluation import run_episode
     from aca_gym.agents.factory import make_env
     from aca_gym.agents.operators import make_operator
 
-    env = make_env(scenario, shield=True, episode_seconds=20.0, vehicle=vehicle, disturbances=faults)
+    env = make_env(
+        scenario,
+        shield=True,
+        shield_config=shield_config,
+        episode_seconds=20.0,
+        vehicle=vehicle,
+        disturbances=faults,
+    )
     base = env.unwrapped
     _switch_on_reset(env, filter_attributes)
     try:
@@ -476,26 +468,14 @@ def _fly_scenario_episode(scenario, vehicle, faults, operator, episode, **filter
     return record.collision, record.min_clearance
 
 
-def _all_mild_faults(vehicle: str) -> dict:
-    """Every mild fault at once (benchmarks/reliability.py ``mild_faults``): latency 1, mass x1.15, drag x0.75,
-    1 cm / 2 cm/s of state noise, gusts of 5 % of the vehicle's weight."""
-    weight = VehicleConfig.load(vehicle).mass * GRAVITY
-    return {
-        "latency_steps": 1,
-        "mass_scale": 1.15,
-        "drag_scale": 0.75,
-        "state_noise": {"position": 0.01, "velocity": 0.02, "attitude": 0.0, "rate": 0.0},
-        "gust": round(0.05 * weight, 5),
-    }
-
-
 def test_an_iterate_after_which_no_brake_is_free_is_not_applied():
     """(k): under all mild faults at once the vehicle threads a low slab's 3 cm window near the floor; the
     iteration's results were applied unverified until no brake was free from the state they led to, and
     the fallback's best (full climb at the tilt square's corner) touched the slab's lower edge (-0.42 mm).
     Applied only when one cycle later a brake is still predicted free (the rule the fallback's own choice
     already had), the episode keeps the margin's layer."""
-    args = ("stress_slabs", "ardrone2", _all_mild_faults("ardrone2"), "reckless-descent-diagonal", 1)
+    all_mild = dict(reliability.mild_faults("ardrone2"))["all mild together"]
+    args = ("stress_slabs", "ardrone2", all_mild, "reckless-descent-diagonal", 1)
     collided, least = _fly_scenario_episode(*args)
     assert not collided and least > 0.03
     assert _fly_scenario_episode(*args, verify_iterate=False)[0]
