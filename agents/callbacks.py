@@ -16,10 +16,11 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from aca_gym.agents.evaluation import StepTally
+from aca_gym.agents.interrupts import DeferredInterrupt
 from aca_gym.agents.policies import obs_norm_dict, sidecar_path
 from aca_gym.atomic import atomic_path, write_json_atomic
 
-__all__ = ["ShieldMetricsCallback", "AtomicCheckpointCallback", "save_model"]
+__all__ = ["ShieldMetricsCallback", "AtomicCheckpointCallback", "StopOnInterrupt", "save_model"]
 
 
 def save_model(model: Any, path: Path, action_repeat: int = 1) -> None:
@@ -33,6 +34,23 @@ def save_model(model: Any, path: Path, action_repeat: int = 1) -> None:
     obs_norm = obs_norm_dict(env) if isinstance(env, VecNormalize) and env.norm_obs else None
     if action_repeat != 1 or obs_norm is not None:
         write_json_atomic(sidecar_path(path), {"action_repeat": int(action_repeat), "obs_norm": obs_norm})
+
+
+class StopOnInterrupt(BaseCallback):
+    """End ``model.learn`` at the next environment step after Ctrl-C (see :mod:`aca_gym.agents.interrupts`).
+
+    SIGINT only sets ``interrupt.requested`` (the handler of a :class:`DeferredInterrupt` entered around
+    ``learn``), so it never lands inside the compiled shield or a torch call; this callback's ``_on_step``
+    returns False once it is set, which is SB3's way to stop training.  The model is then whole and can be
+    saved.
+    """
+
+    def __init__(self, interrupt: DeferredInterrupt, verbose: int = 0):
+        super().__init__(verbose)
+        self.interrupt = interrupt
+
+    def _on_step(self) -> bool:
+        return not self.interrupt.requested
 
 
 class ShieldMetricsCallback(BaseCallback):

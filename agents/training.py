@@ -27,8 +27,9 @@ from typing import Any
 
 import numpy as np
 
-from aca_gym.agents.callbacks import AtomicCheckpointCallback, ShieldMetricsCallback, save_model
+from aca_gym.agents.callbacks import AtomicCheckpointCallback, ShieldMetricsCallback, StopOnInterrupt, save_model
 from aca_gym.agents.factory import env_factory, shield_settings
+from aca_gym.agents.interrupts import DeferredInterrupt
 from aca_gym.agents.train_config import TD3Config, TrainConfig, load_train_config
 from aca_gym.atomic import check_output_path, write_json_atomic
 
@@ -153,18 +154,32 @@ def _remove_empty_tree(folder: Path) -> None:
 def _learn(
     model: Any, timesteps: int, callbacks: list[Any], progress: bool, tb_log_name: str, out: Path, created: bool
 ) -> bool:
-    """``model.learn``; returns whether it was interrupted by Ctrl-C.  On any other error the empty folders
-    the run made (``tb/``, and ``out`` if this run created it) are removed before the error propagates."""
-    try:
-        model.learn(total_timesteps=timesteps, callback=callbacks, progress_bar=progress, tb_log_name=tb_log_name)
-    except KeyboardInterrupt:
-        return True
-    except BaseException:
-        _remove_empty_tree(out / "tb")
-        if created:
-            _remove_empty_tree(out)
-        raise
-    return False
+    """``model.learn``; returns whether it was interrupted by Ctrl-C.
+
+    Ctrl-C is deferred (:class:`StopOnInterrupt`): learning ends at the next environment step, outside
+    compiled code.  A second Ctrl-C interrupts at once.  Subprocess workers that got the terminal's SIGINT
+    themselves and died show up as a broken pipe, which after Ctrl-C also counts as the interruption.  On
+    any other error the empty folders the run made (``tb/``, and ``out`` if this run created it) are removed
+    before the error propagates.
+    """
+    with DeferredInterrupt() as interrupt:
+        try:
+            model.learn(
+                total_timesteps=timesteps,
+                callback=[*callbacks, StopOnInterrupt(interrupt)],
+                progress_bar=progress,
+                tb_log_name=tb_log_name,
+            )
+        except KeyboardInterrupt:
+            return True
+        except BaseException as error:
+            if interrupt.requested and isinstance(error, (BrokenPipeError, EOFError, ConnectionError)):
+                return True
+            _remove_empty_tree(out / "tb")
+            if created:
+                _remove_empty_tree(out)
+            raise
+    return interrupt.requested
 
 
 def _close(env: Any) -> None:

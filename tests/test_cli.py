@@ -330,7 +330,7 @@ def test_ctrl_c_during_training_saves_the_model(tmp_path):
     deadline = time.monotonic() + 120
     while not list((out / "tb").rglob("events.out.tfevents.*")) and time.monotonic() < deadline:
         time.sleep(0.2)
-    time.sleep(3.0)  # inside learn(), past the first cache loads of the compiled kernels (SIGINT there: SystemError)
+    time.sleep(0.5)  # inside learn(), while the compiled kernels load: SIGINT is deferred to the next step
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
