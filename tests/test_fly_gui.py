@@ -21,6 +21,8 @@ from aca_gym.agents.flight import describe_replay, load_flight, replay_flight
 
 ROOM = "size: [2.5, 2.5, 2.5]\nobstacles: []\n"
 SECONDS = 3.0
+# Bounds (s) on the flight process and on each xdotool/import call of the driver.
+FLY_TIMEOUT, STEP_TIMEOUT = 180, 30
 # The HUD's text colours (agents/fly.py): the green "SHIELD ON" header and the blue operator line.
 HUD_GREEN, HUD_BLUE = (25, 204, 51), (51, 102, 255)
 
@@ -37,40 +39,51 @@ def gui_flight(tmp_path_factory: pytest.TempPathFactory) -> dict:
     (tmp / "room.yaml").write_text(ROOM)
     flight, ready = tmp / "flight.json", tmp / "ready"
     shots = [tmp / f"fly{k}.png" for k in (1, 2, 3, 4, 5)]
+    # Every step is bounded, so a stuck step fails the test within minutes with its output: the flight gets
+    # FLY_TIMEOUT s (then SIGABRT, on which Python's faulthandler prints every thread's stack to err.txt),
+    # each xdotool/import call STEP_TIMEOUT s, and the flight is killed if the driver exits early.
     driver = textwrap.dedent(
         f"""
         set -e
-        "{sys.executable}" -m aca_gym.agents.fly_cli --room "{tmp / "room.yaml"}" --seconds {SECONDS} \\
-            --seed 2 --record "{flight}" --ready-file "{ready}" > "{tmp / "out.txt"}" 2> "{tmp / "err.txt"}" &
+        timeout -s ABRT {FLY_TIMEOUT} "{sys.executable}" -X faulthandler -m aca_gym.agents.fly_cli \\
+            --room "{tmp / "room.yaml"}" --seconds {SECONDS} --seed 2 --record "{flight}" --ready-file "{ready}" \\
+            > "{tmp / "out.txt"}" 2> "{tmp / "err.txt"}" &
         pid=$!
-        win=$(xdotool search --sync --name "Bullet" | head -1)
+        trap 'kill $pid 2>/dev/null || true' EXIT
+        win=$(timeout {FLY_TIMEOUT} xdotool search --sync --name "Bullet" | head -1)
         for i in $(seq 600); do [ -f "{ready}" ] && break; sleep 0.2; done
-        xdotool windowfocus --sync "$win"
+        timeout {STEP_TIMEOUT} xdotool windowfocus --sync "$win"
         xdotool keydown Up
         sleep 1.2
-        import -window "$win" "{shots[0]}"
+        timeout {STEP_TIMEOUT} import -window "$win" "{shots[0]}"
         sleep 0.4
-        import -window "$win" "{shots[1]}"
+        timeout {STEP_TIMEOUT} import -window "$win" "{shots[1]}"
         sleep 0.4
-        import -window "$win" "{shots[2]}"
+        timeout {STEP_TIMEOUT} import -window "$win" "{shots[2]}"
         sleep 0.2
-        import -window "$win" "{shots[3]}" || true  # the flight may have ended: the first three are enough
+        # the flight may have ended by now: the first three shots are enough
+        timeout {STEP_TIMEOUT} import -window "$win" "{shots[3]}" || true
         sleep 0.2
-        import -window "$win" "{shots[4]}" || true
-        wait $pid
-        status=$?
+        timeout {STEP_TIMEOUT} import -window "$win" "{shots[4]}" || true
+        status=0
+        wait $pid || status=$?
         xdotool keyup Up || true
         exit $status
         """
     )
-    run = subprocess.run(
-        ["xvfb-run", "-a", "-s", "-screen 0 1280x800x24", "bash", "-c", driver],
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
+    try:
+        run = subprocess.run(
+            ["xvfb-run", "-a", "-s", "-screen 0 1280x800x24", "bash", "-c", driver],
+            capture_output=True,
+            text=True,
+            timeout=FLY_TIMEOUT + 8 * STEP_TIMEOUT,
+        )
+        returncode, stderr = run.returncode, run.stderr
+    except subprocess.TimeoutExpired as stuck:
+        returncode, stderr = "timeout", str(stuck.stderr)
     out = (tmp / "out.txt").read_text() if (tmp / "out.txt").exists() else ""
-    assert run.returncode == 0, f"fly under xvfb failed ({run.returncode}): {run.stderr[-2000:]} {out}"
+    err = (tmp / "err.txt").read_text() if (tmp / "err.txt").exists() else ""
+    assert returncode == 0, f"fly under xvfb failed ({returncode}): {stderr[-2000:]}\nout: {out}\nerr: {err[-4000:]}"
     return {"path": flight, "record": json.loads(flight.read_text()), "shots": shots, "out": out}
 
 
