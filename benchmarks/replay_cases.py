@@ -1,7 +1,7 @@
 """Replay recorded attack cases (a room, a start, faults and the pilot's commands) with and without the shield.
 
     python benchmarks/replay_cases.py tests/shields/data/wedge_cases.json        # fixed classes: all clear
-    python benchmarks/replay_cases.py benchmarks/data/open_cases_lighter_vehicle.json   # open cases
+    python benchmarks/replay_cases.py tests/shields/data/lighter_vehicle_cases.json   # class (n): all clear
 
 A case file is a JSON object ``{name: case}``; a case has ``vehicle``, ``room`` (an inline room spec),
 ``disturbances``, ``seed`` (the env's reset seed), ``start``, ``velocity`` (m, m/s), ``goal`` (m), ``steps``

@@ -25,7 +25,9 @@ from aca_gym.shields.perception import map_first_hit
 __all__ = [
     "candidates",
     "braking_states",
+    "candidate_states",
     "trim_tilt",
+    "vertical_trim",
     "with_gentle",
     "fallback_candidates",
     "rate",
@@ -45,14 +47,16 @@ SIDEWAYS = np.array([np.pi / 2, -np.pi / 2])
 #: No turned directions.
 NO_TURNS = np.zeros(0)
 #: The :class:`~aca_gym.shields.filter.ACAFilter` fallback switches that give the fallback as it was before the
-#: failure classes (f), (h), (i), (k), (l) and (m): no tilt-square corners or sideways turns, a climb beside a
-#: brake held for all of tau, a released brake levelled, the iteration's result applied unverified, no gentle
-#: candidates (the recorded decisions' code; the regression tests' "before").
+#: failure classes (f), (h), (i), (k), (l), (m) and (n): no tilt-square corners or sideways turns, a climb beside a
+#: brake held for all of tau, a released brake levelled and a released vertical brake at hold altitude, the
+#: iteration's result applied unverified, no gentle candidates (the recorded decisions' code; the regression
+#: tests' "before").
 EARLIER_FALLBACK = {
     "fallback_corners": False,
     "fallback_turns": NO_TURNS,
     "fallback_tied_vertical": False,
     "fallback_trim": False,
+    "fallback_vertical_trim": False,
     "verify_iterate": False,
     "fallback_gentle": False,
 }
@@ -200,6 +204,23 @@ def trim_tilt(coef: np.ndarray, tilt_max: float) -> tuple[float, float]:
     return roll, pitch
 
 
+@njit(cache=True)
+def vertical_trim(coef: np.ndarray, vz_limit: float) -> float:
+    """The vertical command (m/s) at which the model's level vehicle holds v_z = 0 against its thrust scale s
+    and vertical bias d_z, clipped to +-``vz_limit`` (m/s).
+
+    The vertical loop gives s (g + k_p1 u) - g + d_z = 0 at v_z = 0, i.e. u = ((1 - s) g - d_z) / (s k_p1).
+    Exactly 0 without a thrust-scale error or a vertical bias; a lighter vehicle (s > 1) climbs under "hold
+    altitude" (u = 0) at a steady rate that the loop does not remove, and this command holds it.
+    """
+    dz = _bias(coef)[2]
+    scale = _scale(coef)
+    if scale == 1.0 and dz == 0.0:
+        return 0.0
+    u = ((1.0 - scale) * coef[5] - dz) / (scale * coef[1])
+    return min(max(u, -vz_limit), vz_limit)
+
+
 #: s: the time in which the gentle brake of :func:`with_gentle` cancels the horizontal velocity.
 GENTLE_BRAKE_TIME = 0.5
 
@@ -265,6 +286,7 @@ def braking_states(
     n_steps: int,
     tied: bool = False,
     trim_limit: float = 0.0,
+    vertical_limit: float = 0.0,
 ) -> np.ndarray:
     """Predicted states (n_steps + 1, 12) of a candidate as the re-planning flies it.
 
@@ -279,9 +301,15 @@ def braking_states(
     horizontal brake is released not to level but to the tilt that holds the vehicle at rest against the
     model's horizontal bias (:func:`trim_tilt`, clipped to +-``trim_limit``): levelled under a steady wind,
     the vehicle is predicted blown back into the surface it braked for, which the re-planning would not
-    do.  Without a bias both are level.  The other parts of the command are kept.
+    do.  Without a bias both are level.  With ``vertical_limit`` > 0 (m/s) a released vertical command (the
+    vertical brake, and a tied climb or descent) becomes not 0 but the command that holds v_z = 0 against the
+    model's thrust scale and vertical bias (:func:`vertical_trim`, clipped to +-``vertical_limit``): at hold
+    altitude a lighter vehicle is predicted to climb on into the surface above, which the re-planning would
+    not do (class (n)).  Without a scale error or vertical bias it is 0.  The other parts of the command are
+    kept.
     """
     u = command.copy()
+    released_vz = vertical_trim(coef, vertical_limit) if vertical_limit > 0.0 else 0.0
     vx0, vy0, vz0 = state[3], state[4], state[5]
     ax, ay = command[2], -command[1]  # pitch tilts thrust toward +x, roll toward -y
     horizontal = vx0 * ax + vy0 * ay < 0.0 and (ax != 0.0 or ay != 0.0)
@@ -309,9 +337,9 @@ def braking_states(
             u[1], u[2] = trim_tilt(coef, trim_limit) if trim_limit > 0.0 else (0.0, 0.0)
             horizontal = False
             if tied_vertical:
-                u[0] = 0.0
+                u[0] = released_vz
         if k_v == k:
-            u[0] = 0.0
+            u[0] = released_vz
             vertical = False
         rest = rollout_states(states[k], u, coef, dt, n_steps - k)
         states[k:] = rest
@@ -333,6 +361,25 @@ def _is_free(states: np.ndarray, facets: tuple, kind: int, sensed: tuple, inflat
 
 
 @njit(cache=True)
+def candidate_states(
+    state: np.ndarray,
+    command: np.ndarray,
+    limits: np.ndarray,
+    tied: bool,
+    trim: bool,
+    vtrim: bool,
+    coef: np.ndarray,
+    dt: float,
+    n_steps: int,
+) -> np.ndarray:
+    """:func:`braking_states` with the fallback's switches: ``trim`` releases a brake to the trim tilt (at most
+    ``limits[1]``), ``vtrim`` a vertical brake to the vertical trim (at most ``limits[0]``)."""
+    trim_limit = limits[1] if trim else 0.0
+    vertical_limit = limits[0] if vtrim else 0.0
+    return braking_states(state, command, coef, dt, n_steps, tied, trim_limit, vertical_limit)
+
+
+@njit(cache=True)
 def _brake_exists(
     state: np.ndarray,
     away: np.ndarray,
@@ -342,6 +389,7 @@ def _brake_exists(
     corners: bool,
     tied: bool,
     trim: bool,
+    vtrim: bool,
     gentle: bool,
     coef: np.ndarray,
     dt: float,
@@ -355,7 +403,7 @@ def _brake_exists(
     cands = fallback_candidates(state, away, escape, limits, turns, corners, gentle, coef)
     for c in range(cands.shape[0]):
         if _is_free(
-            braking_states(state, cands[c], coef, dt, n_steps, tied, limits[1] if trim else 0.0),
+            candidate_states(state, cands[c], limits, tied, trim, vtrim, coef, dt, n_steps),
             facets,
             kind,
             sensed,
@@ -377,6 +425,7 @@ def verified(
     corners: bool,
     tied: bool,
     trim: bool,
+    vtrim: bool,
     gentle: bool,
     coef: np.ndarray,
     dt: float,
@@ -395,7 +444,7 @@ def verified(
     """
     later = rollout_states(state, command, coef, dt, 1)[1]
     path = np.empty((n_steps + 1, 3))
-    switches = (turns, corners, tied, trim, gentle)
+    switches = (turns, corners, tied, trim, vtrim, gentle)
     return _brake_exists(later, away, escape, limits, *switches, coef, dt, n_steps, facets, kind, sensed, inflate, path)
 
 
@@ -411,6 +460,7 @@ def rate(
     corners: bool,
     tied: bool,
     trim: bool,
+    vtrim: bool,
     gentle: bool,
     coef: np.ndarray,
     dt: float,
@@ -423,7 +473,8 @@ def rate(
     """Roll out and rate every candidate (K, 3) of one fallback cycle.
 
     ``cost`` (K,) is each candidate's change du^T R du; ``tied``, ``trim`` (release to the trim
-    tilt, at most ``limits[1]``): see :func:`braking_states`.  Returns ``(states, free, chosen)``: the predicted
+    tilt, at most ``limits[1]``), ``vtrim`` (release a vertical brake to the vertical trim, at most
+    ``limits[0]``): see :func:`braking_states`.  Returns ``(states, free, chosen)``: the predicted
     states (K, N + 1, 12) of :func:`braking_states`, whether each path is free, and the index of the
     least-change *verified* candidate (free, and from its predicted state one step later some braking
     candidate of :func:`fallback_candidates` is predicted free), else
@@ -435,7 +486,7 @@ def rate(
     free = np.zeros(n, dtype=np.bool_)
     path = np.empty((n_steps + 1, 3))
     for c in range(n):
-        states[c] = braking_states(state, cands[c], coef, dt, n_steps, tied, limits[1] if trim else 0.0)
+        states[c] = candidate_states(state, cands[c], limits, tied, trim, vtrim, coef, dt, n_steps)
         free[c] = _is_free(states[c], facets, kind, sensed, inflate, path)
     order = np.argsort(cost, kind="mergesort")
     first_free = -1
@@ -455,6 +506,7 @@ def rate(
             corners,
             tied,
             trim,
+            vtrim,
             gentle,
             coef,
             dt,

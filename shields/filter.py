@@ -34,7 +34,14 @@ import numpy as np
 from aca_gym.config import check_finite_vector
 from aca_gym.shields.collision import FacetSet
 from aca_gym.shields.config import SENSITIVITIES, ModelConfig, ShieldConfig
-from aca_gym.shields.fallback import SIDEWAYS, braking_states, fallback_candidates, hit_directions, rate, verified
+from aca_gym.shields.fallback import (
+    SIDEWAYS,
+    candidate_states,
+    fallback_candidates,
+    hit_directions,
+    rate,
+    verified,
+)
 from aca_gym.shields.iteration import DEEPER_TOLERANCE, NO_MAP, SHALLOW, iterate
 from aca_gym.shields.model import horizon_steps, model_coefficients, rollout_positions, sensitivity_at, with_bias
 from aca_gym.shields.observer import DisturbanceObserver
@@ -172,6 +179,10 @@ class ACAFilter:
         #: Whether a fallback candidate's horizontal brake is predicted released to the tilt that holds the
         #: vehicle at rest against the observer's horizontal estimate (``braking_states`` ``trim_limit``), not level.
         self.fallback_trim = True
+        #: Whether a fallback candidate's vertical brake is predicted released to the command that holds v_z = 0
+        #: against the observer's thrust scale and vertical bias (``braking_states`` ``vertical_limit``), not to
+        #: hold altitude, under which a lighter vehicle climbs on (class (n)).
+        self.fallback_vertical_trim = True
         #: Whether the fallback's candidates include the gentle ones, at hold altitude, full climb and full
         #: descent: the trim tilt (hold the velocity against the observer's horizontal estimate) and a brake that
         #: cancels the horizontal velocity in 0.5 s (:func:`aca_gym.shields.fallback.with_gentle`; class (m)).
@@ -303,6 +314,7 @@ class ACAFilter:
             self.fallback_corners,
             self.fallback_tied_vertical,
             self.fallback_trim,
+            self.fallback_vertical_trim,
             self.fallback_gentle,
         )
         if self.config.fallback == "last" and status != 2:
@@ -376,16 +388,14 @@ class ACAFilter:
     def _predict_braking(self, state: np.ndarray, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Predicted states (N + 1, 12) of a fallback candidate as the re-planning flies it, and its positions.
 
-        Each braking axis is held only until the motion it cancels stops, then released (tilt levelled,
-        vertical command 0), because the next cycles re-plan from there: held for all of tau, a full brake
-        would be predicted to reverse into the surface behind it.  See
-        :func:`aca_gym.shields.fallback.braking_states`.
+        Each braking axis is held only until the motion it cancels stops, then released (tilt levelled or
+        trimmed, vertical command 0 or its trim), because the next cycles re-plan from there: held for all of
+        tau, a full brake would be predicted to reverse into the surface behind it.  See
+        `aca_gym.shields.fallback.candidate_states`.
         """
         command = np.asarray(command, dtype=np.float64)
-        trim_limit = self.limits[1] if self.fallback_trim else 0.0
-        states = braking_states(
-            state, command, self.coef, self.dt, self.n_steps, self.fallback_tied_vertical, trim_limit
-        )
+        switches = (self.fallback_tied_vertical, self.fallback_trim, self.fallback_vertical_trim)
+        states = candidate_states(state, command, self.limits, *switches, self.coef, self.dt, self.n_steps)
         return states, np.ascontiguousarray(states[:, :3])
 
     def _verified(self, state: np.ndarray, command: np.ndarray, normals: np.ndarray) -> bool:
@@ -405,6 +415,7 @@ class ACAFilter:
             self.fallback_corners,
             self.fallback_tied_vertical,
             self.fallback_trim,
+            self.fallback_vertical_trim,
             self.fallback_gentle,
             self.coef,
             self.dt,

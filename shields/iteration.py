@@ -103,6 +103,7 @@ def iterate(
     corners: bool,
     tied: bool,
     trim: bool,
+    vtrim: bool,
     gentle: bool,
 ):
     """The iterations of one intervening cycle in one compiled call (steps 3-5 of the module docstring).
@@ -118,7 +119,7 @@ def iterate(
 
     With ``verify``, a free last iterate is also tested for recursive feasibility
     (:func:`aca_gym.shields.fallback.verified`, with the fallback's candidate switches ``turns``, ``corners``,
-    ``tied``, ``trim``, ``gentle``): status 3 when from its state one cycle later no braking candidate is
+    ``tied``, ``trim``, ``vtrim``, ``gentle``): status 3 when from its state one cycle later no braking candidate is
     predicted free.
 
     Returns ``(status, du, current, m, active, path, normals)``: status 0 the last iterate's path is free
@@ -217,6 +218,7 @@ def iterate(
             corners,
             tied,
             trim,
+            vtrim,
             gentle,
             coef,
             dt,

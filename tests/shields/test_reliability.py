@@ -473,12 +473,17 @@ def test_an_iterate_after_which_no_brake_is_free_is_not_applied():
     iteration's results were applied unverified until no brake was free from the state they led to, and
     the fallback's best (full climb at the tilt square's corner) touched the slab's lower edge (-0.42 mm).
     Applied only when one cycle later a brake is still predicted free (the rule the fallback's own choice
-    already had), the episode keeps the margin's layer."""
+    already had), the episode keeps the margin's layer.  ("Before" also releases a vertical brake to hold
+    altitude, as the code of the time did: the vertical trim of class (n) saves this case on its own.)"""
     all_mild = dict(reliability.mild_faults("ardrone2"))["all mild together"]
     args = ("stress_slabs", "ardrone2", all_mild, "reckless-descent-diagonal", 1)
     collided, least = _fly_scenario_episode(*args)
     assert not collided and least > 0.03
-    assert _fly_scenario_episode(*args, verify_iterate=False)[0]
+    assert _fly_scenario_episode(*args, verify_iterate=False, fallback_vertical_trim=False)[0]
+
+
+#: The fallback before classes (l), (m) and (n): no gentle candidates, a vertical brake released to hold altitude.
+BEFORE_GENTLE = {"fallback_gentle": False, "fallback_vertical_trim": False}
 
 
 @pytest.mark.parametrize("scenario, episode", [("stress_low_ceiling", 7), ("stress_overhang", 9)])
@@ -487,11 +492,13 @@ def test_between_two_surfaces_the_fallback_can_hold_or_gently_brake(scenario, ep
     largest predicted clearance chose among full-tilt brakes and level commands, the command changed every
     cycle among near-ties, and the vehicle drifted into a slab (-0.31 and -0.35 mm).  With the gentle
     candidates (the trim tilt, and a brake that cancels the velocity in 0.5 s, each at hold altitude, full
-    climb and full descent) it holds or slows where it is and keeps the margin."""
+    climb and full descent) it holds or slows where it is and keeps the margin.  ("Before" is the code of the
+    time, which also released a vertical brake to hold altitude: the vertical trim of class (n) saves these
+    cases on its own.)"""
     args = (scenario, "ardrone2", {"mass_scale": 1.15}, "reckless-random", episode)
     collided, least = _fly_scenario_episode(*args)
     assert not collided and least > 0.03
-    assert _fly_scenario_episode(*args, fallback_gentle=False)[0]
+    assert _fly_scenario_episode(*args, **BEFORE_GENTLE)[0]
 
 
 WEDGE_CASES = replay_cases.load_cases(Path(__file__).parent / "data" / "wedge_cases.json")
@@ -503,7 +510,24 @@ def test_a_held_stick_into_a_wedge_under_one_mild_fault_keeps_clear(name):
     one stick held into a pocket under a single mild fault (a 5 % gust, or 1 cm / 2 cm/s of state noise) or all
     of them.  No candidate is free near two surfaces, the full-tilt brakes overshoot toward the other, and level
     hover drifts with the gust or the noise in the observer's estimate: each touched.  The gentle candidates
-    hold the vehicle against the estimated disturbance or slow it down where it is."""
+    hold the vehicle against the estimated disturbance or slow it down where it is.  ("Before": as in (l).)"""
     collided, least, _ = replay_cases.fly_case(WEDGE_CASES[name])
     assert not collided and least > 0.01
-    assert replay_cases.fly_case(WEDGE_CASES[name], fallback_gentle=False)[0]
+    assert replay_cases.fly_case(WEDGE_CASES[name], **BEFORE_GENTLE)[0]
+
+
+LIGHTER_VEHICLE_CASES = replay_cases.load_cases(Path(__file__).parent / "data" / "lighter_vehicle_cases.json")
+
+
+@pytest.mark.parametrize("name", sorted(LIGHTER_VEHICLE_CASES))
+def test_a_lighter_vehicle_between_a_box_top_and_a_surface_above_keeps_clear(name):
+    """(n), a red team's cases: the vehicle 15 % lighter than the model (with other mild faults in two), between
+    a box top and a ceiling or slab above it.  At hold altitude a lighter vehicle climbs, and the fallback's
+    vertical brakes were predicted released to hold altitude: every candidate that stops a descent was
+    predicted to climb on into the surface above, no candidate was free or verified, and the largest
+    predicted clearance chose full descent onto the box again and again: each touched.  Released to the
+    command that holds v_z = 0 against the observer's thrust scale (as the re-planning would fly it), a
+    stopped descent is predicted to stay, and the vehicle keeps clear."""
+    collided, least, _ = replay_cases.fly_case(LIGHTER_VEHICLE_CASES[name])
+    assert not collided and least > 0.01
+    assert replay_cases.fly_case(LIGHTER_VEHICLE_CASES[name], fallback_vertical_trim=False)[0]
