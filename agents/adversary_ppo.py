@@ -129,6 +129,8 @@ def train_adversary(
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
+    from aca_gym.agents.training import silence_logger
+
     n_envs, n_steps = int(options["n_envs"]), int(options["n_steps"])
     n_steps = max(2, min(n_steps, budget // n_envs))
     factories = [
@@ -161,6 +163,7 @@ def train_adversary(
             verbose=0,
             policy_kwargs={"log_std_init": 0.5},
         )
+        silence_logger(model)
         model.learn(total_timesteps=budget)
         per_env = vec.get_attr("episodes")
         env_steps = int(model.num_timesteps)

@@ -33,7 +33,7 @@ from aca_gym.agents.interrupts import DeferredInterrupt
 from aca_gym.agents.train_config import TD3Config, TrainConfig, load_train_config
 from aca_gym.atomic import check_output_path, write_json_atomic
 
-__all__ = ["train", "build_model", "make_training_env"]
+__all__ = ["train", "build_model", "make_training_env", "silence_logger"]
 
 
 def make_training_env(
@@ -88,7 +88,18 @@ def build_model(cfg: TrainConfig, env: Any, seed: int, tensorboard_log: str | No
 
         kwargs["replay_buffer_class"] = ExecutedActionReplayBuffer
     cls = getattr(sb3, cfg.ALGO.upper())
-    return cls(cfg.policy, env, seed=seed, verbose=0, device="cpu", tensorboard_log=tensorboard_log, **kwargs)
+    model = cls(cfg.policy, env, seed=seed, verbose=0, device="cpu", tensorboard_log=tensorboard_log, **kwargs)
+    if tensorboard_log is None:
+        silence_logger(model)
+    return model
+
+
+def silence_logger(model: Any) -> None:
+    """Give an SB3 model a logger with no outputs.  Without a TensorBoard folder and with ``verbose=0``, SB3's
+    own logger still creates an empty ``SB3-<date>`` folder in the system's temp folder on every ``learn``."""
+    from stable_baselines3.common.logger import Logger
+
+    model.set_logger(Logger(folder=None, output_formats=[]))
 
 
 def _check_train_inputs(

@@ -145,3 +145,22 @@ def test_end_on_intervention_without_the_shield_is_an_error(tmp_path):
     assert not (tmp_path / "run").exists()
     with pytest.raises(ValueError, match="end_on_intervention=True needs the shield"):
         make_env("default", shield=False, end_on_intervention=True)
+
+
+def test_a_model_without_tensorboard_leaves_no_sb3_folder_in_the_temp_folder(tmp_path, monkeypatch):
+    """SB3's default logger (no TensorBoard folder, ``verbose=0``) creates an empty ``SB3-<date>`` folder in the
+    temp folder on every ``learn``; the models this library builds log nowhere instead."""
+    import tempfile
+
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    monkeypatch.setattr(tempfile, "tempdir", None)
+    cfg = load_train_config("ppo", n_steps=16, batch_size=16, n_epochs=1, checkpoint_every=0)
+    env = make_training_env(
+        "default", shield=False, shield_config=None, episode_seconds=cfg.episode_seconds, n_envs=1, seed=3
+    )
+    try:
+        model = build_model(cfg, env, 3, None)
+        model.learn(total_timesteps=16)
+    finally:
+        env.close()
+    assert not list(tmp_path.glob("SB3-*"))
