@@ -17,8 +17,13 @@ from aca_gym.numba_cache import use_versioned_cache
 use_versioned_cache()  # before numba is imported: a cache folder per version of the compiled sources
 
 if "ACARoom-v0" not in registry:
+    # Without gymnasium's PassiveEnvChecker: it marks its one reset check done before calling reset, so after a
+    # first reset that raised (a ValueError for bad options) the first step raised TypeError inside the checker
+    # (gymnasium 1.4.0).  The env passes gymnasium's full ``check_env`` in the tests instead
+    # (tests/envs/test_env_api.py); ``gymnasium.make(..., disable_env_checker=False)`` still adds the checker.
     register(
         id="ACARoom-v0",
         entry_point="aca_gym.envs.room_env:ACARoomEnv",
         max_episode_steps=int(round(EPISODE_SECONDS / CONTROL_DT)),
+        disable_env_checker=True,
     )

@@ -371,3 +371,19 @@ def test_room_argument_fixes_the_room_of_a_redrawn_scenario():
     env.reset(seed=1, options=ends)
     assert env.room == first and env.room.obstacles == ()
     env.close()
+
+
+def test_a_reset_that_raised_leaves_the_env_usable():
+    """A reset with a bad option is a ValueError; the next reset and step work (gymnasium 1.4.0's passive env
+    checker, which ``gymnasium.make`` would add, raised TypeError on that step: the env is registered without
+    it)."""
+    room = {"size": [2.4, 2.0, 1.2], "obstacles": [{"center": [1.2, 0.3, 0.2], "half_extents": [0.3, 0.3, 0.2]}]}
+    env = gym.make("ACARoom-v0", room=room, vehicle="crazyflie")
+    try:
+        with pytest.raises(ValueError, match="options\\['position'\\]"):
+            env.reset(seed=1, options={"position": [1.2, 0.3, 0.2]})  # inside the box
+        obs, info = env.reset(seed=1)
+        obs2, _, _, _, info = env.step(np.zeros(3, dtype=np.float32))
+        assert np.all(np.isfinite(obs2)) and not info["collision"]
+    finally:
+        env.close()
