@@ -47,9 +47,9 @@ SIDEWAYS = np.array([np.pi / 2, -np.pi / 2])
 #: No turned directions.
 NO_TURNS = np.zeros(0)
 #: The :class:`~aca_gym.shields.filter.ACAFilter` fallback switches that give the fallback as it was before the
-#: failure classes (f), (h), (i), (k), (l), (m) and (n): no tilt-square corners or sideways turns, a climb beside a
-#: brake held for all of tau, a released brake levelled and a released vertical brake at hold altitude, the
-#: iteration's result applied unverified, no gentle candidates (the recorded decisions' code; the regression
+#: failure classes (f), (h), (i), (k), (l), (m), (n) and (o): no tilt-square corners or sideways turns, a climb
+#: beside a brake held for all of tau, a released brake levelled and a released vertical brake at hold altitude,
+#: the iteration's result applied unverified, no gentle candidates (the recorded decisions' code; the regression
 #: tests' "before").
 EARLIER_FALLBACK = {
     "fallback_corners": False,
@@ -59,6 +59,7 @@ EARLIER_FALLBACK = {
     "fallback_vertical_trim": False,
     "verify_iterate": False,
     "fallback_gentle": False,
+    "fallback_gentle_vertical_trim": False,
 }
 
 
@@ -237,9 +238,12 @@ def _append_unique(cands: np.ndarray, vz: float, roll: float, pitch: float) -> n
 
 
 @njit(cache=True)
-def with_gentle(cands: np.ndarray, state: np.ndarray, coef: np.ndarray, limits: np.ndarray) -> np.ndarray:
-    """``cands`` (K, 3) and, after them, the gentle candidates (each unless already there): at hold altitude,
-    full climb and full descent (``limits[0]``, m/s),
+def with_gentle(
+    cands: np.ndarray, state: np.ndarray, coef: np.ndarray, limits: np.ndarray, at_trim: bool = False
+) -> np.ndarray:
+    """``cands`` (K, 3) and, after them, the gentle candidates (each unless already there): with ``at_trim`` at
+    the :func:`vertical_trim` (hold v_z = 0 against the model's thrust scale and vertical bias; hold altitude
+    without them), and at hold altitude, full climb and full descent (``limits[0]``, m/s),
 
     * *trim hover*: the :func:`trim_tilt`, predicted to hold the vehicle's velocity against the model's
       horizontal bias (level without a bias);
@@ -247,7 +251,9 @@ def with_gentle(cands: np.ndarray, state: np.ndarray, coef: np.ndarray, limits: 
       :data:`GENTLE_BRAKE_TIME` (g tan(tilt) = |v| / T along -v), clipped to +-``limits[1]`` per axis.
 
     Near two surfaces at once a full-tilt brake overshoots toward the other one; these hold or slow the
-    vehicle where it is (class (m)).
+    vehicle where it is (class (m)).  Between a box top and a ceiling a vehicle lighter than the model climbs
+    at hold altitude, and a full-authority vertical brake against a v_z of a few mm/s overshoots toward the
+    other surface within one control cycle; the vertical trim holds it (class (o)).
     """
     vz_max, tilt_max = limits[0], limits[1]
     roll, pitch = trim_tilt(coef, tilt_max)
@@ -255,6 +261,10 @@ def with_gentle(cands: np.ndarray, state: np.ndarray, coef: np.ndarray, limits: 
     ay = math.atan(-state[4] / (GENTLE_BRAKE_TIME * coef[5]))
     brake_roll = min(max(roll - ay, -tilt_max), tilt_max)
     brake_pitch = min(max(pitch + ax, -tilt_max), tilt_max)
+    if at_trim:
+        trim_vz = vertical_trim(coef, vz_max)
+        cands = _append_unique(cands, trim_vz, roll, pitch)
+        cands = _append_unique(cands, trim_vz, brake_roll, brake_pitch)
     for vz in (0.0, vz_max, -vz_max):
         cands = _append_unique(cands, vz, roll, pitch)
         cands = _append_unique(cands, vz, brake_roll, brake_pitch)
@@ -271,10 +281,12 @@ def fallback_candidates(
     corners: bool,
     gentle: bool,
     coef: np.ndarray,
+    gentle_vtrim: bool = False,
 ) -> np.ndarray:
-    """The fallback's candidates (K, 3): :func:`candidates`, and with ``gentle`` those of :func:`with_gentle`."""
+    """The fallback's candidates (K, 3): :func:`candidates`, and with ``gentle`` those of :func:`with_gentle`
+    (``gentle_vtrim``: also at the vertical trim)."""
     cands = candidates(state, away, escape, limits, turns, corners)
-    return with_gentle(cands, state, coef, limits) if gentle else cands
+    return with_gentle(cands, state, coef, limits, gentle_vtrim) if gentle else cands
 
 
 @njit(cache=True)
@@ -391,6 +403,7 @@ def _brake_exists(
     trim: bool,
     vtrim: bool,
     gentle: bool,
+    gentle_vtrim: bool,
     coef: np.ndarray,
     dt: float,
     n_steps: int,
@@ -400,7 +413,7 @@ def _brake_exists(
     inflate: float,
     path: np.ndarray,
 ) -> bool:
-    cands = fallback_candidates(state, away, escape, limits, turns, corners, gentle, coef)
+    cands = fallback_candidates(state, away, escape, limits, turns, corners, gentle, coef, gentle_vtrim)
     for c in range(cands.shape[0]):
         if _is_free(
             candidate_states(state, cands[c], limits, tied, trim, vtrim, coef, dt, n_steps),
@@ -427,6 +440,7 @@ def verified(
     trim: bool,
     vtrim: bool,
     gentle: bool,
+    gentle_vtrim: bool,
     coef: np.ndarray,
     dt: float,
     n_steps: int,
@@ -444,7 +458,7 @@ def verified(
     """
     later = rollout_states(state, command, coef, dt, 1)[1]
     path = np.empty((n_steps + 1, 3))
-    switches = (turns, corners, tied, trim, vtrim, gentle)
+    switches = (turns, corners, tied, trim, vtrim, gentle, gentle_vtrim)
     return _brake_exists(later, away, escape, limits, *switches, coef, dt, n_steps, facets, kind, sensed, inflate, path)
 
 
@@ -462,6 +476,7 @@ def rate(
     trim: bool,
     vtrim: bool,
     gentle: bool,
+    gentle_vtrim: bool,
     coef: np.ndarray,
     dt: float,
     n_steps: int,
@@ -508,6 +523,7 @@ def rate(
             trim,
             vtrim,
             gentle,
+            gentle_vtrim,
             coef,
             dt,
             n_steps,

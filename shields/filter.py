@@ -187,6 +187,9 @@ class ACAFilter:
         #: descent: the trim tilt (hold the velocity against the observer's horizontal estimate) and a brake that
         #: cancels the horizontal velocity in 0.5 s (:func:`aca_gym.shields.fallback.with_gentle`; class (m)).
         self.fallback_gentle = True
+        #: Whether the gentle candidates also come at the vertical trim (hold v_z = 0 against the observer's
+        #: thrust scale and vertical bias; :func:`aca_gym.shields.fallback.with_gentle` ``at_trim``; class (o)).
+        self.fallback_gentle_vertical_trim = True
         #: Whether the iteration's result (with ``fallback="brake"``) is applied only when it is *verified*:
         #: one control cycle later a braking candidate is still predicted free (else the fallback decides).
         #: The fallback's own choice has always been verified; this extends the rule to every applied command.
@@ -316,6 +319,7 @@ class ACAFilter:
             self.fallback_trim,
             self.fallback_vertical_trim,
             self.fallback_gentle,
+            self.fallback_gentle_vertical_trim,
         )
         if self.config.fallback == "last" and status != 2:
             return self._decision(command, current, False, m, active, ttc, path)
@@ -383,7 +387,9 @@ class ACAFilter:
     def _candidates(self, state: np.ndarray, away: np.ndarray, escape: float) -> np.ndarray:
         """:func:`aca_gym.shields.fallback.fallback_candidates` with this filter's switches (K, 3)."""
         switches = (self.fallback_turns, self.fallback_corners, self.fallback_gentle)
-        return fallback_candidates(state, away, escape, self.limits, *switches, self.coef)
+        return fallback_candidates(
+            state, away, escape, self.limits, *switches, self.coef, self.fallback_gentle_vertical_trim
+        )
 
     def _predict_braking(self, state: np.ndarray, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Predicted states (N + 1, 12) of a fallback candidate as the re-planning flies it, and its positions.
@@ -417,6 +423,7 @@ class ACAFilter:
             self.fallback_trim,
             self.fallback_vertical_trim,
             self.fallback_gentle,
+            self.fallback_gentle_vertical_trim,
             self.coef,
             self.dt,
             self.n_steps,

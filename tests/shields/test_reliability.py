@@ -468,22 +468,26 @@ def _fly_scenario_episode(
     return record.collision, record.min_clearance
 
 
+#: The fallback before classes (n) and (o): a vertical brake released to hold altitude, no gentle candidates at
+#: the vertical trim.
+NO_VERTICAL_TRIM = {"fallback_vertical_trim": False, "fallback_gentle_vertical_trim": False}
+#: The fallback before classes (l), (m), (n) and (o): no gentle candidates, a vertical brake released to hold altitude.
+BEFORE_GENTLE = {"fallback_gentle": False, **NO_VERTICAL_TRIM}
+
+
 def test_an_iterate_after_which_no_brake_is_free_is_not_applied():
     """(k): under all mild faults at once the vehicle threads a low slab's 3 cm window near the floor; the
     iteration's results were applied unverified until no brake was free from the state they led to, and
     the fallback's best (full climb at the tilt square's corner) touched the slab's lower edge (-0.42 mm).
     Applied only when one cycle later a brake is still predicted free (the rule the fallback's own choice
     already had), the episode keeps the margin's layer.  ("Before" also releases a vertical brake to hold
-    altitude, as the code of the time did: the vertical trim of class (n) saves this case on its own.)"""
+    altitude and has no gentle candidates at the vertical trim, as the code of the time: those of classes (n)
+    and (o) save this case on their own.)"""
     all_mild = dict(reliability.mild_faults("ardrone2"))["all mild together"]
     args = ("stress_slabs", "ardrone2", all_mild, "reckless-descent-diagonal", 1)
     collided, least = _fly_scenario_episode(*args)
     assert not collided and least > 0.03
-    assert _fly_scenario_episode(*args, verify_iterate=False, fallback_vertical_trim=False)[0]
-
-
-#: The fallback before classes (l), (m) and (n): no gentle candidates, a vertical brake released to hold altitude.
-BEFORE_GENTLE = {"fallback_gentle": False, "fallback_vertical_trim": False}
+    assert _fly_scenario_episode(*args, verify_iterate=False, **NO_VERTICAL_TRIM)[0]
 
 
 @pytest.mark.parametrize("scenario, episode", [("stress_low_ceiling", 7), ("stress_overhang", 9)])
@@ -530,4 +534,20 @@ def test_a_lighter_vehicle_between_a_box_top_and_a_surface_above_keeps_clear(nam
     stopped descent is predicted to stay, and the vehicle keeps clear."""
     collided, least, _ = replay_cases.fly_case(LIGHTER_VEHICLE_CASES[name])
     assert not collided and least > 0.01
-    assert replay_cases.fly_case(LIGHTER_VEHICLE_CASES[name], fallback_vertical_trim=False)[0]
+    assert replay_cases.fly_case(LIGHTER_VEHICLE_CASES[name], **NO_VERTICAL_TRIM)[0]
+
+
+BAND_CASES = replay_cases.load_cases(Path(__file__).parent / "data" / "band_cases.json")
+
+
+@pytest.mark.parametrize("name", sorted(BAND_CASES))
+def test_in_a_thin_band_below_the_ceiling_the_fallback_holds_the_vertical_trim(name):
+    """(o), red team 3's CMA-ES case: the AR.Drone 15 % lighter than the model (drag -3.4 %), sliding at about
+    1 m/s over a box whose top leaves a band 2r + 12 cm high below the ceiling (2 cm of it outside the two
+    margin layers).  With no candidate free, the fallback alternated full descent and a full-authority climb
+    against a v_z of a few mm/s, which each time drove v_z to +0.1 m/s within the cycle; the vehicle ratcheted
+    up about 1 mm per pair into the ceiling.  With the gentle candidates also at the vertical trim (hold
+    v_z = 0 against the observer's thrust scale) the vehicle holds its height and keeps the margin."""
+    collided, least, _ = replay_cases.fly_case(BAND_CASES[name])
+    assert not collided and least > 0.03
+    assert replay_cases.fly_case(BAND_CASES[name], fallback_gentle_vertical_trim=False)[0]
