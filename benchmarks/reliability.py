@@ -58,7 +58,9 @@ def all_scenarios() -> list[str]:
 
 
 def mild_faults(vehicle: str) -> list[tuple[str, dict[str, Any]]]:
-    """The mild faults of issue 8 (each alone, and all together), for a vehicle."""
+    """The mild faults of issue 8 for a vehicle: each alone, then all together at each corner of the mass x drag
+    box (mass +-15 %, drag +-25 %, with latency, noise and gusts; "all mild together" is the +15 % / -25 %
+    corner, the only one before red team 3's lighter-vehicle case of class (o))."""
     weight = VehicleConfig.load(vehicle).mass * GRAVITY
     noise = {"position": 0.01, "velocity": 0.02, "attitude": 0.0, "rate": 0.0}
     singles = [
@@ -70,14 +72,18 @@ def mild_faults(vehicle: str) -> list[tuple[str, dict[str, Any]]]:
         ("noise 1 cm, 2 cm/s", {"state_noise": noise}),
         ("gust 5% weight", {"gust": round(0.05 * weight, 5)}),
     ]
-    together = {
-        "latency_steps": 1,
-        "mass_scale": 1.15,
-        "drag_scale": 0.75,
-        "state_noise": noise,
-        "gust": round(0.05 * weight, 5),
-    }
-    return singles + [("all mild together", together)]
+    corners = [
+        ("all mild together", 1.15, 0.75),
+        ("all mild, mass -15%, drag +25%", 0.85, 1.25),
+        ("all mild, mass +15%, drag +25%", 1.15, 1.25),
+        ("all mild, mass -15%, drag -25%", 0.85, 0.75),
+    ]
+    gust = round(0.05 * weight, 5)
+    together = [
+        (label, {"latency_steps": 1, "mass_scale": mass, "drag_scale": drag, "state_noise": noise, "gust": gust})
+        for label, mass, drag in corners
+    ]
+    return singles + together
 
 
 def fault_sweeps(vehicle: str) -> dict[str, list[tuple[float, dict[str, Any]]]]:
