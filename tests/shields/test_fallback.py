@@ -230,3 +230,31 @@ def test_the_fallback_choice_does_not_hang_on_the_sign_of_a_noise_level_vertical
         chosen.append(f._fallback(x, command, None, wall)[0])
     np.testing.assert_array_equal(chosen[0], chosen[1])
     assert chosen[0][2] > 0.0 and chosen[0][0] > 0.0  # brakes against -x and climbs away from the floor
+
+
+@pytest.mark.parametrize("scale, dz", [(1.15, 0.0), (0.9, 0.0), (1.0, 0.4), (1.1, -0.3)])
+def test_the_vertical_trim_holds_the_vehicle_at_rest_where_hold_altitude_drifts(scale, dz):
+    """(n): at :func:`vertical_trim` the level model holds v_z = 0 against a thrust scale and a vertical bias,
+    where hold altitude (u = 0) drifts; a vertical brake released to it stays near the height where it stopped,
+    released to hold altitude it drifts on.  Without a scale error or bias the trim is exactly 0 (the release
+    is the earlier one bit for bit), and it is clipped to the limit."""
+    from aca_gym.shields.fallback import vertical_trim
+
+    coef = with_bias(COEF, np.array([0.0, 0.0, dz, scale]))
+    u = vertical_trim(coef, 1.0)
+    at_rest = _state([3.0, 2.5, 1.5], [0.0, 0.0, 0.0])
+    held = rollout_states(at_rest, np.array([u, 0.0, 0.0]), coef, 0.02, 100)
+    drifted = rollout_states(at_rest, np.array([0.0, 0.0, 0.0]), coef, 0.02, 100)
+    assert np.abs(held[:, 5]).max() < 1e-9 and abs(drifted[-1, 2] - 1.5) > 0.05
+    falling = _state([3.0, 2.5, 1.5], [0.0, 0.0, -0.8])
+    brake = np.array([1.0, 0.0, 0.0])
+    to_trim = braking_states(falling, brake, coef, 0.02, 100, False, 0.0, 1.0)
+    to_hold = braking_states(falling, brake, coef, 0.02, 100)
+    stopped = int(np.argmax(to_trim[:, 5] >= 0.0))
+    assert 0 < stopped < 50
+    assert abs(to_trim[-1, 2] - to_trim[stopped, 2]) < 0.02 < abs(to_hold[-1, 2] - to_hold[stopped, 2])
+    assert vertical_trim(with_bias(COEF, np.array([0.0, 0.0, 0.0, 1.0])), 1.0) == 0.0
+    assert abs(vertical_trim(with_bias(COEF, np.array([0.0, 0.0, 0.0, 2.0])), 1.0)) == 1.0  # clipped
+    np.testing.assert_array_equal(
+        braking_states(falling, brake, COEF, 0.02, 62, False, 0.0, 1.0), braking_states(falling, brake, COEF, 0.02, 62)
+    )
