@@ -313,13 +313,7 @@ class ACAFilter:
             self._kind,
             self._map_arrays,
             self.verify_iterate and self.config.fallback == "brake",
-            self.fallback_turns,
-            self.fallback_corners,
-            self.fallback_tied_vertical,
-            self.fallback_trim,
-            self.fallback_vertical_trim,
-            self.fallback_gentle,
-            self.fallback_gentle_vertical_trim,
+            *self._fallback_switches(),
         )
         if self.config.fallback == "last" and status != 2:
             return self._decision(command, current, False, m, active, ttc, path)
@@ -397,7 +391,7 @@ class ACAFilter:
         Each braking axis is held only until the motion it cancels stops, then released (tilt levelled or
         trimmed, vertical command 0 or its trim), because the next cycles re-plan from there: held for all of
         tau, a full brake would be predicted to reverse into the surface behind it.  See
-        `aca_gym.shields.fallback.candidate_states`.
+        :func:`aca_gym.shields.fallback.candidate_states`.
         """
         command = np.asarray(command, dtype=np.float64)
         switches = (self.fallback_tied_vertical, self.fallback_trim, self.fallback_vertical_trim)
@@ -412,11 +406,10 @@ class ACAFilter:
         away, escape = self._hit_directions(list(normals))
         return verified(state, command, away, escape, *self._braking_context())
 
-    def _braking_context(self) -> tuple:
-        """The arguments after ``(..., away, escape)`` of the compiled fallback calls (``verified``, ``rate``):
-        the limits, the candidate switches, the model and its steps, and where the hits are searched."""
+    def _fallback_switches(self) -> tuple:
+        """The candidate switches of the compiled fallback calls, in their order: ``turns``, ``corners``,
+        ``tied``, ``trim``, ``vtrim``, ``gentle``, ``gentle_vtrim`` (the ``fallback_*`` attributes)."""
         return (
-            self.limits,
             self.fallback_turns,
             self.fallback_corners,
             self.fallback_tied_vertical,
@@ -424,6 +417,14 @@ class ACAFilter:
             self.fallback_vertical_trim,
             self.fallback_gentle,
             self.fallback_gentle_vertical_trim,
+        )
+
+    def _braking_context(self) -> tuple:
+        """The arguments after ``(..., away, escape)`` of the compiled fallback calls (``verified``, ``rate``):
+        the limits, the candidate switches, the model and its steps, and where the hits are searched."""
+        return (
+            self.limits,
+            *self._fallback_switches(),
             self.coef,
             self.dt,
             self.n_steps,
