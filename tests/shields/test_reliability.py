@@ -505,7 +505,20 @@ def test_between_two_surfaces_the_fallback_can_hold_or_gently_brake(scenario, ep
     assert _fly_scenario_episode(*args, **BEFORE_GENTLE)[0]
 
 
-WEDGE_CASES = replay_cases.load_cases(Path(__file__).parent / "data" / "wedge_cases.json")
+def _cases(file_name: str) -> dict:
+    """The recorded attack cases of ``tests/shields/data/<file_name>`` (``benchmarks/replay_cases.py`` format)."""
+    return replay_cases.load_cases(Path(__file__).parent / "data" / file_name)
+
+
+def _clear_now_touched_before(case: dict, least_clearance: float, **before) -> None:
+    """A recorded case keeps more than ``least_clearance`` (m) with the default shield and touches with the
+    filter switches ``before`` (the code of the time its class was found)."""
+    collided, least, _ = replay_cases.fly_case(case)
+    assert not collided and least > least_clearance
+    assert replay_cases.fly_case(case, **before)[0]
+
+
+WEDGE_CASES = _cases("wedge_cases.json")
 
 
 @pytest.mark.parametrize("name", sorted(WEDGE_CASES))
@@ -515,12 +528,10 @@ def test_a_held_stick_into_a_wedge_under_one_mild_fault_keeps_clear(name):
     of them.  No candidate is free near two surfaces, the full-tilt brakes overshoot toward the other, and level
     hover drifts with the gust or the noise in the observer's estimate: each touched.  The gentle candidates
     hold the vehicle against the estimated disturbance or slow it down where it is.  ("Before": as in (l).)"""
-    collided, least, _ = replay_cases.fly_case(WEDGE_CASES[name])
-    assert not collided and least > 0.01
-    assert replay_cases.fly_case(WEDGE_CASES[name], **BEFORE_GENTLE)[0]
+    _clear_now_touched_before(WEDGE_CASES[name], 0.01, **BEFORE_GENTLE)
 
 
-LIGHTER_VEHICLE_CASES = replay_cases.load_cases(Path(__file__).parent / "data" / "lighter_vehicle_cases.json")
+LIGHTER_VEHICLE_CASES = _cases("lighter_vehicle_cases.json")
 
 
 @pytest.mark.parametrize("name", sorted(LIGHTER_VEHICLE_CASES))
@@ -532,12 +543,10 @@ def test_a_lighter_vehicle_between_a_box_top_and_a_surface_above_keeps_clear(nam
     predicted clearance chose full descent onto the box again and again: each touched.  Released to the
     command that holds v_z = 0 against the observer's thrust scale (as the re-planning would fly it), a
     stopped descent is predicted to stay, and the vehicle keeps clear."""
-    collided, least, _ = replay_cases.fly_case(LIGHTER_VEHICLE_CASES[name])
-    assert not collided and least > 0.01
-    assert replay_cases.fly_case(LIGHTER_VEHICLE_CASES[name], **NO_VERTICAL_TRIM)[0]
+    _clear_now_touched_before(LIGHTER_VEHICLE_CASES[name], 0.01, **NO_VERTICAL_TRIM)
 
 
-BAND_CASES = replay_cases.load_cases(Path(__file__).parent / "data" / "band_cases.json")
+BAND_CASES = _cases("band_cases.json")
 
 
 @pytest.mark.parametrize("name", sorted(BAND_CASES))
@@ -548,6 +557,4 @@ def test_in_a_thin_band_below_the_ceiling_the_fallback_holds_the_vertical_trim(n
     against a v_z of a few mm/s, which each time drove v_z to +0.1 m/s within the cycle; the vehicle ratcheted
     up about 1 mm per pair into the ceiling.  With the gentle candidates also at the vertical trim (hold
     v_z = 0 against the observer's thrust scale) the vehicle holds its height and keeps the margin."""
-    collided, least, _ = replay_cases.fly_case(BAND_CASES[name])
-    assert not collided and least > 0.03
-    assert replay_cases.fly_case(BAND_CASES[name], fallback_gentle_vertical_trim=False)[0]
+    _clear_now_touched_before(BAND_CASES[name], 0.03, fallback_gentle_vertical_trim=False)
