@@ -205,6 +205,16 @@ class ShieldConfig(Config):
         "horizontal bias d_x, d_y from the rest; no vertical bias: at hover it cannot be told from s); "
         "docs/shield.md, Failure classes (d) and (g)",
     )
+    observer_scale_prior: float = param(
+        0.2,
+        unit="-",
+        low=0.0,
+        high=0.5,
+        doc="w_0: the half-width of the thrust scale's uncertainty at a reset (observer_model 'scale'): while the "
+        "error left from it, w_0 (1 - K)^n after n observed cycles, is above 0.01 the shield also predicts with "
+        "the scale -+ that error (a path must be free and a command verified under all three); 0: the estimate "
+        "alone (docs/shield.md, failure class (q))",
+    )
     perception: str = param(
         "oracle",
         choices=PERCEPTIONS,

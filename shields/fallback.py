@@ -477,7 +477,7 @@ def rate(
     vtrim: bool,
     gentle: bool,
     gentle_vtrim: bool,
-    coef: np.ndarray,
+    coefs: np.ndarray,
     dt: float,
     n_steps: int,
     facets: tuple,
@@ -489,49 +489,47 @@ def rate(
 
     ``cost`` (K,) is each candidate's change du^T R du; ``tied``, ``trim`` (release to the trim
     tilt, at most ``limits[1]``), ``vtrim`` (release a vertical brake to the vertical trim, at most
-    ``limits[0]``): see :func:`braking_states`.  Returns ``(states, free, chosen)``: the predicted
-    states (K, N + 1, 12) of :func:`braking_states`, whether each path is free, and the index of the
-    least-change *verified* candidate (free, and from its predicted state one step later some braking
-    candidate of :func:`fallback_candidates` is predicted free), else
-    of the least-change free one, else -1.
-    Ties in the change go to the earlier candidate.
+    ``limits[0]``): see :func:`braking_states`.  ``coefs`` (M, 11) are the models: ``coefs[0]`` the
+    estimate's, the others those its uncertainty also admits (the thrust scale's extremes,
+    :mod:`aca_gym.shields.observer`; M = 1: none).  A candidate is *verified* under a model when from its
+    state predicted one step later under that model some braking candidate of :func:`fallback_candidates` is
+    predicted free under it.  Returns ``(states, free, chosen)``: the predicted states (K, N + 1, 12) of
+    :func:`braking_states` under ``coefs[0]``, whether each path is free under it, and the index of the
+    least-change free candidate verified under every model, else of the least-change free one verified under
+    ``coefs[0]``, else of the least-change free one, else -1.  Ties in the change go to the earlier candidate.
     """
     n = cands.shape[0]
+    n_models = coefs.shape[0]
     states = np.empty((n, n_steps + 1, 12))
     free = np.zeros(n, dtype=np.bool_)
     path = np.empty((n_steps + 1, 3))
     for c in range(n):
-        states[c] = candidate_states(state, cands[c], limits, tied, trim, vtrim, coef, dt, n_steps)
+        states[c] = candidate_states(state, cands[c], limits, tied, trim, vtrim, coefs[0], dt, n_steps)
         free[c] = _is_free(states[c], facets, kind, sensed, inflate, path)
+    switches = (turns, corners, tied, trim, vtrim, gentle, gentle_vtrim)
     order = np.argsort(cost, kind="mergesort")
     first_free = -1
+    first_verified = -1
     for o in range(n):
         c = order[o]
         if not free[c]:
             continue
         if first_free < 0:
             first_free = c
-        later = states[c, 1]
-        if _brake_exists(
-            later,
-            away,
-            escape,
-            limits,
-            turns,
-            corners,
-            tied,
-            trim,
-            vtrim,
-            gentle,
-            gentle_vtrim,
-            coef,
-            dt,
-            n_steps,
-            facets,
-            kind,
-            sensed,
-            inflate,
-            path,
+        if not _brake_exists(
+            states[c, 1], away, escape, limits, *switches, coefs[0], dt, n_steps, facets, kind, sensed, inflate, path
         ):
+            continue
+        if first_verified < 0:
+            first_verified = c
+        for m in range(1, n_models):
+            later = candidate_states(state, cands[c], limits, tied, trim, vtrim, coefs[m], dt, 1)[1]
+            if not _brake_exists(
+                later, away, escape, limits, *switches, coefs[m], dt, n_steps, facets, kind, sensed, inflate, path
+            ):
+                break
+        else:
             return states, free, c
+    if first_verified >= 0:
+        return states, free, first_verified
     return states, free, first_free

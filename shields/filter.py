@@ -44,10 +44,14 @@ from aca_gym.shields.fallback import (
 )
 from aca_gym.shields.iteration import DEEPER_TOLERANCE, NO_MAP, SHALLOW, iterate
 from aca_gym.shields.model import horizon_steps, model_coefficients, rollout_positions, sensitivity_at, with_bias
-from aca_gym.shields.observer import DisturbanceObserver
+from aca_gym.shields.observer import SCALE_RANGE, DisturbanceObserver
 from aca_gym.shields.perception import MapGeometry
 
-__all__ = ["ACAFilter", "Decision", "default_weight", "check_weight", "SENSITIVITIES"]
+__all__ = ["ACAFilter", "Decision", "default_weight", "check_weight", "SENSITIVITIES", "SCALE_TOLERANCE"]
+
+#: The thrust scale's uncertainty (-) below which its extremes are no longer predicted (they differ from the
+#: estimate by less than 1 % of the collective).
+SCALE_TOLERANCE = 0.01
 
 
 @dataclass
@@ -163,7 +167,13 @@ class ACAFilter:
         if config.disturbance_observer and control_period is not None:
             axes = np.array([1.0, 1.0, 1.0]) if config.observer_axes == "xyz" else np.array([0.0, 0.0, 1.0])
             self.observer = DisturbanceObserver(
-                self.coef, control_period, config.observer_time_constant, config.step, axes, model=config.observer_model
+                self.coef,
+                control_period,
+                config.observer_time_constant,
+                config.step,
+                axes,
+                model=config.observer_model,
+                scale_prior=config.observer_scale_prior,
             )
             self.coef = with_bias(self.coef, self.observer.bias)
         self.fd = config.fd_step * limits
@@ -194,6 +204,13 @@ class ACAFilter:
         #: one control cycle later a braking candidate is still predicted free (else the fallback decides).
         #: The fallback's own choice has always been verified; this extends the rule to every applied command.
         self.verify_iterate = True
+        #: Whether, while the observer's thrust scale is uncertain (its error left from the reset,
+        #: :attr:`DisturbanceObserver.scale_uncertainty`, above :data:`SCALE_TOLERANCE`), the scale's extremes
+        #: s -+ that error are predicted too: the operator's command passes only if its path is free under all
+        #: three models (else the iteration linearises the first under which it hits), and a command is applied
+        #: only if it is verified under all three (class (q): at a reset the estimate s = 1 knows nothing of a
+        #: heavier vehicle, whose brakes are weaker).
+        self.scale_extremes = True
         self.decisions = 0
         self.interventions = 0
         self.fallbacks = 0
@@ -278,11 +295,32 @@ class ACAFilter:
             self.observer.applied(state, decision.command)
         return decision
 
+    def scale_extremes_coefs(self) -> list[np.ndarray]:
+        """The models at the thrust scale's extremes s -+ w (each an 11-entry coefficient vector, s kept in the
+        observer's range) while the observer's uncertainty w exceeds :data:`SCALE_TOLERANCE`; else none."""
+        if not self.scale_extremes or self.observer is None or self.observer.scale_uncertainty <= SCALE_TOLERANCE:
+            return []
+        w = self.observer.scale_uncertainty
+        extremes = []
+        for sign in (-1.0, 1.0):
+            coef = self.coef.copy()
+            coef[10] = min(max(coef[10] + sign * w, SCALE_RANGE[0]), SCALE_RANGE[1])
+            extremes.append(coef)
+        return extremes
+
     def _decide(self, state: np.ndarray, command: np.ndarray) -> Decision:
-        """:meth:`decide` with the current :attr:`coef`."""
+        """:meth:`decide` with the current :attr:`coef` (and, while it is uncertain, the scale's extremes)."""
         self.decisions += 1
         path = self.predict(state, command)
         k, s, j = self._hit(path)
+        extremes = self.scale_extremes_coefs()
+        coef = self.coef  # the model the iteration linearises: the first under which the command's path hits
+        for extreme in extremes if j < 0 else ():
+            extreme_path = rollout_positions(state, command, extreme, self.dt, self.n_steps)
+            k, s, j = self._hit(extreme_path)
+            if j >= 0:
+                coef, path = extreme, extreme_path
+                break
         if j < 0:
             return Decision(command, np.zeros(3), 0.0, False, False, 0, 0, np.inf, path)
         self.interventions += 1
@@ -290,7 +328,7 @@ class ACAFilter:
         status, du, current, m, active, path, normals = iterate(
             state,
             command,
-            self.coef,
+            coef,
             self.dt,
             self.n_steps,
             self.sensitivities == "forward",
@@ -317,10 +355,19 @@ class ACAFilter:
         )
         if self.config.fallback == "last" and status != 2:
             return self._decision(command, current, False, m, active, ttc, path)
-        if status == 0 or (status == 1 and self._within_tolerance(path) and self._verified(state, current, normals)):
+        accepted = status == 0 or (
+            status == 1 and self._within_tolerance(path) and self._verified(state, current, normals, coef)
+        )
+        if accepted and extremes:
+            others = [model for model in [self.coef, *extremes] if model is not coef]
+            accepted = all(self._verified(state, current, normals, model) for model in others)
+        if accepted:
+            if coef is not self.coef:  # report the estimate's path
+                path = rollout_positions(state, current, self.coef, self.dt, self.n_steps)
             return self._decision(command, current, False, m, active, ttc, path)
         self.fallbacks += 1
-        current, path = self._fallback(state, command, current if status == 1 else None, list(normals))
+        models = np.stack([self.coef, *extremes])
+        current, path = self._fallback(state, command, current if status == 1 else None, list(normals), models)
         return self._decision(command, current, True, m, active, ttc, path)
 
     def accepts(self, path: np.ndarray) -> bool:
@@ -398,13 +445,15 @@ class ACAFilter:
         states = candidate_states(state, command, self.limits, *switches, self.coef, self.dt, self.n_steps)
         return states, np.ascontiguousarray(states[:, :3])
 
-    def _verified(self, state: np.ndarray, command: np.ndarray, normals: np.ndarray) -> bool:
-        """Whether ``command`` may be applied by the rule of recursive feasibility
-        (:func:`aca_gym.shields.fallback.verified`; always, with :attr:`verify_iterate` off)."""
+    def _verified(
+        self, state: np.ndarray, command: np.ndarray, normals: np.ndarray, coef: np.ndarray | None = None
+    ) -> bool:
+        """Whether ``command`` may be applied by the rule of recursive feasibility under the model ``coef``
+        (default :attr:`coef`; :func:`aca_gym.shields.fallback.verified`; always, with :attr:`verify_iterate` off)."""
         if not self.verify_iterate:
             return True
         away, escape = self._hit_directions(list(normals))
-        return verified(state, command, away, escape, *self._braking_context())
+        return verified(state, command, away, escape, *self._braking_context(self.coef if coef is None else coef))
 
     def _fallback_switches(self) -> tuple:
         """The candidate switches of the compiled fallback calls, in their order: ``turns``, ``corners``,
@@ -419,13 +468,14 @@ class ACAFilter:
             self.fallback_gentle_vertical_trim,
         )
 
-    def _braking_context(self) -> tuple:
-        """The arguments after ``(..., away, escape)`` of the compiled fallback calls (``verified``, ``rate``):
-        the limits, the candidate switches, the model and its steps, and where the hits are searched."""
+    def _braking_context(self, coef: np.ndarray) -> tuple:
+        """The arguments after ``(..., away, escape)`` of the compiled fallback calls (``verified``: ``coef`` one
+        model (11,); ``rate``: a stack of them (M, 11)): the limits, the candidate switches, the model(s) and
+        the steps, and where the hits are searched."""
         return (
             self.limits,
             *self._fallback_switches(),
-            self.coef,
+            coef,
             self.dt,
             self.n_steps,
             self._facet_arrays,
@@ -441,9 +491,17 @@ class ACAFilter:
         )
 
     def _fallback(
-        self, state: np.ndarray, command: np.ndarray, last: np.ndarray | None, normals: list[np.ndarray]
+        self,
+        state: np.ndarray,
+        command: np.ndarray,
+        last: np.ndarray | None,
+        normals: list[np.ndarray],
+        models: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """A verified braking command, else the safest one.
+
+        ``models`` (M, 11): the models a candidate must be free and verified under (default: :attr:`coef`
+        alone; while the thrust scale is uncertain, its extremes too); the predicted paths are the first's.
 
         Candidates: :meth:`brake_candidates` and the last iterate u + du (when the problem was feasible),
         each predicted by :meth:`_predict_braking`.  Applied is, in this order of preference:
@@ -463,7 +521,8 @@ class ACAFilter:
         if last is not None:
             cands = np.concatenate([cands, np.asarray(last, dtype=np.float64)[None, :]], axis=0)
         cost = np.array([float(du @ self.R @ du) for du in cands - command])
-        states, _free, chosen = rate(state, cands, cost, away, escape, *self._braking_context())
+        models = self.coef[None, :] if models is None else models
+        states, _free, chosen = rate(state, cands, cost, away, escape, *self._braking_context(models))
         if chosen < 0:  # nothing free: the largest clearance, then the smaller change, then the earlier
             clearance = [self.facets.clearance(np.ascontiguousarray(states[c, :, :3])) for c in range(len(cands))]
             chosen = min(range(len(cands)), key=lambda c: (-clearance[c], cost[c], c))

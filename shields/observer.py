@@ -36,6 +36,17 @@ with T the control period and T_c the time constant, gain K = T / (T_c + T).  Tw
 Their fixed points are exact for a constant error of their kind (the residual vanishes when the estimate
 is the error, whatever the model's velocity loops do within a period).  The estimate enters the
 prediction through :func:`aca_gym.shields.model.with_bias`.  It starts at d = 0 (and s = 1).
+
+The scale's uncertainty (class (q) of docs/shield.md).  At a reset the estimate s = 1 carries no
+information: the true vehicle may be heavier or lighter by the prior's half-width w_0
+(``ShieldConfig.observer_scale_prior``).  For a constant scale error e = s_true - s, a cycle whose vertical
+residual is used leaves ``e (1 - K eta)``, with ``eta = (dv_z(T)/ds) / (q_z T)``, the model's velocity
+response to the scale over the period relative to the response without its vertical loop (a little below 1:
+the loop damps a thrust error within the period, more the larger s).  So the error left from the start is
+at most ``w_{n+1} = w_n |1 - K eta(s + w_n)|``, eta taken at the upper extreme, where it is smallest: over the
+interval the contraction is no slower (:func:`scale_contraction`).  :attr:`DisturbanceObserver.scale_uncertainty`
+is that w_n: the filter predicts with s - w_n and s + w_n as well as s while it is not negligible.  It bounds
+the start's error only: what latency, noise or a drag error add to the estimate cycle by cycle is not in it.
 """
 
 from __future__ import annotations
@@ -74,6 +85,9 @@ class DisturbanceObserver:
         ``model="scale"`` the z entry switches the thrust scale.
     model : {"bias", "scale"}
         The error model (module docstring).
+    scale_prior : float
+        w_0 (-), in [0, 0.5]: the half-width of the thrust scale's uncertainty at the start (``model="scale"``
+        with the z axis estimated; otherwise the uncertainty is 0).
     """
 
     def __init__(
@@ -84,6 +98,7 @@ class DisturbanceObserver:
         step: float,
         axes: np.ndarray,
         model: str = "bias",
+        scale_prior: float = 0.0,
     ) -> None:
         if not np.isfinite(control_period) or control_period <= 0:
             raise ValueError(f"control_period = {control_period!r} s must lie in (0, inf)")
@@ -91,6 +106,8 @@ class DisturbanceObserver:
             raise ValueError(f"time_constant = {time_constant!r} s must lie in (0, inf)")
         if model not in OBSERVER_MODELS:
             raise ValueError(f"model = {model!r} must be one of {', '.join(OBSERVER_MODELS)}")
+        if not np.isfinite(scale_prior) or not 0.0 <= scale_prior <= 0.5:
+            raise ValueError(f"scale_prior = {scale_prior!r} must lie in [0, 0.5]")
         self.model = model
         self.coef = with_bias(np.asarray(coef, dtype=np.float64), np.zeros(3))
         self.period = float(control_period)
@@ -100,12 +117,18 @@ class DisturbanceObserver:
         #: The current estimate: d (3,) (m/s^2), or (d_x, d_y, d_z = 0, s) (4,) with ``model="scale"``.
         self.bias = np.zeros(3) if model == "bias" else np.array([0.0, 0.0, 0.0, 1.0])
         self._last: tuple[np.ndarray, np.ndarray] | None = None
+        #: w_n (-): the half-width of the thrust scale's error left from the start (module docstring).
+        self.scale_uncertainty = float(scale_prior) if model == "scale" and self.axes[2] != 0.0 else 0.0
 
     def update(self, state: np.ndarray) -> np.ndarray:
         """Fold in the state (12,) seen now (the outcome of the last :meth:`applied` command); return the estimate."""
         if self._last is not None:
             previous, command = self._last
-            observe(
+            if self.scale_uncertainty > 0.0:
+                contraction = scale_contraction(
+                    previous, command, self.coef, self.bias, self.scale_uncertainty, self.dt, self.n_steps, self.period
+                )
+            informative = observe(
                 np.ascontiguousarray(state, dtype=np.float64),
                 previous,
                 command,
@@ -118,6 +141,9 @@ class DisturbanceObserver:
                 self.axes,
                 self.model == "scale",
             )
+            if informative and self.scale_uncertainty > 0.0:
+                self.scale_uncertainty *= abs(1.0 - self.gain * contraction)
+
         return self.bias
 
     def applied(self, state: np.ndarray, command: np.ndarray) -> None:
@@ -138,9 +164,10 @@ def observe(
     gain: float,
     axes: np.ndarray,
     scale_model: bool,
-) -> None:
+) -> bool:
     """One observer step, in place on ``bias`` ((3,), or (4,) with ``scale_model``): the module docstring's
     update from the state seen now (12,), the state one period before (12,) and the command applied then (3,).
+    Returns whether the thrust scale was updated (its vertical residual used).
 
     ``coef`` is the observer's 11-entry vector without an estimate; the one-period prediction uses it with
     ``bias`` (:func:`~aca_gym.shields.model.with_bias`), in ``n_steps`` RK4 steps of ``dt`` (s) over ``period``
@@ -157,11 +184,46 @@ def observe(
         bias[0] += gain * axes[0] * r0
         bias[1] += gain * axes[1] * r1
         bias[2] += gain * axes[2] * r2
-        return
+        return False
     f0, f1, f2 = thrust_acceleration(previous, command, coef)
     e0, e1, e2 = thrust_acceleration(end, command, coef)
     q0, q1, q2 = 0.5 * (f0 + e0), 0.5 * (f1 + e1), 0.5 * (f2 + e2)
-    delta_s = r2 / q2 if q2 >= MIN_VERTICAL_THRUST and axes[2] != 0.0 else 0.0
+    informative = q2 >= MIN_VERTICAL_THRUST and axes[2] != 0.0
+    delta_s = r2 / q2 if informative else 0.0
     bias[0] += gain * axes[0] * (r0 - delta_s * q0)
     bias[1] += gain * axes[1] * (r1 - delta_s * q1)
     bias[3] = min(max(bias[3] + gain * delta_s, SCALE_RANGE[0]), SCALE_RANGE[1])
+    return informative
+
+
+#: Step (-) of the thrust scale in the finite difference of :func:`scale_contraction`.
+SCALE_STEP = 1e-4
+
+
+@njit(cache=True)
+def scale_contraction(
+    previous: np.ndarray,
+    command: np.ndarray,
+    coef: np.ndarray,
+    bias: np.ndarray,
+    uncertainty: float,
+    dt: float,
+    n_steps: int,
+    period: float,
+) -> float:
+    """eta of the module docstring at the scale's upper extreme s + w (-): ``(dv_z(T)/ds) / (q_z T)`` for the
+    period flown from ``previous`` (12,) under ``command`` (3,), by a forward difference of the one-period
+    prediction (``coef`` the observer's 11 entries, ``bias`` (4,) its estimate, ``uncertainty`` w); q_z is the
+    one :func:`observe` divides by (at the estimate).  1 where q_z is below :data:`MIN_VERTICAL_THRUST` (the
+    cycle is then not used)."""
+    corrected = coef.copy()
+    corrected[7], corrected[8], corrected[9], corrected[10] = bias[0], bias[1], bias[2], bias[3]
+    nominal_end = rollout_states(previous, command, corrected, dt, n_steps)[n_steps]
+    q2 = 0.5 * (thrust_acceleration(previous, command, coef)[2] + thrust_acceleration(nominal_end, command, coef)[2])
+    if q2 < MIN_VERTICAL_THRUST:
+        return 1.0
+    corrected[10] = min(bias[3] + uncertainty, SCALE_RANGE[1] - SCALE_STEP)
+    end = rollout_states(previous, command, corrected, dt, n_steps)[n_steps]
+    corrected[10] += SCALE_STEP
+    stepped = rollout_states(previous, command, corrected, dt, n_steps)[n_steps]
+    return (stepped[5] - end[5]) / SCALE_STEP / (q2 * period)

@@ -12,12 +12,24 @@ from aca_gym.shields.observer import SCALE_RANGE, DisturbanceObserver
 PERIOD = 0.02
 
 
-def observed(truth_estimate, model: str, axes=(1.0, 1.0, 1.0), cycles: int = 300, noise: float = 0.0, seed: int = 0):
+def observed(
+    truth_estimate,
+    model: str,
+    axes=(1.0, 1.0, 1.0),
+    cycles: int = 300,
+    noise: float = 0.0,
+    seed: int = 0,
+    scale_prior: float = 0.0,
+    uncertainty: list | None = None,
+):
     """Estimates (cycles, 3 or 4) of an observer fed the states that the model with ``truth_estimate`` (the
     (3,) or (4,) argument of with_bias) flies under a varying command (hover, climbs, tilts up to 0.3 rad),
-    with Gaussian noise of ``noise`` (m/s) on the velocities it sees."""
+    with Gaussian noise of ``noise`` (m/s) on the velocities it sees; each cycle's scale uncertainty is appended
+    to ``uncertainty`` (a list) if one is given."""
     coef = model_coefficients(bundled_model("crazyflie", "tilt-compensated"))
-    observer = DisturbanceObserver(coef, PERIOD, 0.3, 0.02, np.asarray(axes, dtype=np.float64), model=model)
+    observer = DisturbanceObserver(
+        coef, PERIOD, 0.3, 0.02, np.asarray(axes, dtype=np.float64), model=model, scale_prior=scale_prior
+    )
     truth = with_bias(coef, np.asarray(truth_estimate, dtype=np.float64))
     rng = np.random.default_rng(seed)
     state = np.zeros(12)
@@ -28,6 +40,8 @@ def observed(truth_estimate, model: str, axes=(1.0, 1.0, 1.0), cycles: int = 300
         if noise:
             seen[3:6] += rng.normal(0.0, noise, 3)
         out.append(observer.update(seen).copy())
+        if uncertainty is not None:
+            uncertainty.append(observer.scale_uncertainty)
         command = np.array([0.5 * np.sin(0.05 * k), 0.3 * np.sin(0.03 * k), 0.3 * np.cos(0.04 * k)])
         observer.applied(seen, command)
         state = rollout_states(state, command, truth, PERIOD, 1)[-1]
@@ -160,3 +174,30 @@ def test_the_compiled_step_equals_the_formula_bit_for_bit(model, axes):
         expected = _reference_step(observer, state)
         assert np.array_equal(observer.update(state), expected)
     assert np.any(observer.bias[:2] != 0.0) or not any(axes[:2])
+
+
+@pytest.mark.parametrize("scale", [1 / 1.15, 1 / 0.85, 0.81, 1.19])
+def test_scale_uncertainty_bounds_the_error_left_from_the_reset(scale):
+    """Class (q): the uncertainty starts at the prior (0.2), shrinks by the factor 1 - K eta per observed cycle, and
+    bounds the estimate's error in every cycle for a true scale within the prior (no noise, no latency); after
+    the 300 cycles it is below 1e-8."""
+    widths: list[float] = []
+    estimates = observed([0.0, 0.0, 0.0, scale], "scale", scale_prior=0.2, uncertainty=widths)
+    gain = PERIOD / (0.3 + PERIOD)
+    assert widths[0] == 0.2  # nothing observed before the first state
+    assert 0.2 * (1 - gain) < widths[1] < 0.2 * (1 - 0.9 * gain)  # eta a little below 1
+    assert np.all(np.abs(estimates[:, 3] - scale) <= np.array(widths) + 1e-12)
+    assert widths[-1] < 1e-8 and abs(estimates[-1, 3] - scale) < 1e-6
+
+
+def test_scale_uncertainty_is_zero_without_a_scale_estimate_and_the_prior_is_checked():
+    """The bias model and the scale model without the z axis estimate no scale: their uncertainty is 0 whatever
+    the prior; a prior outside [0, 0.5] is a ValueError that names it."""
+    coef = model_coefficients(bundled_model("crazyflie", "tilt-compensated"))
+    xy = np.array([1.0, 1.0, 0.0])
+    for axes, model in ((np.ones(3), "bias"), (xy, "scale")):
+        observer = DisturbanceObserver(coef, PERIOD, 0.3, 0.02, axes, model=model, scale_prior=0.2)
+        assert observer.scale_uncertainty == 0
+    for bad in (-0.1, 0.6, float("nan")):
+        with pytest.raises(ValueError, match="scale_prior"):
+            DisturbanceObserver(coef, PERIOD, 0.3, 0.02, np.ones(3), model="scale", scale_prior=bad)

@@ -35,6 +35,9 @@ import reliability  # noqa: E402
 import replay_cases  # noqa: E402
 
 MODELS = Path(__file__).resolve().parents[2] / "configs" / "models"
+#: The filter before class (q): paths predicted with the observer's thrust-scale estimate alone, not also at the
+#: extremes of its uncertainty after a reset.  Every "before" arm of a class found earlier includes it.
+NO_SCALE_EXTREMES = {"scale_extremes": False}
 EMPTY_LOW_ROOM = {"size": [6.0, 5.0, 2.0], "obstacles": []}
 #: A slab hanging from the ceiling of a 3 m room down to z = 1.8 m.
 OVERHANG_ROOM = {
@@ -332,7 +335,7 @@ def test_heavier_crazyflie_brakes_before_a_table_leg_with_the_thrust_scale_obser
     collided, least = _fly_heavier_crazyflie_among_tables("scale", monkeypatch)
     assert not collided and least > 0.045
     # The additive bias under-predicts the braking distance: the vehicle enters the margin more than 1 cm deeper.
-    unverified = {"verify_iterate": False}
+    unverified = {"verify_iterate": False, **NO_SCALE_EXTREMES}
     assert _fly_heavier_crazyflie_among_tables("bias", monkeypatch, **unverified)[1] < least - 0.01
 
 
@@ -378,7 +381,7 @@ def _fly_at_pillar_edge(vehicle, half, yaw, xy, v_xy, action, earlier_candidates
     the fallback as before class (f): without the tilt square's corners and the sideways turns (and without
     the later release rules of classes (h) and (i), which save two of these cases with the earlier set too)."""
     room = {"size": [10, 10, 3], "obstacles": [{"center": [5, 5, 1.5], "half_extents": [*half, 1.5], "yaw": yaw}]}
-    switches = EARLIER_FALLBACK if earlier_candidates else {}
+    switches = {**EARLIER_FALLBACK, **NO_SCALE_EXTREMES} if earlier_candidates else {}
     return _fly_held(room, vehicle, (*xy, 1.5), (*v_xy, 0.0), action, 100, **switches)
 
 
@@ -437,7 +440,7 @@ def test_a_brake_against_a_steady_wind_is_predicted_released_to_the_trim_tilt(wi
     disturbances = {"wind": [wind, 0.0, 0.0]}
     collided, least = _fly_held(*args, disturbances=disturbances)
     assert not collided and least > 0.03
-    before = {"fallback_trim": False, "fallback_tied_vertical": False, "verify_iterate": False}
+    before = {"fallback_trim": False, "fallback_tied_vertical": False, "verify_iterate": False, **NO_SCALE_EXTREMES}
     assert _fly_held(*args, disturbances=disturbances, **before)[0]
 
 
@@ -470,7 +473,7 @@ def _fly_scenario_episode(
 
 #: The fallback before classes (n) and (o): a vertical brake released to hold altitude, no gentle candidates at
 #: the vertical trim.
-NO_VERTICAL_TRIM = {"fallback_vertical_trim": False, "fallback_gentle_vertical_trim": False}
+NO_VERTICAL_TRIM = {"fallback_vertical_trim": False, "fallback_gentle_vertical_trim": False, **NO_SCALE_EXTREMES}
 #: The fallback before classes (l), (m), (n) and (o): no gentle candidates, a vertical brake released to hold altitude.
 BEFORE_GENTLE = {"fallback_gentle": False, **NO_VERTICAL_TRIM}
 
@@ -557,4 +560,18 @@ def test_in_a_thin_band_below_the_ceiling_the_fallback_holds_the_vertical_trim(n
     against a v_z of a few mm/s, which each time drove v_z to +0.1 m/s within the cycle; the vehicle ratcheted
     up about 1 mm per pair into the ceiling.  With the gentle candidates also at the vertical trim (hold
     v_z = 0 against the observer's thrust scale) the vehicle holds its height and keeps the margin."""
-    _clear_now_touched_before(BAND_CASES[name], 0.03, fallback_gentle_vertical_trim=False)
+    _clear_now_touched_before(BAND_CASES[name], 0.03, fallback_gentle_vertical_trim=False, **NO_SCALE_EXTREMES)
+
+
+RESET_TRANSIENT_CASES = _cases("reset_transient_cases.json")
+
+
+@pytest.mark.parametrize("name", sorted(RESET_TRANSIENT_CASES))
+def test_a_heavier_vehicle_falling_right_after_a_reset_is_caught(name):
+    """(q), red team 6's cases: the AR.Drone 15 % heavier and 25 % less draggy than the model, 1 cycle of latency,
+    falling at 1 m/s from 0.201 m above the floor at the reset, the pilot holding full descent.  The observer
+    starts at thrust scale 1, and the first cycles' partial climbs were verified with it: the true vehicle
+    brakes weaker, and each touched (held full climb keeps +1.27 cm).  A command is now applied only if it is
+    verified at the extremes of the scale's uncertainty too (+-0.2 at the reset, shrinking as the observer
+    learns): the partial climbs are not, and the vehicle keeps +1.03 to +1.27 cm."""
+    _clear_now_touched_before(RESET_TRANSIENT_CASES[name], 0.005, **NO_SCALE_EXTREMES)
