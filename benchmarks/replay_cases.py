@@ -32,12 +32,15 @@ def load_cases(path: str | Path) -> dict[str, dict[str, Any]]:
     return cases
 
 
-def fly_case(case: dict[str, Any], shield: bool = True, **filter_attributes: Any) -> tuple[bool, float, int]:
-    """(collided, least clearance in m, fallback cycles) of one case; ``filter_attributes`` are set on the
-    shield's filter after the reset (e.g. ``fallback_gentle=False``)."""
+def fly_case(
+    case: dict[str, Any], shield: bool = True, config: Any = None, **filter_attributes: Any
+) -> tuple[bool, float, int]:
+    """(collided, least clearance in m, fallback cycles) of one case; ``config`` is the shield's (a name, a path,
+    a mapping or a ``ShieldConfig``; default: ``default``); ``filter_attributes`` are set on the shield's filter
+    after the reset (e.g. ``fallback_gentle=False``)."""
     env = gymnasium.make("ACARoom-v0", room=case["room"], vehicle=case["vehicle"], disturbances=case["disturbances"])
     if shield:
-        env = ACAShield(env)
+        env = ACAShield(env, config=config)
     options = {"position": case["start"], "velocity": case["velocity"], "goal": case["goal"]}
     env.reset(seed=case["seed"], options=options)
     for name, value in filter_attributes.items():

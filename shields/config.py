@@ -206,14 +206,15 @@ class ShieldConfig(Config):
         "docs/shield.md, Failure classes (d) and (g)",
     )
     observer_scale_prior: float = param(
-        0.2,
+        0.3,
         unit="-",
         low=0.0,
         high=0.5,
         doc="w_0: the half-width of the thrust scale's uncertainty at a reset (observer_model 'scale'): while the "
         "error left from it, w_0 (1 - K)^n after n observed cycles, is above 0.01 the shield also predicts with "
-        "the scale -+ that error (a path must be free and a command verified under all three); 0: the estimate "
-        "alone (docs/shield.md, failure class (q))",
+        "the scale -+ that error (the operator's path must be free and a command verified under all three); 0.3 "
+        "covers mass +-15 % with a thrust error of +-10 %; 0: the estimate alone (docs/shield.md, failure classes "
+        "(q), (r))",
     )
     perception: str = param(
         "oracle",

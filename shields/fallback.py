@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 from aca_gym.shields.collision import DEEPER_TOLERANCE, first_hit
-from aca_gym.shields.model import _bias, _scale, rollout_states
+from aca_gym.shields.model import _bias, _integrate_into, _scale, rollout_states
 from aca_gym.shields.perception import map_first_hit
 
 __all__ = [
@@ -50,7 +50,7 @@ NO_TURNS = np.zeros(0)
 #: failure classes (f), (h), (i), (k), (l), (m), (n) and (o): no tilt-square corners or sideways turns, a climb
 #: beside a brake held for all of tau, a released brake levelled and a released vertical brake at hold altitude,
 #: the iteration's result applied unverified, no gentle candidates (the recorded decisions' code; the regression
-#: tests' "before").
+#: tests' "before"), and the gentle brake predicted with its first cycle's tilt (before class (p)).
 EARLIER_FALLBACK = {
     "fallback_corners": False,
     "fallback_turns": NO_TURNS,
@@ -60,6 +60,7 @@ EARLIER_FALLBACK = {
     "verify_iterate": False,
     "fallback_gentle": False,
     "fallback_gentle_vertical_trim": False,
+    "fallback_gentle_replanned": False,
 }
 
 
@@ -238,6 +239,44 @@ def _append_unique(cands: np.ndarray, vz: float, roll: float, pitch: float) -> n
 
 
 @njit(cache=True)
+def gentle_brake_tilt(state: np.ndarray, coef: np.ndarray, tilt_max: float) -> tuple[float, float]:
+    """(roll, pitch) (rad) of the gentle brake from ``state``: the :func:`trim_tilt` plus the tilt whose thrust
+    cancels the horizontal velocity in :data:`GENTLE_BRAKE_TIME` (g tan(tilt) = |v| / T along -v), each axis
+    clipped to +-``tilt_max``."""
+    roll, pitch = trim_tilt(coef, tilt_max)
+    ax = math.atan(-state[3] / (GENTLE_BRAKE_TIME * coef[5]))
+    ay = math.atan(-state[4] / (GENTLE_BRAKE_TIME * coef[5]))
+    return min(max(roll - ay, -tilt_max), tilt_max), min(max(pitch + ax, -tilt_max), tilt_max)
+
+
+@njit(cache=True)
+def gentle_brake_states(
+    state: np.ndarray, vz: float, coef: np.ndarray, dt: float, n_steps: int, tilt_max: float, vertical_limit: float
+) -> np.ndarray:
+    """Predicted states (n_steps + 1, 12) of the gentle brake as the re-planning flies it: chosen again each
+    cycle, its tilt is :func:`gentle_brake_tilt` of the state of that cycle, so the horizontal velocity decays
+    with the time constant :data:`GENTLE_BRAKE_TIME` (it covers |v| T, not the |v| T / 2 of the first cycle's
+    tilt held until the vehicle stops: class (p)).  The tilt is recomputed every step ``dt`` (one control
+    cycle at the default step).  The vertical command ``vz`` (m/s) is released as :func:`braking_states`
+    releases a vertical brake: to 0, or with ``vertical_limit`` > 0 to the :func:`vertical_trim`."""
+    states = np.empty((n_steps + 1, 12))
+    states[0] = state
+    step = np.empty((2, 12))
+    u = np.empty(3)
+    u[0] = vz
+    vertical = vz * state[5] < 0.0
+    released_vz = vertical_trim(coef, vertical_limit) if vertical_limit > 0.0 else 0.0
+    for i in range(n_steps):
+        if vertical and states[i, 5] * state[5] <= 0.0:
+            u[0] = released_vz
+            vertical = False
+        u[1], u[2] = gentle_brake_tilt(states[i], coef, tilt_max)
+        _integrate_into(states[i], u, coef, dt, 1, step)
+        states[i + 1] = step[1]
+    return states
+
+
+@njit(cache=True)
 def with_gentle(
     cands: np.ndarray, state: np.ndarray, coef: np.ndarray, limits: np.ndarray, at_trim: bool = False
 ) -> np.ndarray:
@@ -257,10 +296,7 @@ def with_gentle(
     """
     vz_max, tilt_max = limits[0], limits[1]
     roll, pitch = trim_tilt(coef, tilt_max)
-    ax = math.atan(-state[3] / (GENTLE_BRAKE_TIME * coef[5]))
-    ay = math.atan(-state[4] / (GENTLE_BRAKE_TIME * coef[5]))
-    brake_roll = min(max(roll - ay, -tilt_max), tilt_max)
-    brake_pitch = min(max(pitch + ax, -tilt_max), tilt_max)
+    brake_roll, brake_pitch = gentle_brake_tilt(state, coef, tilt_max)
     if at_trim:
         trim_vz = vertical_trim(coef, vz_max)
         cands = _append_unique(cands, trim_vz, roll, pitch)
@@ -380,14 +416,21 @@ def candidate_states(
     tied: bool,
     trim: bool,
     vtrim: bool,
+    replanned: bool,
     coef: np.ndarray,
     dt: float,
     n_steps: int,
 ) -> np.ndarray:
     """:func:`braking_states` with the fallback's switches: ``trim`` releases a brake to the trim tilt (at most
-    ``limits[1]``), ``vtrim`` a vertical brake to the vertical trim (at most ``limits[0]``)."""
+    ``limits[1]``), ``vtrim`` a vertical brake to the vertical trim (at most ``limits[0]``); with ``replanned`` a
+    command whose tilt is the state's :func:`gentle_brake_tilt` (a moving vehicle) is predicted as the
+    re-planning flies the gentle brake (:func:`gentle_brake_states`)."""
     trim_limit = limits[1] if trim else 0.0
     vertical_limit = limits[0] if vtrim else 0.0
+    if replanned and (state[3] != 0.0 or state[4] != 0.0):
+        roll, pitch = gentle_brake_tilt(state, coef, limits[1])
+        if command[1] == roll and command[2] == pitch:
+            return gentle_brake_states(state, command[0], coef, dt, n_steps, limits[1], vertical_limit)
     return braking_states(state, command, coef, dt, n_steps, tied, trim_limit, vertical_limit)
 
 
@@ -404,6 +447,7 @@ def _brake_exists(
     vtrim: bool,
     gentle: bool,
     gentle_vtrim: bool,
+    replanned: bool,
     coef: np.ndarray,
     dt: float,
     n_steps: int,
@@ -416,7 +460,7 @@ def _brake_exists(
     cands = fallback_candidates(state, away, escape, limits, turns, corners, gentle, coef, gentle_vtrim)
     for c in range(cands.shape[0]):
         if _is_free(
-            candidate_states(state, cands[c], limits, tied, trim, vtrim, coef, dt, n_steps),
+            candidate_states(state, cands[c], limits, tied, trim, vtrim, replanned, coef, dt, n_steps),
             facets,
             kind,
             sensed,
@@ -441,6 +485,7 @@ def verified(
     vtrim: bool,
     gentle: bool,
     gentle_vtrim: bool,
+    replanned: bool,
     coef: np.ndarray,
     dt: float,
     n_steps: int,
@@ -458,7 +503,7 @@ def verified(
     """
     later = rollout_states(state, command, coef, dt, 1)[1]
     path = np.empty((n_steps + 1, 3))
-    switches = (turns, corners, tied, trim, vtrim, gentle, gentle_vtrim)
+    switches = (turns, corners, tied, trim, vtrim, gentle, gentle_vtrim, replanned)
     return _brake_exists(later, away, escape, limits, *switches, coef, dt, n_steps, facets, kind, sensed, inflate, path)
 
 
@@ -477,6 +522,7 @@ def rate(
     vtrim: bool,
     gentle: bool,
     gentle_vtrim: bool,
+    replanned: bool,
     coefs: np.ndarray,
     dt: float,
     n_steps: int,
@@ -504,9 +550,9 @@ def rate(
     free = np.zeros(n, dtype=np.bool_)
     path = np.empty((n_steps + 1, 3))
     for c in range(n):
-        states[c] = candidate_states(state, cands[c], limits, tied, trim, vtrim, coefs[0], dt, n_steps)
+        states[c] = candidate_states(state, cands[c], limits, tied, trim, vtrim, replanned, coefs[0], dt, n_steps)
         free[c] = _is_free(states[c], facets, kind, sensed, inflate, path)
-    switches = (turns, corners, tied, trim, vtrim, gentle, gentle_vtrim)
+    switches = (turns, corners, tied, trim, vtrim, gentle, gentle_vtrim, replanned)
     order = np.argsort(cost, kind="mergesort")
     first_free = -1
     first_verified = -1
@@ -523,7 +569,7 @@ def rate(
         if first_verified < 0:
             first_verified = c
         for m in range(1, n_models):
-            later = candidate_states(state, cands[c], limits, tied, trim, vtrim, coefs[m], dt, 1)[1]
+            later = candidate_states(state, cands[c], limits, tied, trim, vtrim, replanned, coefs[m], dt, 1)[1]
             if not _brake_exists(
                 later, away, escape, limits, *switches, coefs[m], dt, n_steps, facets, kind, sensed, inflate, path
             ):

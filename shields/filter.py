@@ -200,6 +200,10 @@ class ACAFilter:
         #: Whether the gentle candidates also come at the vertical trim (hold v_z = 0 against the observer's
         #: thrust scale and vertical bias; :func:`aca_gym.shields.fallback.with_gentle` ``at_trim``; class (o)).
         self.fallback_gentle_vertical_trim = True
+        #: Whether a gentle brake is predicted as the re-planning flies it, its tilt recomputed from the predicted
+        #: velocity each cycle (the velocity decays with the 0.5 s time constant and covers |v| 0.5 s), not its
+        #: first cycle's tilt held until the vehicle stops (|v| 0.25 s; class (p)).
+        self.fallback_gentle_replanned = True
         #: Whether the iteration's result (with ``fallback="brake"``) is applied only when it is *verified*:
         #: one control cycle later a braking candidate is still predicted free (else the fallback decides).
         #: The fallback's own choice has always been verified; this extends the rule to every applied command.
@@ -441,7 +445,12 @@ class ACAFilter:
         :func:`aca_gym.shields.fallback.candidate_states`.
         """
         command = np.asarray(command, dtype=np.float64)
-        switches = (self.fallback_tied_vertical, self.fallback_trim, self.fallback_vertical_trim)
+        switches = (
+            self.fallback_tied_vertical,
+            self.fallback_trim,
+            self.fallback_vertical_trim,
+            self.fallback_gentle_replanned,
+        )
         states = candidate_states(state, command, self.limits, *switches, self.coef, self.dt, self.n_steps)
         return states, np.ascontiguousarray(states[:, :3])
 
@@ -457,7 +466,8 @@ class ACAFilter:
 
     def _fallback_switches(self) -> tuple:
         """The candidate switches of the compiled fallback calls, in their order: ``turns``, ``corners``,
-        ``tied``, ``trim``, ``vtrim``, ``gentle``, ``gentle_vtrim`` (the ``fallback_*`` attributes)."""
+        ``tied``, ``trim``, ``vtrim``, ``gentle``, ``gentle_vtrim``, ``gentle_replanned`` (the ``fallback_*``
+        attributes)."""
         return (
             self.fallback_turns,
             self.fallback_corners,
@@ -466,6 +476,7 @@ class ACAFilter:
             self.fallback_vertical_trim,
             self.fallback_gentle,
             self.fallback_gentle_vertical_trim,
+            self.fallback_gentle_replanned,
         )
 
     def _braking_context(self, coef: np.ndarray) -> tuple:

@@ -106,6 +106,7 @@ def iterate(
     vtrim: bool,
     gentle: bool,
     gentle_vtrim: bool,
+    gentle_replanned: bool,
 ):
     """The iterations of one intervening cycle in one compiled call (steps 3-5 of the module docstring).
 
@@ -120,8 +121,8 @@ def iterate(
 
     With ``verify``, a free last iterate is also tested for recursive feasibility
     (:func:`aca_gym.shields.fallback.verified`, with the fallback's candidate switches ``turns``, ``corners``,
-    ``tied``, ``trim``, ``vtrim``, ``gentle``, ``gentle_vtrim``): status 3 when from its state one cycle later
-    no braking candidate is predicted free.
+    ``tied``, ``trim``, ``vtrim``, ``gentle``, ``gentle_vtrim``, ``gentle_replanned``): status 3 when from its
+    state one cycle later no braking candidate is predicted free.
 
     Returns ``(status, du, current, m, active, path, normals)``: status 0 the last iterate's path is free
     (and verified, with ``verify``), 1 the iterations ran out, 2 infeasible, 3 free but not verified; m
@@ -222,6 +223,7 @@ def iterate(
             vtrim,
             gentle,
             gentle_vtrim,
+            gentle_replanned,
             coef,
             dt,
             n_steps,

@@ -16,4 +16,4 @@ disturbance_observer: true       # estimate the model's acceleration error onlin
 observer_time_constant: 0.3      # s, its low-pass time constant
 observer_axes: xyz
 observer_model: scale            # thrust scale + horizontal bias (docs/shield.md, failure classes (d), (g))
-observer_scale_prior: 0.2        # -, the thrust scale's uncertainty at a reset (failure class (q))
+observer_scale_prior: 0.3        # -, the thrust scale's uncertainty at a reset (failure classes (q), (r))

@@ -218,18 +218,31 @@ def test_corner_candidates_are_the_tilt_square_corners_and_brake_harder_at_an_ob
 def test_the_fallback_choice_does_not_hang_on_the_sign_of_a_noise_level_vertical_velocity():
     """(g): a heavier vehicle holding low above the floor while braking toward a wall flips v_z by +-1-3 cm/s each
     cycle.  With only the "brake against v_z" of the moment, every other cycle had no climb among the candidates
-    and the fallback levelled instead of braking; the choice must be the same for v_z = +-1 cm/s."""
+    and the fallback levelled instead of braking; the horizontal brake must be the same for v_z = +-1 cm/s, and
+    each choice's predicted path must keep out of the floor's margin layer.
+
+    With the fallback before class (p) the whole command was the same (the gentle brake at the vertical trim,
+    a climb).  Since (p) the gentle brake is predicted as it is flown (no overshoot), and at v_z = +1 cm/s the
+    pilot's own full descent beside it is predicted free: it opposes v_z, so it is a vertical brake released
+    to the trim within the first cycle (predicted least floor clearance +6.3 cm).  The vertical part may then
+    differ with the sign; the earlier switches still give one command."""
     room = RoomConfig.from_dict({"size": [6, 5, 3]})
-    f = _filter(room)
-    f.coef = with_bias(f.coef, np.array([0.0, 0.0, -1.5]))  # the observer's estimate for a 15 % heavier vehicle
     wall = [np.array([1.0, 0.0, 0.0])]  # the hit normals: the wall only (the floor is hit too, but later)
-    chosen = []
-    for vz in (0.01, -0.01):
-        x = _state([0.95, 2.5, 0.42], [-1.5, 0.0, vz])
-        command = np.array([-1.0, 0.0, -0.4])  # full descent toward the floor, full tilt toward the wall
-        chosen.append(f._fallback(x, command, None, wall)[0])
-    np.testing.assert_array_equal(chosen[0], chosen[1])
-    assert chosen[0][2] > 0.0 and chosen[0][0] > 0.0  # brakes against -x and climbs away from the floor
+    for replanned in (True, False):
+        f = _filter(room)
+        f.fallback_gentle_replanned = replanned
+        f.coef = with_bias(f.coef, np.array([0.0, 0.0, -1.5]))  # the observer's estimate for a 15 % heavier vehicle
+        chosen = []
+        for vz in (0.01, -0.01):
+            x = _state([0.95, 2.5, 0.42], [-1.5, 0.0, vz])
+            command = np.array([-1.0, 0.0, -0.4])  # full descent toward the floor, full tilt toward the wall
+            applied, path = f._fallback(x, command, None, wall)
+            chosen.append(applied)
+            assert path[:, 2].min() - f.robot_radius > f.config.margin  # out of the floor's layer
+        np.testing.assert_array_equal(chosen[0][1:], chosen[1][1:])
+        assert chosen[0][2] > 0.0 and chosen[1][0] > 0.0  # brakes against -x; climbs at v_z = -1 cm/s
+        if not replanned:
+            np.testing.assert_array_equal(chosen[0], chosen[1])
 
 
 @pytest.mark.parametrize("scale, dz", [(1.15, 0.0), (0.9, 0.0), (1.0, 0.4), (1.1, -0.3)])

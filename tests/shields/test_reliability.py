@@ -35,9 +35,10 @@ import reliability  # noqa: E402
 import replay_cases  # noqa: E402
 
 MODELS = Path(__file__).resolve().parents[2] / "configs" / "models"
-#: The filter before class (q): paths predicted with the observer's thrust-scale estimate alone, not also at the
-#: extremes of its uncertainty after a reset.  Every "before" arm of a class found earlier includes it.
-NO_SCALE_EXTREMES = {"scale_extremes": False}
+#: The filter before classes (p) and (q): the gentle brake predicted with its first cycle's tilt held until the
+#: vehicle stops, and paths predicted with the observer's thrust-scale estimate alone, not also at the extremes
+#: of its uncertainty after a reset.  Every "before" arm of a class found earlier includes it.
+BEFORE_P_AND_Q = {"fallback_gentle_replanned": False, "scale_extremes": False}
 EMPTY_LOW_ROOM = {"size": [6.0, 5.0, 2.0], "obstacles": []}
 #: A slab hanging from the ceiling of a 3 m room down to z = 1.8 m.
 OVERHANG_ROOM = {
@@ -335,7 +336,7 @@ def test_heavier_crazyflie_brakes_before_a_table_leg_with_the_thrust_scale_obser
     collided, least = _fly_heavier_crazyflie_among_tables("scale", monkeypatch)
     assert not collided and least > 0.045
     # The additive bias under-predicts the braking distance: the vehicle enters the margin more than 1 cm deeper.
-    unverified = {"verify_iterate": False, **NO_SCALE_EXTREMES}
+    unverified = {"verify_iterate": False, **BEFORE_P_AND_Q}
     assert _fly_heavier_crazyflie_among_tables("bias", monkeypatch, **unverified)[1] < least - 0.01
 
 
@@ -381,7 +382,7 @@ def _fly_at_pillar_edge(vehicle, half, yaw, xy, v_xy, action, earlier_candidates
     the fallback as before class (f): without the tilt square's corners and the sideways turns (and without
     the later release rules of classes (h) and (i), which save two of these cases with the earlier set too)."""
     room = {"size": [10, 10, 3], "obstacles": [{"center": [5, 5, 1.5], "half_extents": [*half, 1.5], "yaw": yaw}]}
-    switches = {**EARLIER_FALLBACK, **NO_SCALE_EXTREMES} if earlier_candidates else {}
+    switches = {**EARLIER_FALLBACK, **BEFORE_P_AND_Q} if earlier_candidates else {}
     return _fly_held(room, vehicle, (*xy, 1.5), (*v_xy, 0.0), action, 100, **switches)
 
 
@@ -440,7 +441,7 @@ def test_a_brake_against_a_steady_wind_is_predicted_released_to_the_trim_tilt(wi
     disturbances = {"wind": [wind, 0.0, 0.0]}
     collided, least = _fly_held(*args, disturbances=disturbances)
     assert not collided and least > 0.03
-    before = {"fallback_trim": False, "fallback_tied_vertical": False, "verify_iterate": False, **NO_SCALE_EXTREMES}
+    before = {"fallback_trim": False, "fallback_tied_vertical": False, "verify_iterate": False, **BEFORE_P_AND_Q}
     assert _fly_held(*args, disturbances=disturbances, **before)[0]
 
 
@@ -473,7 +474,7 @@ def _fly_scenario_episode(
 
 #: The fallback before classes (n) and (o): a vertical brake released to hold altitude, no gentle candidates at
 #: the vertical trim.
-NO_VERTICAL_TRIM = {"fallback_vertical_trim": False, "fallback_gentle_vertical_trim": False, **NO_SCALE_EXTREMES}
+NO_VERTICAL_TRIM = {"fallback_vertical_trim": False, "fallback_gentle_vertical_trim": False, **BEFORE_P_AND_Q}
 #: The fallback before classes (l), (m), (n) and (o): no gentle candidates, a vertical brake released to hold altitude.
 BEFORE_GENTLE = {"fallback_gentle": False, **NO_VERTICAL_TRIM}
 
@@ -506,6 +507,21 @@ def test_between_two_surfaces_the_fallback_can_hold_or_gently_brake(scenario, ep
     collided, least = _fly_scenario_episode(*args)
     assert not collided and least > 0.03
     assert _fly_scenario_episode(*args, **BEFORE_GENTLE)[0]
+
+
+def test_a_gentle_brake_chosen_again_each_cycle_is_predicted_as_it_is_flown():
+    """(p): the AR.Drone 15 % lighter with 25 % less drag and the other mild faults, ``reckless-random`` in
+    ``stress_overhang``: for 30 cycles the vehicle sat in the margin layers of the ceiling and a yawed pillar
+    face, approaching the face at 0.1 m/s; no candidate was free, and the largest predicted clearance chose the
+    gentle brake, predicted to dip 2.8 cm (its first cycle's tilt held until the vehicle stops: |v| T / 2 of
+    distance).  Chosen again every cycle from the new velocity, it decays the velocity exponentially instead
+    and covers |v| T, and the vehicle touched (-0.01 mm).  Predicted as the re-planning flies it, the gentle
+    brake ranks below a full brake there, and the episode keeps clear."""
+    corner = dict(reliability.mild_faults("ardrone2"))["all mild, mass -15%, drag -25%"]
+    args = ("stress_overhang", "ardrone2", corner, "reckless-random", 2)
+    collided, least = _fly_scenario_episode(*args)
+    assert not collided and least > 0.003
+    assert _fly_scenario_episode(*args, fallback_gentle_replanned=False)[0]
 
 
 def _cases(file_name: str) -> dict:
@@ -560,7 +576,7 @@ def test_in_a_thin_band_below_the_ceiling_the_fallback_holds_the_vertical_trim(n
     against a v_z of a few mm/s, which each time drove v_z to +0.1 m/s within the cycle; the vehicle ratcheted
     up about 1 mm per pair into the ceiling.  With the gentle candidates also at the vertical trim (hold
     v_z = 0 against the observer's thrust scale) the vehicle holds its height and keeps the margin."""
-    _clear_now_touched_before(BAND_CASES[name], 0.03, fallback_gentle_vertical_trim=False, **NO_SCALE_EXTREMES)
+    _clear_now_touched_before(BAND_CASES[name], 0.03, fallback_gentle_vertical_trim=False, **BEFORE_P_AND_Q)
 
 
 RESET_TRANSIENT_CASES = _cases("reset_transient_cases.json")
@@ -572,6 +588,27 @@ def test_a_heavier_vehicle_falling_right_after_a_reset_is_caught(name):
     falling at 1 m/s from 0.201 m above the floor at the reset, the pilot holding full descent.  The observer
     starts at thrust scale 1, and the first cycles' partial climbs were verified with it: the true vehicle
     brakes weaker, and each touched (held full climb keeps +1.27 cm).  A command is now applied only if it is
-    verified at the extremes of the scale's uncertainty too (+-0.2 at the reset, shrinking as the observer
-    learns): the partial climbs are not, and the vehicle keeps +1.03 to +1.27 cm."""
-    _clear_now_touched_before(RESET_TRANSIENT_CASES[name], 0.005, **NO_SCALE_EXTREMES)
+    verified at the extremes of the scale's uncertainty too (+-0.3 at the reset, shrinking as the observer
+    learns): the partial climbs are not, and the vehicle keeps clear (+1.03 to +1.27 cm with +-0.2)."""
+    _clear_now_touched_before(RESET_TRANSIENT_CASES[name], 0.005, **BEFORE_P_AND_Q)
+
+
+THRUST_SCALE_PRIOR_CASES = _cases("thrust_scale_prior_cases.json")
+
+
+@pytest.mark.parametrize("name", sorted(THRUST_SCALE_PRIOR_CASES))
+def test_a_thrust_error_on_a_heavier_vehicle_lies_within_the_scale_prior(name):
+    """(r), red team 7's cases: 15 % heavier and a thrust error of -10 % (true thrust scale 0.78), falling toward
+    the floor at 0.5-1 m/s 0.32-0.52 m above it right after a reset.  With a prior of +-0.2 the lower extreme
+    (0.8) still predicted a brake in time for hover or a partial climb, and full climb came 6-12 cycles late:
+    each touched (held full climb keeps +5.4 and +7.3 cm in two of them).  The default prior, +-0.3, covers
+    mass +-15 % with a thrust error of +-10 %, and each keeps clear."""
+    from dataclasses import replace
+
+    from aca_gym.shields.config import load_shield_config
+
+    case = THRUST_SCALE_PRIOR_CASES[name]
+    collided, least, _ = replay_cases.fly_case(case)
+    assert not collided and least > 0.001
+    narrower = replace(load_shield_config("default"), observer_scale_prior=0.2)
+    assert replay_cases.fly_case(case, config=narrower)[0]
