@@ -44,7 +44,7 @@ residual is used leaves ``e (1 - K eta)``, with ``eta = (dv_z(T)/ds) / (q_z T)``
 response to the scale over the period relative to the response without its vertical loop (a little below 1:
 the loop damps a thrust error within the period, more the larger s).  So the error left from the start is
 at most ``w_{n+1} = w_n |1 - K eta(s + w_n)|``, eta taken at the upper extreme, where it is smallest: over the
-interval the contraction is no slower (:func:`scale_contraction`).  :attr:`DisturbanceObserver.scale_uncertainty`
+interval the contraction is no slower (:func:`scale_response`).  :attr:`DisturbanceObserver.scale_uncertainty`
 is that w_n: the filter predicts with s - w_n and s + w_n as well as s while it is not negligible.  It bounds
 the start's error only: what latency, noise or a drag error add to the estimate cycle by cycle is not in it.
 """
@@ -124,11 +124,7 @@ class DisturbanceObserver:
         """Fold in the state (12,) seen now (the outcome of the last :meth:`applied` command); return the estimate."""
         if self._last is not None:
             previous, command = self._last
-            if self.scale_uncertainty > 0.0:
-                contraction = scale_contraction(
-                    previous, command, self.coef, self.bias, self.scale_uncertainty, self.dt, self.n_steps, self.period
-                )
-            informative = observe(
+            informative, eta = observe(
                 np.ascontiguousarray(state, dtype=np.float64),
                 previous,
                 command,
@@ -140,9 +136,10 @@ class DisturbanceObserver:
                 self.gain,
                 self.axes,
                 self.model == "scale",
+                self.scale_uncertainty,
             )
-            if informative and self.scale_uncertainty > 0.0:
-                self.scale_uncertainty *= abs(1.0 - self.gain * contraction)
+            if informative:
+                self.scale_uncertainty *= abs(1.0 - self.gain * eta)
 
         return self.bias
 
@@ -164,10 +161,13 @@ def observe(
     gain: float,
     axes: np.ndarray,
     scale_model: bool,
-) -> bool:
+    uncertainty: float = 0.0,
+) -> tuple[bool, float]:
     """One observer step, in place on ``bias`` ((3,), or (4,) with ``scale_model``): the module docstring's
     update from the state seen now (12,), the state one period before (12,) and the command applied then (3,).
-    Returns whether the thrust scale was updated (its vertical residual used).
+    Returns whether the thrust scale was updated (its vertical residual used), and eta at the scale's upper
+    extreme s + ``uncertainty`` before the update (:func:`scale_response`; 1 when not updated or without an
+    uncertainty).
 
     ``coef`` is the observer's 11-entry vector without an estimate; the one-period prediction uses it with
     ``bias`` (:func:`~aca_gym.shields.model.with_bias`), in ``n_steps`` RK4 steps of ``dt`` (s) over ``period``
@@ -184,28 +184,31 @@ def observe(
         bias[0] += gain * axes[0] * r0
         bias[1] += gain * axes[1] * r1
         bias[2] += gain * axes[2] * r2
-        return False
+        return False, 1.0
     f0, f1, f2 = thrust_acceleration(previous, command, coef)
     e0, e1, e2 = thrust_acceleration(end, command, coef)
     q0, q1, q2 = 0.5 * (f0 + e0), 0.5 * (f1 + e1), 0.5 * (f2 + e2)
     informative = q2 >= MIN_VERTICAL_THRUST and axes[2] != 0.0
+    eta = 1.0
+    if informative and uncertainty > 0.0:
+        eta = scale_response(previous, command, corrected, q2, uncertainty, dt, n_steps, period)
     delta_s = r2 / q2 if informative else 0.0
     bias[0] += gain * axes[0] * (r0 - delta_s * q0)
     bias[1] += gain * axes[1] * (r1 - delta_s * q1)
     bias[3] = min(max(bias[3] + gain * delta_s, SCALE_RANGE[0]), SCALE_RANGE[1])
-    return informative
+    return informative, eta
 
 
-#: Step (-) of the thrust scale in the finite difference of :func:`scale_contraction`.
+#: Step (-) of the thrust scale in the finite difference of :func:`scale_response`.
 SCALE_STEP = 1e-4
 
 
 @njit(cache=True)
-def scale_contraction(
+def scale_response(
     previous: np.ndarray,
     command: np.ndarray,
-    coef: np.ndarray,
-    bias: np.ndarray,
+    corrected: np.ndarray,
+    q2: float,
     uncertainty: float,
     dt: float,
     n_steps: int,
@@ -213,17 +216,11 @@ def scale_contraction(
 ) -> float:
     """eta of the module docstring at the scale's upper extreme s + w (-): ``(dv_z(T)/ds) / (q_z T)`` for the
     period flown from ``previous`` (12,) under ``command`` (3,), by a forward difference of the one-period
-    prediction (``coef`` the observer's 11 entries, ``bias`` (4,) its estimate, ``uncertainty`` w); q_z is the
-    one :func:`observe` divides by (at the estimate).  1 where q_z is below :data:`MIN_VERTICAL_THRUST` (the
-    cycle is then not used)."""
-    corrected = coef.copy()
-    corrected[7], corrected[8], corrected[9], corrected[10] = bias[0], bias[1], bias[2], bias[3]
-    nominal_end = rollout_states(previous, command, corrected, dt, n_steps)[n_steps]
-    q2 = 0.5 * (thrust_acceleration(previous, command, coef)[2] + thrust_acceleration(nominal_end, command, coef)[2])
-    if q2 < MIN_VERTICAL_THRUST:
-        return 1.0
-    corrected[10] = min(bias[3] + uncertainty, SCALE_RANGE[1] - SCALE_STEP)
-    end = rollout_states(previous, command, corrected, dt, n_steps)[n_steps]
-    corrected[10] += SCALE_STEP
-    stepped = rollout_states(previous, command, corrected, dt, n_steps)[n_steps]
+    prediction.  ``corrected`` is :func:`observe`'s 11-entry model with the estimate (s in entry 10), ``q2`` the
+    q_z it divides the residual by, ``uncertainty`` w."""
+    extreme = corrected.copy()
+    extreme[10] = min(corrected[10] + uncertainty, SCALE_RANGE[1] - SCALE_STEP)
+    end = rollout_states(previous, command, extreme, dt, n_steps)[n_steps]
+    extreme[10] += SCALE_STEP
+    stepped = rollout_states(previous, command, extreme, dt, n_steps)[n_steps]
     return (stepped[5] - end[5]) / SCALE_STEP / (q2 * period)
