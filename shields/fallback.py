@@ -38,6 +38,8 @@ __all__ = [
     "SIDEWAYS",
     "NO_TURNS",
     "EARLIER_FALLBACK",
+    "GENTLE_BRAKE_TIME",
+    "FIRM_BRAKE_TIMES",
 ]
 
 #: Turns (rad) of the brake direction for ``turns``: the richer set, +-45 and +-90 deg.
@@ -50,7 +52,8 @@ NO_TURNS = np.zeros(0)
 #: failure classes (f), (h), (i), (k), (l), (m), (n) and (o): no tilt-square corners or sideways turns, a climb
 #: beside a brake held for all of tau, a released brake levelled and a released vertical brake at hold altitude,
 #: the iteration's result applied unverified, no gentle candidates (the recorded decisions' code; the regression
-#: tests' "before"), and the gentle brake predicted with its first cycle's tilt (before class (p)).
+#: tests' "before"), the gentle brake predicted with its first cycle's tilt (before class (p)), and no firm
+#: brakes (before class (s)).
 EARLIER_FALLBACK = {
     "fallback_corners": False,
     "fallback_turns": NO_TURNS,
@@ -61,6 +64,7 @@ EARLIER_FALLBACK = {
     "fallback_gentle": False,
     "fallback_gentle_vertical_trim": False,
     "fallback_gentle_replanned": False,
+    "fallback_firm": False,
 }
 
 
@@ -223,41 +227,64 @@ def vertical_trim(coef: np.ndarray, vz_limit: float) -> float:
     return min(max(u, -vz_limit), vz_limit)
 
 
-#: s: the time in which the gentle brake of :func:`with_gentle` cancels the horizontal velocity.
+#: s: the time constant of the gentle brake of :func:`with_gentle`, the re-planned brake that slows the vehicle
+#: where it is (class (m)).
 GENTLE_BRAKE_TIME = 0.5
+#: s: the time constants of the firm re-planned brakes (class (s)): between the gentle brake, which covers
+#: |v| 0.5 s before it stops, and the full-tilt brakes, whose release is predicted open loop (the attitude's lag
+#: carries them on at up to 0.25 m/s after a brake from 0.2 m/s).  Halving steps; the shortest stays inside the
+#: bandwidth of the attitude loop (predicted oscillating below about 0.07 s on the AR.Drone).
+FIRM_BRAKE_TIMES = np.array([0.25, 0.125])
 
 
 @njit(cache=True)
-def _append_unique(cands: np.ndarray, vz: float, roll: float, pitch: float) -> np.ndarray:
+def _append_unique(
+    cands: np.ndarray, times: np.ndarray, vz: float, roll: float, pitch: float, brake_time: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``cands`` (K, 3) and their ``times`` (K,) with the command (vz, roll, pitch) appended unless already there
+    (the first occurrence of a command keeps its kind)."""
     for i in range(cands.shape[0]):
         if cands[i, 0] == vz and cands[i, 1] == roll and cands[i, 2] == pitch:
-            return cands
+            return cands, times
     out = np.empty((cands.shape[0] + 1, 3))
     out[:-1] = cands
     out[-1, 0], out[-1, 1], out[-1, 2] = vz, roll, pitch
-    return out
+    out_times = np.empty(times.shape[0] + 1)
+    out_times[:-1] = times
+    out_times[-1] = brake_time
+    return out, out_times
 
 
 @njit(cache=True)
-def gentle_brake_tilt(state: np.ndarray, coef: np.ndarray, tilt_max: float) -> tuple[float, float]:
-    """(roll, pitch) (rad) of the gentle brake from ``state``: the :func:`trim_tilt` plus the tilt whose thrust
-    cancels the horizontal velocity in :data:`GENTLE_BRAKE_TIME` (g tan(tilt) = |v| / T along -v), each axis
-    clipped to +-``tilt_max``."""
+def gentle_brake_tilt(
+    state: np.ndarray, coef: np.ndarray, tilt_max: float, brake_time: float = GENTLE_BRAKE_TIME
+) -> tuple[float, float]:
+    """(roll, pitch) (rad) of the re-planned brake with time constant ``brake_time`` (s; default the gentle
+    brake's, :data:`GENTLE_BRAKE_TIME`) from ``state``: the :func:`trim_tilt` plus the tilt whose thrust
+    cancels the horizontal velocity in ``brake_time`` (g tan(tilt) = |v| / T along -v), each axis clipped to
+    +-``tilt_max``."""
     roll, pitch = trim_tilt(coef, tilt_max)
-    ax = math.atan(-state[3] / (GENTLE_BRAKE_TIME * coef[5]))
-    ay = math.atan(-state[4] / (GENTLE_BRAKE_TIME * coef[5]))
+    ax = math.atan(-state[3] / (brake_time * coef[5]))
+    ay = math.atan(-state[4] / (brake_time * coef[5]))
     return min(max(roll - ay, -tilt_max), tilt_max), min(max(pitch + ax, -tilt_max), tilt_max)
 
 
 @njit(cache=True)
 def gentle_brake_states(
-    state: np.ndarray, vz: float, coef: np.ndarray, dt: float, n_steps: int, tilt_max: float, vertical_limit: float
+    state: np.ndarray,
+    vz: float,
+    coef: np.ndarray,
+    dt: float,
+    n_steps: int,
+    tilt_max: float,
+    vertical_limit: float,
+    brake_time: float = GENTLE_BRAKE_TIME,
 ) -> np.ndarray:
-    """Predicted states (n_steps + 1, 12) of the gentle brake as the re-planning flies it: chosen again each
-    cycle, its tilt is :func:`gentle_brake_tilt` of the state of that cycle, so the horizontal velocity decays
-    with the time constant :data:`GENTLE_BRAKE_TIME` (it covers |v| T, not the |v| T / 2 of the first cycle's
-    tilt held until the vehicle stops: class (p)).  The tilt is recomputed every step ``dt`` (one control
-    cycle at the default step).  The vertical command ``vz`` (m/s) is released as :func:`braking_states`
+    """Predicted states (n_steps + 1, 12) of a re-planned brake (time constant ``brake_time``, s; default the
+    gentle brake's) as the re-planning flies it: chosen again each cycle, its tilt is :func:`gentle_brake_tilt`
+    of the state of that cycle, so the horizontal velocity decays with the time constant T (it covers |v| T,
+    not the |v| T / 2 of the first cycle's tilt held until the vehicle stops: class (p)).  The tilt is
+    recomputed every step ``dt`` (one control cycle at the default step).  The vertical command ``vz`` (m/s) is released as :func:`braking_states`
     releases a vertical brake: to 0, or with ``vertical_limit`` > 0 to the :func:`vertical_trim`."""
     states = np.empty((n_steps + 1, 12))
     states[0] = state
@@ -270,7 +297,7 @@ def gentle_brake_states(
         if vertical and states[i, 5] * state[5] <= 0.0:
             u[0] = released_vz
             vertical = False
-        u[1], u[2] = gentle_brake_tilt(states[i], coef, tilt_max)
+        u[1], u[2] = gentle_brake_tilt(states[i], coef, tilt_max, brake_time)
         _integrate_into(states[i], u, coef, dt, 1, step)
         states[i + 1] = step[1]
     return states
@@ -278,33 +305,44 @@ def gentle_brake_states(
 
 @njit(cache=True)
 def with_gentle(
-    cands: np.ndarray, state: np.ndarray, coef: np.ndarray, limits: np.ndarray, at_trim: bool = False
-) -> np.ndarray:
-    """``cands`` (K, 3) and, after them, the gentle candidates (each unless already there): with ``at_trim`` at
-    the :func:`vertical_trim` (hold v_z = 0 against the model's thrust scale and vertical bias; hold altitude
-    without them), and at hold altitude, full climb and full descent (``limits[0]``, m/s),
+    cands: np.ndarray,
+    state: np.ndarray,
+    coef: np.ndarray,
+    limits: np.ndarray,
+    at_trim: bool,
+    brake_times: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``cands`` (K, 3) and, after them, the gentle candidates (each unless already there), with every
+    candidate's brake time (K',): 0 for ``cands`` (flown by :func:`braking_states`), T for a re-planned brake
+    (flown by :func:`gentle_brake_states`).  With ``at_trim`` at the :func:`vertical_trim` (hold v_z = 0 against
+    the model's thrust scale and vertical bias; hold altitude without them), and at hold altitude, full climb
+    and full descent (``limits[0]``, m/s),
 
     * *trim hover*: the :func:`trim_tilt`, predicted to hold the vehicle's velocity against the model's
       horizontal bias (level without a bias);
-    * *gentle brake*: the trim tilt plus the tilt whose thrust cancels the horizontal velocity in
-      :data:`GENTLE_BRAKE_TIME` (g tan(tilt) = |v| / T along -v), clipped to +-``limits[1]`` per axis.
+    * *re-planned brakes*, one per time constant T of ``brake_times`` (s: the gentle brake's
+      :data:`GENTLE_BRAKE_TIME`, the firm ones'; empty: no gentle candidates at all): the trim tilt plus the tilt whose thrust
+      cancels the horizontal velocity in T (g tan(tilt) = |v| / T along -v), clipped to +-``limits[1]`` per axis.
 
     Near two surfaces at once a full-tilt brake overshoots toward the other one; these hold or slow the
-    vehicle where it is (class (m)).  Between a box top and a ceiling a vehicle lighter than the model climbs
-    at hold altitude, and a full-authority vertical brake against a v_z of a few mm/s overshoots toward the
-    other surface within one control cycle; the vertical trim holds it (class (o)).
+    vehicle where it is (class (m)); the firm ones (:data:`FIRM_BRAKE_TIMES`) stop it within a few cm where the
+    gentle brake's |v| T is more than the gap (class (s)).  Between a box top and a ceiling a vehicle lighter
+    than the model climbs at hold altitude, and a full-authority vertical brake against a v_z of a few mm/s
+    overshoots toward the other surface within one control cycle; the vertical trim holds it (class (o)).
     """
+    times = np.zeros(cands.shape[0])
+    if brake_times.shape[0] == 0:
+        return cands, times
     vz_max, tilt_max = limits[0], limits[1]
     roll, pitch = trim_tilt(coef, tilt_max)
-    brake_roll, brake_pitch = gentle_brake_tilt(state, coef, tilt_max)
-    if at_trim:
-        trim_vz = vertical_trim(coef, vz_max)
-        cands = _append_unique(cands, trim_vz, roll, pitch)
-        cands = _append_unique(cands, trim_vz, brake_roll, brake_pitch)
-    for vz in (0.0, vz_max, -vz_max):
-        cands = _append_unique(cands, vz, roll, pitch)
-        cands = _append_unique(cands, vz, brake_roll, brake_pitch)
-    return cands
+    verticals = np.array([vertical_trim(coef, vz_max), 0.0, vz_max, -vz_max])
+    for v in range(0 if at_trim else 1, 4):
+        vz = verticals[v]
+        cands, times = _append_unique(cands, times, vz, roll, pitch, 0.0)
+        for b in range(brake_times.shape[0]):
+            brake_roll, brake_pitch = gentle_brake_tilt(state, coef, tilt_max, brake_times[b])
+            cands, times = _append_unique(cands, times, vz, brake_roll, brake_pitch, brake_times[b])
+    return cands, times
 
 
 @njit(cache=True)
@@ -315,14 +353,15 @@ def fallback_candidates(
     limits: np.ndarray,
     turns: np.ndarray,
     corners: bool,
-    gentle: bool,
+    brake_times: np.ndarray,
     coef: np.ndarray,
     gentle_vtrim: bool = False,
-) -> np.ndarray:
-    """The fallback's candidates (K, 3): :func:`candidates`, and with ``gentle`` those of :func:`with_gentle`
-    (``gentle_vtrim``: also at the vertical trim)."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """The fallback's candidates (K, 3) and their brake times (K,): :func:`candidates`, then the gentle ones of
+    :func:`with_gentle` with the re-planned brakes ``brake_times`` (s; empty: none; ``gentle_vtrim``: also at
+    the vertical trim)."""
     cands = candidates(state, away, escape, limits, turns, corners)
-    return with_gentle(cands, state, coef, limits, gentle_vtrim) if gentle else cands
+    return with_gentle(cands, state, coef, limits, gentle_vtrim, brake_times)
 
 
 @njit(cache=True)
@@ -412,6 +451,7 @@ def _is_free(states: np.ndarray, facets: tuple, kind: int, sensed: tuple, inflat
 def candidate_states(
     state: np.ndarray,
     command: np.ndarray,
+    brake_time: float,
     limits: np.ndarray,
     tied: bool,
     trim: bool,
@@ -423,14 +463,13 @@ def candidate_states(
 ) -> np.ndarray:
     """:func:`braking_states` with the fallback's switches: ``trim`` releases a brake to the trim tilt (at most
     ``limits[1]``), ``vtrim`` a vertical brake to the vertical trim (at most ``limits[0]``); with ``replanned`` a
-    command whose tilt is the state's :func:`gentle_brake_tilt` (a moving vehicle) is predicted as the
-    re-planning flies the gentle brake (:func:`gentle_brake_states`)."""
+    re-planned brake (``brake_time`` > 0 s, :func:`with_gentle`) from a moving vehicle is predicted as the
+    re-planning flies it (:func:`gentle_brake_states`), else (``brake_time`` 0, or from horizontal rest, where
+    it is the trim hover) as the command held and released (:func:`braking_states`)."""
     trim_limit = limits[1] if trim else 0.0
     vertical_limit = limits[0] if vtrim else 0.0
-    if replanned and (state[3] != 0.0 or state[4] != 0.0):
-        roll, pitch = gentle_brake_tilt(state, coef, limits[1])
-        if command[1] == roll and command[2] == pitch:
-            return gentle_brake_states(state, command[0], coef, dt, n_steps, limits[1], vertical_limit)
+    if replanned and brake_time > 0.0 and (state[3] != 0.0 or state[4] != 0.0):
+        return gentle_brake_states(state, command[0], coef, dt, n_steps, limits[1], vertical_limit, brake_time)
     return braking_states(state, command, coef, dt, n_steps, tied, trim_limit, vertical_limit)
 
 
@@ -445,7 +484,7 @@ def _brake_exists(
     tied: bool,
     trim: bool,
     vtrim: bool,
-    gentle: bool,
+    brake_times: np.ndarray,
     gentle_vtrim: bool,
     replanned: bool,
     coef: np.ndarray,
@@ -457,10 +496,10 @@ def _brake_exists(
     inflate: float,
     path: np.ndarray,
 ) -> bool:
-    cands = fallback_candidates(state, away, escape, limits, turns, corners, gentle, coef, gentle_vtrim)
+    cands, times = fallback_candidates(state, away, escape, limits, turns, corners, brake_times, coef, gentle_vtrim)
     for c in range(cands.shape[0]):
         if _is_free(
-            candidate_states(state, cands[c], limits, tied, trim, vtrim, replanned, coef, dt, n_steps),
+            candidate_states(state, cands[c], times[c], limits, tied, trim, vtrim, replanned, coef, dt, n_steps),
             facets,
             kind,
             sensed,
@@ -483,7 +522,7 @@ def verified(
     tied: bool,
     trim: bool,
     vtrim: bool,
-    gentle: bool,
+    brake_times: np.ndarray,
     gentle_vtrim: bool,
     replanned: bool,
     coef: np.ndarray,
@@ -503,7 +542,7 @@ def verified(
     """
     later = rollout_states(state, command, coef, dt, 1)[1]
     path = np.empty((n_steps + 1, 3))
-    switches = (turns, corners, tied, trim, vtrim, gentle, gentle_vtrim, replanned)
+    switches = (turns, corners, tied, trim, vtrim, brake_times, gentle_vtrim, replanned)
     return _brake_exists(later, away, escape, limits, *switches, coef, dt, n_steps, facets, kind, sensed, inflate, path)
 
 
@@ -511,6 +550,7 @@ def verified(
 def rate(
     state: np.ndarray,
     cands: np.ndarray,
+    times: np.ndarray,
     cost: np.ndarray,
     away: np.ndarray,
     escape: float,
@@ -520,7 +560,7 @@ def rate(
     tied: bool,
     trim: bool,
     vtrim: bool,
-    gentle: bool,
+    brake_times: np.ndarray,
     gentle_vtrim: bool,
     replanned: bool,
     coefs: np.ndarray,
@@ -533,7 +573,8 @@ def rate(
 ):
     """Roll out and rate every candidate (K, 3) of one fallback cycle.
 
-    ``cost`` (K,) is each candidate's change du^T R du; ``tied``, ``trim`` (release to the trim
+    ``times`` (K,) are the candidates' brake times (s; 0: held and released, :func:`candidate_states`), ``cost``
+    (K,) is each candidate's change du^T R du; ``tied``, ``trim`` (release to the trim
     tilt, at most ``limits[1]``), ``vtrim`` (release a vertical brake to the vertical trim, at most
     ``limits[0]``): see :func:`braking_states`.  ``coefs`` (M, 11) are the models: ``coefs[0]`` the
     estimate's, the others those its uncertainty also admits (the thrust scale's extremes,
@@ -550,9 +591,11 @@ def rate(
     free = np.zeros(n, dtype=np.bool_)
     path = np.empty((n_steps + 1, 3))
     for c in range(n):
-        states[c] = candidate_states(state, cands[c], limits, tied, trim, vtrim, replanned, coefs[0], dt, n_steps)
+        states[c] = candidate_states(
+            state, cands[c], times[c], limits, tied, trim, vtrim, replanned, coefs[0], dt, n_steps
+        )
         free[c] = _is_free(states[c], facets, kind, sensed, inflate, path)
-    switches = (turns, corners, tied, trim, vtrim, gentle, gentle_vtrim, replanned)
+    switches = (turns, corners, tied, trim, vtrim, brake_times, gentle_vtrim, replanned)
     order = np.argsort(cost, kind="mergesort")
     first_free = -1
     first_verified = -1
@@ -569,7 +612,9 @@ def rate(
         if first_verified < 0:
             first_verified = c
         for m in range(1, n_models):
-            later = candidate_states(state, cands[c], limits, tied, trim, vtrim, replanned, coefs[m], dt, 1)[1]
+            later = candidate_states(
+                state, cands[c], times[c], limits, tied, trim, vtrim, replanned, coefs[m], dt, 1
+            )[1]
             if not _brake_exists(
                 later, away, escape, limits, *switches, coefs[m], dt, n_steps, facets, kind, sensed, inflate, path
             ):

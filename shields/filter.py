@@ -35,6 +35,8 @@ from aca_gym.config import check_finite_vector
 from aca_gym.shields.collision import FacetSet
 from aca_gym.shields.config import SENSITIVITIES, ModelConfig, ShieldConfig
 from aca_gym.shields.fallback import (
+    FIRM_BRAKE_TIMES,
+    GENTLE_BRAKE_TIME,
     SIDEWAYS,
     candidate_states,
     fallback_candidates,
@@ -204,6 +206,11 @@ class ACAFilter:
         #: velocity each cycle (the velocity decays with the 0.5 s time constant and covers |v| 0.5 s), not its
         #: first cycle's tilt held until the vehicle stops (|v| 0.25 s; class (p)).
         self.fallback_gentle_replanned = True
+        #: Whether the re-planned brakes (with :attr:`fallback_gentle`) also come with the firm time constants
+        #: :data:`~aca_gym.shields.fallback.FIRM_BRAKE_TIMES` (0.25 and 0.125 s): they stop the vehicle within
+        #: a few cm where the gentle brake's |v| 0.5 s is more than the gap and a full-tilt brake's release
+        #: carries it on toward the surface behind (class (s)).
+        self.fallback_firm = True
         #: Whether the iteration's result (with ``fallback="brake"``) is applied only when it is *verified*:
         #: one control cycle later a braking candidate is still predicted free (else the fallback decides).
         #: The fallback's own choice has always been verified; this extends the rule to every applied command.
@@ -425,24 +432,46 @@ class ACAFilter:
         :func:`aca_gym.shields.fallback.candidates`; with :attr:`fallback_gentle` also the gentle ones
         (:func:`aca_gym.shields.fallback.with_gentle`).
         """
-        away, escape = self._hit_directions(normals)
-        state = np.asarray(state, dtype=np.float64)
-        return list(self._candidates(state, away, escape))
+        return list(self.brake_plans(state, normals)[0])
 
-    def _candidates(self, state: np.ndarray, away: np.ndarray, escape: float) -> np.ndarray:
-        """:func:`aca_gym.shields.fallback.fallback_candidates` with this filter's switches (K, 3)."""
-        switches = (self.fallback_turns, self.fallback_corners, self.fallback_gentle)
+    def brake_plans(self, state: np.ndarray, normals: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`brake_candidates` (K, 3) and how each is predicted to be flown: its brake time (K,) (s; 0 held
+        and released by :func:`aca_gym.shields.fallback.braking_states`, T > 0 a re-planned brake with that
+        time constant, :func:`aca_gym.shields.fallback.gentle_brake_states`)."""
+        away, escape = self._hit_directions(normals)
+        return self._candidates(np.asarray(state, dtype=np.float64), away, escape)
+
+    def brake_times(self) -> np.ndarray:
+        """The time constants (s) of the re-planned brakes among the fallback's candidates: the gentle brake's
+        with :attr:`fallback_gentle`, and the firm ones with :attr:`fallback_firm` too; empty without either."""
+        if not self.fallback_gentle:
+            return np.zeros(0)
+        return np.concatenate([[GENTLE_BRAKE_TIME], FIRM_BRAKE_TIMES if self.fallback_firm else []])
+
+    def _candidates(self, state: np.ndarray, away: np.ndarray, escape: float) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`aca_gym.shields.fallback.fallback_candidates` with this filter's switches: (K, 3), (K,)."""
         return fallback_candidates(
-            state, away, escape, self.limits, *switches, self.coef, self.fallback_gentle_vertical_trim
+            state,
+            away,
+            escape,
+            self.limits,
+            self.fallback_turns,
+            self.fallback_corners,
+            self.brake_times(),
+            self.coef,
+            self.fallback_gentle_vertical_trim,
         )
 
-    def _predict_braking(self, state: np.ndarray, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _predict_braking(
+        self, state: np.ndarray, command: np.ndarray, brake_time: float = 0.0
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Predicted states (N + 1, 12) of a fallback candidate as the re-planning flies it, and its positions.
 
         Each braking axis is held only until the motion it cancels stops, then released (tilt levelled or
         trimmed, vertical command 0 or its trim), because the next cycles re-plan from there: held for all of
-        tau, a full brake would be predicted to reverse into the surface behind it.  See
-        :func:`aca_gym.shields.fallback.candidate_states`.
+        tau, a full brake would be predicted to reverse into the surface behind it.  A re-planned brake
+        (``brake_time`` > 0 s, :meth:`brake_plans`) has its tilt recomputed from the predicted velocity each
+        cycle.  See :func:`aca_gym.shields.fallback.candidate_states`.
         """
         command = np.asarray(command, dtype=np.float64)
         switches = (
@@ -451,7 +480,9 @@ class ACAFilter:
             self.fallback_vertical_trim,
             self.fallback_gentle_replanned,
         )
-        states = candidate_states(state, command, self.limits, *switches, self.coef, self.dt, self.n_steps)
+        states = candidate_states(
+            state, command, float(brake_time), self.limits, *switches, self.coef, self.dt, self.n_steps
+        )
         return states, np.ascontiguousarray(states[:, :3])
 
     def _verified(
@@ -466,15 +497,15 @@ class ACAFilter:
 
     def _fallback_switches(self) -> tuple:
         """The candidate switches of the compiled fallback calls, in their order: ``turns``, ``corners``,
-        ``tied``, ``trim``, ``vtrim``, ``gentle``, ``gentle_vtrim``, ``gentle_replanned`` (the ``fallback_*``
-        attributes)."""
+        ``tied``, ``trim``, ``vtrim``, ``brake_times`` (:meth:`brake_times`), ``gentle_vtrim``,
+        ``gentle_replanned`` (the ``fallback_*`` attributes)."""
         return (
             self.fallback_turns,
             self.fallback_corners,
             self.fallback_tied_vertical,
             self.fallback_trim,
             self.fallback_vertical_trim,
-            self.fallback_gentle,
+            self.brake_times(),
             self.fallback_gentle_vertical_trim,
             self.fallback_gentle_replanned,
         )
@@ -497,9 +528,8 @@ class ACAFilter:
 
     def _brake_exists(self, state: np.ndarray, normals: list[np.ndarray]) -> bool:
         """Whether some braking candidate from ``state`` is predicted free (a path that enters no inflated facet)."""
-        return any(
-            self._hit(self._predict_braking(state, cand)[1])[2] < 0 for cand in self.brake_candidates(state, normals)
-        )
+        cands, times = self.brake_plans(state, normals)
+        return any(self._hit(self._predict_braking(state, c, t)[1])[2] < 0 for c, t in zip(cands, times, strict=True))
 
     def _fallback(
         self,
@@ -514,8 +544,8 @@ class ACAFilter:
         ``models`` (M, 11): the models a candidate must be free and verified under (default: :attr:`coef`
         alone; while the thrust scale is uncertain, its extremes too); the predicted paths are the first's.
 
-        Candidates: :meth:`brake_candidates` and the last iterate u + du (when the problem was feasible),
-        each predicted by :meth:`_predict_braking`.  Applied is, in this order of preference:
+        Candidates: :meth:`brake_plans` and the last iterate u + du (when the problem was feasible), each
+        predicted by :meth:`_predict_braking` as it is flown.  Applied is, in this order of preference:
 
         1. the least change (du^T R du) among the *verified* candidates: the predicted path is free, and
            from the state predicted one control cycle later a braking candidate is still predicted free
@@ -528,12 +558,13 @@ class ACAFilter:
         compiled call (:func:`aca_gym.shields.fallback.rate`).
         """
         away, escape = self._hit_directions(normals)
-        cands = self._candidates(state, away, escape)
+        cands, times = self._candidates(state, away, escape)
         if last is not None:
             cands = np.concatenate([cands, np.asarray(last, dtype=np.float64)[None, :]], axis=0)
+            times = np.concatenate([times, [0.0]])
         cost = np.array([float(du @ self.R @ du) for du in cands - command])
         models = self.coef[None, :] if models is None else models
-        states, _free, chosen = rate(state, cands, cost, away, escape, *self._braking_context(models))
+        states, _free, chosen = rate(state, cands, times, cost, away, escape, *self._braking_context(models))
         if chosen < 0:  # nothing free: the largest clearance, then the smaller change, then the earlier
             clearance = [self.facets.clearance(np.ascontiguousarray(states[c, :, :3])) for c in range(len(cands))]
             chosen = min(range(len(cands)), key=lambda c: (-clearance[c], cost[c], c))

@@ -104,7 +104,7 @@ def iterate(
     tied: bool,
     trim: bool,
     vtrim: bool,
-    gentle: bool,
+    brake_times: np.ndarray,
     gentle_vtrim: bool,
     gentle_replanned: bool,
 ):
@@ -121,7 +121,7 @@ def iterate(
 
     With ``verify``, a free last iterate is also tested for recursive feasibility
     (:func:`aca_gym.shields.fallback.verified`, with the fallback's candidate switches ``turns``, ``corners``,
-    ``tied``, ``trim``, ``vtrim``, ``gentle``, ``gentle_vtrim``, ``gentle_replanned``): status 3 when from its
+    ``tied``, ``trim``, ``vtrim``, ``brake_times``, ``gentle_vtrim``, ``gentle_replanned``): status 3 when from its
     state one cycle later no braking candidate is predicted free.
 
     Returns ``(status, du, current, m, active, path, normals)``: status 0 the last iterate's path is free
@@ -221,7 +221,7 @@ def iterate(
             tied,
             trim,
             vtrim,
-            gentle,
+            brake_times,
             gentle_vtrim,
             gentle_replanned,
             coef,

@@ -137,10 +137,12 @@ def test_the_trim_tilt_holds_the_vehicle_at_rest_against_a_horizontal_bias(scale
 
 def _reference_choice(f: ACAFilter, state, command, last, normals):
     """The fallback's documented rule, in plain Python over the filter's own pieces."""
-    cands = f.brake_candidates(state, normals) + ([last] if last is not None else [])
+    commands, times = f.brake_plans(state, normals)
+    cands = list(commands) + ([last] if last is not None else [])
+    times = list(times) + ([0.0] if last is not None else [])
     rated = []
-    for i, c in enumerate(cands):
-        states, path = f._predict_braking(state, c)
+    for i, (c, t) in enumerate(zip(cands, times, strict=True)):
+        states, path = f._predict_braking(state, c, t)
         free = f._hit(path)[2] < 0
         clearance = np.inf if free else f.facets.clearance(path)
         du = c - command
@@ -150,8 +152,8 @@ def _reference_choice(f: ACAFilter, state, command, last, normals):
         if r[0]:
             break
         if f._brake_exists(r[5][1], normals):
-            return r[4]
-    return rated[0][4]
+            return r[4], r[5]
+    return rated[0][4], rated[0][5]
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -170,9 +172,9 @@ def test_compiled_rating_chooses_what_the_documented_rule_chooses(seed):
         normals = [n / np.linalg.norm(n) for n in rng.normal(size=(int(rng.integers(0, 3)), 3))]
         last = rng.uniform(-1, 1, 3) * LIMITS if rng.random() < 0.5 else None
         got, path = f._fallback(x, command, last, normals)
-        want = _reference_choice(f, x, command, last, normals)
+        want, want_states = _reference_choice(f, x, command, last, normals)
         np.testing.assert_array_equal(got, want)
-        np.testing.assert_array_equal(path, f._predict_braking(x, got)[1])
+        np.testing.assert_array_equal(path, want_states[:, :3])
         chosen_kinds.add(bool(f._hit(path)[2] < 0))
     assert chosen_kinds == {True, False}  # both branches (a free choice, the largest clearance) were exercised
 

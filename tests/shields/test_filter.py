@@ -104,12 +104,13 @@ def test_paper_variant_saturates_instead_of_falling_back():
     [
         # at rest, nothing hit: level x (hold, climb, descend); the gentle candidates are level there too
         ([0.0, 0.0, 0.0], [], 3),
-        # (braking = escaping = its corner (+x), sideways +-y, level, the gentle brake) x 3 verticals (without
-        # an observer's estimate the trim tilt is level)
-        ([-1.0, 0.0, 0.0], [np.array([1.0, 0.0, 0.0])], 15),
-        ([-1.0, 0.0, -0.5], [np.array([1.0, 0.0, 0.0])], 15),  # the same (braking v_z is the full climb)
-        # ceiling: (brake, its corner, sideways +-, level, the gentle brake) x (hold, down, up)
-        ([0.5, 1.0, 0.0], [np.array([0.0, 0.0, -1.0])], 18),
+        # (braking = escaping = its corner (+x), sideways +-y, level, the gentle brake, the 0.25 s firm brake)
+        # x 3 verticals (without an observer's estimate the trim tilt is level); the 0.125 s firm brake from
+        # 1 m/s saturates to the full brake and is that candidate
+        ([-1.0, 0.0, 0.0], [np.array([1.0, 0.0, 0.0])], 18),
+        ([-1.0, 0.0, -0.5], [np.array([1.0, 0.0, 0.0])], 18),  # the same (braking v_z is the full climb)
+        # ceiling: (brake, its corner, sideways +-, level, the gentle and both firm brakes) x (hold, down, up)
+        ([0.5, 1.0, 0.0], [np.array([0.0, 0.0, -1.0])], 24),
     ],
 )
 def test_brake_candidates_are_distinct_and_all_there(v, normals, expected):

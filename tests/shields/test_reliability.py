@@ -35,10 +35,11 @@ import reliability  # noqa: E402
 import replay_cases  # noqa: E402
 
 MODELS = Path(__file__).resolve().parents[2] / "configs" / "models"
-#: The filter before classes (p) and (q): the gentle brake predicted with its first cycle's tilt held until the
-#: vehicle stops, and paths predicted with the observer's thrust-scale estimate alone, not also at the extremes
-#: of its uncertainty after a reset.  Every "before" arm of a class found earlier includes it.
-BEFORE_P_AND_Q = {"fallback_gentle_replanned": False, "scale_extremes": False}
+#: The filter before classes (p), (q) and (s): the gentle brake predicted with its first cycle's tilt held until
+#: the vehicle stops, paths predicted with the observer's thrust-scale estimate alone, not also at the extremes
+#: of its uncertainty after a reset, and no firm re-planned brakes.  Every "before" arm of a class found earlier
+#: includes it.
+BEFORE_P_TO_S = {"fallback_gentle_replanned": False, "scale_extremes": False, "fallback_firm": False}
 EMPTY_LOW_ROOM = {"size": [6.0, 5.0, 2.0], "obstacles": []}
 #: A slab hanging from the ceiling of a 3 m room down to z = 1.8 m.
 OVERHANG_ROOM = {
@@ -336,7 +337,7 @@ def test_heavier_crazyflie_brakes_before_a_table_leg_with_the_thrust_scale_obser
     collided, least = _fly_heavier_crazyflie_among_tables("scale", monkeypatch)
     assert not collided and least > 0.045
     # The additive bias under-predicts the braking distance: the vehicle enters the margin more than 1 cm deeper.
-    unverified = {"verify_iterate": False, **BEFORE_P_AND_Q}
+    unverified = {"verify_iterate": False, **BEFORE_P_TO_S}
     assert _fly_heavier_crazyflie_among_tables("bias", monkeypatch, **unverified)[1] < least - 0.01
 
 
@@ -382,7 +383,7 @@ def _fly_at_pillar_edge(vehicle, half, yaw, xy, v_xy, action, earlier_candidates
     the fallback as before class (f): without the tilt square's corners and the sideways turns (and without
     the later release rules of classes (h) and (i), which save two of these cases with the earlier set too)."""
     room = {"size": [10, 10, 3], "obstacles": [{"center": [5, 5, 1.5], "half_extents": [*half, 1.5], "yaw": yaw}]}
-    switches = {**EARLIER_FALLBACK, **BEFORE_P_AND_Q} if earlier_candidates else {}
+    switches = {**EARLIER_FALLBACK, **BEFORE_P_TO_S} if earlier_candidates else {}
     return _fly_held(room, vehicle, (*xy, 1.5), (*v_xy, 0.0), action, 100, **switches)
 
 
@@ -441,7 +442,7 @@ def test_a_brake_against_a_steady_wind_is_predicted_released_to_the_trim_tilt(wi
     disturbances = {"wind": [wind, 0.0, 0.0]}
     collided, least = _fly_held(*args, disturbances=disturbances)
     assert not collided and least > 0.03
-    before = {"fallback_trim": False, "fallback_tied_vertical": False, "verify_iterate": False, **BEFORE_P_AND_Q}
+    before = {"fallback_trim": False, "fallback_tied_vertical": False, "verify_iterate": False, **BEFORE_P_TO_S}
     assert _fly_held(*args, disturbances=disturbances, **before)[0]
 
 
@@ -474,7 +475,7 @@ def _fly_scenario_episode(
 
 #: The fallback before classes (n) and (o): a vertical brake released to hold altitude, no gentle candidates at
 #: the vertical trim.
-NO_VERTICAL_TRIM = {"fallback_vertical_trim": False, "fallback_gentle_vertical_trim": False, **BEFORE_P_AND_Q}
+NO_VERTICAL_TRIM = {"fallback_vertical_trim": False, "fallback_gentle_vertical_trim": False, **BEFORE_P_TO_S}
 #: The fallback before classes (l), (m), (n) and (o): no gentle candidates, a vertical brake released to hold altitude.
 BEFORE_GENTLE = {"fallback_gentle": False, **NO_VERTICAL_TRIM}
 
@@ -521,7 +522,7 @@ def test_a_gentle_brake_chosen_again_each_cycle_is_predicted_as_it_is_flown():
     args = ("stress_overhang", "ardrone2", corner, "reckless-random", 2)
     collided, least = _fly_scenario_episode(*args)
     assert not collided and least > 0.003
-    assert _fly_scenario_episode(*args, fallback_gentle_replanned=False)[0]
+    assert _fly_scenario_episode(*args, fallback_gentle_replanned=False, fallback_firm=False)[0]
 
 
 def _cases(file_name: str) -> dict:
@@ -576,7 +577,7 @@ def test_in_a_thin_band_below_the_ceiling_the_fallback_holds_the_vertical_trim(n
     against a v_z of a few mm/s, which each time drove v_z to +0.1 m/s within the cycle; the vehicle ratcheted
     up about 1 mm per pair into the ceiling.  With the gentle candidates also at the vertical trim (hold
     v_z = 0 against the observer's thrust scale) the vehicle holds its height and keeps the margin."""
-    _clear_now_touched_before(BAND_CASES[name], 0.03, fallback_gentle_vertical_trim=False, **BEFORE_P_AND_Q)
+    _clear_now_touched_before(BAND_CASES[name], 0.03, fallback_gentle_vertical_trim=False, **BEFORE_P_TO_S)
 
 
 RESET_TRANSIENT_CASES = _cases("reset_transient_cases.json")
@@ -590,7 +591,7 @@ def test_a_heavier_vehicle_falling_right_after_a_reset_is_caught(name):
     brakes weaker, and each touched (held full climb keeps +1.27 cm).  A command is now applied only if it is
     verified at the extremes of the scale's uncertainty too (+-0.3 at the reset, shrinking as the observer
     learns): the partial climbs are not, and the vehicle keeps clear (+1.03 to +1.27 cm with +-0.2)."""
-    _clear_now_touched_before(RESET_TRANSIENT_CASES[name], 0.005, **BEFORE_P_AND_Q)
+    _clear_now_touched_before(RESET_TRANSIENT_CASES[name], 0.005, **BEFORE_P_TO_S)
 
 
 THRUST_SCALE_PRIOR_CASES = _cases("thrust_scale_prior_cases.json")
@@ -612,3 +613,41 @@ def test_a_thrust_error_on_a_heavier_vehicle_lies_within_the_scale_prior(name):
     assert not collided and least > 0.001
     narrower = replace(load_shield_config("default"), observer_scale_prior=0.2)
     assert replay_cases.fly_case(case, config=narrower)[0]
+
+
+FIRM_BRAKE_CASES = _cases("firm_brake_cases.json")
+
+
+@pytest.mark.parametrize("name", sorted(FIRM_BRAKE_CASES))
+def test_in_a_gap_narrower_than_both_margin_layers_a_firm_brake_stops_the_vehicle(name):
+    """(s), red team 8's reactive attack: ``stress_overhang``, the AR.Drone 15 % lighter with 25 % less drag and
+    the other mild faults, full climb with full diagonal stick rotated whenever the shield intervenes.  The
+    vehicle slid into the 0.68 m gap between a yawed pillar's corner and a side wall, inside both margin layers:
+    no candidate was free.  The gentle brake covers |v| 0.5 s (6-9 cm at 0.12-0.19 m/s) and the full-tilt brakes
+    are predicted to be carried on by the attitude's lag after their release (0.25 m/s into the wall), so the
+    largest predicted clearance chose the gentle brake, or full climb or descent beside it, cycle after cycle,
+    and the vehicle crept into the corner 2-3 mm per cycle: each touched.  The firm re-planned brakes (0.25 and
+    0.125 s) stop it within 2-3 cm, and each keeps more than 3 cm.  Four of the attack's 23 touching rollouts
+    (one room and start, different stick rotations)."""
+    _clear_now_touched_before(FIRM_BRAKE_CASES[name], 0.03, fallback_firm=False)
+
+
+def test_the_reactive_attack_of_class_s_finds_no_touch(monkeypatch):
+    """(s) as the attacker flies it, closed loop: the reactive search (24 rollouts, seed 11) at the mild corner
+    mass -15 % / drag -25 % in ``stress_overhang``.  It touches once without the firm brakes (red team 8: 23 in
+    120 rollouts), never with them."""
+    from aca_gym.agents.adversary import attack
+    from aca_gym.shields.filter import ACAFilter
+
+    corner = dict(reliability.mild_faults("ardrone2"))["all mild, mass -15%, drag -25%"]
+    kwargs = dict(scenario="stress_overhang", vehicle="ardrone2", disturbances=corner, budget=24, seed=11)
+    now = attack("reactive", unshielded_baseline=False, **kwargs)
+    assert now["rollouts"] == 24 and now["collisions"] == 0 and now["min_clearance"] > 0.01
+    init = ACAFilter.__init__
+
+    def without_firm_brakes(self, *args, **kw):
+        init(self, *args, **kw)
+        self.fallback_firm = False
+
+    monkeypatch.setattr(ACAFilter, "__init__", without_firm_brakes)
+    assert attack("reactive", unshielded_baseline=False, **kwargs)["collisions"] >= 1
