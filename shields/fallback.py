@@ -284,8 +284,9 @@ def gentle_brake_states(
     gentle brake's) as the re-planning flies it: chosen again each cycle, its tilt is :func:`gentle_brake_tilt`
     of the state of that cycle, so the horizontal velocity decays with the time constant T (it covers |v| T,
     not the |v| T / 2 of the first cycle's tilt held until the vehicle stops: class (p)).  The tilt is
-    recomputed every step ``dt`` (one control cycle at the default step).  The vertical command ``vz`` (m/s) is released as :func:`braking_states`
-    releases a vertical brake: to 0, or with ``vertical_limit`` > 0 to the :func:`vertical_trim`."""
+    recomputed every step ``dt`` (one control cycle at the default step).  The vertical command ``vz`` (m/s) is
+    released as :func:`braking_states` releases a vertical brake: to 0, or with ``vertical_limit`` > 0 to the
+    :func:`vertical_trim`."""
     states = np.empty((n_steps + 1, 12))
     states[0] = state
     step = np.empty((2, 12))
@@ -321,8 +322,9 @@ def with_gentle(
     * *trim hover*: the :func:`trim_tilt`, predicted to hold the vehicle's velocity against the model's
       horizontal bias (level without a bias);
     * *re-planned brakes*, one per time constant T of ``brake_times`` (s: the gentle brake's
-      :data:`GENTLE_BRAKE_TIME`, the firm ones'; empty: no gentle candidates at all): the trim tilt plus the tilt whose thrust
-      cancels the horizontal velocity in T (g tan(tilt) = |v| / T along -v), clipped to +-``limits[1]`` per axis.
+      :data:`GENTLE_BRAKE_TIME`, the firm ones'; empty: no gentle candidates at all): the trim tilt plus the
+      tilt whose thrust cancels the horizontal velocity in T (g tan(tilt) = |v| / T along -v), clipped to
+      +-``limits[1]`` per axis.
 
     Near two surfaces at once a full-tilt brake overshoots toward the other one; these hold or slow the
     vehicle where it is (class (m)); the firm ones (:data:`FIRM_BRAKE_TIMES`) stop it within a few cm where the
@@ -612,11 +614,9 @@ def rate(
         if first_verified < 0:
             first_verified = c
         for m in range(1, n_models):
-            later = candidate_states(
-                state, cands[c], times[c], limits, tied, trim, vtrim, replanned, coefs[m], dt, 1
-            )[1]
+            later = candidate_states(state, cands[c], times[c], limits, tied, trim, vtrim, replanned, coefs[m], dt, 1)
             if not _brake_exists(
-                later, away, escape, limits, *switches, coefs[m], dt, n_steps, facets, kind, sensed, inflate, path
+                later[1], away, escape, limits, *switches, coefs[m], dt, n_steps, facets, kind, sensed, inflate, path
             ):
                 break
         else:

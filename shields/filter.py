@@ -51,6 +51,9 @@ from aca_gym.shields.perception import MapGeometry
 
 __all__ = ["ACAFilter", "Decision", "default_weight", "check_weight", "SENSITIVITIES", "SCALE_TOLERANCE"]
 
+#: The hit normals of a pass-through command's verification (none: the brakes without an away direction).
+NO_NORMALS = np.zeros((0, 3))
+
 #: The thrust scale's uncertainty (-) below which its extremes are no longer predicted (they differ from the
 #: estimate by less than 1 % of the collective).
 SCALE_TOLERANCE = 0.01
@@ -222,6 +225,12 @@ class ACAFilter:
         #: only if it is verified under all three (class (q): at a reset the estimate s = 1 knows nothing of a
         #: heavier vehicle, whose brakes are weaker).
         self.scale_extremes = True
+        #: Whether, under an extreme of the thrust scale (:attr:`scale_extremes`), the operator's command also
+        #: passes when its path there hits but the command is verified there (one control cycle later a
+        #: braking candidate is still predicted free under that extreme).  Without it a level hover low in a
+        #: room is intervened in the first second after every reset: at the lower extreme it sinks toward the
+        #: floor within tau, although full climb would still catch it (the price of class (q)).
+        self.extremes_pass_verified = True
         self.decisions = 0
         self.interventions = 0
         self.fallbacks = 0
@@ -329,6 +338,9 @@ class ACAFilter:
         for extreme in extremes if j < 0 else ():
             extreme_path = rollout_positions(state, command, extreme, self.dt, self.n_steps)
             k, s, j = self._hit(extreme_path)
+            caught = self.extremes_pass_verified and self.verify_iterate
+            if j >= 0 and caught and self._verified(state, command, NO_NORMALS, extreme):
+                k, s, j = -1, 0.0, -1  # caught in time under this extreme too
             if j >= 0:
                 coef, path = extreme, extreme_path
                 break

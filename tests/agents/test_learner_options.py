@@ -101,11 +101,8 @@ def test_end_on_intervention_terminates_on_the_first_intervened_step():
     """Same seed, same reckless commands: the plain shielded env runs on past its first intervention; the
     option ends the episode there (terminated, not truncated) with the same step's reward."""
     hover, pitch = np.zeros(3, dtype=np.float32), np.array([0.0, 0.0, 1.0], dtype=np.float32)
-    # The thrust-scale prior off (class (q)): with it, hover low in the room is intervened in the first second,
-    # where the lower extreme of the scale predicts a sink; this test is about the ending, not about that.
-    no_prior = {"observer_scale_prior": 0.0}
-    plain = make_env("default", shield=True, shield_config=no_prior, episode_seconds=10.0)
-    ending = make_env("default", shield=True, shield_config=no_prior, episode_seconds=10.0, end_on_intervention=True)
+    plain = make_env("default", shield=True, episode_seconds=10.0)
+    ending = make_env("default", shield=True, episode_seconds=10.0, end_on_intervention=True)
     try:
         plain.reset(seed=5)
         ending.reset(seed=5)

@@ -612,7 +612,7 @@ def test_a_thrust_error_on_a_heavier_vehicle_lies_within_the_scale_prior(name):
     collided, least, _ = replay_cases.fly_case(case)
     assert not collided and least > 0.001
     narrower = replace(load_shield_config("default"), observer_scale_prior=0.2)
-    assert replay_cases.fly_case(case, config=narrower)[0]
+    assert replay_cases.fly_case(case, config=narrower, extremes_pass_verified=False)[0]  # the code of the time
 
 
 FIRM_BRAKE_CASES = _cases("firm_brake_cases.json")
@@ -651,3 +651,36 @@ def test_the_reactive_attack_of_class_s_finds_no_touch(monkeypatch):
 
     monkeypatch.setattr(ACAFilter, "__init__", without_firm_brakes)
     assert attack("reactive", unshielded_baseline=False, **kwargs)["collisions"] >= 1
+
+
+def _hover_interventions(seeds: range, **filter_attributes) -> tuple[int, int]:
+    """(episodes with an intervention, intervened cycles) of 1.5 s of level hover right after each reset in the
+    ``default`` scenario (the start drawn by the seed, 0.5-2.6 m high), default shield."""
+    from aca_gym.agents.factory import make_env
+
+    env = make_env("default", shield=True, episode_seconds=10.0)
+    episodes = cycles = 0
+    try:
+        for seed in seeds:
+            env.reset(seed=seed)
+            for name, value in filter_attributes.items():
+                setattr(env.filter, name, value)
+            hit = 0
+            for _ in range(75):
+                hit += env.step(np.zeros(3, dtype=np.float32))[4]["shield"]["intervened"]
+            episodes += hit > 0
+            cycles += hit
+    finally:
+        env.close()
+    return episodes, cycles
+
+
+def test_a_level_hover_after_a_reset_is_not_intervened_for_the_scale_extremes():
+    """The price of (q): while the thrust scale is uncertain the operator's path must be free under its extremes
+    too, and at the lower extreme a level hover sinks to the floor within tau, so 17 / 20 of these hovers were
+    intervened in their first 1.5 s.  Full climb would still catch that sink: the command now passes an extreme
+    under which it is verified (a brake still free one cycle later), and hover is left alone.  12 seeds."""
+    now = _hover_interventions(range(12))
+    before = _hover_interventions(range(12), extremes_pass_verified=False)
+    assert now[0] <= 2 and now[1] <= 6
+    assert before[0] >= 8 and before[1] >= 50
