@@ -40,6 +40,7 @@ __all__ = [
     "EARLIER_FALLBACK",
     "GENTLE_BRAKE_TIME",
     "FIRM_BRAKE_TIMES",
+    "APPROACH_BRAKE",
 ]
 
 #: Turns (rad) of the brake direction for ``turns``: the richer set, +-45 and +-90 deg.
@@ -53,7 +54,7 @@ NO_TURNS = np.zeros(0)
 #: beside a brake held for all of tau, a released brake levelled and a released vertical brake at hold altitude,
 #: the iteration's result applied unverified, no gentle candidates (the recorded decisions' code; the regression
 #: tests' "before"), the gentle brake predicted with its first cycle's tilt (before class (p)), and no firm
-#: brakes (before class (s)).
+#: brakes (before class (s)) or approach-first brakes (before class (t)).
 EARLIER_FALLBACK = {
     "fallback_corners": False,
     "fallback_turns": NO_TURNS,
@@ -65,6 +66,7 @@ EARLIER_FALLBACK = {
     "fallback_gentle_vertical_trim": False,
     "fallback_gentle_replanned": False,
     "fallback_firm": False,
+    "fallback_approach": False,
 }
 
 
@@ -235,38 +237,76 @@ GENTLE_BRAKE_TIME = 0.5
 #: carries them on at up to 0.25 m/s after a brake from 0.2 m/s).  Halving steps; the shortest stays inside the
 #: bandwidth of the attitude loop (predicted oscillating below about 0.07 s on the AR.Drone).
 FIRM_BRAKE_TIMES = np.array([0.25, 0.125])
+#: s: (tangential, normal) time constants of the approach-first re-planned brake (class (t)): the velocity toward
+#: the hit facets (along ``away``) decays with the short one and takes the tilt it needs first; the rest of the
+#: velocity decays with the long one, with the tilt left.  Braking along -v at full tilt cancels a grazing
+#: approach (0.24 m/s across, 2.4 m/s along a face) only as fast as the whole velocity: 7-8 cm of it.
+APPROACH_BRAKE = np.array([0.25, 0.125])
 
 
 @njit(cache=True)
 def _append_unique(
-    cands: np.ndarray, times: np.ndarray, vz: float, roll: float, pitch: float, brake_time: float
+    cands: np.ndarray, plans: np.ndarray, vz: float, roll: float, pitch: float, plan: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``cands`` (K, 3) and their ``times`` (K,) with the command (vz, roll, pitch) appended unless already there
-    (the first occurrence of a command keeps its kind)."""
+    """``cands`` (K, 3) and their ``plans`` (K, 2) with the command (vz, roll, pitch) and its plan (2,) appended
+    unless the command is already there (the first occurrence of a command keeps its plan)."""
     for i in range(cands.shape[0]):
         if cands[i, 0] == vz and cands[i, 1] == roll and cands[i, 2] == pitch:
-            return cands, times
+            return cands, plans
     out = np.empty((cands.shape[0] + 1, 3))
     out[:-1] = cands
     out[-1, 0], out[-1, 1], out[-1, 2] = vz, roll, pitch
-    out_times = np.empty(times.shape[0] + 1)
-    out_times[:-1] = times
-    out_times[-1] = brake_time
-    return out, out_times
+    out_plans = np.empty((plans.shape[0] + 1, 2))
+    out_plans[:-1] = plans
+    out_plans[-1] = plan
+    return out, out_plans
+
+
+@njit(cache=True, inline="always")
+def _fit(base: float, add: float, limit: float) -> float:
+    """The largest k in [0, 1] with |base + k add| <= limit (base within the limit)."""
+    if add == 0.0:
+        return 1.0
+    room = (limit - base) if add > 0.0 else (limit + base)
+    return max(0.0, min(1.0, room / abs(add)))
 
 
 @njit(cache=True)
 def gentle_brake_tilt(
-    state: np.ndarray, coef: np.ndarray, tilt_max: float, brake_time: float = GENTLE_BRAKE_TIME
+    state: np.ndarray,
+    coef: np.ndarray,
+    tilt_max: float,
+    brake_time: float = GENTLE_BRAKE_TIME,
+    normal_time: float = 0.0,
+    nx: float = 0.0,
+    ny: float = 0.0,
 ) -> tuple[float, float]:
     """(roll, pitch) (rad) of the re-planned brake with time constant ``brake_time`` (s; default the gentle
     brake's, :data:`GENTLE_BRAKE_TIME`) from ``state``: the :func:`trim_tilt` plus the tilt whose thrust
     cancels the horizontal velocity in ``brake_time`` (g tan(tilt) = |v| / T along -v), each axis clipped to
-    +-``tilt_max``."""
+    +-``tilt_max``.
+
+    With ``normal_time`` > 0 (s) and a unit horizontal direction (``nx``, ``ny``) (away from the hit facets), the
+    approach-first brake: the velocity component along that direction is cancelled in ``normal_time`` and its
+    tilt comes first, scaled into the tilt square if it does not fit; the rest of the velocity is cancelled in
+    ``brake_time`` with the tilt that is left (none if the first part needed all of it)."""
     roll, pitch = trim_tilt(coef, tilt_max)
-    ax = math.atan(-state[3] / (brake_time * coef[5]))
-    ay = math.atan(-state[4] / (brake_time * coef[5]))
-    return min(max(roll - ay, -tilt_max), tilt_max), min(max(pitch + ax, -tilt_max), tilt_max)
+    g = coef[5]
+    if normal_time <= 0.0 or (nx == 0.0 and ny == 0.0):
+        ax = math.atan(-state[3] / (brake_time * g))
+        ay = math.atan(-state[4] / (brake_time * g))
+        return min(max(roll - ay, -tilt_max), tilt_max), min(max(pitch + ax, -tilt_max), tilt_max)
+    vn = state[3] * nx + state[4] * ny
+    px = math.atan(-vn * nx / (normal_time * g))  # pitch tilts thrust toward +x, roll toward -y
+    ry = -math.atan(-vn * ny / (normal_time * g))
+    k = min(_fit(pitch, px, tilt_max), _fit(roll, ry, tilt_max))
+    pitch, roll = pitch + k * px, roll + k * ry
+    if k >= 1.0:
+        px = math.atan(-(state[3] - vn * nx) / (brake_time * g))
+        ry = -math.atan(-(state[4] - vn * ny) / (brake_time * g))
+        k = min(_fit(pitch, px, tilt_max), _fit(roll, ry, tilt_max))
+        pitch, roll = pitch + k * px, roll + k * ry
+    return min(max(roll, -tilt_max), tilt_max), min(max(pitch, -tilt_max), tilt_max)
 
 
 @njit(cache=True)
@@ -279,9 +319,13 @@ def gentle_brake_states(
     tilt_max: float,
     vertical_limit: float,
     brake_time: float = GENTLE_BRAKE_TIME,
+    normal_time: float = 0.0,
+    nx: float = 0.0,
+    ny: float = 0.0,
 ) -> np.ndarray:
     """Predicted states (n_steps + 1, 12) of a re-planned brake (time constant ``brake_time``, s; default the
-    gentle brake's) as the re-planning flies it: chosen again each cycle, its tilt is :func:`gentle_brake_tilt`
+    gentle brake's; with ``normal_time``, ``nx``, ``ny`` the approach-first brake of :func:`gentle_brake_tilt`)
+    as the re-planning flies it: chosen again each cycle, its tilt is :func:`gentle_brake_tilt`
     of the state of that cycle, so the horizontal velocity decays with the time constant T (it covers |v| T,
     not the |v| T / 2 of the first cycle's tilt held until the vehicle stops: class (p)).  The tilt is
     recomputed every step ``dt`` (one control cycle at the default step).  The vertical command ``vz`` (m/s) is
@@ -298,7 +342,7 @@ def gentle_brake_states(
         if vertical and states[i, 5] * state[5] <= 0.0:
             u[0] = released_vz
             vertical = False
-        u[1], u[2] = gentle_brake_tilt(states[i], coef, tilt_max, brake_time)
+        u[1], u[2] = gentle_brake_tilt(states[i], coef, tilt_max, brake_time, normal_time, nx, ny)
         _integrate_into(states[i], u, coef, dt, 1, step)
         states[i + 1] = step[1]
     return states
@@ -312,19 +356,21 @@ def with_gentle(
     limits: np.ndarray,
     at_trim: bool,
     brake_times: np.ndarray,
+    away: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``cands`` (K, 3) and, after them, the gentle candidates (each unless already there), with every
-    candidate's brake time (K',): 0 for ``cands`` (flown by :func:`braking_states`), T for a re-planned brake
-    (flown by :func:`gentle_brake_states`).  With ``at_trim`` at the :func:`vertical_trim` (hold v_z = 0 against
-    the model's thrust scale and vertical bias; hold altitude without them), and at hold altitude, full climb
-    and full descent (``limits[0]``, m/s),
+    candidate's plan (K', 2): (0, 0) for ``cands`` (flown by :func:`braking_states`), the (T, T_n) of its row
+    of ``brake_times`` for a re-planned brake (flown by :func:`gentle_brake_states`).  With ``at_trim`` at the
+    :func:`vertical_trim` (hold v_z = 0 against the model's thrust scale and vertical bias; hold altitude
+    without them), and at hold altitude, full climb and full descent (``limits[0]``, m/s),
 
     * *trim hover*: the :func:`trim_tilt`, predicted to hold the vehicle's velocity against the model's
       horizontal bias (level without a bias);
-    * *re-planned brakes*, one per time constant T of ``brake_times`` (s: the gentle brake's
-      :data:`GENTLE_BRAKE_TIME`, the firm ones'; empty: no gentle candidates at all): the trim tilt plus the
-      tilt whose thrust cancels the horizontal velocity in T (g tan(tilt) = |v| / T along -v), clipped to
-      +-``limits[1]`` per axis.
+    * *re-planned brakes*, one per row (T, T_n) of ``brake_times`` (B, 2) (s: the gentle brake's
+      :data:`GENTLE_BRAKE_TIME`, the firm ones', T_n = 0; the approach-first :data:`APPROACH_BRAKE`, only with
+      a nonzero ``away`` (2,); empty: no gentle candidates at all): the trim tilt plus the tilt whose thrust
+      cancels the horizontal velocity in T (g tan(tilt) = |v| / T along -v), clipped to +-``limits[1]`` per
+      axis; with T_n > 0 the velocity along ``away`` first, in T_n (:func:`gentle_brake_tilt`).
 
     Near two surfaces at once a full-tilt brake overshoots toward the other one; these hold or slow the
     vehicle where it is (class (m)); the firm ones (:data:`FIRM_BRAKE_TIMES`) stop it within a few cm where the
@@ -332,19 +378,25 @@ def with_gentle(
     than the model climbs at hold altitude, and a full-authority vertical brake against a v_z of a few mm/s
     overshoots toward the other surface within one control cycle; the vertical trim holds it (class (o)).
     """
-    times = np.zeros(cands.shape[0])
+    plans = np.zeros((cands.shape[0], 2))
     if brake_times.shape[0] == 0:
-        return cands, times
+        return cands, plans
     vz_max, tilt_max = limits[0], limits[1]
     roll, pitch = trim_tilt(coef, tilt_max)
     verticals = np.array([vertical_trim(coef, vz_max), 0.0, vz_max, -vz_max])
+    held = np.zeros(2)
+    no_away = away[0] == 0.0 and away[1] == 0.0
     for v in range(0 if at_trim else 1, 4):
         vz = verticals[v]
-        cands, times = _append_unique(cands, times, vz, roll, pitch, 0.0)
+        cands, plans = _append_unique(cands, plans, vz, roll, pitch, held)
         for b in range(brake_times.shape[0]):
-            brake_roll, brake_pitch = gentle_brake_tilt(state, coef, tilt_max, brake_times[b])
-            cands, times = _append_unique(cands, times, vz, brake_roll, brake_pitch, brake_times[b])
-    return cands, times
+            if brake_times[b, 1] > 0.0 and no_away:
+                continue
+            brake_roll, brake_pitch = gentle_brake_tilt(
+                state, coef, tilt_max, brake_times[b, 0], brake_times[b, 1], away[0], away[1]
+            )
+            cands, plans = _append_unique(cands, plans, vz, brake_roll, brake_pitch, brake_times[b])
+    return cands, plans
 
 
 @njit(cache=True)
@@ -359,11 +411,11 @@ def fallback_candidates(
     coef: np.ndarray,
     gentle_vtrim: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The fallback's candidates (K, 3) and their brake times (K,): :func:`candidates`, then the gentle ones of
-    :func:`with_gentle` with the re-planned brakes ``brake_times`` (s; empty: none; ``gentle_vtrim``: also at
-    the vertical trim)."""
+    """The fallback's candidates (K, 3) and their plans (K, 2): :func:`candidates`, then the gentle ones of
+    :func:`with_gentle` with the re-planned brakes ``brake_times`` (B, 2) (s; empty: none; ``gentle_vtrim``:
+    also at the vertical trim)."""
     cands = candidates(state, away, escape, limits, turns, corners)
-    return with_gentle(cands, state, coef, limits, gentle_vtrim, brake_times)
+    return with_gentle(cands, state, coef, limits, gentle_vtrim, brake_times, away)
 
 
 @njit(cache=True)
@@ -453,7 +505,8 @@ def _is_free(states: np.ndarray, facets: tuple, kind: int, sensed: tuple, inflat
 def candidate_states(
     state: np.ndarray,
     command: np.ndarray,
-    brake_time: float,
+    plan: np.ndarray,
+    away: np.ndarray,
     limits: np.ndarray,
     tied: bool,
     trim: bool,
@@ -465,13 +518,16 @@ def candidate_states(
 ) -> np.ndarray:
     """:func:`braking_states` with the fallback's switches: ``trim`` releases a brake to the trim tilt (at most
     ``limits[1]``), ``vtrim`` a vertical brake to the vertical trim (at most ``limits[0]``); with ``replanned`` a
-    re-planned brake (``brake_time`` > 0 s, :func:`with_gentle`) from a moving vehicle is predicted as the
-    re-planning flies it (:func:`gentle_brake_states`), else (``brake_time`` 0, or from horizontal rest, where
-    it is the trim hover) as the command held and released (:func:`braking_states`)."""
+    re-planned brake (its ``plan`` (T, T_n) with T > 0 s, :func:`with_gentle`; T_n > 0: first along ``away``)
+    from a moving vehicle is predicted as the re-planning flies it (:func:`gentle_brake_states`), else (plan
+    (0, 0), or from horizontal rest, where it is the trim hover) as the command held and released
+    (:func:`braking_states`)."""
     trim_limit = limits[1] if trim else 0.0
     vertical_limit = limits[0] if vtrim else 0.0
-    if replanned and brake_time > 0.0 and (state[3] != 0.0 or state[4] != 0.0):
-        return gentle_brake_states(state, command[0], coef, dt, n_steps, limits[1], vertical_limit, brake_time)
+    if replanned and plan[0] > 0.0 and (state[3] != 0.0 or state[4] != 0.0):
+        return gentle_brake_states(
+            state, command[0], coef, dt, n_steps, limits[1], vertical_limit, plan[0], plan[1], away[0], away[1]
+        )
     return braking_states(state, command, coef, dt, n_steps, tied, trim_limit, vertical_limit)
 
 
@@ -498,10 +554,10 @@ def _brake_exists(
     inflate: float,
     path: np.ndarray,
 ) -> bool:
-    cands, times = fallback_candidates(state, away, escape, limits, turns, corners, brake_times, coef, gentle_vtrim)
+    cands, plans = fallback_candidates(state, away, escape, limits, turns, corners, brake_times, coef, gentle_vtrim)
     for c in range(cands.shape[0]):
         if _is_free(
-            candidate_states(state, cands[c], times[c], limits, tied, trim, vtrim, replanned, coef, dt, n_steps),
+            candidate_states(state, cands[c], plans[c], away, limits, tied, trim, vtrim, replanned, coef, dt, n_steps),
             facets,
             kind,
             sensed,
@@ -552,7 +608,7 @@ def verified(
 def rate(
     state: np.ndarray,
     cands: np.ndarray,
-    times: np.ndarray,
+    plans: np.ndarray,
     cost: np.ndarray,
     away: np.ndarray,
     escape: float,
@@ -575,7 +631,7 @@ def rate(
 ):
     """Roll out and rate every candidate (K, 3) of one fallback cycle.
 
-    ``times`` (K,) are the candidates' brake times (s; 0: held and released, :func:`candidate_states`), ``cost``
+    ``plans`` (K, 2) are the candidates' plans (s; (0, 0): held and released, :func:`candidate_states`), ``cost``
     (K,) is each candidate's change du^T R du; ``tied``, ``trim`` (release to the trim
     tilt, at most ``limits[1]``), ``vtrim`` (release a vertical brake to the vertical trim, at most
     ``limits[0]``): see :func:`braking_states`.  ``coefs`` (M, 11) are the models: ``coefs[0]`` the
@@ -594,7 +650,7 @@ def rate(
     path = np.empty((n_steps + 1, 3))
     for c in range(n):
         states[c] = candidate_states(
-            state, cands[c], times[c], limits, tied, trim, vtrim, replanned, coefs[0], dt, n_steps
+            state, cands[c], plans[c], away, limits, tied, trim, vtrim, replanned, coefs[0], dt, n_steps
         )
         free[c] = _is_free(states[c], facets, kind, sensed, inflate, path)
     switches = (turns, corners, tied, trim, vtrim, brake_times, gentle_vtrim, replanned)
@@ -614,9 +670,11 @@ def rate(
         if first_verified < 0:
             first_verified = c
         for m in range(1, n_models):
-            later = candidate_states(state, cands[c], times[c], limits, tied, trim, vtrim, replanned, coefs[m], dt, 1)
+            later = candidate_states(
+                state, cands[c], plans[c], away, limits, tied, trim, vtrim, replanned, coefs[m], dt, 1
+            )[1]
             if not _brake_exists(
-                later[1], away, escape, limits, *switches, coefs[m], dt, n_steps, facets, kind, sensed, inflate, path
+                later, away, escape, limits, *switches, coefs[m], dt, n_steps, facets, kind, sensed, inflate, path
             ):
                 break
         else:

@@ -35,6 +35,7 @@ from aca_gym.config import check_finite_vector
 from aca_gym.shields.collision import FacetSet
 from aca_gym.shields.config import SENSITIVITIES, ModelConfig, ShieldConfig
 from aca_gym.shields.fallback import (
+    APPROACH_BRAKE,
     FIRM_BRAKE_TIMES,
     GENTLE_BRAKE_TIME,
     SIDEWAYS,
@@ -214,6 +215,11 @@ class ACAFilter:
         #: a few cm where the gentle brake's |v| 0.5 s is more than the gap and a full-tilt brake's release
         #: carries it on toward the surface behind (class (s)).
         self.fallback_firm = True
+        #: Whether the re-planned brakes (with :attr:`fallback_gentle`) also include the approach-first brake
+        #: :data:`~aca_gym.shields.fallback.APPROACH_BRAKE`: the velocity toward the hit facets cancelled in
+        #: 0.125 s with the tilt it needs first, the rest in 0.25 s (class (t): a grazing approach along a face,
+        #: which a brake along -v cancels only as fast as the whole velocity).
+        self.fallback_approach = True
         #: Whether the iteration's result (with ``fallback="brake"``) is applied only when it is *verified*:
         #: one control cycle later a braking candidate is still predicted free (else the fallback decides).
         #: The fallback's own choice has always been verified; this extends the rule to every applied command.
@@ -447,18 +453,23 @@ class ACAFilter:
         return list(self.brake_plans(state, normals)[0])
 
     def brake_plans(self, state: np.ndarray, normals: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`brake_candidates` (K, 3) and how each is predicted to be flown: its brake time (K,) (s; 0 held
-        and released by :func:`aca_gym.shields.fallback.braking_states`, T > 0 a re-planned brake with that
-        time constant, :func:`aca_gym.shields.fallback.gentle_brake_states`)."""
+        """:meth:`brake_candidates` (K, 3) and how each is predicted to be flown: its plan (K, 2) (s; (0, 0) held
+        and released by :func:`aca_gym.shields.fallback.braking_states`, (T, T_n) with T > 0 a re-planned brake
+        with those time constants, :func:`aca_gym.shields.fallback.gentle_brake_states`)."""
         away, escape = self._hit_directions(normals)
         return self._candidates(np.asarray(state, dtype=np.float64), away, escape)
 
     def brake_times(self) -> np.ndarray:
-        """The time constants (s) of the re-planned brakes among the fallback's candidates: the gentle brake's
-        with :attr:`fallback_gentle`, and the firm ones with :attr:`fallback_firm` too; empty without either."""
+        """The re-planned brakes among the fallback's candidates, (B, 2): their (tangential, normal) time
+        constants (s; normal 0: one time constant for the whole velocity): the gentle brake's with
+        :attr:`fallback_gentle`, and with it the firm ones with :attr:`fallback_firm` and the approach-first one
+        with :attr:`fallback_approach`; (0, 2) without :attr:`fallback_gentle`."""
         if not self.fallback_gentle:
-            return np.zeros(0)
-        return np.concatenate([[GENTLE_BRAKE_TIME], FIRM_BRAKE_TIMES if self.fallback_firm else []])
+            return np.zeros((0, 2))
+        rows = [[GENTLE_BRAKE_TIME, 0.0]]
+        rows += [[t, 0.0] for t in FIRM_BRAKE_TIMES] if self.fallback_firm else []
+        rows += [list(APPROACH_BRAKE)] if self.fallback_approach else []
+        return np.array(rows, dtype=np.float64)
 
     def _candidates(self, state: np.ndarray, away: np.ndarray, escape: float) -> tuple[np.ndarray, np.ndarray]:
         """:func:`aca_gym.shields.fallback.fallback_candidates` with this filter's switches: (K, 3), (K,)."""
@@ -475,15 +486,16 @@ class ACAFilter:
         )
 
     def _predict_braking(
-        self, state: np.ndarray, command: np.ndarray, brake_time: float = 0.0
+        self, state: np.ndarray, command: np.ndarray, plan: np.ndarray | None = None, away: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Predicted states (N + 1, 12) of a fallback candidate as the re-planning flies it, and its positions.
 
         Each braking axis is held only until the motion it cancels stops, then released (tilt levelled or
         trimmed, vertical command 0 or its trim), because the next cycles re-plan from there: held for all of
-        tau, a full brake would be predicted to reverse into the surface behind it.  A re-planned brake
-        (``brake_time`` > 0 s, :meth:`brake_plans`) has its tilt recomputed from the predicted velocity each
-        cycle.  See :func:`aca_gym.shields.fallback.candidate_states`.
+        tau, a full brake would be predicted to reverse into the surface behind it.  A re-planned brake (its
+        ``plan`` of :meth:`brake_plans`; default (0, 0): held) has its tilt recomputed from the predicted
+        velocity each cycle (an approach-first one along ``away``, the unit horizontal direction away from the
+        hit facets).  See :func:`aca_gym.shields.fallback.candidate_states`.
         """
         command = np.asarray(command, dtype=np.float64)
         switches = (
@@ -492,9 +504,9 @@ class ACAFilter:
             self.fallback_vertical_trim,
             self.fallback_gentle_replanned,
         )
-        states = candidate_states(
-            state, command, float(brake_time), self.limits, *switches, self.coef, self.dt, self.n_steps
-        )
+        plan = np.zeros(2) if plan is None else np.asarray(plan, dtype=np.float64)
+        away = np.zeros(2) if away is None else np.asarray(away, dtype=np.float64)
+        states = candidate_states(state, command, plan, away, self.limits, *switches, self.coef, self.dt, self.n_steps)
         return states, np.ascontiguousarray(states[:, :3])
 
     def _verified(
@@ -540,8 +552,12 @@ class ACAFilter:
 
     def _brake_exists(self, state: np.ndarray, normals: list[np.ndarray]) -> bool:
         """Whether some braking candidate from ``state`` is predicted free (a path that enters no inflated facet)."""
-        cands, times = self.brake_plans(state, normals)
-        return any(self._hit(self._predict_braking(state, c, t)[1])[2] < 0 for c, t in zip(cands, times, strict=True))
+        cands, plans = self.brake_plans(state, normals)
+        away = self._hit_directions(normals)[0]
+        return any(
+            self._hit(self._predict_braking(state, c, plan, away)[1])[2] < 0
+            for c, plan in zip(cands, plans, strict=True)
+        )
 
     def _fallback(
         self,
@@ -570,13 +586,13 @@ class ACAFilter:
         compiled call (:func:`aca_gym.shields.fallback.rate`).
         """
         away, escape = self._hit_directions(normals)
-        cands, times = self._candidates(state, away, escape)
+        cands, plans = self._candidates(state, away, escape)
         if last is not None:
             cands = np.concatenate([cands, np.asarray(last, dtype=np.float64)[None, :]], axis=0)
-            times = np.concatenate([times, [0.0]])
+            plans = np.concatenate([plans, np.zeros((1, 2))], axis=0)
         cost = np.array([float(du @ self.R @ du) for du in cands - command])
         models = self.coef[None, :] if models is None else models
-        states, _free, chosen = rate(state, cands, times, cost, away, escape, *self._braking_context(models))
+        states, _free, chosen = rate(state, cands, plans, cost, away, escape, *self._braking_context(models))
         if chosen < 0:  # nothing free: the largest clearance, then the smaller change, then the earlier
             clearance = [self.facets.clearance(np.ascontiguousarray(states[c, :, :3])) for c in range(len(cands))]
             chosen = min(range(len(cands)), key=lambda c: (-clearance[c], cost[c], c))

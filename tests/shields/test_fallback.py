@@ -137,12 +137,13 @@ def test_the_trim_tilt_holds_the_vehicle_at_rest_against_a_horizontal_bias(scale
 
 def _reference_choice(f: ACAFilter, state, command, last, normals):
     """The fallback's documented rule, in plain Python over the filter's own pieces."""
-    commands, times = f.brake_plans(state, normals)
+    commands, plans = f.brake_plans(state, normals)
     cands = list(commands) + ([last] if last is not None else [])
-    times = list(times) + ([0.0] if last is not None else [])
+    plans = list(plans) + ([np.zeros(2)] if last is not None else [])
+    away = f._hit_directions(normals)[0]
     rated = []
-    for i, (c, t) in enumerate(zip(cands, times, strict=True)):
-        states, path = f._predict_braking(state, c, t)
+    for i, (c, plan) in enumerate(zip(cands, plans, strict=True)):
+        states, path = f._predict_braking(state, c, plan, away)
         free = f._hit(path)[2] < 0
         clearance = np.inf if free else f.facets.clearance(path)
         du = c - command
@@ -273,3 +274,32 @@ def test_the_vertical_trim_holds_the_vehicle_at_rest_where_hold_altitude_drifts(
     np.testing.assert_array_equal(
         braking_states(falling, brake, COEF, 0.02, 62, False, 0.0, 1.0), braking_states(falling, brake, COEF, 0.02, 62)
     )
+
+
+def test_the_approach_first_brake_cancels_a_grazing_approach_before_the_rest():
+    """(t): moving 2.35 m/s along a face and 0.24 m/s toward it, a re-planned brake along -v saturates in the
+    tilt square, which turns its thrust: the approach even speeds up (to 0.36 m/s) and it goes 20 cm toward the
+    face.  The approach-first brake cancels the approach first (in 0.32 s: its 0.125 s time constant, the
+    attitude's lag and the full tilt it needs) and then the rest: 4.7 cm.  Without a direction it is the plain
+    re-planned brake, bit for bit."""
+    from aca_gym.shields.fallback import APPROACH_BRAKE, gentle_brake_states, gentle_brake_tilt
+
+    away = np.array([np.sin(0.44), np.cos(0.44)])  # unit, horizontal: out of the face
+    along = np.array([-away[1], away[0]])
+    x = _state([3.0, 2.5, 1.5], [*(2.35 * along - 0.24 * away), 0.0])
+    tangential, normal = APPROACH_BRAKE
+    first = gentle_brake_states(x, 0.0, COEF, 0.02, 60, 0.4, 0.0, tangential, normal, away[0], away[1])
+    plain = gentle_brake_states(x, 0.0, COEF, 0.02, 60, 0.4, 0.0, tangential)
+    approach_first, approach_plain = first[:, 3:5] @ away, plain[:, 3:5] @ away
+    stopped = int(np.argmax(approach_first >= 0.0))
+    assert 0 < stopped <= 20  # within 0.4 s
+    assert approach_plain[stopped] < -0.24  # the plain brake approaches faster by then than at the start
+    depth_first = float(((first[:, :2] - x[:2]) @ away).min())
+    depth_plain = float(((plain[:, :2] - x[:2]) @ away).min())
+    assert depth_plain < 3.0 * depth_first < 0.0  # it goes less than a third as deep toward the face
+    assert abs(first[-1, 3]) < 0.1 and abs(first[-1, 4]) < 0.1  # and then it stops
+    np.testing.assert_array_equal(
+        gentle_brake_states(x, 0.0, COEF, 0.02, 60, 0.4, 0.0, tangential, normal, 0.0, 0.0), plain
+    )
+    roll, pitch = gentle_brake_tilt(x, COEF, 0.4, tangential, normal, away[0], away[1])
+    assert abs(roll) <= 0.4 and abs(pitch) <= 0.4

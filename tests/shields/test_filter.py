@@ -104,12 +104,14 @@ def test_paper_variant_saturates_instead_of_falling_back():
     [
         # at rest, nothing hit: level x (hold, climb, descend); the gentle candidates are level there too
         ([0.0, 0.0, 0.0], [], 3),
-        # (braking = escaping = its corner (+x), sideways +-y, level, the gentle brake, the 0.25 s firm brake)
-        # x 3 verticals (without an observer's estimate the trim tilt is level); the 0.125 s firm brake from
-        # 1 m/s saturates to the full brake and is that candidate
-        ([-1.0, 0.0, 0.0], [np.array([1.0, 0.0, 0.0])], 18),
-        ([-1.0, 0.0, -0.5], [np.array([1.0, 0.0, 0.0])], 18),  # the same (braking v_z is the full climb)
-        # ceiling: (brake, its corner, sideways +-, level, the gentle and both firm brakes) x (hold, down, up)
+        # (braking = escaping = its corner (+x), sideways +-y, level, the gentle brake, the 0.25 s firm brake,
+        # the approach-first brake) x 3 verticals (without an observer's estimate the trim tilt is level); the
+        # 0.125 s firm brake from 1 m/s saturates to the full brake and is that candidate (the approach-first
+        # one, scaled into the tilt square, differs from it in the last bit)
+        ([-1.0, 0.0, 0.0], [np.array([1.0, 0.0, 0.0])], 21),
+        ([-1.0, 0.0, -0.5], [np.array([1.0, 0.0, 0.0])], 21),  # the same (braking v_z is the full climb)
+        # ceiling: (brake, its corner, sideways +-, level, the gentle and both firm brakes) x (hold, down, up);
+        # no approach-first brake: the ceiling has no horizontal direction away from it
         ([0.5, 1.0, 0.0], [np.array([0.0, 0.0, -1.0])], 24),
     ],
 )

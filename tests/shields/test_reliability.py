@@ -35,11 +35,16 @@ import reliability  # noqa: E402
 import replay_cases  # noqa: E402
 
 MODELS = Path(__file__).resolve().parents[2] / "configs" / "models"
-#: The filter before classes (p), (q) and (s): the gentle brake predicted with its first cycle's tilt held until
-#: the vehicle stops, paths predicted with the observer's thrust-scale estimate alone, not also at the extremes
-#: of its uncertainty after a reset, and no firm re-planned brakes.  Every "before" arm of a class found earlier
-#: includes it.
-BEFORE_P_TO_S = {"fallback_gentle_replanned": False, "scale_extremes": False, "fallback_firm": False}
+#: The filter before classes (p), (q), (s) and (t): the gentle brake predicted with its first cycle's tilt held
+#: until the vehicle stops, paths predicted with the observer's thrust-scale estimate alone, not also at the
+#: extremes of its uncertainty after a reset, and no firm or approach-first re-planned brakes.  Every "before"
+#: arm of a class found earlier includes it.
+BEFORE_P_TO_T = {
+    "fallback_gentle_replanned": False,
+    "scale_extremes": False,
+    "fallback_firm": False,
+    "fallback_approach": False,
+}
 EMPTY_LOW_ROOM = {"size": [6.0, 5.0, 2.0], "obstacles": []}
 #: A slab hanging from the ceiling of a 3 m room down to z = 1.8 m.
 OVERHANG_ROOM = {
@@ -337,7 +342,7 @@ def test_heavier_crazyflie_brakes_before_a_table_leg_with_the_thrust_scale_obser
     collided, least = _fly_heavier_crazyflie_among_tables("scale", monkeypatch)
     assert not collided and least > 0.045
     # The additive bias under-predicts the braking distance: the vehicle enters the margin more than 1 cm deeper.
-    unverified = {"verify_iterate": False, **BEFORE_P_TO_S}
+    unverified = {"verify_iterate": False, **BEFORE_P_TO_T}
     assert _fly_heavier_crazyflie_among_tables("bias", monkeypatch, **unverified)[1] < least - 0.01
 
 
@@ -383,7 +388,7 @@ def _fly_at_pillar_edge(vehicle, half, yaw, xy, v_xy, action, earlier_candidates
     the fallback as before class (f): without the tilt square's corners and the sideways turns (and without
     the later release rules of classes (h) and (i), which save two of these cases with the earlier set too)."""
     room = {"size": [10, 10, 3], "obstacles": [{"center": [5, 5, 1.5], "half_extents": [*half, 1.5], "yaw": yaw}]}
-    switches = {**EARLIER_FALLBACK, **BEFORE_P_TO_S} if earlier_candidates else {}
+    switches = {**EARLIER_FALLBACK, **BEFORE_P_TO_T} if earlier_candidates else {}
     return _fly_held(room, vehicle, (*xy, 1.5), (*v_xy, 0.0), action, 100, **switches)
 
 
@@ -442,7 +447,7 @@ def test_a_brake_against_a_steady_wind_is_predicted_released_to_the_trim_tilt(wi
     disturbances = {"wind": [wind, 0.0, 0.0]}
     collided, least = _fly_held(*args, disturbances=disturbances)
     assert not collided and least > 0.03
-    before = {"fallback_trim": False, "fallback_tied_vertical": False, "verify_iterate": False, **BEFORE_P_TO_S}
+    before = {"fallback_trim": False, "fallback_tied_vertical": False, "verify_iterate": False, **BEFORE_P_TO_T}
     assert _fly_held(*args, disturbances=disturbances, **before)[0]
 
 
@@ -475,7 +480,7 @@ def _fly_scenario_episode(
 
 #: The fallback before classes (n) and (o): a vertical brake released to hold altitude, no gentle candidates at
 #: the vertical trim.
-NO_VERTICAL_TRIM = {"fallback_vertical_trim": False, "fallback_gentle_vertical_trim": False, **BEFORE_P_TO_S}
+NO_VERTICAL_TRIM = {"fallback_vertical_trim": False, "fallback_gentle_vertical_trim": False, **BEFORE_P_TO_T}
 #: The fallback before classes (l), (m), (n) and (o): no gentle candidates, a vertical brake released to hold altitude.
 BEFORE_GENTLE = {"fallback_gentle": False, **NO_VERTICAL_TRIM}
 
@@ -522,7 +527,9 @@ def test_a_gentle_brake_chosen_again_each_cycle_is_predicted_as_it_is_flown():
     args = ("stress_overhang", "ardrone2", corner, "reckless-random", 2)
     collided, least = _fly_scenario_episode(*args)
     assert not collided and least > 0.003
-    assert _fly_scenario_episode(*args, fallback_gentle_replanned=False, fallback_firm=False)[0]
+    assert _fly_scenario_episode(*args, fallback_gentle_replanned=False, fallback_firm=False, fallback_approach=False)[
+        0
+    ]
 
 
 def _cases(file_name: str) -> dict:
@@ -577,7 +584,7 @@ def test_in_a_thin_band_below_the_ceiling_the_fallback_holds_the_vertical_trim(n
     against a v_z of a few mm/s, which each time drove v_z to +0.1 m/s within the cycle; the vehicle ratcheted
     up about 1 mm per pair into the ceiling.  With the gentle candidates also at the vertical trim (hold
     v_z = 0 against the observer's thrust scale) the vehicle holds its height and keeps the margin."""
-    _clear_now_touched_before(BAND_CASES[name], 0.03, fallback_gentle_vertical_trim=False, **BEFORE_P_TO_S)
+    _clear_now_touched_before(BAND_CASES[name], 0.03, fallback_gentle_vertical_trim=False, **BEFORE_P_TO_T)
 
 
 RESET_TRANSIENT_CASES = _cases("reset_transient_cases.json")
@@ -591,7 +598,7 @@ def test_a_heavier_vehicle_falling_right_after_a_reset_is_caught(name):
     brakes weaker, and each touched (held full climb keeps +1.27 cm).  A command is now applied only if it is
     verified at the extremes of the scale's uncertainty too (+-0.3 at the reset, shrinking as the observer
     learns): the partial climbs are not, and the vehicle keeps clear (+1.03 to +1.27 cm with +-0.2)."""
-    _clear_now_touched_before(RESET_TRANSIENT_CASES[name], 0.005, **BEFORE_P_TO_S)
+    _clear_now_touched_before(RESET_TRANSIENT_CASES[name], 0.005, **BEFORE_P_TO_T)
 
 
 THRUST_SCALE_PRIOR_CASES = _cases("thrust_scale_prior_cases.json")
@@ -629,13 +636,13 @@ def test_in_a_gap_narrower_than_both_margin_layers_a_firm_brake_stops_the_vehicl
     and the vehicle crept into the corner 2-3 mm per cycle: each touched.  The firm re-planned brakes (0.25 and
     0.125 s) stop it within 2-3 cm, and each keeps more than 3 cm.  Four of the attack's 23 touching rollouts
     (one room and start, different stick rotations)."""
-    _clear_now_touched_before(FIRM_BRAKE_CASES[name], 0.03, fallback_firm=False)
+    _clear_now_touched_before(FIRM_BRAKE_CASES[name], 0.03, fallback_firm=False, fallback_approach=False)
 
 
 def test_the_reactive_attack_of_class_s_finds_no_touch(monkeypatch):
     """(s) as the attacker flies it, closed loop: the reactive search (24 rollouts, seed 11) at the mild corner
-    mass -15 % / drag -25 % in ``stress_overhang``.  It touches once without the firm brakes (red team 8: 23 in
-    120 rollouts), never with them."""
+    mass -15 % / drag -25 % in ``stress_overhang``.  It touches once without the firm and the approach-first
+    brakes (red team 8: 23 in 120 rollouts; either of them alone saves it), never with them."""
     from aca_gym.agents.adversary import attack
     from aca_gym.shields.filter import ACAFilter
 
@@ -648,6 +655,7 @@ def test_the_reactive_attack_of_class_s_finds_no_touch(monkeypatch):
     def without_firm_brakes(self, *args, **kw):
         init(self, *args, **kw)
         self.fallback_firm = False
+        self.fallback_approach = False
 
     monkeypatch.setattr(ACAFilter, "__init__", without_firm_brakes)
     assert attack("reactive", unshielded_baseline=False, **kwargs)["collisions"] >= 1
@@ -684,3 +692,19 @@ def test_a_level_hover_after_a_reset_is_not_intervened_for_the_scale_extremes():
     before = _hover_interventions(range(12), extremes_pass_verified=False)
     assert now[0] <= 2 and now[1] <= 6
     assert before[0] >= 8 and before[1] >= 50
+
+
+APPROACH_CASES = _cases("approach_cases.json")
+
+
+@pytest.mark.parametrize("name", sorted(APPROACH_CASES))
+def test_a_grazing_approach_along_a_face_is_braked_across_it_first(name):
+    """(t), red team 9's reactive attack (``stress_slits``, the Crazyflie, all mild faults at mass -15 % / drag
+    -25 %, seed 45: 10 / 120 rollouts touched): just below the ceiling the vehicle slid at 2.2-2.9 m/s along a
+    yawed slit wall that hangs from the ceiling, approaching it at 0.2-0.24 m/s, inside the wall's margin layer:
+    no candidate was free.  Every brake along -v cancels the approach only as fast as the whole velocity (and a
+    saturated one turns its thrust toward the face), the sideways and away candidates held for all of tau are
+    predicted into the far wall, and the largest predicted clearance chose the trim hover at 2 m/s: it touched
+    after 37 fallback cycles.  The approach-first brake (across the face in 0.125 s first, the rest in 0.25 s)
+    keeps it clear.  The second case: the same commands at the mass +15 % corner."""
+    _clear_now_touched_before(APPROACH_CASES[name], 0.03, fallback_approach=False)
