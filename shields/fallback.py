@@ -271,6 +271,18 @@ def _fit(base: float, add: float, limit: float) -> float:
     return max(0.0, min(1.0, room / abs(add)))
 
 
+@njit(cache=True, inline="always")
+def _add_into_square(
+    roll: float, pitch: float, vx: float, vy: float, time: float, g: float, tilt_max: float
+) -> tuple[float, float, float]:
+    """(roll, pitch, k): the tilt whose thrust cancels the horizontal velocity (vx, vy) (m/s) in ``time`` (s),
+    scaled by the largest k in [0, 1] that keeps (roll, pitch) plus it within +-``tilt_max``, added to them."""
+    px = math.atan(-vx / (time * g))  # pitch tilts thrust toward +x, roll toward -y
+    ry = -math.atan(-vy / (time * g))
+    k = min(_fit(pitch, px, tilt_max), _fit(roll, ry, tilt_max))
+    return roll + k * ry, pitch + k * px, k
+
+
 @njit(cache=True)
 def gentle_brake_tilt(
     state: np.ndarray,
@@ -297,15 +309,9 @@ def gentle_brake_tilt(
         ay = math.atan(-state[4] / (brake_time * g))
         return min(max(roll - ay, -tilt_max), tilt_max), min(max(pitch + ax, -tilt_max), tilt_max)
     vn = state[3] * nx + state[4] * ny
-    px = math.atan(-vn * nx / (normal_time * g))  # pitch tilts thrust toward +x, roll toward -y
-    ry = -math.atan(-vn * ny / (normal_time * g))
-    k = min(_fit(pitch, px, tilt_max), _fit(roll, ry, tilt_max))
-    pitch, roll = pitch + k * px, roll + k * ry
+    roll, pitch, k = _add_into_square(roll, pitch, vn * nx, vn * ny, normal_time, g, tilt_max)
     if k >= 1.0:
-        px = math.atan(-(state[3] - vn * nx) / (brake_time * g))
-        ry = -math.atan(-(state[4] - vn * ny) / (brake_time * g))
-        k = min(_fit(pitch, px, tilt_max), _fit(roll, ry, tilt_max))
-        pitch, roll = pitch + k * px, roll + k * ry
+        roll, pitch, _ = _add_into_square(roll, pitch, state[3] - vn * nx, state[4] - vn * ny, brake_time, g, tilt_max)
     return min(max(roll, -tilt_max), tilt_max), min(max(pitch, -tilt_max), tilt_max)
 
 
@@ -386,16 +392,18 @@ def with_gentle(
     verticals = np.array([vertical_trim(coef, vz_max), 0.0, vz_max, -vz_max])
     held = np.zeros(2)
     no_away = away[0] == 0.0 and away[1] == 0.0
+    tilts = np.empty((brake_times.shape[0], 2))  # each re-planned brake's (roll, pitch), the same at every vertical
+    for b in range(brake_times.shape[0]):
+        tilts[b, 0], tilts[b, 1] = gentle_brake_tilt(
+            state, coef, tilt_max, brake_times[b, 0], brake_times[b, 1], away[0], away[1]
+        )
     for v in range(0 if at_trim else 1, 4):
         vz = verticals[v]
         cands, plans = _append_unique(cands, plans, vz, roll, pitch, held)
         for b in range(brake_times.shape[0]):
             if brake_times[b, 1] > 0.0 and no_away:
                 continue
-            brake_roll, brake_pitch = gentle_brake_tilt(
-                state, coef, tilt_max, brake_times[b, 0], brake_times[b, 1], away[0], away[1]
-            )
-            cands, plans = _append_unique(cands, plans, vz, brake_roll, brake_pitch, brake_times[b])
+            cands, plans = _append_unique(cands, plans, vz, tilts[b, 0], tilts[b, 1], brake_times[b])
     return cands, plans
 
 
