@@ -54,6 +54,19 @@ __all__ = ["ACAFilter", "Decision", "default_weight", "check_weight", "SENSITIVI
 
 #: The hit normals of a pass-through command's verification (none: the brakes without an away direction).
 NO_NORMALS = np.zeros((0, 3))
+#: :meth:`ACAFilter.brake_times` per (``fallback_firm``, ``fallback_approach``), with ``fallback_gentle`` on;
+#: built once, not on every decision.
+_BRAKE_TIMES = {
+    (firm, approach): np.array(
+        [[GENTLE_BRAKE_TIME, 0.0]]
+        + ([[t, 0.0] for t in FIRM_BRAKE_TIMES] if firm else [])
+        + ([list(APPROACH_BRAKE)] if approach else []),
+        dtype=np.float64,
+    )
+    for firm in (False, True)
+    for approach in (False, True)
+}
+_NO_BRAKE_TIMES = np.zeros((0, 2))
 
 #: The thrust scale's uncertainty (-) below which its extremes are no longer predicted (they differ from the
 #: estimate by less than 1 % of the collective).
@@ -341,10 +354,10 @@ class ACAFilter:
         k, s, j = self._hit(path)
         extremes = self.scale_extremes_coefs()
         coef = self.coef  # the model the iteration linearises: the first under which the command's path hits
+        caught = self.extremes_pass_verified and self.verify_iterate
         for extreme in extremes if j < 0 else ():
             extreme_path = rollout_positions(state, command, extreme, self.dt, self.n_steps)
             k, s, j = self._hit(extreme_path)
-            caught = self.extremes_pass_verified and self.verify_iterate
             if j >= 0 and caught and self._verified(state, command, NO_NORMALS, extreme):
                 k, s, j = -1, 0.0, -1  # caught in time under this extreme too
             if j >= 0:
@@ -463,13 +476,11 @@ class ACAFilter:
         """The re-planned brakes among the fallback's candidates, (B, 2): their (tangential, normal) time
         constants (s; normal 0: one time constant for the whole velocity): the gentle brake's with
         :attr:`fallback_gentle`, and with it the firm ones with :attr:`fallback_firm` and the approach-first one
-        with :attr:`fallback_approach`; (0, 2) without :attr:`fallback_gentle`."""
+        with :attr:`fallback_approach`; (0, 2) without :attr:`fallback_gentle`.  The array is shared by every
+        filter: read it, do not write it."""
         if not self.fallback_gentle:
-            return np.zeros((0, 2))
-        rows = [[GENTLE_BRAKE_TIME, 0.0]]
-        rows += [[t, 0.0] for t in FIRM_BRAKE_TIMES] if self.fallback_firm else []
-        rows += [list(APPROACH_BRAKE)] if self.fallback_approach else []
-        return np.array(rows, dtype=np.float64)
+            return _NO_BRAKE_TIMES
+        return _BRAKE_TIMES[bool(self.fallback_firm), bool(self.fallback_approach)]
 
     def _candidates(self, state: np.ndarray, away: np.ndarray, escape: float) -> tuple[np.ndarray, np.ndarray]:
         """:func:`aca_gym.shields.fallback.fallback_candidates` with this filter's switches: (K, 3), (K,)."""
@@ -552,8 +563,8 @@ class ACAFilter:
 
     def _brake_exists(self, state: np.ndarray, normals: list[np.ndarray]) -> bool:
         """Whether some braking candidate from ``state`` is predicted free (a path that enters no inflated facet)."""
-        cands, plans = self.brake_plans(state, normals)
-        away = self._hit_directions(normals)[0]
+        away, escape = self._hit_directions(normals)
+        cands, plans = self._candidates(np.asarray(state, dtype=np.float64), away, escape)
         return any(
             self._hit(self._predict_braking(state, c, plan, away)[1])[2] < 0
             for c, plan in zip(cands, plans, strict=True)
