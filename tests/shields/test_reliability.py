@@ -667,12 +667,11 @@ def _hover_interventions(seeds: range, **filter_attributes) -> tuple[int, int]:
     from aca_gym.agents.factory import make_env
 
     env = make_env("default", shield=True, episode_seconds=10.0)
+    _switch_on_reset(env, filter_attributes)
     episodes = cycles = 0
     try:
         for seed in seeds:
             env.reset(seed=seed)
-            for name, value in filter_attributes.items():
-                setattr(env.filter, name, value)
             hit = 0
             for _ in range(75):
                 hit += env.step(np.zeros(3, dtype=np.float32))[4]["shield"]["intervened"]
