@@ -483,7 +483,8 @@ class ACAFilter:
         return _BRAKE_TIMES[bool(self.fallback_firm), bool(self.fallback_approach)]
 
     def _candidates(self, state: np.ndarray, away: np.ndarray, escape: float) -> tuple[np.ndarray, np.ndarray]:
-        """:func:`aca_gym.shields.fallback.fallback_candidates` with this filter's switches: (K, 3), (K,)."""
+        """:func:`aca_gym.shields.fallback.fallback_candidates` with this filter's switches: the candidates (K, 3)
+        and their plans (K, 2)."""
         return fallback_candidates(
             state,
             away,
