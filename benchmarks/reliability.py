@@ -18,12 +18,21 @@ Quick (every part, tiny counts; about 2 minutes)::
     python benchmarks/reliability.py --quick --out /tmp/reliability.md
 
 The section is written atomically to ``--out``; ``--json`` also writes the raw rows.
+
+A full run takes hours.  With ``--checkpoint FILE.json`` every finished unit (a battery or fault cell, one
+attack search) is kept in that file as it ends (atomically), and a rerun with the same file and arguments
+flies only the units that are missing, so a killed or interrupted run loses at most the units in flight.  The
+file records a fingerprint of the code that flies the episodes (``aca_gym``, ``envs``, ``shields``,
+``agents``, ``configs``); a rerun on different code is refused, since its units would not be one
+measurement.
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime as dt
+import hashlib
+import json
 import sys
 import time
 from pathlib import Path
@@ -36,7 +45,7 @@ from aca_gym.agents.backends import Executor, add_backend_arguments, backend_fro
 from aca_gym.agents.evaluation import evaluate  # noqa: E402
 from aca_gym.agents.factory import make_env  # noqa: E402
 from aca_gym.agents.operators import make_operator, operator_names  # noqa: E402
-from aca_gym.atomic import write_json_atomic, write_text_atomic  # noqa: E402
+from aca_gym.atomic import read_json_object, write_json_atomic, write_text_atomic  # noqa: E402
 from aca_gym.config import available_configs  # noqa: E402
 from aca_gym.constants import GRAVITY  # noqa: E402
 from aca_gym.metrics import binomial_upper_bound  # noqa: E402
@@ -103,6 +112,69 @@ def fault_sweeps(vehicle: str) -> dict[str, list[tuple[float, dict[str, Any]]]]:
     }
 
 
+#: The folders whose files decide what an episode does (the checkpoint's code fingerprint).
+CODE_DIRS = ("aca_gym", "envs", "shields", "agents", "configs")
+CODE_SUFFIXES = (".py", ".yaml", ".yml", ".json", ".urdf")
+
+
+def code_fingerprint(root: Path = ROOT) -> str:
+    """SHA-256 (hex, first 16 digits) over the paths and contents of the files that fly an episode.
+
+    Documentation, tests and benchmarks do not enter it, so a checkpoint survives commits of results.
+    """
+    digest = hashlib.sha256()
+    for folder in CODE_DIRS:
+        for path in sorted((root / folder).rglob("*")):
+            if path.is_file() and path.suffix in CODE_SUFFIXES and "__pycache__" not in path.parts:
+                digest.update(path.relative_to(root).as_posix().encode())
+                digest.update(b"\0")
+                digest.update(path.read_bytes())
+                digest.update(b"\0")
+    return digest.hexdigest()[:16]
+
+
+class Checkpoint:
+    """Finished units of a run, kept in a JSON file so that a rerun resumes where the last one stopped.
+
+    A unit is keyed by its part and its full task (a cell's dict, an attack's arguments), so a rerun with
+    other sizes or seeds flies its own units and never reuses another's.
+
+    Parameters
+    ----------
+    path : str or Path or None
+        The checkpoint file; ``None`` keeps nothing (every unit is flown).
+    fingerprint : str
+        :func:`code_fingerprint` of the code this run flies; a file written by other code is refused.
+    """
+
+    def __init__(self, path: str | Path | None, fingerprint: str):
+        self.path = Path(path) if path is not None else None
+        self.fingerprint = fingerprint
+        self.units: dict[str, Any] = {}
+        if self.path is not None and self.path.exists():
+            data = read_json_object(self.path, "--checkpoint")
+            if data.get("fingerprint") != fingerprint:
+                raise SystemExit(
+                    f"--checkpoint {self.path}: written by other code (fingerprint {data.get('fingerprint')!r}, "
+                    f"this code {fingerprint!r}); its units are not one measurement with this run's. Remove the "
+                    "file or name another."
+                )
+            self.units = dict(data.get("units", {}))
+
+    @staticmethod
+    def key(part: str, task: Any) -> str:
+        return json.dumps([part, task], sort_keys=True, separators=(",", ":"))
+
+    def get(self, part: str, task: Any) -> Any | None:
+        return self.units.get(self.key(part, task))
+
+    def put(self, part: str, task: Any, result: Any) -> None:
+        if self.path is None:
+            return
+        self.units[self.key(part, task)] = result
+        write_json_atomic(self.path, {"fingerprint": self.fingerprint, "units": self.units})
+
+
 # ---------------------------------------------------------------------------------------------- cells
 def fly_cell(cell: dict[str, Any]) -> dict[str, Any]:
     """Fly one operator in one scenario with one vehicle, shielded and unshielded, on the same seeds."""
@@ -131,9 +203,22 @@ def fly_cell(cell: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _map(fn, items, args):
-    """``[fn(x) for x in items]`` on the script's executor (``--backend/--address/--jobs``), in order."""
-    return args.executor.map(fn, items)
+def _map(fn, items, args, part: str = "cell"):
+    """``[fn(x) for x in items]`` on the script's executor (``--backend/--address/--jobs``), in order.
+
+    Items already in ``args.checkpoint`` under ``part`` are taken from it; each one flown is put there as it
+    ends.
+    """
+    items = list(items)
+    results = [args.checkpoint.get(part, item) for item in items]
+    todo = [i for i, r in enumerate(results) if r is None]
+
+    def keep(index: int, result: Any) -> None:
+        args.checkpoint.put(part, items[todo[index]], result)
+
+    for i, result in zip(todo, args.executor.map(fn, [items[i] for i in todo], on_result=keep), strict=True):
+        results[i] = result
+    return results
 
 
 def _ucb(collisions: int, episodes: int) -> str:
@@ -221,18 +306,22 @@ def attacks(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str], 
         if "ppo" in args.attack_methods:
             jobs.append(("ppo", sc, "ardrone2", {"budget": args.ppo_budget, "seconds": args.ppo_seconds}))
     for method, sc, v, opts in jobs:
-        r = attack(
-            method,
-            scenario=sc,
-            vehicle=v,
-            seed=args.seed,
-            jobs=args.jobs or 1,
-            backend=None if args.backend == "serial" else args.backend,
-            address=args.address,
-            **opts,
-        )
-        r.pop("worst")
-        r["unshielded"].pop("worst")
+        task = {"method": method, "scenario": sc, "vehicle": v, "seed": args.seed, **opts}
+        r = args.checkpoint.get("attack", task)
+        if r is None:
+            r = attack(
+                method,
+                scenario=sc,
+                vehicle=v,
+                seed=args.seed,
+                jobs=args.jobs or 1,
+                backend=None if args.backend == "serial" else args.backend,
+                address=args.address,
+                **opts,
+            )
+            r.pop("worst")
+            r["unshielded"].pop("worst")
+            args.checkpoint.put("attack", task, r)
         results.append(r)
         u = r["unshielded"]
         lines.append(
@@ -369,6 +458,12 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", required=True, help="markdown file for the reliability section (written atomically)")
     p.add_argument("--json", default=None, help="also write the raw rows")
+    p.add_argument(
+        "--checkpoint",
+        default=None,
+        help="keep every finished unit in this JSON file as it ends; a rerun with it flies only the missing ones "
+        "(refused if the code changed)",
+    )
     p.add_argument("--plot", default=None, help="write the fault sweeps' plot (PNG) here (with the sweeps)")
     p.add_argument("--quick", action="store_true", help="every part at tiny counts (about 2 minutes)")
     p.add_argument("--seed", type=int, default=0)
@@ -437,6 +532,10 @@ def main(argv: list[str] | None = None) -> int:
     stress = stress_scenarios()[: args.stress_limit]
     if not stress:
         raise SystemExit("no configs/scenarios/stress_*.yaml found")
+    args.checkpoint = Checkpoint(args.checkpoint, code_fingerprint())
+    resumed = len(args.checkpoint.units)
+    if resumed:
+        print(f"--checkpoint: {resumed} finished unit(s) taken from {args.checkpoint.path}", file=sys.stderr)
     started = time.perf_counter()
     parts, raw = [], {}
     with Executor(args.backend, args.address, args.jobs) as args.executor:  # one local Ray for every part
@@ -461,6 +560,13 @@ def main(argv: list[str] | None = None) -> int:
         "the 95% bound is the one-sided Clopper-Pearson upper bound per episode.",
         "",
     ]
+    header += [f"Code fingerprint {args.checkpoint.fingerprint} (`code_fingerprint()`).", ""]
+    if resumed:
+        header += [
+            f"Resumed: {resumed} unit(s) were taken from the checkpoint {args.checkpoint.path.name}, flown by "
+            "earlier runs of the same code; the times above are this run's only.",
+            "",
+        ]
     if args.quick:
         header += ["*Quick mode: tiny counts, a smoke run of every part; not evidence.*", ""]
     write_text_atomic(args.out, "\n".join(header + parts))

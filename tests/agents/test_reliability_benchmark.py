@@ -43,3 +43,41 @@ def test_plot_of_no_sweep_rows_is_an_error(tmp_path):
     mild_only = [{"fault": "mass +15%", "shielded": {"collisions": 0, "episodes": 1}}]
     with pytest.raises(ValueError, match="no fault-sweep rows"):
         reliability.plot_fault_sweeps(mild_only, tmp_path / "x.png")
+
+
+def test_a_checkpointed_run_resumes_without_flying_its_units_again(tmp_path, monkeypatch):
+    ckpt, first, second = tmp_path / "ckpt.json", tmp_path / "a.md", tmp_path / "b.md"
+    argv = ["--quick", "--parts", "faults", "--fault-sets", "mild", "--checkpoint", str(ckpt)]
+    assert reliability.main([*argv, "--out", str(first)]) == 0
+    units = json.loads(ckpt.read_text(encoding="utf-8"))["units"]
+    assert len(units) == 2 * 2 * 2 * 2, "2 vehicles x 2 mild faults x 2 operators x 2 stress scenarios"
+
+    flown = []
+    monkeypatch.setattr(reliability, "fly_cell", lambda cell: flown.append(cell) or pytest.fail("flown again"))
+    assert reliability.main([*argv, "--out", str(second)]) == 0
+    assert not flown
+
+    def table(path):
+        return [line for line in path.read_text(encoding="utf-8").splitlines() if line.startswith("| ")]
+
+    assert table(first) == table(second), "the resumed run's table is the first run's"
+    assert "Resumed: 16 unit(s)" in second.read_text(encoding="utf-8")
+
+
+def test_a_checkpoint_of_other_code_is_refused(tmp_path):
+    ckpt = tmp_path / "ckpt.json"
+    ckpt.write_text(json.dumps({"fingerprint": "0" * 16, "units": {}}), encoding="utf-8")
+    argv = ["--quick", "--parts", "faults", "--fault-sets", "mild", "--checkpoint", str(ckpt)]
+    with pytest.raises(SystemExit, match="written by other code"):
+        reliability.main([*argv, "--out", str(tmp_path / "x.md")])
+
+
+def test_the_code_fingerprint_follows_the_code_not_the_docs(tmp_path):
+    for folder in reliability.CODE_DIRS:
+        (tmp_path / folder).mkdir()
+    (tmp_path / "shields" / "filter.py").write_text("a = 1\n", encoding="utf-8")
+    before = reliability.code_fingerprint(tmp_path)
+    (tmp_path / "shields" / "notes.md").write_text("words\n", encoding="utf-8")
+    assert reliability.code_fingerprint(tmp_path) == before
+    (tmp_path / "shields" / "filter.py").write_text("a = 2\n", encoding="utf-8")
+    assert reliability.code_fingerprint(tmp_path) != before
