@@ -213,8 +213,14 @@ def _map(fn, items, args, part: str = "cell"):
     results = [args.checkpoint.get(part, item) for item in items]
     todo = [i for i, r in enumerate(results) if r is None]
 
+    tally = [0, 0]  # shielded collisions, episodes among the cells flown
+
     def keep(index: int, result: Any) -> None:
         args.checkpoint.put(part, items[todo[index]], result)
+        if len(todo) > 1 and "shielded" in result:  # progress of a long map, on stderr
+            tally[0] += result["shielded"]["collisions"]
+            tally[1] += result["shielded"]["episodes"]
+            print(f"  {index + 1}/{len(todo)} cells: {tally[0]} / {tally[1]} shielded", file=sys.stderr, flush=True)
 
     for i, result in zip(todo, args.executor.map(fn, [items[i] for i in todo], on_result=keep), strict=True):
         results[i] = result
