@@ -12,6 +12,7 @@ from gymnasium.envs.registration import register, registry
 __version__ = "0.1.0"
 
 from aca_gym.constants import CONTROL_DT, EPISODE_SECONDS  # noqa: F401  (re-exported: public names)
+from aca_gym.model_registry import register_model_resolver
 from aca_gym.numba_cache import use_versioned_cache
 
 use_versioned_cache()  # before numba is imported: a cache folder per version of the compiled sources
@@ -27,3 +28,6 @@ if "ACARoom-v0" not in registry:
         max_episode_steps=int(round(EPISODE_SECONDS / CONTROL_DT)),
         disable_env_checker=True,
     )
+
+# A vehicle of the user's own gets its shield model identified from flights (docs/shield.md, "Models").
+register_model_resolver("aca_gym.agents.vehicle_models:model_for_env")

@@ -48,6 +48,7 @@ import gymnasium
 import numpy as np
 
 from aca_gym.constants import ACTION_TOLERANCE, CONTROL_DT
+from aca_gym.model_registry import resolve_model
 from aca_gym.shields.baselines import filter_class
 from aca_gym.shields.config import ModelConfig, ShieldConfig, bundled_model, load_model_config, load_shield_config
 from aca_gym.shields.obstacles import EnvFacets, ObstacleSource, check_source, read_source
@@ -64,6 +65,22 @@ __all__ = ["ACAShield"]
 
 #: Filters that can search their hits on the sensed map (the others read facet arrays directly).
 _SENSED_METHODS = ("aca", "stop")
+
+
+def _model_of(base: Any, structure: str) -> ModelConfig:
+    """The model of the env's vehicle when none is given: a registered resolver's (:mod:`aca_gym.model_registry`;
+    ``import aca_gym`` identifies one for a vehicle of the user's own), else the bundled one of its name."""
+    resolved = resolve_model(base, structure)
+    if resolved is not None:
+        return load_model_config(resolved)
+    name = read_vehicle_name(base)
+    try:
+        return bundled_model(name, structure)
+    except ValueError as exc:
+        raise ValueError(
+            f"model: no model for vehicle {name!r} ({exc}); identify one with `aca-gym identify --vehicle "
+            "FILE.yaml --out MODEL.yaml` and pass ACAShield(env, model='MODEL.yaml')"
+        ) from None
 
 
 class ACAShield(gymnasium.Wrapper):
@@ -171,11 +188,7 @@ class ACAShield(gymnasium.Wrapper):
             None if self.sensed else (EnvFacets(env) if obstacles is None else check_source(obstacles))
         )
         limits = read_limits(base)
-        self.model = (
-            load_model_config(model)
-            if model is not None
-            else bundled_model(read_vehicle_name(base), self.config.model_structure)
-        )
+        self.model = load_model_config(model) if model is not None else _model_of(base, self.config.model_structure)
         self._weight = R if R is not None else self.config.R
         #: The filter class the config's ``method`` selects (``aca``: ACAFilter; baselines: shields.baselines).
         self.filter_class = filter_class(self.config.method)

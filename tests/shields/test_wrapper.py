@@ -151,8 +151,8 @@ def test_bad_actions_and_missing_protocol():
 
 
 def test_default_model_comes_from_the_vehicle_name():
-    with pytest.raises(ValueError, match="unknown model 'stub'"):
-        ACAShield(make_stub())  # the stub has no identified model: the error names it and lists the available
+    with pytest.raises(ValueError, match="unknown model 'stub'.*aca-gym identify"):
+        ACAShield(make_stub())  # no identified model: the error names it, lists the available and says what to do
 
 
 def _env_fn():

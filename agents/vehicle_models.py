@@ -1,0 +1,104 @@
+"""The shield's model for any vehicle: the bundled one, or identified from flights when there is none.
+
+The shield predicts with a model identified on the vehicle (:mod:`aca_gym.shields.identify`); the bundled
+vehicles (``configs/vehicles/``) have theirs in ``configs/models/``.  A vehicle of the user's own (a YAML
+file, a mapping, or a bundled vehicle with a changed field) has none, or a bundled one that is the wrong
+model for it.  :func:`shield_model` identifies its model once per process with the ``aca-gym identify``
+defaults (24 + 8 seeded flights of 20 s in an empty 60 x 60 x 30 m room; about 5 s of CPU), so that
+``ACAShield(gymnasium.make("ACARoom-v0", vehicle="my_quad.yaml"))`` and every command that takes
+``--vehicle FILE.yaml`` work with the shield, and the same vehicle gives the same model (and so the same
+episodes) in every worker and on every backend.  ``import aca_gym`` registers :func:`model_for_env` with
+:mod:`aca_gym.model_registry`, where the shield looks when it is given no model.  Faults
+(``disturbances``) do not change the vehicle config: the shield keeps the model of the nominal vehicle.
+
+To skip the identification, run ``aca-gym identify --vehicle FILE.yaml --out MODEL.yaml`` once and pass
+``ACAShield(env, model="MODEL.yaml")``.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import warnings
+from typing import Any
+
+import gymnasium
+
+from aca_gym.vehicle import VehicleConfig
+
+__all__ = ["is_bundled_vehicle", "shield_model", "model_for_env"]
+
+
+def is_bundled_vehicle(vehicle: VehicleConfig) -> bool:
+    """Whether ``vehicle`` is, field for field, the bundled vehicle of its name (and so has a bundled model)."""
+    from aca_gym.config import available_configs
+
+    if vehicle.name not in available_configs("vehicles"):
+        return False
+    return _bundled_vehicle(vehicle.name) == vehicle
+
+
+@functools.lru_cache(maxsize=8)
+def _bundled_vehicle(name: str) -> VehicleConfig:
+    return VehicleConfig.load(name)
+
+
+@functools.lru_cache(maxsize=16)
+def _identified(vehicle_json: str, structure: str) -> Any:
+    from aca_gym.shields.identify import IDENTIFICATION_ROOM, STRUCTURES, identify
+
+    vehicle = VehicleConfig.from_dict(json.loads(vehicle_json), where="vehicle")
+    env = gymnasium.make("ACARoom-v0", room=IDENTIFICATION_ROOM, vehicle=vehicle, terminate_on_collision=False)
+    try:
+        model = identify(
+            env.unwrapped,
+            command=f"aca_gym.agents.vehicle_models.shield_model (aca-gym identify defaults) for {vehicle.name!r}",
+            tilt_compensation=STRUCTURES[structure],
+        )
+    finally:
+        env.close()
+    fit = model.fit
+    warnings.warn(
+        f"vehicle {vehicle.name!r} is not a bundled vehicle: the shield's model was identified from flights "
+        f"(aca-gym identify defaults; held-out p(1.25 s) error mean {fit.p_tau_error_mean:.3f} m, "
+        f"max {fit.p_tau_error_max:.3f} m). To skip this, save it once with "
+        "`aca-gym identify --vehicle FILE.yaml --out MODEL.yaml` and pass ACAShield(env, model='MODEL.yaml').",
+        UserWarning,
+        stacklevel=2,
+    )
+    return model
+
+
+def shield_model(vehicle: VehicleConfig, structure: str = "tilt-compensated") -> Any:
+    """The shield's model (:class:`~aca_gym.shields.config.ModelConfig`) for ``vehicle``.
+
+    Parameters
+    ----------
+    vehicle : VehicleConfig
+        The vehicle the env flies (``env.unwrapped.vehicle``).
+    structure : {"tilt-compensated", "eq13"}
+        The model structure (the shield config's ``model_structure``).
+
+    Returns
+    -------
+    ModelConfig
+        The bundled model if ``vehicle`` is a bundled vehicle unchanged; otherwise one identified from seeded
+        flights of ``vehicle`` (once per process and vehicle; a ``UserWarning`` says so).
+    """
+    from aca_gym.shields.config import MODEL_STRUCTURES, bundled_model
+
+    if structure not in MODEL_STRUCTURES:
+        raise ValueError(f"model_structure = {structure!r} must be one of {', '.join(MODEL_STRUCTURES)}")
+    if is_bundled_vehicle(vehicle):
+        return bundled_model(vehicle.name, structure)
+    return _identified(json.dumps(vehicle.to_dict(), sort_keys=True), structure)
+
+
+def model_for_env(base: Any, structure: str) -> Any | None:
+    """The resolver of :mod:`aca_gym.model_registry`: :func:`shield_model` of ``base.vehicle`` when it is a
+    :class:`~aca_gym.vehicle.VehicleConfig` that is not a bundled vehicle unchanged; None otherwise (the
+    shield then takes the bundled model of ``base.vehicle_name``)."""
+    vehicle = getattr(base, "vehicle", None)
+    if not isinstance(vehicle, VehicleConfig) or is_bundled_vehicle(vehicle):
+        return None
+    return shield_model(vehicle, structure)

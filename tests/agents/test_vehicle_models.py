@@ -1,0 +1,128 @@
+"""A vehicle of one's own under the shield: its model is identified from flights (agents/vehicle_models.py).
+
+The bundled vehicles keep their bundled models (the same object the shield always took); any other vehicle,
+including a bundled one with a changed field, gets a model identified by ``aca-gym identify``'s procedure,
+once per process, with a warning that says so.  A shielded episode of such a vehicle is then as safe as one of
+a bundled vehicle: a few seeded episodes here (the batteries with unseen vehicles live in benchmarks/).
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import gymnasium
+import numpy as np
+import pytest
+import yaml
+
+import aca_gym  # noqa: F401
+from aca_gym.agents.evaluation import evaluate
+from aca_gym.agents.factory import make_env
+from aca_gym.agents.operators import make_operator
+from aca_gym.agents.vehicle_models import is_bundled_vehicle, shield_model
+from aca_gym.cli import main as cli_main
+from aca_gym.model_registry import register_model_resolver, resolve_model
+from aca_gym.shields import ACAShield
+from aca_gym.shields.config import bundled_model
+from aca_gym.vehicle import VehicleConfig
+
+BUNDLED = Path(aca_gym.__file__).resolve().parents[1] / "configs" / "vehicles"
+
+
+def _own_vehicle(tmp_path: Path, name: str, **changes: float) -> Path:
+    """The bundled crazyflie with ``changes`` (its fields) and ``name``, written as a YAML file."""
+    data = yaml.safe_load((BUNDLED / "crazyflie.yaml").read_text(encoding="utf-8"))
+    data.update(name=name, **changes)
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(data), encoding="utf-8")
+    return path
+
+
+def test_a_vehicle_of_ones_own_gets_an_identified_model_and_flies_shielded_without_collision(tmp_path):
+    path = _own_vehicle(tmp_path, "heavier_nano", mass=0.034, max_rotor_thrust=0.2, drag_coefficient=0.45)
+    with pytest.warns(UserWarning, match="'heavier_nano' is not a bundled vehicle"):
+        shielded = make_env("stress_slabs", shield=True, episode_seconds=6.0, vehicle=str(path))
+    model = shielded.model
+    assert model.vehicle == "heavier_nano" and "vehicle_models" in model.command
+    assert model.fit.r2_vx > 0.999 and model.fit.r2_vz > 0.999
+    assert abs(model.k_drag - bundled_model("crazyflie").k_drag) > 0.05, "identified on this vehicle, not copied"
+    unshielded = make_env("stress_slabs", shield=False, episode_seconds=6.0, vehicle=str(path))
+    records = {}
+    for name, env in (("shielded", shielded), ("unshielded", unshielded)):
+        base = env.unwrapped
+        operator = make_operator("reckless-climb-diagonal", base.room, base.command_limits, seed=0)
+        records[name] = evaluate(env, operator, 6, seed=0)
+        env.close()
+    assert sum(r.collision for r in records["unshielded"]) >= 4, "the operator crashes this vehicle unshielded"
+    assert not any(r.collision for r in records["shielded"]), [r.min_clearance for r in records["shielded"]]
+
+
+def test_a_bundled_name_with_a_changed_field_is_not_the_bundled_vehicle(tmp_path):
+    changed = VehicleConfig.load(str(_own_vehicle(tmp_path, "crazyflie", drag_coefficient=0.9)))
+    assert not is_bundled_vehicle(changed)
+    assert is_bundled_vehicle(VehicleConfig.load("crazyflie"))
+    assert is_bundled_vehicle(VehicleConfig.load(str(BUNDLED / "crazyflie.yaml"))), "the same file by path"
+    with pytest.warns(UserWarning, match="not a bundled vehicle"):
+        model = shield_model(changed)
+    assert model.k_drag == pytest.approx(0.9, rel=0.05) and model != bundled_model("crazyflie")
+
+
+def test_a_bundled_vehicle_keeps_its_bundled_model_without_a_warning():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for name in ("ardrone2", "crazyflie"):
+            env = ACAShield(gymnasium.make("ACARoom-v0", vehicle=name, disturbances={"mass_scale": 1.15}))
+            assert env.model == bundled_model(name), "faults do not change the model: it is the nominal vehicle's"
+            assert resolve_model(env.unwrapped, "tilt-compensated") is None
+            env.close()
+    assert shield_model(VehicleConfig.load("ardrone2"), "eq13") == bundled_model("ardrone2", "eq13")
+    with pytest.raises(ValueError, match="model_structure"):
+        shield_model(VehicleConfig.load("ardrone2"), "linear")
+
+
+def test_the_model_is_identified_once_per_vehicle_and_is_the_same_every_time(tmp_path):
+    path = str(_own_vehicle(tmp_path, "once_nano", mass=0.03))
+    with pytest.warns(UserWarning):
+        first = ACAShield(gymnasium.make("ACARoom-v0", vehicle=path)).model
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the second shield takes the cached model: no flights, no warning
+        second = ACAShield(gymnasium.make("ACARoom-v0", vehicle=path)).model
+    assert first == second
+
+
+def test_the_model_registry_checks_its_resolvers_and_asks_them_in_order(tmp_path):
+    with pytest.raises(TypeError, match="resolver"):
+        register_model_resolver("no_colon_here")
+    given = bundled_model("ardrone2")
+    calls = []
+
+    def resolver(base, structure):
+        calls.append((base.vehicle_name, structure))
+        return given if base.vehicle_name == "crazyflie" else None
+
+    from aca_gym import model_registry
+
+    register_model_resolver(resolver)
+    try:
+        model_registry._RESOLVERS.insert(0, model_registry._RESOLVERS.pop())  # ask it first
+        env = ACAShield(gymnasium.make("ACARoom-v0", vehicle="crazyflie"))
+        assert env.model == given and calls == [("crazyflie", "tilt-compensated")]
+    finally:
+        model_registry._RESOLVERS.remove(resolver)
+
+
+def test_attack_and_replay_with_a_vehicle_yaml(tmp_path, capsys):
+    path = _own_vehicle(tmp_path, "attack_nano", mass=0.03)
+    out = tmp_path / "attack.json"
+    argv = ["attack", "--method", "cma", "--scenario", "stress_slabs", "--vehicle", str(path), "--budget", "4"]
+    with pytest.warns(UserWarning):
+        assert cli_main([*argv, "--segments", "2", "--segment-steps", "25", "--json", str(out)]) == 0
+    result = json.loads(out.read_text(encoding="utf-8"))
+    assert result["vehicle"] == "attack_nano" and result["rollouts"] == 4
+    capsys.readouterr()
+    assert cli_main(["replay", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert f"clearance {result['worst']['clearance']:.3f} m" in printed
+    assert np.isfinite(result["min_clearance"])
