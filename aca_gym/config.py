@@ -30,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import re
 import types
 import typing
 from collections.abc import Callable, Mapping
@@ -379,6 +380,17 @@ class Config:
         return "\n".join(rows)
 
 
+class _Loader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that also reads YAML 1.2 floats without a decimal point (``2e-06``, ``1E3``) as
+    numbers; YAML 1.1, which PyYAML follows, reads them as strings, and a config field then rejected the number
+    a user wrote."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"), list("-+0123456789")
+)
+
+
 def load_yaml(path: str | Path) -> dict[str, Any]:
     """Read a YAML mapping; raise ValueError naming the file if it is not one."""
     path = Path(path)
@@ -386,7 +398,7 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
         raise ValueError(f"config file {path} does not exist")
     with path.open("r", encoding="utf-8") as fh:
         try:
-            data = yaml.safe_load(fh)
+            data = yaml.load(fh, Loader=_Loader)  # noqa: S506  (a SafeLoader)
         except yaml.YAMLError as exc:
             raise ValueError(_yaml_error_text(path, exc)) from None
     if data is None:

@@ -58,6 +58,7 @@ def _identified(vehicle_json: str, structure: str) -> Any:
     finally:
         env.close()
     fit = model.fit
+    _check_fit(vehicle.name, fit, STRUCTURES[structure])
     warnings.warn(
         f"vehicle {vehicle.name!r} is not a bundled vehicle: the shield's model was identified from flights "
         f"(aca-gym identify defaults; held-out p(1.25 s) error mean {fit.p_tau_error_mean:.3f} m, "
@@ -67,6 +68,28 @@ def _identified(vehicle_json: str, structure: str) -> Any:
         stacklevel=2,
     )
     return model
+
+
+#: The least R^2 an identified model must reach on the attitude rows (and, for the tilt-compensated structure,
+#: on the vertical-speed row) to guard a vehicle: a model that explains less than half of how the vehicle
+#: tilts or climbs does not predict it (an attitude loop that saturates its torque, oscillates, or lets the
+#: vehicle yaw).  The bundled vehicles fit 0.994-1.000 (vertical 0.9986 and 0.99999992).
+MIN_R2 = 0.5
+
+
+def _check_fit(name: str, fit: Any, tilt_compensation: bool) -> None:
+    rows = {"r2_wx": "roll rate", "r2_wy": "pitch rate"}
+    if tilt_compensation:  # Eq. 13 misses the vertical channel by design (the paper's model, R^2 ~0.4)
+        rows["r2_vz"] = "vertical speed"
+    poor = [f"{rows[key]} R^2 = {getattr(fit, key):.2f}" for key in rows if not getattr(fit, key) >= MIN_R2]
+    if poor:
+        raise ValueError(
+            f"vehicle {name!r}: the model identified from its flights explains too little of its motion "
+            f"({', '.join(poor)}; at least {MIN_R2} needed), so the shield cannot predict it. Typical causes: "
+            "too little torque to tilt (arm_length x max_rotor_thrust against inertia), an under-damped attitude "
+            "loop (rate_damping), or no yaw hold (yaw_gain). To use the model anyway, write it with `aca-gym "
+            "identify --vehicle FILE.yaml --out MODEL.yaml` and pass ACAShield(env, model='MODEL.yaml')."
+        )
 
 
 def shield_model(vehicle: VehicleConfig, structure: str = "tilt-compensated") -> Any:
@@ -84,6 +107,12 @@ def shield_model(vehicle: VehicleConfig, structure: str = "tilt-compensated") ->
     ModelConfig
         The bundled model if ``vehicle`` is a bundled vehicle unchanged; otherwise one identified from seeded
         flights of ``vehicle`` (once per process and vehicle; a ``UserWarning`` says so).
+
+    Raises
+    ------
+    ValueError
+        If the identified model explains less than :data:`MIN_R2` of the vehicle's attitude (or, tilt-compensated,
+        vertical) motion, or its loop gains are not positive: the shield cannot guard such a vehicle.
     """
     from aca_gym.shields.config import MODEL_STRUCTURES, bundled_model
 

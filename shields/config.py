@@ -95,8 +95,8 @@ class ModelConfig(Config):
 
     vehicle: str = param("ardrone2", doc="vehicle config the coefficients were identified on")
     k_drag: float = param(0.3, unit="1/s", low=0.0, high=50.0, doc="linear drag coefficient")
-    k_p1: float = param(3.0, unit="1/s", low=0.0, high=200.0, doc="vertical velocity loop gain")
-    k_p2: float = param(100.0, unit="1/s^2", low=0.0, high=10000.0, doc="attitude stiffness")
+    k_p1: float = param(3.0, unit="1/s", low=0.0, high=200.0, low_open=True, doc="vertical velocity loop gain")
+    k_p2: float = param(100.0, unit="1/s^2", low=0.0, high=10000.0, low_open=True, doc="attitude stiffness")
     k_p3: float = param(10.0, unit="1/s", low=0.0, high=1000.0, doc="yaw rate damping")
     k_d: float = param(15.0, unit="1/s", low=0.0, high=1000.0, doc="attitude rate damping")
     gravity: float = param(GRAVITY, unit="m/s^2", low=0.0, high=100.0, doc="gravitational acceleration g")

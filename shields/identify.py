@@ -179,9 +179,15 @@ def fit_model(
     Returns
     -------
     model : ModelConfig
-        Without a fit report (see :func:`identify`).
+        Without a fit report (see :func:`identify`). Small negative k_drag, k_p3, k_d (noise about 0) are
+        set to 0.
     r2 : dict
         ``r2_vx ... r2_wz``.
+
+    Raises
+    ------
+    ValueError
+        If the fitted loop gains k_p1 or k_p2 are not positive (the vehicle does not follow its commands).
     """
     x, dx, u = _regressors(logs)
     if x.shape[0] < 50:
@@ -201,13 +207,20 @@ def fit_model(
     )
     y_w = np.concatenate([dx[:, 9], dx[:, 10]])
     (k_p2, k_d), *_ = np.linalg.lstsq(X_w, y_w, rcond=None)
+    for name, value, loop in (("k_p1", k_p1, "vertical speed"), ("k_p2", k_p2, "attitude")):
+        if not value > 0.0:
+            raise ValueError(
+                f"identification of {vehicle!r}: the fitted {name} = {float(value):.3g} must be > 0: in these flights "
+                f"the vehicle's {loop} does not follow its command, so no model of this structure predicts it "
+                "(check the vehicle's gains, damping and its torque or thrust authority)"
+            )
     wz2 = float(w[:, 2] @ w[:, 2])
     k_p3 = float(-(w[:, 2] @ dx[:, 11]) / wz2) if wz2 > 1e-12 else 0.0
     model = ModelConfig(
         vehicle=vehicle,
         k_drag=max(float(k_drag), 0.0),
-        k_p1=max(float(k_p1), 0.0),
-        k_p2=max(float(k_p2), 0.0),
+        k_p1=float(k_p1),
+        k_p2=float(k_p2),
         k_p3=max(k_p3, 0.0),
         k_d=max(float(k_d), 0.0),
         gravity=gravity,

@@ -44,6 +44,8 @@ from aca_gym.constants import GRAVITY
 
 __all__ = [
     "horizon_steps",
+    "tilt_half_rise_time",
+    "HORIZON_PER_HALF_RISE",
     "derivative",
     "rollout_states",
     "rollout_positions",
@@ -113,6 +115,60 @@ def horizon_steps(tau: float, step: float) -> tuple[int, float]:
     """
     n = max(1, int(math.ceil(tau / step - 1e-9)))
     return n, tau / n
+
+
+#: The shortest horizon the shield may look ahead, in half-rise times of the model's tilt (see
+#: :func:`tilt_half_rise_time`): a brake acts only as its tilt builds up, so a horizon shorter than the attitude
+#: loop's response cannot tell a brake that works from one that does not (docs/shield.md, "A vehicle of one's
+#: own").  The bundled vehicles' half-rise times are 0.15 s (ardrone2) and 0.11 s (crazyflie), far below the
+#: default tau / 2.
+HORIZON_PER_HALF_RISE = 2.0
+
+
+def _expm2(m: np.ndarray) -> np.ndarray:
+    """exp(m) of a 2 x 2 matrix (scaling and squaring of a degree-16 Taylor sum)."""
+    squarings = max(0, int(math.ceil(math.log2(max(float(np.abs(m).sum()), 1e-300)))) + 1)
+    scaled = m / 2.0**squarings
+    term = np.eye(2)
+    out = np.eye(2)
+    for k in range(1, 17):
+        term = term @ scaled / k
+        out = out + term
+    for _ in range(squarings):
+        out = out @ out
+    return out
+
+
+def tilt_half_rise_time(k_p2: float, k_d: float, limit: float = 60.0) -> float:
+    """Time (s) the model's tilt takes to reach half of a commanded step from rest.
+
+    The attitude rows of the model, r'' = k_p2 (u - r) - k_d r', for a unit step of u: the error e = r - 1 obeys
+    the linear system (e, e')' = A (e, e'), stepped exactly by exp(A dt) (stable for any damping), with steps of
+    at most 1 ms, 1 % of 1 / sqrt(k_p2) and limit / 20,000; the crossing is interpolated within a step.
+
+    Parameters
+    ----------
+    k_p2 : float
+        Attitude stiffness (1/s^2), > 0.
+    k_d : float
+        Attitude rate damping (1/s), >= 0.
+    limit : float
+        Returned (s) if half the step is not reached by then.
+    """
+    if not k_p2 > 0.0:
+        raise ValueError(f"k_p2 = {k_p2} 1/s^2 must be > 0")
+    if not k_d >= 0.0:
+        raise ValueError(f"k_d = {k_d} 1/s must be >= 0")
+    dt = min(1e-3, 0.01 / math.sqrt(k_p2), limit / 20000.0)
+    step = _expm2(np.array([[0.0, 1.0], [-k_p2, -k_d]]) * dt)
+    a, b, c, d = float(step[0, 0]), float(step[0, 1]), float(step[1, 0]), float(step[1, 1])
+    e, rate, t = -1.0, 0.0, 0.0
+    while t < limit:
+        e_next, rate = a * e + b * rate, c * e + d * rate
+        if e_next >= -0.5:
+            return t + dt * (-0.5 - e) / (e_next - e)
+        e, t = e_next, t + dt
+    return limit
 
 
 @njit(cache=True, inline="always")

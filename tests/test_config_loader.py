@@ -124,3 +124,18 @@ def test_choice_fields_of_the_bundled_configs(cls, field, value):
 
 def test_model_gravity_defaults_to_the_shared_constant():
     assert ModelConfig().gravity == GRAVITY
+
+
+def test_yaml_floats_without_a_decimal_point_are_numbers(tmp_path):
+    """YAML 1.1 (PyYAML) reads 2e-06 as a string; a vehicle's inertia written so was a TypeError (red team 11)."""
+    from aca_gym.config import load_yaml
+    from aca_gym.vehicle import VehicleConfig
+
+    path = tmp_path / "v.yaml"
+    path.write_text("a: 2e-06\nb: [1E3, -3e+2, 7]\nc: '2e-06'\nd: 1.5e-3\n", encoding="utf-8")
+    assert load_yaml(path) == {"a": 2e-06, "b": [1000.0, -300.0, 7], "c": "2e-06", "d": 0.0015}
+    data = VehicleConfig.load("crazyflie").to_dict()
+    lines = [f"{k}: {v}" for k, v in data.items() if k not in ("inertia", "sensor")]
+    lines.append("inertia: [2e-05, 2e-05, 3e-05]")
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    assert VehicleConfig.load(str(path)).inertia[0] == 2e-05

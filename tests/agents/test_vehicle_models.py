@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import warnings
 from pathlib import Path
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -31,9 +32,9 @@ from aca_gym.vehicle import VehicleConfig
 BUNDLED = Path(aca_gym.__file__).resolve().parents[1] / "configs" / "vehicles"
 
 
-def _own_vehicle(tmp_path: Path, name: str, **changes: float) -> Path:
-    """The bundled crazyflie with ``changes`` (its fields) and ``name``, written as a YAML file."""
-    data = yaml.safe_load((BUNDLED / "crazyflie.yaml").read_text(encoding="utf-8"))
+def _own_vehicle(tmp_path: Path, name: str, base: str = "crazyflie", **changes: Any) -> Path:
+    """The bundled ``base`` vehicle with ``changes`` (its fields) and ``name``, written as a YAML file."""
+    data = yaml.safe_load((BUNDLED / f"{base}.yaml").read_text(encoding="utf-8"))
     data.update(name=name, **changes)
     path = tmp_path / f"{name}.yaml"
     path.write_text(yaml.safe_dump(data), encoding="utf-8")
@@ -126,3 +127,73 @@ def test_attack_and_replay_with_a_vehicle_yaml(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert f"clearance {result['worst']['clearance']:.3f} m" in printed
     assert np.isfinite(result["min_clearance"])
+
+
+# Red team 11 (fresh session, 3,520 shielded episodes of 30 vehicles of its own): an AR.Drone whose attitude
+# loop is over-damped (attitude_gain 20, rate_damping 60: half of a tilt step in 2.1 s) touched in 42 of 143
+# operator x scenario episodes at tau = 1.25 s, the model fitting it perfectly (held-out error <= 1.1 cm).
+# Its brakes act later than the horizon sees.  These are six of the 42 (seed 0, 10 s).
+OVERDAMPED_TOUCHES = [
+    ("default", "reckless-oblique"),
+    ("default", "reckless-random"),
+    ("default", "reckless-beeline"),
+    ("cluttered", "reckless-oblique"),
+    ("paper_boundary", "reckless-corner"),
+    ("paper_boundary", "reckless-random"),
+]
+
+
+def _touches(path: Path) -> list[bool]:
+    touched = []
+    for scenario, operator in OVERDAMPED_TOUCHES:
+        env = make_env(scenario, shield=True, episode_seconds=10.0, vehicle=str(path))
+        base = env.unwrapped
+        touched.append(
+            evaluate(env, make_operator(operator, base.room, base.command_limits, seed=0), 1, seed=0)[0].collision
+        )
+        env.close()
+    return touched
+
+
+def test_a_slow_attitude_loop_gets_a_horizon_that_sees_its_brakes_act(tmp_path, monkeypatch):
+    from aca_gym.shields import model as shield_model_module
+    from aca_gym.shields import wrapper
+
+    path = _own_vehicle(tmp_path, "overdamped", base="ardrone2", attitude_gain=20.0, rate_damping=60.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the identification's note
+        identified = shield_model(VehicleConfig.load(str(path)))
+    half = shield_model_module.tilt_half_rise_time(identified.k_p2, identified.k_d)
+    assert 1.9 < half < 2.3
+    with pytest.warns(UserWarning, match="tau is raised to 4.1"):
+        env = make_env("default", shield=True, vehicle=str(path))
+    assert env.config.tau >= 2.0 * half and env.filter.n_steps * env.filter.dt >= 2.0 * half
+    env.close()
+    for name in ("ardrone2", "crazyflie"):  # the bundled vehicles keep the configured horizon
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            assert make_env("default", shield=True, vehicle=name).config.tau == 1.25
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert not any(_touches(path)), "with the horizon floor: 0 of 6"
+        monkeypatch.setattr(wrapper, "HORIZON_PER_HALF_RISE", 0.0)  # the configured 1.25 s
+        assert sum(_touches(path)) >= 4, "without it these episodes touch (red team 11)"
+
+
+@pytest.mark.parametrize(
+    ("name", "changes", "match"),
+    [
+        ("tiny_arm", {"arm_length": 0.01}, "explains too little"),  # torque-limited: the attitude loop saturates
+        ("wobbly", {"attitude_gain": 100.0, "rate_damping": 2.0}, "explains too little"),  # damping ratio 0.1
+        ("heavy_inertia", {"inertia": [0.2, 0.2, 0.3]}, "must be > 0"),  # fitted k_p1 = 0 (was a ZeroDivisionError)
+    ],
+)
+def test_a_vehicle_the_model_cannot_predict_is_refused_with_a_clear_error(tmp_path, name, changes, match):
+    path = _own_vehicle(tmp_path, name, base="ardrone2", **changes)
+    with pytest.raises(ValueError, match=match):
+        make_env("default", shield=True, vehicle=str(path))
+    unshielded = make_env("default", shield=False, vehicle=str(path))  # the env itself flies it
+    unshielded.reset(seed=0)
+    assert np.isfinite(unshielded.step(np.zeros(3, dtype=np.float32))[0]).all()
+    unshielded.close()

@@ -184,3 +184,22 @@ def test_thrust_scale_multiplies_the_thrust_term_only(compensated):
         expected[3:6] -= 0.3 * np.array(thrust_acceleration(x, u, coef))
         np.testing.assert_allclose(scaled, expected, atol=1e-12)
         assert np.linalg.norm(thrust_acceleration(x, u, coef)) > 1.0
+
+
+def test_tilt_half_rise_time_matches_the_closed_form_of_a_critically_damped_loop():
+    from aca_gym.shields.model import tilt_half_rise_time
+
+    for omega in (3.0, 9.95, 30.0):  # r(t) = 1 - (1 + w t) e^{-w t} reaches 1/2 at w t = 1.67835
+        assert tilt_half_rise_time(omega**2, 2.0 * omega) == pytest.approx(1.67835 / omega, rel=0.01)
+    assert tilt_half_rise_time(99.1, 15.74) < 0.2, "the bundled AR.Drone model: far below tau / 2"
+    assert tilt_half_rise_time(1.0, 1e6, limit=5.0) == pytest.approx(5.0, abs=0.01), "never there: the limit"
+    with pytest.raises(ValueError, match="k_p2"):
+        tilt_half_rise_time(0.0, 1.0)
+
+
+def test_a_model_whose_loop_gains_are_not_positive_is_refused():
+    from aca_gym.shields.config import ModelConfig
+
+    for field in ("k_p1", "k_p2"):
+        with pytest.raises(ValueError, match=field):
+            ModelConfig.from_dict({field: 0.0})
