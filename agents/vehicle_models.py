@@ -71,10 +71,12 @@ def _identified(vehicle_json: str, structure: str) -> Any:
 
 
 #: The least R^2 an identified model must reach on the attitude rows (and, for the tilt-compensated structure,
-#: on the vertical-speed row) to guard a vehicle: a model that explains less than half of how the vehicle
-#: tilts or climbs does not predict it (an attitude loop that saturates its torque, oscillates, or lets the
-#: vehicle yaw).  The bundled vehicles fit 0.994-1.000 (vertical 0.9986 and 0.99999992).
-MIN_R2 = 0.5
+#: on the vertical-speed row) to guard a vehicle.  The shield's margin and observer are sized for models as good
+#: as the bundled ones (R^2 0.994-1.000; vertical 0.9986 and 0.99999992).  Red team 11's touching vehicles fit
+#: R^2 <= 0.55 (a saturating or oscillating attitude loop, no yaw hold); red team 12's accepted vehicles that
+#: touched at 0.5 fit 0.55-0.77 (roll) or 0.50-0.81 (vertical); the cut at 0.9 refuses them all (docs/shield.md,
+#: class (u)).
+MIN_R2 = 0.9
 
 
 def _check_fit(name: str, fit: Any, tilt_compensation: bool) -> None:

@@ -187,6 +187,8 @@ def test_a_slow_attitude_loop_gets_a_horizon_that_sees_its_brakes_act(tmp_path, 
         ("tiny_arm", {"arm_length": 0.01}, "explains too little"),  # torque-limited: the attitude loop saturates
         ("wobbly", {"attitude_gain": 100.0, "rate_damping": 2.0}, "explains too little"),  # damping ratio 0.1
         ("heavy_inertia", {"inertia": [0.2, 0.2, 0.3]}, "must be > 0"),  # fitted k_p1 = 0 (was a ZeroDivisionError)
+        # red team 12: 50 Hz physics under a stiff attitude loop, roll R^2 0.56: accepted at 0.5, 7 / 143 touched
+        ("hz50_fast", {"physics_hz": 50, "attitude_gain": 900.0, "rate_damping": 40.0}, "roll rate R\\^2 = 0.5"),
     ],
 )
 def test_a_vehicle_the_model_cannot_predict_is_refused_with_a_clear_error(tmp_path, name, changes, match):
