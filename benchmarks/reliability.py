@@ -203,20 +203,19 @@ def fly_cell(cell: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _map(fn, items, args, part: str = "cell"):
+def _map(fn, items, args):
     """``[fn(x) for x in items]`` on the script's executor (``--backend/--address/--jobs``), in order.
 
-    Items already in ``args.checkpoint`` under ``part`` are taken from it; each one flown is put there as it
-    ends.
+    Items already in ``args.checkpoint`` (as ``"cell"`` units) are taken from it; each one flown is put there as
+    it ends.
     """
     items = list(items)
-    results = [args.checkpoint.get(part, item) for item in items]
+    results = [args.checkpoint.get("cell", item) for item in items]
     todo = [i for i, r in enumerate(results) if r is None]
-
     tally = [0, 0]  # shielded collisions, episodes among the cells flown
 
     def keep(index: int, result: Any) -> None:
-        args.checkpoint.put(part, items[todo[index]], result)
+        args.checkpoint.put("cell", items[todo[index]], result)
         if len(todo) > 1 and "shielded" in result:  # progress of a long map, on stderr
             tally[0] += result["shielded"]["collisions"]
             tally[1] += result["shielded"]["episodes"]
