@@ -70,17 +70,18 @@ def _identified(vehicle_json: str, structure: str) -> Any:
     return model
 
 
-#: The least R^2 an identified model must reach on the attitude rows (and, for the tilt-compensated structure,
-#: on the vertical-speed row) to guard a vehicle.  The shield's margin and observer are sized for models as good
+#: The least R^2 an identified model must reach on the horizontal and attitude rows (and, for the
+#: tilt-compensated structure, on the vertical-speed row) to guard a vehicle.  The shield's margin and observer are sized for models as good
 #: as the bundled ones (R^2 0.994-1.000; vertical 0.9986 and 0.99999992).  Red team 11's touching vehicles fit
 #: R^2 <= 0.55 (a saturating or oscillating attitude loop, no yaw hold); red team 12's accepted vehicles that
 #: touched at 0.5 fit 0.55-0.77 (roll) or 0.50-0.81 (vertical); the cut at 0.9 refuses them all (docs/shield.md,
-#: class (u)).
+#: class (u)).  The horizontal rows joined once the fit left out wall contacts (before, a low-drag vehicle's
+#: contacts read as R^2 0.02-0.21 although the model fits it to 0.99999).
 MIN_R2 = 0.9
 
 
 def _check_fit(name: str, fit: Any, tilt_compensation: bool) -> None:
-    rows = {"r2_wx": "roll rate", "r2_wy": "pitch rate"}
+    rows = {"r2_vx": "x acceleration", "r2_vy": "y acceleration", "r2_wx": "roll rate", "r2_wy": "pitch rate"}
     if tilt_compensation:  # Eq. 13 misses the vertical channel by design (the paper's model, R^2 ~0.4)
         rows["r2_vz"] = "vertical speed"
     poor = [f"{rows[key]} R^2 = {getattr(fit, key):.2f}" for key in rows if not getattr(fit, key) >= MIN_R2]
@@ -113,8 +114,8 @@ def shield_model(vehicle: VehicleConfig, structure: str = "tilt-compensated") ->
     Raises
     ------
     ValueError
-        If the identified model explains less than :data:`MIN_R2` of the vehicle's attitude (or, tilt-compensated,
-        vertical) motion, or its loop gains are not positive: the shield cannot guard such a vehicle.
+        If the identified model explains less than :data:`MIN_R2` of the vehicle's horizontal or attitude (or,
+        tilt-compensated, vertical) motion, or its loop gains are not positive: the shield cannot guard such a vehicle.
     """
     from aca_gym.shields.config import MODEL_STRUCTURES, bundled_model
 

@@ -8,7 +8,9 @@ Procedure (``aca-gym identify --vehicle ardrone2 --out configs/models/ardrone2.y
    when the vehicle strays more than 12 m (horizontally) or 6 m (vertically) from it.
 2. Log the state x_k and physical command u_k of every 0.02 s control cycle.  State derivatives are
    ``(x_{k+1} - x_k) / dt``, regressed at the midpoint state ``(x_k + x_{k+1}) / 2`` under ``u_k``
-   (second-order accurate: u is constant over the cycle).
+   (second-order accurate: u is constant over the cycle).  Cycles that start or end touching a wall are left
+   out: a vehicle with little drag outruns the pull-back and meets the walls, and one contact impulse among
+   8,000 cycles took the horizontal R^2 of such a vehicle from 1.00 to 0.12 and its k_drag with it.
 3. Least squares, one linear problem per group of equations (b = R(r) e_z, the thrust direction, and
    q = b / max(b_z, 0.5) for the tilt-compensated collective, :mod:`aca_gym.shields.model`):
 
@@ -72,11 +74,26 @@ def with_structure(model: ModelConfig, tilt_compensation: bool) -> ModelConfig:
 
 @dataclass
 class FlightLog:
-    """One flight: states (K + 1, 12) and physical commands (K, 3) at the control rate ``dt`` (s)."""
+    """One flight: states (K + 1, 12) and physical commands (K, 3) at the control rate ``dt`` (s).
+
+    ``contacts`` (K,) marks the cycles whose step ended touching a surface (the env's ``info["collision"]``);
+    None means none did.  A contact's force is not in the model, so :func:`fit_model` and
+    :func:`prediction_errors` leave out every cycle that starts or ends in contact.
+    """
 
     states: np.ndarray
     commands: np.ndarray
     dt: float
+    contacts: np.ndarray | None = None
+
+    def free_cycles(self) -> np.ndarray:
+        """(K,) bool: the cycles that neither start nor end in contact."""
+        K = self.commands.shape[0]
+        if self.contacts is None:
+            return np.ones(K, dtype=bool)
+        ends = np.asarray(self.contacts, dtype=bool)
+        starts = np.concatenate([[False], ends[:-1]])
+        return ~(ends | starts)
 
 
 class ExcitationPolicy:
@@ -130,15 +147,17 @@ def fly(
     n = int(round(seconds / dt))
     states = np.empty((n + 1, 12))
     commands = np.empty((n, 3))
+    contacts = np.zeros(n, dtype=bool)
     states[0] = base.state
     for k in range(n):
         action = policy(states[k])
         commands[k] = np.asarray(action, dtype=np.float64) * limits
-        _, _, terminated, truncated, _ = env.step(action)
+        _, _, terminated, truncated, info = env.step(action)
         states[k + 1] = base.state
+        contacts[k] = bool(info.get("collision", False))
         if terminated or truncated:
-            return FlightLog(states[: k + 2].copy(), commands[: k + 1].copy(), dt)
-    return FlightLog(states, commands, dt)
+            return FlightLog(states[: k + 2].copy(), commands[: k + 1].copy(), dt, contacts[: k + 1].copy())
+    return FlightLog(states, commands, dt, contacts)
 
 
 def _thrust_directions(r: np.ndarray) -> np.ndarray:
@@ -155,12 +174,13 @@ def _thrust_directions(r: np.ndarray) -> np.ndarray:
 
 
 def _regressors(logs: list[FlightLog]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Midpoint states (K, 12), derivatives (K, 12) and commands (K, 3) of all flights."""
+    """Midpoint states (K, 12), derivatives (K, 12) and commands (K, 3) of the contact-free cycles of all flights."""
     mids, ders, cmds = [], [], []
     for log in logs:
-        mids.append(0.5 * (log.states[:-1] + log.states[1:]))
-        ders.append(np.diff(log.states, axis=0) / log.dt)
-        cmds.append(log.commands)
+        free = log.free_cycles()
+        mids.append((0.5 * (log.states[:-1] + log.states[1:]))[free])
+        ders.append((np.diff(log.states, axis=0) / log.dt)[free])
+        cmds.append(log.commands[free])
     return np.concatenate(mids), np.concatenate(ders), np.concatenate(cmds)
 
 
@@ -250,7 +270,8 @@ def prediction_errors(
     tilt_compensation: bool | None = None,
     axes: slice = slice(0, 3),
 ) -> np.ndarray:
-    """|p̂(tau) - p(tau)| (m) from every cycle after which the command stays constant for ``horizon`` (s).
+    """|p̂(tau) - p(tau)| (m) from every cycle after which the command stays constant for ``horizon`` (s)
+    and no contact happens.
 
     ``tilt_compensation`` overrides the model's structure; ``axes`` selects the position components
     compared (default all three; ``slice(2, 3)``: the vertical error).
@@ -261,10 +282,12 @@ def prediction_errors(
         n = int(round(horizon / log.dt))
         K = log.commands.shape[0]
         same = np.all(log.commands[1:] == log.commands[:-1], axis=1)
-        # run[k] = number of cycles from k on with the command of k.
-        run = np.ones(K, dtype=np.int64)
+        free = log.free_cycles()
+        # run[k] = number of contact-free cycles from k on with the command of k.
+        run = free.astype(np.int64)
         for k in range(K - 2, -1, -1):
-            run[k] = run[k + 1] + 1 if same[k] else 1
+            if free[k]:
+                run[k] = run[k + 1] + 1 if same[k] else 1
         for k in np.flatnonzero(run >= n)[::5]:  # every 5th start: nearly independent samples
             pred = rollout_positions(log.states[k], log.commands[k], coef, log.dt, n)[-1]
             errors.append(float(np.linalg.norm((pred - log.states[k + n, :3])[axes])))
@@ -317,7 +340,7 @@ def identify(
         raise ValueError("no held-out cycle had a command held for the horizon; use longer flights")
     report = FitReport(
         **r2,
-        samples=int(sum(len(log.commands) for log in train)),
+        samples=int(sum(int(log.free_cycles().sum()) for log in train)),
         train_flights=flights,
         test_flights=test_flights,
         horizon=horizon,

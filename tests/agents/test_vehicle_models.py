@@ -60,6 +60,25 @@ def test_a_vehicle_of_ones_own_gets_an_identified_model_and_flies_shielded_witho
     assert not any(r.collision for r in records["shielded"]), [r.min_clearance for r in records["shielded"]]
 
 
+def test_a_low_drag_vehicle_that_meets_the_identification_rooms_walls_fits_its_horizontal_rows(tmp_path):
+    """Its excitation flights outrun the pull-back and touch the walls; those cycles are left out of the fit, so the
+    horizontal R^2 reads what the model explains (before: 0.41 for this vehicle, 0.21 for red team 12's heavy_slow,
+    from a few contact impulses) and the gate, which now includes those rows, accepts it."""
+    from aca_gym.shields.identify import IDENTIFICATION_ROOM, ExcitationPolicy, fly
+
+    path = _own_vehicle(tmp_path, "low_drag", base="ardrone2", drag_coefficient=0.25)
+    vehicle = VehicleConfig.load(str(path))
+    env = gymnasium.make("ACARoom-v0", room=IDENTIFICATION_ROOM, vehicle=vehicle, terminate_on_collision=False)
+    centre = np.array(IDENTIFICATION_ROOM["size"]) / 2.0
+    touched = [fly(env, ExcitationPolicy(centre, seed), 20.0, seed, centre).contacts.any() for seed in (1, 4)]
+    env.close()
+    assert all(touched), "the identification flights of this vehicle do meet the walls"
+    with pytest.warns(UserWarning, match="not a bundled vehicle"):
+        model = shield_model(vehicle)
+    assert model.fit.r2_vx > 0.999 and model.fit.r2_vy > 0.999
+    assert model.k_drag == pytest.approx(0.25, rel=0.02)
+
+
 def test_a_bundled_name_with_a_changed_field_is_not_the_bundled_vehicle(tmp_path):
     changed = VehicleConfig.load(str(_own_vehicle(tmp_path, "crazyflie", drag_coefficient=0.9)))
     assert not is_bundled_vehicle(changed)

@@ -52,7 +52,7 @@ def test_identification_recovers_the_plant_of_the_model_structure(tmp_path):
         assert getattr(model, name) == pytest.approx(getattr(TRUE_MODEL, name), rel=0.02), name
     fit = model.fit
     assert min(fit.r2_vx, fit.r2_vy, fit.r2_vz, fit.r2_wx, fit.r2_wy) > 0.99
-    assert fit.test_flights == 2 and fit.samples == 4 * 600
+    assert fit.test_flights == 2 and 0.9 * 4 * 600 < fit.samples <= 4 * 600  # less the cycles in contact
     assert fit.p_tau_error_max < 0.02  # same structure: only integration and finite-difference error
     path = identify.write_model_yaml(model, tmp_path / "stub.yaml")
     again = load_model_config(path)
@@ -97,3 +97,33 @@ def test_bundled_structures_default_tilt_compensated_and_the_papers_eq13():
         assert compensated.fit.p_tau_error_mean < eq13.fit.p_tau_error_mean
     with pytest.raises(ValueError, match="model_structure"):
         bundled_model("ardrone2", "eq14")
+
+
+def test_cycles_in_contact_with_a_wall_are_left_out_of_the_fit_and_the_held_out_errors():
+    """A wall's impulse is not in the model: a log with one bounce marked as a contact fits as the clean plant,
+    the same bounce unmarked spoils the horizontal fit (red team 12's low-drag vehicle read R^2 0.21)."""
+    env = StubRoomEnv(room=identify.IDENTIFICATION_ROOM, terminate_on_collision=False)
+    centre = np.array([30.0, 30.0, 15.0])
+    flown = [identify.fly(env, identify.ExcitationPolicy(centre, seed=s), 12.0, s, centre) for s in range(3)]
+    assert all(log.contacts is not None for log in flown), "fly() records the env's collisions"
+    # The stub's plant flies through its walls unchanged, so its logs are clean: drop their contact marks.
+    logs = [identify.FlightLog(log.states, log.commands, log.dt) for log in flown]
+    bounced = logs[0]
+    held = np.flatnonzero(np.all(bounced.commands[70:] == bounced.commands[:-70], axis=1))
+    k = int(held[0]) + 35  # inside a command held for 1.4 s, so that held-out windows span it
+    states = bounced.states.copy()
+    states[k + 1, 3] += 3.0  # a wall's push on v_x (m/s) and p_x (m): the state that ends cycle k
+    states[k + 1 :, 0] += 0.1
+    contacts = np.zeros(bounced.commands.shape[0], dtype=bool)
+    contacts[k] = True
+    marked = identify.FlightLog(states, bounced.commands, bounced.dt, contacts)
+    unmarked = identify.FlightLog(states, bounced.commands, bounced.dt)
+    assert marked.free_cycles().sum() == bounced.commands.shape[0] - 2 and unmarked.free_cycles().all()
+
+    clean, r2_clean = identify.fit_model([marked, *logs[1:]], "stub")
+    spoiled, r2_spoiled = identify.fit_model([unmarked, *logs[1:]], "stub")
+    assert clean.k_drag == pytest.approx(TRUE_MODEL.k_drag, rel=0.02) and r2_clean["r2_vx"] > 0.99
+    assert r2_spoiled["r2_vx"] < 0.9 < r2_clean["r2_vx"]
+    errors_marked = identify.prediction_errors([marked], TRUE_MODEL, 1.0, tilt_compensation=False)
+    errors_unmarked = identify.prediction_errors([unmarked], TRUE_MODEL, 1.0, tilt_compensation=False)
+    assert errors_marked.max() < 0.02 < errors_unmarked.max(), "no held-out window spans the contact"
