@@ -19,11 +19,11 @@ from __future__ import annotations
 
 import functools
 import json
-import warnings
 from typing import Any
 
 import gymnasium
 
+from aca_gym.user_warnings import warn_user
 from aca_gym.vehicle import VehicleConfig
 
 __all__ = ["is_bundled_vehicle", "shield_model", "model_for_env"]
@@ -59,24 +59,22 @@ def _identified(vehicle_json: str, structure: str) -> Any:
         env.close()
     fit = model.fit
     _check_fit(vehicle.name, fit, STRUCTURES[structure])
-    warnings.warn(
+    warn_user(
         f"vehicle {vehicle.name!r} is not a bundled vehicle: the shield's model was identified from flights "
         f"(aca-gym identify defaults; held-out p(1.25 s) error mean {fit.p_tau_error_mean:.3f} m, "
         f"max {fit.p_tau_error_max:.3f} m). To skip this, save it once with "
         "`aca-gym identify --vehicle FILE.yaml --out MODEL.yaml` and pass ACAShield(env, model='MODEL.yaml').",
-        UserWarning,
-        stacklevel=2,
     )
     return model
 
 
 #: The least R^2 an identified model must reach on the horizontal and attitude rows (and, for the
-#: tilt-compensated structure, on the vertical-speed row) to guard a vehicle.  The shield's margin and observer are sized for models as good
-#: as the bundled ones (R^2 0.994-1.000; vertical 0.9986 and 0.99999992).  Red team 11's touching vehicles fit
-#: R^2 <= 0.55 (a saturating or oscillating attitude loop, no yaw hold); red team 12's accepted vehicles that
-#: touched at 0.5 fit 0.55-0.77 (roll) or 0.50-0.81 (vertical); the cut at 0.9 refuses them all (docs/shield.md,
-#: class (u)).  The horizontal rows joined once the fit left out wall contacts (before, a low-drag vehicle's
-#: contacts read as R^2 0.02-0.21 although the model fits it to 0.99999).
+#: tilt-compensated structure, on the vertical-speed row) to guard a vehicle.  The shield's margin and observer
+#: are sized for models as good as the bundled ones (R^2 0.994-1.000; vertical 0.9986 and 0.99999992).  Red team
+#: 11's touching vehicles fit R^2 <= 0.55 (a saturating or oscillating attitude loop, no yaw hold); red team 12's
+#: accepted vehicles that touched at 0.5 fit 0.55-0.77 (roll) or 0.50-0.81 (vertical); the cut at 0.9 refuses
+#: them all (docs/shield.md, class (u)).  The horizontal rows joined once the fit left out wall contacts (before,
+#: a low-drag vehicle's contacts read as R^2 0.02-0.41 although the model fits it to 0.9999).
 MIN_R2 = 0.9
 
 

@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, SupportsFloat
@@ -62,6 +61,7 @@ from aca_gym.shields.protocol import (
     read_state,
     read_vehicle_name,
 )
+from aca_gym.user_warnings import warn_user
 
 __all__ = ["ACAShield"]
 
@@ -194,12 +194,10 @@ class ACAShield(gymnasium.Wrapper):
         shortest = HORIZON_PER_HALF_RISE * tilt_half_rise_time(self.model.k_p2, self.model.k_d)
         if self.config.tau < shortest:
             tau = math.ceil(shortest * 100.0) / 100.0
-            warnings.warn(
+            warn_user(
                 f"tau = {self.config.tau} s is shorter than {HORIZON_PER_HALF_RISE:g} x the half-rise time of the "
                 f"tilt of vehicle {self.model.vehicle!r} ({shortest / HORIZON_PER_HALF_RISE:.2f} s, from the model's "
                 f"k_p2 and k_d): its brakes act later than the shield could see; tau is raised to {tau} s",
-                UserWarning,
-                stacklevel=2,
             )
             self.config = self.config.replace(tau=tau)
         self._weight = R if R is not None else self.config.R

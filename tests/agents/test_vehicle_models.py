@@ -104,8 +104,9 @@ def test_a_bundled_vehicle_keeps_its_bundled_model_without_a_warning():
 
 def test_the_model_is_identified_once_per_vehicle_and_is_the_same_every_time(tmp_path):
     path = str(_own_vehicle(tmp_path, "once_nano", mass=0.03))
-    with pytest.warns(UserWarning):
+    with pytest.warns(UserWarning) as caught:
         first = ACAShield(gymnasium.make("ACARoom-v0", vehicle=path)).model
+    assert [Path(w.filename) for w in caught] == [Path(__file__)], "the warning names the user's line"
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the second shield takes the cached model: no flights, no warning
         second = ACAShield(gymnasium.make("ACARoom-v0", vehicle=path)).model
