@@ -177,6 +177,15 @@ class ShieldConfig(Config):
         doc="which bundled model the shield predicts with when none is given: 'tilt-compensated' "
         "(configs/models/<vehicle>.yaml) or 'eq13' (the paper's Eq. 13, configs/models/eq13/<vehicle>.yaml)",
     )
+    horizon_per_half_rise: float = param(
+        2.0,
+        unit="-",
+        low=0.0,
+        high=10.0,
+        doc="the least tau, in half-rise times of the model's tilt (shields.model.tilt_half_rise_time): a shorter "
+        "tau is raised to it with a UserWarning, so that the horizon sees a brake act (docs/shield.md, class (u); "
+        "the bundled vehicles' floors are 0.30 s and 0.22 s). 0 takes tau as given (the paper's filter)",
+    )
     return_paths: bool = param(False, doc="put the predicted path (N, 3) into info['shield']")
     disturbance_observer: bool = param(
         True,

@@ -117,7 +117,8 @@ def horizon_steps(tau: float, step: float) -> tuple[int, float]:
     return n, tau / n
 
 
-#: The shortest horizon the shield may look ahead, in half-rise times of the model's tilt (see
+#: The default of ``ShieldConfig.horizon_per_half_rise``: the shortest horizon the shield may look ahead, in
+#: half-rise times of the model's tilt (see
 #: :func:`tilt_half_rise_time`): a brake acts only as its tilt builds up, so a horizon shorter than the attitude
 #: loop's response cannot tell a brake that works from one that does not (docs/shield.md, "A vehicle of one's
 #: own").  The bundled vehicles' half-rise times are 0.15 s (ardrone2) and 0.11 s (crazyflie), far below the

@@ -51,7 +51,7 @@ from aca_gym.constants import ACTION_TOLERANCE, CONTROL_DT
 from aca_gym.model_registry import resolve_model
 from aca_gym.shields.baselines import filter_class
 from aca_gym.shields.config import ModelConfig, ShieldConfig, bundled_model, load_model_config, load_shield_config
-from aca_gym.shields.model import HORIZON_PER_HALF_RISE, tilt_half_rise_time
+from aca_gym.shields.model import tilt_half_rise_time
 from aca_gym.shields.obstacles import EnvFacets, ObstacleSource, check_source, read_source
 from aca_gym.shields.perception import SensedMap
 from aca_gym.shields.protocol import (
@@ -191,13 +191,15 @@ class ACAShield(gymnasium.Wrapper):
         )
         limits = read_limits(base)
         self.model = load_model_config(model) if model is not None else _model_of(base, self.config.model_structure)
-        shortest = HORIZON_PER_HALF_RISE * tilt_half_rise_time(self.model.k_p2, self.model.k_d)
+        rise_times = self.config.horizon_per_half_rise
+        shortest = rise_times * tilt_half_rise_time(self.model.k_p2, self.model.k_d)
         if self.config.tau < shortest:
             tau = math.ceil(shortest * 100.0) / 100.0
             warn_user(
-                f"tau = {self.config.tau} s is shorter than {HORIZON_PER_HALF_RISE:g} x the half-rise time of the "
-                f"tilt of vehicle {self.model.vehicle!r} ({shortest / HORIZON_PER_HALF_RISE:.2f} s, from the model's "
-                f"k_p2 and k_d): its brakes act later than the shield could see; tau is raised to {tau} s",
+                f"tau = {self.config.tau} s is shorter than {rise_times:g} x the half-rise time of the "
+                f"tilt of vehicle {self.model.vehicle!r} ({shortest / rise_times:.2f} s, from the model's "
+                f"k_p2 and k_d): its brakes act later than the shield could see; tau is raised to {tau} s "
+                "(horizon_per_half_rise = 0 takes tau as given)",
             )
             self.config = self.config.replace(tau=tau)
         self._weight = R if R is not None else self.config.R

@@ -11,6 +11,7 @@ fd_step: 0.001         # central-difference step, fraction of each command's lim
 R: null                # diag(1/vz_max^2, 1/tilt_max^2, 1/tilt_max^2)
 intervention_penalty: 0.0
 model_structure: tilt-compensated   # configs/models/<vehicle>.yaml (docs/shield.md, failure classes)
+horizon_per_half_rise: 2.0       # -, tau >= 2 half-rise times of the model's tilt (class (u))
 return_paths: false
 disturbance_observer: true       # estimate the model's acceleration error online (docs/shield.md)
 observer_time_constant: 0.3      # s, its low-pass time constant

@@ -12,5 +12,6 @@ fd_step: 0.001
 R: null
 intervention_penalty: 0.0
 model_structure: eq13   # the paper's Eq. 13 (configs/models/eq13/)
+horizon_per_half_rise: 0.0       # tau as given, however slow the vehicle's tilt (the paper's filter)
 return_paths: false
 disturbance_observer: false      # the paper's model as it is

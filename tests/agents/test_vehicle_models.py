@@ -26,7 +26,7 @@ from aca_gym.agents.vehicle_models import is_bundled_vehicle, shield_model
 from aca_gym.cli import main as cli_main
 from aca_gym.model_registry import register_model_resolver, resolve_model
 from aca_gym.shields import ACAShield
-from aca_gym.shields.config import bundled_model
+from aca_gym.shields.config import ShieldConfig, bundled_model
 from aca_gym.vehicle import VehicleConfig
 
 BUNDLED = Path(aca_gym.__file__).resolve().parents[1] / "configs" / "vehicles"
@@ -163,10 +163,10 @@ OVERDAMPED_TOUCHES = [
 ]
 
 
-def _touches(path: Path) -> list[bool]:
+def _touches(path: Path, shield_config: Any = None) -> list[bool]:
     touched = []
     for scenario, operator in OVERDAMPED_TOUCHES:
-        env = make_env(scenario, shield=True, episode_seconds=10.0, vehicle=str(path))
+        env = make_env(scenario, shield=True, shield_config=shield_config, episode_seconds=10.0, vehicle=str(path))
         base = env.unwrapped
         touched.append(
             evaluate(env, make_operator(operator, base.room, base.command_limits, seed=0), 1, seed=0)[0].collision
@@ -175,9 +175,8 @@ def _touches(path: Path) -> list[bool]:
     return touched
 
 
-def test_a_slow_attitude_loop_gets_a_horizon_that_sees_its_brakes_act(tmp_path, monkeypatch):
+def test_a_slow_attitude_loop_gets_a_horizon_that_sees_its_brakes_act(tmp_path):
     from aca_gym.shields import model as shield_model_module
-    from aca_gym.shields import wrapper
 
     path = _own_vehicle(tmp_path, "overdamped", base="ardrone2", attitude_gain=20.0, rate_damping=60.0)
     with warnings.catch_warnings():
@@ -197,8 +196,12 @@ def test_a_slow_attitude_loop_gets_a_horizon_that_sees_its_brakes_act(tmp_path, 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         assert not any(_touches(path)), "with the horizon floor: 0 of 6"
-        monkeypatch.setattr(wrapper, "HORIZON_PER_HALF_RISE", 0.0)  # the configured 1.25 s
-        assert sum(_touches(path)) >= 4, "without it these episodes touch (red team 11)"
+        no_floor = ShieldConfig.load(None).replace(horizon_per_half_rise=0.0)  # tau as configured: 1.25 s
+        assert sum(_touches(path, no_floor)) >= 4, "without it these episodes touch (red team 11)"
+    with warnings.catch_warnings(record=True) as caught:  # the paper's filter takes tau as given
+        warnings.simplefilter("always")
+        assert make_env("default", shield=True, shield_config="paper", vehicle=str(path)).config.tau == 1.25
+    assert not [w for w in caught if "tau is raised" in str(w.message)]
 
 
 @pytest.mark.parametrize(
