@@ -3,9 +3,10 @@
 :class:`ActionRepeat` holds each action for ``k`` control steps (an agent deciding at 50 / k Hz).  It sits
 *outside* the shield, so the shield still filters every 0.02 s control step; the substeps' safety
 information is aggregated, never dropped: ``info["collision"]`` and ``info["is_success"]`` are true if
-they were on any substep, ``info["substeps"]`` counts the substeps, the ones the shield intervened on
-and fell back on, and the sum of their |du|, and ``info["executed_action"]`` is the mean of the actions
-the substeps applied (what the agent's decision was, on average, turned into).
+they were on any substep, ``info["clearance"]`` (m) is the least over the substeps, ``info["substeps"]``
+counts the substeps, the ones the shield intervened on and fell back on, and the sum of their |du|, and
+``info["executed_action"]`` is the mean of the actions the substeps applied (what the agent's decision was,
+on average, turned into).
 
 :class:`EndOnIntervention` (the train config's ``end_on_intervention``) sits directly outside the shield and
 ends the episode (``terminated``) on the first control step on which the shield intervened.
@@ -73,6 +74,8 @@ class ActionRepeat(gym.Wrapper):
         info = dict(info)
         info["collision"] = tally.collision
         info["is_success"] = tally.success
+        if "clearance" in info:  # the least over the substeps (the last substep's alone hid closer passes)
+            info["clearance"] = tally.min_clearance
         info["cost"] = 1.0 if tally.collision else 0.0
         info["substeps"] = tally.substeps()
         if "shield" in info:

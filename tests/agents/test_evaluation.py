@@ -101,6 +101,7 @@ def test_step_tally_counts_control_steps_behind_action_repeat():
         assert du == info["substeps"]["delta_u_norm_sum"]
     env.close()
     assert direct.steps == 20 and 0 < direct.intervened <= 20 and direct.delta_u_norm_sum > 0
+
     plain = StepTally()
     plain.add(
         {"collision": True, "clearance": -0.01, "shield": {"intervened": True, "fallback": False, "delta_u_norm": 0.5}}
@@ -108,6 +109,29 @@ def test_step_tally_counts_control_steps_behind_action_repeat():
     plain.add({"collision": False, "clearance": 0.2, "is_success": True})
     assert (plain.steps, plain.intervened, plain.fallback, plain.delta_u_norm_sum) == (2, 1, 0, 0.5)
     assert plain.collision and plain.success and plain.min_clearance == -0.01
+
+
+def test_action_repeat_reports_the_least_clearance_of_its_substeps():
+    """Red team 13: behind ActionRepeat info["clearance"] was the last substep's, so evaluate's min_clearance
+    read up to 3.8 mm more than was flown. Unshielded, moving at 1.5 m/s toward the wall with full pitch away
+    from it, 4 substeps per step: the clearance falls and rises again inside an agent step."""
+    from aca_gym.agents.wrappers import ActionRepeat
+
+    repeat = ActionRepeat(make_env("paper_boundary", shield=False, episode_seconds=4.0), 4)
+    plain = make_env("paper_boundary", shield=False, episode_seconds=4.0)
+    options = {"position": [5.0, 2.5, 1.5], "velocity": [1.5, 0.0, 0.0]}
+    repeat.reset(seed=0, options=options)
+    plain.reset(seed=0, options=options)
+    action = np.array([0.0, 0.0, -1.0], dtype=np.float32)
+    hidden = 0
+    for _ in range(20):
+        *_, info = repeat.step(action)
+        substeps = [plain.step(action)[-1]["clearance"] for _ in range(info["substeps"]["steps"])]
+        assert info["clearance"] == min(substeps)
+        hidden += min(substeps) < substeps[-1]
+    repeat.close()
+    plain.close()
+    assert hidden > 0, "some agent step passed closer than where it ended"
 
 
 def test_run_episode_stops_at_max_steps_and_a_deferred_ctrl_c_stops_between_steps():
