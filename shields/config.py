@@ -29,6 +29,7 @@ __all__ = [
     "ShieldConfig",
     "CONSTRAINT_TIMES",
     "MARGIN_MODES",
+    "MAX_WEIGHT",
     "NORMALS",
     "FALLBACKS",
     "MODEL_STRUCTURES",
@@ -48,6 +49,8 @@ CONSTRAINT_TIMES = ("tau", "deepest")
 NORMALS = ("surface", "facet")
 #: How the safety margin enters: a layer the path may not enter, or an offset of c only (the paper's).
 MARGIN_MODES = ("inflate", "offset")
+#: The largest entry of the weight R: du^T R du must stay finite for |du| of a few units (1e308 overflowed it).
+MAX_WEIGHT = 1e300
 #: What the shield does when the problem is infeasible or a collision is still predicted at the end.
 FALLBACKS = ("brake", "last")
 #: Which filter a config selects: the ACA filter, or a baseline (:mod:`aca_gym.shields.baselines`).
@@ -166,7 +169,12 @@ class ShieldConfig(Config):
         1e-3, unit="-", low=1e-7, high=0.1, doc="central-difference step for G, as a fraction of each command's limit"
     )
     R: tuple[float, ...] | None = param(
-        None, low=0.0, low_open=True, length=3, doc="diagonal of the weight matrix R (physical units)"
+        None,
+        low=0.0,
+        low_open=True,
+        high=MAX_WEIGHT,
+        length=3,
+        doc="diagonal of the weight matrix R (physical units)",
     )
     intervention_penalty: float = param(
         0.0, unit="-", low=0.0, high=1e6, doc="lambda: reward -= lambda du^T R du (finite: inf would make 0 * inf)"

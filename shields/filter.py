@@ -33,7 +33,7 @@ import numpy as np
 
 from aca_gym.config import check_finite_vector
 from aca_gym.shields.collision import FacetSet
-from aca_gym.shields.config import SENSITIVITIES, ModelConfig, ShieldConfig
+from aca_gym.shields.config import MAX_WEIGHT, SENSITIVITIES, ModelConfig, ShieldConfig
 from aca_gym.shields.fallback import (
     APPROACH_BRAKE,
     FIRM_BRAKE_TIMES,
@@ -106,12 +106,13 @@ def check_weight(R: object, command_limits: np.ndarray) -> np.ndarray:
         return default_weight(command_limits)
     arr = np.asarray(R, dtype=np.float64)
     if arr.shape == (3,):
-        if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-            raise ValueError(f"R = {arr.tolist()}: a diagonal weight must be 3 finite numbers in (0, inf)")
+        if not np.all(np.isfinite(arr)) or np.any(arr <= 0) or np.any(arr > MAX_WEIGHT):
+            raise ValueError(f"R = {arr.tolist()}: a diagonal weight must be 3 numbers in (0, {MAX_WEIGHT:g}]")
         return np.diag(arr)
-    if arr.shape != (3, 3) or not np.all(np.isfinite(arr)) or not np.allclose(arr, arr.T):
+    if arr.shape != (3, 3) or not np.all(np.abs(arr) <= MAX_WEIGHT) or not np.allclose(arr, arr.T):
         raise ValueError(
-            f"R must be a positive diagonal (3,) or a symmetric positive-definite (3, 3) matrix, got {arr.tolist()}"
+            f"R must be a positive diagonal (3,) or a symmetric positive-definite (3, 3) matrix with entries of at "
+            f"most {MAX_WEIGHT:g}, got {arr.tolist()}"
         )
     if np.linalg.eigvalsh(arr).min() <= 0:
         raise ValueError(f"R must be positive definite (eigenvalues in (0, inf)), got {arr.tolist()}")

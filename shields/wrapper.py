@@ -38,6 +38,7 @@ It is picklable (SB3 ``SubprocVecEnv``) if its env and source are.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Mapping
@@ -195,6 +196,13 @@ class ACAShield(gymnasium.Wrapper):
         shortest = rise_times * tilt_half_rise_time(self.model.k_p2, self.model.k_d)
         if self.config.tau < shortest:
             tau = math.ceil(shortest * 100.0) / 100.0
+            longest = {f.name: f for f in dataclasses.fields(ShieldConfig)}["tau"].metadata["high"]
+            if tau > longest:
+                raise ValueError(
+                    f"horizon_per_half_rise = {rise_times:g} x the half-rise time of the tilt of vehicle "
+                    f"{self.model.vehicle!r} ({shortest / rise_times:.2f} s) asks for tau = {tau} s, beyond tau's "
+                    f"range (0, {longest:g}] s: lower horizon_per_half_rise (0 takes tau as given)"
+                )
             warn_user(
                 f"tau = {self.config.tau} s is shorter than {rise_times:g} x the half-rise time of the "
                 f"tilt of vehicle {self.model.vehicle!r} ({shortest / rise_times:.2f} s, from the model's "

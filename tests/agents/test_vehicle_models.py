@@ -202,6 +202,8 @@ def test_a_slow_attitude_loop_gets_a_horizon_that_sees_its_brakes_act(tmp_path):
         warnings.simplefilter("always")
         assert make_env("default", shield=True, shield_config="paper", vehicle=str(path)).config.tau == 1.25
     assert not [w for w in caught if "tau is raised" in str(w.message)]
+    with pytest.raises(ValueError, match="horizon_per_half_rise = 5 .* beyond tau's range"):
+        make_env("default", shield=True, shield_config={"horizon_per_half_rise": 5.0}, vehicle=str(path))
 
 
 @pytest.mark.parametrize(
