@@ -435,8 +435,13 @@ def plot_fault_sweeps(rows: list[dict[str, Any]], path: str | Path) -> None:
         cell["u"][1] += r["unshielded"]["episodes"]
     if not faults:
         raise ValueError("no fault-sweep rows (rows with a 'size') to plot")
-    fig, axes = plt.subplots(1, len(faults), figsize=(3.2 * len(faults), 3.0), squeeze=False)
-    for ax, (name, sizes) in zip(axes[0], faults.items(), strict=True):
+    columns = min(len(faults), 4)
+    rows_n = -(-len(faults) // columns)
+    fig, grid = plt.subplots(rows_n, columns, figsize=(3.2 * columns, 2.8 * rows_n), squeeze=False)
+    axes = grid.reshape(-1)
+    for ax in axes[len(faults) :]:
+        ax.set_visible(False)
+    for ax, (name, sizes) in zip(axes, faults.items(), strict=False):
         xs = sorted(sizes)
         shielded = [sizes[x]["s"][0] / max(sizes[x]["s"][1], 1) for x in xs]
         unshielded = [sizes[x]["u"][0] / max(sizes[x]["u"][1], 1) for x in xs]
@@ -445,13 +450,19 @@ def plot_fault_sweeps(rows: list[dict[str, Any]], path: str | Path) -> None:
         for x, y in zip(xs, shielded, strict=True):
             label = labels.get((name, x), "-")
             if y > 0 and label != "-":
-                ax.annotate(f"margin {label}", (x, y), textcoords="offset points", xytext=(0, 6), fontsize=7)
+                text = (
+                    f"margin {label}"
+                    if not label.startswith("none")
+                    else label.split(":")[0].replace("none", "no margin")
+                )
+                ax.annotate(text, (x, y), textcoords="offset points", xytext=(-4, 6), fontsize=7, ha="right")
         ax.set_title(name, fontsize=8)
-        ax.set_ylim(-0.05, 1.05)
+        ax.set_ylim(-0.05, 1.15)
         ax.set_xlabel("size")
         ax.tick_params(labelsize=7)
-    axes[0][0].set_ylabel("collision rate (per episode)")
-    axes[0][0].legend(fontsize=7)
+    for ax in grid[:, 0]:
+        ax.set_ylabel("collision rate (per episode)")
+    axes[0].legend(fontsize=7)
     fig.tight_layout()
     tmp = Path(str(path) + ".tmp.png")
     fig.savefig(tmp, dpi=110)
