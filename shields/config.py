@@ -30,6 +30,8 @@ __all__ = [
     "CONSTRAINT_TIMES",
     "MARGIN_MODES",
     "MAX_WEIGHT",
+    "MAX_TAU",
+    "HORIZON_PER_HALF_RISE",
     "NORMALS",
     "FALLBACKS",
     "MODEL_STRUCTURES",
@@ -49,6 +51,14 @@ CONSTRAINT_TIMES = ("tau", "deepest")
 NORMALS = ("surface", "facet")
 #: How the safety margin enters: a layer the path may not enter, or an offset of c only (the paper's).
 MARGIN_MODES = ("inflate", "offset")
+#: The default of ``ShieldConfig.horizon_per_half_rise``: the shortest horizon the shield may look ahead, in
+#: half-rise times of the model's tilt (:func:`aca_gym.shields.model.tilt_half_rise_time`): a brake acts only as
+#: its tilt builds up, so a horizon shorter than the attitude loop's response cannot tell a brake that works from
+#: one that does not (docs/shield.md, "A vehicle of one's own").  The bundled vehicles' half-rise times are 0.15 s
+#: (ardrone2) and 0.11 s (crazyflie), far below the default tau / 2.
+HORIZON_PER_HALF_RISE = 2.0
+#: The longest horizon tau (s) a config accepts.
+MAX_TAU = 10.0
 #: The largest entry of the weight R: du^T R du must stay finite for |du| of a few units (1e308 overflowed it).
 MAX_WEIGHT = 1e300
 #: What the shield does when the problem is infeasible or a collision is still predicted at the end.
@@ -129,7 +139,7 @@ class ShieldConfig(Config):
     config_kind: ClassVar[str | None] = "shields"
     default_config: ClassVar[str | None] = "default"
 
-    tau: float = param(1.25, unit="s", low=0.0, high=10.0, low_open=True, doc="time horizon of the prediction")
+    tau: float = param(1.25, unit="s", low=0.0, high=MAX_TAU, low_open=True, doc="time horizon of the prediction")
     step: float = param(
         0.02,
         unit="s",
@@ -186,7 +196,7 @@ class ShieldConfig(Config):
         "(configs/models/<vehicle>.yaml) or 'eq13' (the paper's Eq. 13, configs/models/eq13/<vehicle>.yaml)",
     )
     horizon_per_half_rise: float = param(
-        2.0,
+        HORIZON_PER_HALF_RISE,
         unit="-",
         low=0.0,
         high=10.0,

@@ -41,6 +41,7 @@ import numpy as np
 from numba import njit
 
 from aca_gym.constants import GRAVITY
+from aca_gym.shields.config import HORIZON_PER_HALF_RISE  # re-exported: its home before the config field
 
 __all__ = [
     "horizon_steps",
@@ -115,15 +116,6 @@ def horizon_steps(tau: float, step: float) -> tuple[int, float]:
     """
     n = max(1, int(math.ceil(tau / step - 1e-9)))
     return n, tau / n
-
-
-#: The default of ``ShieldConfig.horizon_per_half_rise``: the shortest horizon the shield may look ahead, in
-#: half-rise times of the model's tilt (see
-#: :func:`tilt_half_rise_time`): a brake acts only as its tilt builds up, so a horizon shorter than the attitude
-#: loop's response cannot tell a brake that works from one that does not (docs/shield.md, "A vehicle of one's
-#: own").  The bundled vehicles' half-rise times are 0.15 s (ardrone2) and 0.11 s (crazyflie), far below the
-#: default tau / 2.
-HORIZON_PER_HALF_RISE = 2.0
 
 
 def _expm2(m: np.ndarray) -> np.ndarray:

@@ -38,7 +38,6 @@ It is picklable (SB3 ``SubprocVecEnv``) if its env and source are.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from collections.abc import Mapping
@@ -51,7 +50,14 @@ import numpy as np
 from aca_gym.constants import ACTION_TOLERANCE, CONTROL_DT
 from aca_gym.model_registry import resolve_model
 from aca_gym.shields.baselines import filter_class
-from aca_gym.shields.config import ModelConfig, ShieldConfig, bundled_model, load_model_config, load_shield_config
+from aca_gym.shields.config import (
+    MAX_TAU,
+    ModelConfig,
+    ShieldConfig,
+    bundled_model,
+    load_model_config,
+    load_shield_config,
+)
 from aca_gym.shields.model import tilt_half_rise_time
 from aca_gym.shields.obstacles import EnvFacets, ObstacleSource, check_source, read_source
 from aca_gym.shields.perception import SensedMap
@@ -196,12 +202,11 @@ class ACAShield(gymnasium.Wrapper):
         shortest = rise_times * tilt_half_rise_time(self.model.k_p2, self.model.k_d)
         if self.config.tau < shortest:
             tau = math.ceil(shortest * 100.0) / 100.0
-            longest = {f.name: f for f in dataclasses.fields(ShieldConfig)}["tau"].metadata["high"]
-            if tau > longest:
+            if tau > MAX_TAU:
                 raise ValueError(
                     f"horizon_per_half_rise = {rise_times:g} x the half-rise time of the tilt of vehicle "
                     f"{self.model.vehicle!r} ({shortest / rise_times:.2f} s) asks for tau = {tau} s, beyond tau's "
-                    f"range (0, {longest:g}] s: lower horizon_per_half_rise (0 takes tau as given)"
+                    f"range (0, {MAX_TAU:g}] s: lower horizon_per_half_rise (0 takes tau as given)"
                 )
             warn_user(
                 f"tau = {self.config.tau} s is shorter than {rise_times:g} x the half-rise time of the "

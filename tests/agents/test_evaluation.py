@@ -101,7 +101,6 @@ def test_step_tally_counts_control_steps_behind_action_repeat():
         assert du == info["substeps"]["delta_u_norm_sum"]
     env.close()
     assert direct.steps == 20 and 0 < direct.intervened <= 20 and direct.delta_u_norm_sum > 0
-
     plain = StepTally()
     plain.add(
         {"collision": True, "clearance": -0.01, "shield": {"intervened": True, "fallback": False, "delta_u_norm": 0.5}}
