@@ -24,6 +24,7 @@ from aca_gym.shields.perception import map_first_hit
 
 __all__ = [
     "candidates",
+    "first_candidate",
     "braking_states",
     "candidate_states",
     "trim_tilt",
@@ -119,6 +120,30 @@ def _add_unique(out: np.ndarray, count: int, vz: float, roll: float, pitch: floa
     return count + 1
 
 
+@njit(cache=True, inline="always")
+def _direction_tilt(dx: float, dy: float, square: bool, tilt: float) -> tuple[float, float]:
+    """(roll, pitch) (rad) of the full-stick tilt along the horizontal direction (dx, dy): pitch = tilt d_x /
+    |d|_inf, roll = -tilt d_y / |d|_inf, or with ``square`` the tilt square's corner in d's quadrant; level for
+    a direction shorter than 1e-9."""
+    norm = max(abs(dx), abs(dy))
+    if norm <= 1e-9:
+        return 0.0, 0.0
+    if square:
+        return -tilt * _sign(dy), tilt * _sign(dx)
+    return -tilt * dy / norm, tilt * dx / norm
+
+
+@njit(cache=True)
+def first_candidate(state: np.ndarray, limits: np.ndarray) -> np.ndarray:
+    """The first row of :func:`candidates` (and of :func:`fallback_candidates`), whatever the other arguments:
+    full tilt against the horizontal velocity at hold altitude (level from horizontal rest), plan (0, 0)."""
+    bx, by = unit_horizontal(-state[3], -state[4])
+    roll, pitch = _direction_tilt(bx, by, False, limits[1])
+    out = np.empty(3)
+    out[0], out[1], out[2] = 0.0, roll, pitch
+    return out
+
+
 @njit(cache=True)
 def candidates(
     state: np.ndarray, away: np.ndarray, escape: float, limits: np.ndarray, turns: np.ndarray, corners: bool
@@ -178,14 +203,7 @@ def candidates(
     out = np.empty((n_dirs * n_vert, 3))
     count = 0
     for d in range(n_dirs):
-        dx, dy = dirs[d, 0], dirs[d, 1]
-        norm = max(abs(dx), abs(dy))
-        roll, pitch = 0.0, 0.0
-        if norm > 1e-9:
-            if square[d]:
-                roll, pitch = -tilt * _sign(dy), tilt * _sign(dx)
-            else:
-                roll, pitch = -tilt * dy / norm, tilt * dx / norm
+        roll, pitch = _direction_tilt(dirs[d, 0], dirs[d, 1], square[d], tilt)
         for v in range(n_vert):
             count = _add_unique(out, count, verticals[v], roll, pitch)
     return out[:count].copy()
@@ -562,8 +580,20 @@ def _brake_exists(
     inflate: float,
     path: np.ndarray,
 ) -> bool:
+    # The first candidate, the brake at hold altitude, is free in most checks (86 % of the verifications of the
+    # recorded decisions): it is tried before the others are built.  Only whether some candidate is free matters.
+    first = first_candidate(state, limits)
+    if _is_free(
+        candidate_states(state, first, np.zeros(2), away, limits, tied, trim, vtrim, replanned, coef, dt, n_steps),
+        facets,
+        kind,
+        sensed,
+        inflate,
+        path,
+    ):
+        return True
     cands, plans = fallback_candidates(state, away, escape, limits, turns, corners, brake_times, coef, gentle_vtrim)
-    for c in range(cands.shape[0]):
+    for c in range(1, cands.shape[0]):
         if _is_free(
             candidate_states(state, cands[c], plans[c], away, limits, tied, trim, vtrim, replanned, coef, dt, n_steps),
             facets,
@@ -646,27 +676,36 @@ def rate(
     estimate's, the others those its uncertainty also admits (the thrust scale's extremes,
     :mod:`aca_gym.shields.observer`; M = 1: none).  A candidate is *verified* under a model when from its
     state predicted one step later under that model some braking candidate of :func:`fallback_candidates` is
-    predicted free under it.  Returns ``(states, free, chosen)``: the predicted states (K, N + 1, 12) of
-    :func:`braking_states` under ``coefs[0]``, whether each path is free under it, and the index of the
-    least-change free candidate verified under every model, else of the least-change free one verified under
-    ``coefs[0]``, else of the least-change free one, else -1.  Ties in the change go to the earlier candidate.
+    predicted free under it.  Returns ``(states, free, evaluated, chosen)``: the predicted states (K, N + 1, 12)
+    of :func:`candidate_states` under ``coefs[0]``, whether each path is free under it, which candidates were
+    rolled out, and the index of the least-change free candidate verified under every model, else of the
+    least-change free one verified under ``coefs[0]``, else of the least-change free one, else -1.  Ties in the
+    change go to the earlier candidate.
+
+    The candidates are rolled out in the order of their change, and the search ends at the first one that is
+    free and verified under every model: none after it can be chosen.  So only the rows with ``evaluated`` hold
+    states and a free flag; all rows do when no candidate is verified under every model (``chosen`` -1
+    included).  The choice is the one of rating every candidate first.
     """
     n = cands.shape[0]
     n_models = coefs.shape[0]
     states = np.empty((n, n_steps + 1, 12))
     free = np.zeros(n, dtype=np.bool_)
+    evaluated = np.zeros(n, dtype=np.bool_)
     path = np.empty((n_steps + 1, 3))
-    for c in range(n):
-        states[c] = candidate_states(
-            state, cands[c], plans[c], away, limits, tied, trim, vtrim, replanned, coefs[0], dt, n_steps
-        )
-        free[c] = _is_free(states[c], facets, kind, sensed, inflate, path)
     switches = (turns, corners, tied, trim, vtrim, brake_times, gentle_vtrim, replanned)
     order = np.argsort(cost, kind="mergesort")
     first_free = -1
     first_verified = -1
+    # In the order of the change: a candidate is rolled out when the rule reaches it, and the first one that is
+    # free and verified under every model ends the search (the candidates after it cannot be chosen).
     for o in range(n):
         c = order[o]
+        states[c] = candidate_states(
+            state, cands[c], plans[c], away, limits, tied, trim, vtrim, replanned, coefs[0], dt, n_steps
+        )
+        evaluated[c] = True
+        free[c] = _is_free(states[c], facets, kind, sensed, inflate, path)
         if not free[c]:
             continue
         if first_free < 0:
@@ -686,7 +725,7 @@ def rate(
             ):
                 break
         else:
-            return states, free, c
+            return states, free, evaluated, c
     if first_verified >= 0:
-        return states, free, first_verified
-    return states, free, first_free
+        return states, free, evaluated, first_verified
+    return states, free, evaluated, first_free

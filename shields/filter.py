@@ -605,8 +605,10 @@ class ACAFilter:
             plans = np.concatenate([plans, np.zeros((1, 2))], axis=0)
         cost = np.array([float(du @ self.R @ du) for du in cands - command])
         models = self.coef[None, :] if models is None else models
-        states, _free, chosen = rate(state, cands, plans, cost, away, escape, *self._braking_context(models))
-        if chosen < 0:  # nothing free: the largest clearance, then the smaller change, then the earlier
+        states, _free, _evaluated, chosen = rate(
+            state, cands, plans, cost, away, escape, *self._braking_context(models)
+        )
+        if chosen < 0:  # nothing free, all rolled out: the largest clearance, then the smaller change, the earlier
             clearance = [self.facets.clearance(np.ascontiguousarray(states[c, :, :3])) for c in range(len(cands))]
             chosen = min(range(len(cands)), key=lambda c: (-clearance[c], cost[c], c))
         return cands[chosen].copy(), np.ascontiguousarray(states[chosen, :, :3])
