@@ -5,7 +5,9 @@
     python benchmarks/decision_speed.py --old /tmp/old --ppo  # + PPO fps, shielded and unshielded
 
 ``--old DIR`` is a checkout of the project (``git worktree add DIR <commit>``) whose ``shields/`` is imported
-in place of this tree's, in a subprocess (the rest of the package is this tree's).  Each measurement runs in
+in place of this tree's, in a subprocess, with its own shield configs and prediction models (``configs/shields``,
+``configs/models``: a field added since would not load in the old code); the rest of the package and of
+``configs/`` is this tree's.  Each measurement runs in
 its own subprocess, old and new alternated ``--rounds`` times, so that a change of the shared machine's load
 hits both; reported are medians over the rounds, and rates per CPU second (``time.process_time``) beside the
 wall-clock ones.
@@ -27,6 +29,7 @@ import argparse
 import json
 import os
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -265,23 +268,46 @@ def _worker_env(steps: int = 2000, repeats: int = 3) -> dict:
     }
 
 
-def _bootstrap(shields: Path | None) -> None:
-    """Import ``aca_gym.shields`` from ``shields`` (a directory) instead of this tree's."""
+#: The folders of ``configs/`` that the old code reads from its own checkout (:func:`old_configs`): its shield
+#: configs and prediction models, whose fields are those its ``shields/`` knows.
+OLD_CONFIG_FOLDERS = ("shields", "models")
+
+
+def old_configs(old: Path, into: Path) -> Path:
+    """A ``configs/`` directory for the old code of the checkout ``old``: this tree's, with the folders
+    :data:`OLD_CONFIG_FOLDERS` taken from the checkout (a config field added since would make the old
+    ``shields/`` reject this tree's YAML files); the scenarios and vehicles stay this tree's, so that both
+    sides fly the same workload.  Written under ``into``; returns its path."""
+    merged = into / "configs"
+    shutil.copytree(ROOT / "configs", merged)
+    for folder in OLD_CONFIG_FOLDERS:
+        if (old / "configs" / folder).is_dir():
+            shutil.rmtree(merged / folder)
+            shutil.copytree(old / "configs" / folder, merged / folder)
+    return merged
+
+
+def _bootstrap(shields: Path | None, configs: Path | None = None) -> None:
+    """Import ``aca_gym.shields`` from ``shields`` (a directory) instead of this tree's, and the bundled configs
+    from ``configs`` (see :func:`old_configs`)."""
     if shields is None:
         return
     import __editable___aca_gym_0_1_0_finder as finder  # the editable install's import map
 
     finder.MAPPING["aca_gym.shields"] = str(shields)
+    if configs is not None:
+        finder.MAPPING["aca_gym.configs"] = str(configs)
 
 
-def _run(kind: str, shields: Path | None, extra: list[str] | None = None) -> dict:
+def _run(kind: str, shields: Path | None, extra: list[str] | None = None, configs: Path | None = None) -> dict:
     env = dict(os.environ, MPLBACKEND="Agg", NUMBA_CACHE_DIR=str(ROOT / ".numba_cache"))
     if kind == "ppo":
         with tempfile.TemporaryDirectory() as tmp:
             argv = ["train", "--algo", "ppo", "--timesteps", "6144", "--no-progress", "--out", tmp] + (extra or [])
             code = (
                 f"import sys; sys.path.insert(0, {str(ROOT / 'benchmarks')!r}); import decision_speed as d; "
-                f"d._bootstrap({None if shields is None else str(shields)!r}); from aca_gym.cli import main; "
+                f"d._bootstrap({None if shields is None else str(shields)!r}, "
+                f"{None if configs is None else str(configs)!r}); from aca_gym.cli import main; "
                 f"sys.exit(main({argv!r}))"
             )
             c0 = time.perf_counter()
@@ -289,6 +315,7 @@ def _run(kind: str, shields: Path | None, extra: list[str] | None = None) -> dic
             fps = float(re.search(r"^fps\s+([0-9.]+)", out.stdout, re.M).group(1))
             return {"fps": fps, "process_wall_s": time.perf_counter() - c0}
     cmd = [sys.executable, __file__, "--worker", kind] + (["--shields", str(shields)] if shields else [])
+    cmd += ["--configs", str(configs)] if shields and configs else []
     out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -296,16 +323,18 @@ def _run(kind: str, shields: Path | None, extra: list[str] | None = None) -> dic
 def compare(old: Path, rounds: int, ppo: bool) -> dict:
     """Old (``old/shields``) and new (this tree) alternated ``rounds`` times per measurement."""
     results: dict[str, dict[str, list]] = {"replay": {"old": [], "new": []}, "env": {"old": [], "new": []}}
-    for _ in range(rounds):
-        for kind in ("replay", "env"):
-            for label, shields in (("old", old / "shields"), ("new", None)):
-                results[kind][label].append(_run(kind, shields))
-    if ppo:
-        results["ppo"] = {k: [] for k in ("old shielded", "new shielded", "unshielded")}
+    with tempfile.TemporaryDirectory() as tmp:
+        configs = old_configs(old, Path(tmp))
         for _ in range(rounds):
-            results["ppo"]["unshielded"].append(_run("ppo", None, ["--no-shield"]))
-            results["ppo"]["old shielded"].append(_run("ppo", old / "shields"))
-            results["ppo"]["new shielded"].append(_run("ppo", None))
+            for kind in ("replay", "env"):
+                for label, shields in (("old", old / "shields"), ("new", None)):
+                    results[kind][label].append(_run(kind, shields, configs=configs))
+        if ppo:
+            results["ppo"] = {k: [] for k in ("old shielded", "new shielded", "unshielded")}
+            for _ in range(rounds):
+                results["ppo"]["unshielded"].append(_run("ppo", None, ["--no-shield"]))
+                results["ppo"]["old shielded"].append(_run("ppo", old / "shields", configs=configs))
+                results["ppo"]["new shielded"].append(_run("ppo", None))
     return results
 
 
@@ -373,9 +402,10 @@ def main() -> None:
     parser.add_argument("--json", type=Path, default=None, help="also write the raw results (JSON)")
     parser.add_argument("--worker", choices=("replay", "env"), help=argparse.SUPPRESS)
     parser.add_argument("--shields", type=Path, default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--configs", type=Path, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
-        _bootstrap(args.shields)
+        _bootstrap(args.shields, args.configs)
         print(json.dumps(_worker_replay() if args.worker == "replay" else _worker_env()))
         return
     if args.record:

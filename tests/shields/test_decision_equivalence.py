@@ -66,3 +66,17 @@ def test_todays_fallback_candidates_change_only_fallback_decisions(recorded):
     changed = np.abs(new["applied"] - recorded["applied"]).max(axis=1) > 1e-9
     assert not np.any(changed & ~fallback)
     assert 0 < changed.sum() <= 0.25 * fallback.sum()
+
+
+def test_old_code_reads_its_own_shield_configs_and_this_trees_scenarios(tmp_path):
+    """``decision_speed.py --old DIR``: the old ``shields/`` loads the checkout's shield configs and models (a field
+    added since is unknown to it), and both sides fly this tree's scenarios and vehicles."""
+    old = tmp_path / "old"
+    (old / "configs" / "shields").mkdir(parents=True)
+    (old / "configs" / "shields" / "default.yaml").write_text("tau: 1.0\n")
+    merged = decision_speed.old_configs(old, tmp_path / "out")
+    assert (merged / "shields" / "default.yaml").read_text() == "tau: 1.0\n"
+    assert not (merged / "shields" / "paper.yaml").exists()  # the folder is the checkout's, not a mix
+    here = decision_speed.ROOT / "configs"
+    assert (merged / "scenarios" / "default.yaml").read_bytes() == (here / "scenarios" / "default.yaml").read_bytes()
+    assert (merged / "models").is_dir()  # the checkout has none: this tree's are kept
