@@ -115,13 +115,24 @@ def shield_model(vehicle: VehicleConfig, structure: str = "tilt-compensated") ->
         If the identified model explains less than :data:`MIN_R2` of the vehicle's horizontal or attitude (or,
         tilt-compensated, vertical) motion, or its loop gains are not positive: the shield cannot guard such a vehicle.
     """
-    from aca_gym.shields.config import MODEL_STRUCTURES, bundled_model
+    from aca_gym.shields.config import bundled_model
+
+    _check_structure(structure)
+    if is_bundled_vehicle(vehicle):
+        return bundled_model(vehicle.name, structure)
+    return _identified_for(vehicle, structure)
+
+
+def _identified_for(vehicle: VehicleConfig, structure: str) -> Any:
+    """The identified model of a vehicle of one's own (cached per process by its fields, see :func:`_identified`)."""
+    return _identified(json.dumps(vehicle.to_dict(), sort_keys=True), structure)
+
+
+def _check_structure(structure: str) -> None:
+    from aca_gym.shields.config import MODEL_STRUCTURES
 
     if structure not in MODEL_STRUCTURES:
         raise ValueError(f"model_structure = {structure!r} must be one of {', '.join(MODEL_STRUCTURES)}")
-    if is_bundled_vehicle(vehicle):
-        return bundled_model(vehicle.name, structure)
-    return _identified(json.dumps(vehicle.to_dict(), sort_keys=True), structure)
 
 
 def model_for_env(base: Any, structure: str) -> Any | None:
@@ -131,4 +142,5 @@ def model_for_env(base: Any, structure: str) -> Any | None:
     vehicle = getattr(base, "vehicle", None)
     if not isinstance(vehicle, VehicleConfig) or is_bundled_vehicle(vehicle):
         return None
-    return shield_model(vehicle, structure)
+    _check_structure(structure)  # the bundled-vehicle test is made once, above
+    return _identified_for(vehicle, structure)
