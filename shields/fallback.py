@@ -582,28 +582,25 @@ def _brake_exists(
 ) -> bool:
     # The first candidate, the brake at hold altitude, is free in most checks (86 % of the verifications of the
     # recorded decisions): it is tried before the others are built.  Only whether some candidate is free matters.
-    first = first_candidate(state, limits)
-    if _is_free(
-        candidate_states(state, first, np.zeros(2), away, limits, tied, trim, vtrim, replanned, coef, dt, n_steps),
-        facets,
-        kind,
-        sensed,
-        inflate,
-        path,
-    ):
+    switches = (limits, tied, trim, vtrim, replanned, coef, dt, n_steps)
+    where = (facets, kind, sensed, inflate, path)
+    if _candidate_free(state, first_candidate(state, limits), np.zeros(2), away, switches, where):
         return True
     cands, plans = fallback_candidates(state, away, escape, limits, turns, corners, brake_times, coef, gentle_vtrim)
     for c in range(1, cands.shape[0]):
-        if _is_free(
-            candidate_states(state, cands[c], plans[c], away, limits, tied, trim, vtrim, replanned, coef, dt, n_steps),
-            facets,
-            kind,
-            sensed,
-            inflate,
-            path,
-        ):
+        if _candidate_free(state, cands[c], plans[c], away, switches, where):
             return True
     return False
+
+
+@njit(cache=True, inline="always")
+def _candidate_free(
+    state: np.ndarray, command: np.ndarray, plan: np.ndarray, away: np.ndarray, switches: tuple, where: tuple
+) -> bool:
+    """Whether a candidate's path as the re-planning flies it (:func:`candidate_states` with ``switches`` = its
+    arguments after ``away``) enters no inflated facet (:func:`_is_free` with ``where`` = its arguments after
+    the states)."""
+    return _is_free(candidate_states(state, command, plan, away, *switches), *where)
 
 
 @njit(cache=True)
