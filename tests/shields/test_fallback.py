@@ -6,10 +6,7 @@ import pytest
 from aca_gym.room import RoomConfig
 from aca_gym.shield_config import ModelConfig, ShieldConfig
 from aca_gym.shields.fallback import (
-    APPROACH_BRAKE,
     EXTRA_DIRECTIONS,
-    FIRM_BRAKE_TIMES,
-    GENTLE_BRAKE_TIME,
     NO_TURNS,
     SIDEWAYS,
     braking_states,
@@ -318,16 +315,14 @@ def test_the_approach_first_brake_cancels_a_grazing_approach_before_the_rest():
     assert abs(roll) <= 0.4 and abs(pitch) <= 0.4
 
 
-#: The default filter's re-planned brakes (gentle, firm, approach-first), as :meth:`ACAFilter.brake_times` gives them.
-BRAKE_TIMES = np.array([[GENTLE_BRAKE_TIME, 0.0], *[[t, 0.0] for t in FIRM_BRAKE_TIMES], list(APPROACH_BRAKE)])
-
-
 @pytest.mark.parametrize("seed", range(2))
 def test_first_candidate_is_the_first_row_of_every_candidate_set(seed):
     """``_brake_exists`` tries ``first_candidate`` before it builds the set: it must be the set's first row (a plan
     of (0, 0)) for any velocity, hit direction, escape and switches, from rest included."""
     rng = np.random.default_rng(seed)
     coef = with_bias(COEF, np.array([0.3, -0.2, 0.1, 1.05]))
+    brake_times = ACAFilter(MODEL, ShieldConfig(), LIMITS, 0.3).brake_times()  # gentle, firm and approach-first
+    assert brake_times.shape[0] == 4
     for i in range(60):
         v = np.zeros(3) if i % 10 == 0 else rng.uniform(-4, 4, 3)
         x = _state(rng.uniform([0.5, 0.5, 0.5], [5.5, 4.5, 2.5]), v)
@@ -337,6 +332,6 @@ def test_first_candidate_is_the_first_row_of_every_candidate_set(seed):
         first = first_candidate(x, LIMITS)
         for corners in (False, True):
             np.testing.assert_array_equal(first, candidates(x, away, escape, LIMITS, turns, corners)[0])
-            cands, plans = fallback_candidates(x, away, escape, LIMITS, turns, corners, BRAKE_TIMES, coef, True)
+            cands, plans = fallback_candidates(x, away, escape, LIMITS, turns, corners, brake_times, coef, True)
             np.testing.assert_array_equal(first, cands[0])
             np.testing.assert_array_equal(plans[0], np.zeros(2))
