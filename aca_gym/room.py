@@ -26,9 +26,12 @@ from aca_gym.geometry import (
     room_facets,
 )
 
-__all__ = ["ObstacleConfig", "RoomConfig"]
+__all__ = ["ObstacleConfig", "RoomConfig", "ROOM_FACETS"]
 
 _EPS = 1e-9
+
+#: Triangles of the room's six faces (two each), the first facets of :meth:`RoomConfig.facets`.
+ROOM_FACETS = 12
 
 
 @dataclass(frozen=True)
@@ -74,6 +77,12 @@ class RoomConfig(Config):
         return cls.from_dict(room, where="room")
 
     # ------------------------------------------------------------------ arrays
+    @property
+    def enclosure_facets(self) -> int:
+        """How many leading facets of :meth:`facets` bound the room (its walls, floor and ceiling): 12.  The
+        shield treats them as the planes of a convex enclosure, whatever the obstacles beside them share."""
+        return ROOM_FACETS
+
     @property
     def obstacle_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Centres (N, 3) m, half extents (N, 3) m and yaws (N,) rad of the obstacles."""

@@ -41,7 +41,7 @@ def executed_action(info: dict[str, Any]) -> np.ndarray | None:
     return np.asarray(shield["action"], dtype=np.float32)
 
 
-class ActionRepeat(gym.Wrapper):
+class ActionRepeat(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Repeat each action ``repeat`` times (fewer if the episode ends); rewards are summed.
 
     Parameters
@@ -52,7 +52,8 @@ class ActionRepeat(gym.Wrapper):
     """
 
     def __init__(self, env: gym.Env, repeat: int):
-        super().__init__(env)
+        gym.utils.RecordConstructorArgs.__init__(self, repeat=repeat)
+        gym.Wrapper.__init__(self, env)
         if not isinstance(repeat, int) or isinstance(repeat, bool) or repeat < 1:
             raise ValueError(f"action_repeat must be an integer >= 1, got {repeat!r}")
         self.repeat = repeat
@@ -83,7 +84,7 @@ class ActionRepeat(gym.Wrapper):
         return obs, total, terminated, truncated, info
 
 
-class EndOnIntervention(gym.Wrapper):
+class EndOnIntervention(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """End the episode (``terminated=True``) on the first control step on which the shield intervened.
 
     Wraps an :class:`~aca_gym.shields.ACAShield` (it reads ``info["shield"]["intervened"]``); the step's
@@ -97,6 +98,10 @@ class EndOnIntervention(gym.Wrapper):
     ValueError
         At the first step, if the env below puts no ``info["shield"]`` record (no shield to end on).
     """
+
+    def __init__(self, env: gym.Env):
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
 
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)

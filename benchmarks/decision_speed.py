@@ -137,6 +137,7 @@ def load_filters(data: dict, recorded_fallback: bool = False, **options) -> list
     ``recorded_fallback``: the fallback of the recording's code (no tilt-square corners, no sideways turns:
     docs/shield.md, Failure classes (f); a climb or descent beside a horizontal brake predicted held for all
     of tau, the brake released to level: (i), (h)) instead of today's."""
+    from aca_gym.room import ROOM_FACETS
     from aca_gym.shields.config import bundled_model, load_shield_config
     from aca_gym.shields.fallback import EARLIER_FALLBACK
     from aca_gym.shields.filter import ACAFilter
@@ -152,7 +153,8 @@ def load_filters(data: dict, recorded_fallback: bool = False, **options) -> list
             config.R,
             **options,
         )
-        f.set_facets(data[f"facets{e}"], data[f"surface{e}"], data.get(f"tolerance{e}"))
+        # Every recorded episode flew the env's room: its first ROOM_FACETS facets.
+        f.set_facets(data[f"facets{e}"], data[f"surface{e}"], data.get(f"tolerance{e}"), ROOM_FACETS)
         if recorded_fallback:
             for name, value in EARLIER_FALLBACK.items():
                 setattr(f, name, value)

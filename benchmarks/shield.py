@@ -19,6 +19,7 @@ import numpy as np
 
 import aca_gym  # noqa: F401
 from aca_gym.geometry import box_facets, room_facets
+from aca_gym.room import ROOM_FACETS
 from aca_gym.shield_config import ShieldConfig, load_model_config
 from aca_gym.shields import ACAShield
 from aca_gym.shields.filter import ACAFilter
@@ -64,9 +65,10 @@ def _scene(boxes):
 
 
 def _filter(facets) -> ACAFilter:
-    """The default filter on ``facets(inflate) -> (F, 3, 3)`` (detection, true surface, tolerance facets)."""
+    """The default filter on ``facets(inflate) -> (F, 3, 3)`` (detection, true surface, tolerance facets), whose
+    first 12 facets are the room."""
     f = ACAFilter(load_model_config("ardrone2"), ShieldConfig(), LIMITS, RADIUS)
-    f.set_facets(facets(f.detection_inflate), facets(0.0), facets(f.tolerance_inflate))
+    f.set_facets(facets(f.detection_inflate), facets(0.0), facets(f.tolerance_inflate), ROOM_FACETS)
     return f
 
 
@@ -78,7 +80,7 @@ def warm_up() -> None:
         {"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 1.5], "half_extents": [0.4, 0.4, 0.4]}]}
     )
     f = ACAFilter(load_model_config("ardrone2"), ShieldConfig(), LIMITS, RADIUS)
-    f.set_facets(room.facets(f.detection_inflate), room.facets(0.0), room.facets(f.tolerance_inflate))
+    f.set_source(room)
     for x, u in (
         (_state([1.5, 2.5, 1.5], [3, 0, 0]), [0.0, 0.0, 0.4]),
         (_state([5.6, 4.6, 0.4], [1, 1, -1]), [-1.0, -0.4, 0.4]),

@@ -352,6 +352,8 @@ class ACARoomEnv(gym.Env, EzPickle):
         self._goal_distance = 0.0
         self._reading: dict[str, Any] = {}
         self._needs_reset = True
+        #: How many times reset() has begun (a shield above an inner Autoreset re-reads the room when it moves).
+        self.reset_count = 0
 
     def _check_spawn_regions(self) -> None:
         """With a fixed room, each spawn region must contain free points (checked on a grid)."""
@@ -425,6 +427,11 @@ class ACARoomEnv(gym.Env, EzPickle):
         """The 12-D state ``[p (m), v (m/s), rotation vector r (rad), body rates w (rad/s)]`` (a copy)."""
         return self._state.copy()
 
+    @property
+    def enclosure_facets(self) -> int:
+        """How many leading facets of :meth:`obstacle_facets` bound the room (walls, floor, ceiling): 12."""
+        return self.room.enclosure_facets
+
     def obstacle_facets(self, inflate: float = 0.0) -> np.ndarray:
         """Every surface as triangles (F, 3, 3), normals into free space, grown by ``inflate`` (m).
 
@@ -445,6 +452,7 @@ class ACARoomEnv(gym.Env, EzPickle):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         options = self._check_options(options)
+        self.reset_count += 1
         position, goal = self._draw_episode(options)
         velocity = options.get("velocity", np.zeros(3))
         self.goal = goal

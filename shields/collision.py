@@ -12,6 +12,9 @@ microseconds.
 Facets of a convex enclosure (the room) are tested as their planes: its free space is the intersection of
 their halfspaces, so a path that crosses one of those planes leaves it even beyond the triangle's edges
 (e.g. when it already lies a hair behind the ceiling's plane and crosses a wall's plane near their edge).
+Which facets bound the room is declared by the obstacle source (``enclosure_facets``: the first N facets),
+never inferred from the geometry: an obstacle whose grown corner lands on the grown room's corner must not
+change how the room is treated.  The declared facets are checked to be a convex enclosure.
 
 A start already behind a facet's plane, less than ``inside_depth`` deep and over the triangle (or anywhere,
 for a facet of a convex enclosure; the robot
@@ -42,6 +45,7 @@ __all__ = [
     "surface_normal",
     "connected_components",
     "enclosure_flags",
+    "obstacle_labels",
     "path_clearance",
     "NO_HIT",
 ]
@@ -64,9 +68,20 @@ class FacetSet:
     ----------
     facets : array_like, shape (F, 3, 3)
         Triangles ``(v0, v1, v2)`` (m); normals ``(v1 - v0) x (v2 - v0)`` point into free space.
+    surface : array_like, shape (F, 3, 3), optional
+        The same facets ungrown (the true surface, m), for the Minkowski normals and the clearance.
+    enclosure_facets : int, optional
+        How many leading facets bound the room, a convex enclosure of free space (12 for the env's box room);
+        0 (default): none, every facet bounds a solid.
+
+    Raises
+    ------
+    ValueError
+        If the facets are not a finite (F, 3, 3) array of triangles with area, or the first
+        ``enclosure_facets`` facets do not bound a convex region they face into.
     """
 
-    def __init__(self, facets: np.ndarray, surface: np.ndarray | None = None) -> None:
+    def __init__(self, facets: np.ndarray, surface: np.ndarray | None = None, enclosure_facets: int = 0) -> None:
         tri = np.ascontiguousarray(facets, dtype=np.float64)
         if tri.ndim != 3 or tri.shape[1:] != (3, 3):
             raise ValueError(f"facets must have shape (F, 3, 3), got {tri.shape}")
@@ -93,13 +108,14 @@ class FacetSet:
         )
         self.lo = np.ascontiguousarray(tri.min(axis=1)) if tri.shape[0] else np.zeros((0, 3))
         self.hi = np.ascontiguousarray(tri.max(axis=1)) if tri.shape[0] else np.zeros((0, 3))
-        self.enclosure = enclosure_flags(tri, self.normals, self.offsets)
+        self.enclosure_facets = int(enclosure_facets)
+        self.enclosure = enclosure_flags(tri, self.normals, self.offsets, self.enclosure_facets)
         self.surface: np.ndarray | None = None
         if surface is not None:
             self._set_surface(surface)
 
     def _set_surface(self, surface: np.ndarray) -> None:
-        """The true facets (same order as the inflated ones), split into obstacles (connected components)."""
+        """The true facets (same order as the inflated ones), split into obstacles (:func:`obstacle_labels`)."""
         true = np.ascontiguousarray(surface, dtype=np.float64)
         if true.shape != self.triangles.shape:
             raise ValueError(
@@ -115,7 +131,7 @@ class FacetSet:
         self.s_e2 = np.ascontiguousarray(true[:, 2] - true[:, 0])
         self.s_lo = np.ascontiguousarray(true.min(axis=1))
         self.s_hi = np.ascontiguousarray(true.max(axis=1))
-        labels = connected_components(true)
+        labels = obstacle_labels(true, self.enclosure_facets)
         self.order = np.ascontiguousarray(np.argsort(labels, kind="stable"))
         counts = np.bincount(labels, minlength=int(labels.max()) + 1 if len(labels) else 0)
         self.component_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
@@ -312,23 +328,44 @@ def first_hit(
     return -1, 0.0, -1
 
 
-def enclosure_flags(facets: np.ndarray, normals: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-    """Per facet (F,): whether its connected component is a convex enclosure of free space (like the box
-    room: its vertex centroid lies in front of every one of its facets, and every vertex on or in front of
-    every plane) rather than the surface of a solid.  The free space of a convex enclosure is the
-    intersection of its facets' halfspaces, so crossing any of their planes leaves it, wherever it happens."""
-    if facets.shape[0] == 0:
-        return np.zeros(0, dtype=np.bool_)
-    labels = connected_components(facets)
-    flags = np.zeros(facets.shape[0], dtype=np.bool_)
-    for c in range(int(labels.max()) + 1):
-        members = np.flatnonzero(labels == c)
-        vertices = facets[members].reshape(-1, 3)
-        centroid = vertices.mean(axis=0)
-        if np.all(normals[members] @ centroid > offsets[members]):
-            # Convex: every vertex on or in front of every plane (the box rooms of this env are).
-            flags[members] = bool(np.all(vertices @ normals[members].T >= offsets[members] - 1e-9))
+def enclosure_flags(facets: np.ndarray, normals: np.ndarray, offsets: np.ndarray, count: int) -> np.ndarray:
+    """Per facet (F,): whether it bounds the room, i.e. is one of the first ``count`` facets, which the obstacle
+    source declares to be a convex enclosure of free space (the box room).  The free space of a convex enclosure
+    is the intersection of its facets' halfspaces, so crossing any of their planes leaves it, wherever it happens.
+
+    Raises
+    ------
+    ValueError
+        If ``count`` is not an integer in [0, F], or the declared facets are not a convex enclosure: their
+        vertex centroid must lie in front of every one of them, and every vertex on or in front of every plane.
+    """
+    n = facets.shape[0]
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 0 <= count <= n:
+        raise ValueError(f"enclosure_facets = {count!r} must be an integer in [0, {n}] (the number of facets)")
+    flags = np.zeros(n, dtype=np.bool_)
+    if count == 0:
+        return flags
+    vertices = facets[:count].reshape(-1, 3)
+    centroid = vertices.mean(axis=0)
+    planes, offs = normals[:count], offsets[:count]
+    if not (np.all(planes @ centroid > offs) and np.all(vertices @ planes.T >= offs - 1e-9)):
+        raise ValueError(
+            f"enclosure_facets = {count}: the first {count} facets must bound a convex region of free space "
+            "(their normals facing into it, every vertex on or in front of every one of their planes)"
+        )
+    flags[:count] = True
     return flags
+
+
+def obstacle_labels(facets: np.ndarray, enclosure_facets: int = 0) -> np.ndarray:
+    """Label (F,) of the obstacle each true facet bounds: 0 for the room's (the first ``enclosure_facets``,
+    if any), then one label per connected component of the other facets (boxes that share vertices are one
+    solid), numbered in order of their first facet.  The room never joins a solid, whatever they share."""
+    count = int(enclosure_facets)
+    solids = connected_components(facets[count:])
+    if count == 0:
+        return solids
+    return np.concatenate([np.zeros(count, dtype=np.int64), solids + 1])
 
 
 def connected_components(facets: np.ndarray) -> np.ndarray:

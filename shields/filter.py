@@ -48,6 +48,7 @@ from aca_gym.shields.fallback import (
 from aca_gym.shields.iteration import DEEPER_TOLERANCE, NO_MAP, SHALLOW, iterate
 from aca_gym.shields.model import horizon_steps, model_coefficients, rollout_positions, sensitivity_at, with_bias
 from aca_gym.shields.observer import SCALE_RANGE, DisturbanceObserver
+from aca_gym.shields.obstacles import ObstacleSource, read_enclosure, read_source
 from aca_gym.shields.perception import MapGeometry
 
 __all__ = ["ACAFilter", "Decision", "default_weight", "check_weight", "SENSITIVITIES", "SCALE_TOLERANCE"]
@@ -257,14 +258,41 @@ class ACAFilter:
 
     # ------------------------------------------------------------------ setup
     def set_facets(
-        self, facets: np.ndarray, surface: np.ndarray | None = None, tolerance: np.ndarray | None = None
+        self,
+        facets: np.ndarray,
+        surface: np.ndarray | None = None,
+        tolerance: np.ndarray | None = None,
+        enclosure_facets: int = 0,
     ) -> None:
         """Use these facets (F, 3, 3) (m), grown by :attr:`detection_inflate`, from now on; the true
-        ``surface`` facets (same order) for the Minkowski normals of ``normal="surface"``; and the facets
-        grown by :attr:`tolerance_inflate` for the acceptance of a last iterate (``margin_mode="inflate"``)."""
-        self.facets = FacetSet(facets, surface)
-        self.tolerance_facets = FacetSet(tolerance) if tolerance is not None else None
+        ``surface`` facets (same order) for the Minkowski normals of ``normal="surface"``; the facets
+        grown by :attr:`tolerance_inflate` for the acceptance of a last iterate (``margin_mode="inflate"``);
+        and how many leading facets bound the room (``enclosure_facets``, the obstacle source's declaration:
+        :class:`~aca_gym.shields.collision.FacetSet`)."""
+        self.facets = FacetSet(facets, surface, enclosure_facets)
+        self.tolerance_facets = FacetSet(tolerance, enclosure_facets=enclosure_facets) if tolerance is not None else None
         self._pack_facets()
+
+    def set_source(self, obstacles: ObstacleSource) -> None:
+        """Read an obstacle source (:mod:`aca_gym.shields.obstacles`) into :meth:`set_facets`: its facets grown
+        by :attr:`detection_inflate`, the true ones, those grown by :attr:`tolerance_inflate`, and its declared
+        ``enclosure_facets``.
+
+        Raises
+        ------
+        ValueError
+            Naming the source, if it returns anything but finite (F, 3, 3) facets, the same number at every
+            inflation, or an ``enclosure_facets`` outside [0, F].
+        """
+        detection = read_source(obstacles, self.detection_inflate)
+        count = len(detection)
+        tolerance = self.tolerance_inflate
+        self.set_facets(
+            detection,
+            read_source(obstacles, 0.0, count=count),
+            read_source(obstacles, tolerance, count=count) if tolerance is not None else None,
+            read_enclosure(obstacles, count),
+        )
 
     def set_geometry(self, geometry: MapGeometry) -> None:
         """Search the hits on a sensed map from now on (:class:`~aca_gym.shields.perception.MapGeometry`, the

@@ -6,6 +6,12 @@ grown by ``inflate`` (m, >= 0) toward free space.  ``ACAShield`` reads its sourc
 detection inflation r (+ margin), at 0 for the true surface, and at the acceptance tolerance where the config
 has one), so the three calls of one reset must return the same facets in the same order.
 
+A source says which of its facets bound the room by an attribute ``enclosure_facets`` (int): the first that
+many facets bound a convex enclosure of free space (the box room: 12), whose free space is the intersection of
+their halfspaces; the shield treats them as planes (a path crossing one leaves the room anywhere, also beyond
+the triangle, and a start in two margin layers at a room corner sees both).  A source without the attribute
+declares no room (0): all its facets bound solids.  The room is never inferred from how facets connect.
+
 Sources in this module:
 
 ``EnvFacets(env)``
@@ -24,7 +30,7 @@ import numpy as np
 
 from aca_gym.geometry import facet_normals
 
-__all__ = ["ObstacleSource", "EnvFacets", "FixedFacets", "check_source", "read_source"]
+__all__ = ["ObstacleSource", "EnvFacets", "FixedFacets", "check_source", "read_source", "read_enclosure"]
 
 
 @runtime_checkable
@@ -37,7 +43,8 @@ class ObstacleSource(Protocol):
 
 
 class EnvFacets:
-    """The env's geometry: ``env.unwrapped.obstacle_facets(inflate)`` (read anew on each call).
+    """The env's geometry: ``env.unwrapped.obstacle_facets(inflate)`` (read anew on each call), with the env's
+    ``enclosure_facets`` (the leading facets that bound its room; 0 if the env has no such attribute).
 
     Parameters
     ----------
@@ -60,6 +67,11 @@ class EnvFacets:
         """``env.unwrapped.obstacle_facets(inflate)`` (m)."""
         return self.base.obstacle_facets(inflate)
 
+    @property
+    def enclosure_facets(self) -> int:
+        """``env.unwrapped.enclosure_facets`` (read anew, like the facets), 0 if the env declares no room."""
+        return getattr(self.base, "enclosure_facets", 0)
+
     def __repr__(self) -> str:
         return f"EnvFacets({type(self.base).__name__})"
 
@@ -75,14 +87,17 @@ class FixedFacets:
     ----------
     facets : array_like, shape (F, 3, 3)
         Triangles (m), normals ``(v1 - v0) x (v2 - v0)`` into free space, none degenerate.
+    enclosure_facets : int, optional
+        How many leading facets bound a convex enclosure of free space (a room); default 0.
 
     Raises
     ------
     ValueError
-        If ``facets`` is not a finite (F, 3, 3) array of triangles with non-zero area.
+        If ``facets`` is not a finite (F, 3, 3) array of triangles with non-zero area, or ``enclosure_facets``
+        is not an integer in [0, F].
     """
 
-    def __init__(self, facets: Any) -> None:
+    def __init__(self, facets: Any, enclosure_facets: int = 0) -> None:
         tri = np.array(facets, dtype=np.float64)  # a copy: the source does not change under the caller's edits
         if tri.ndim != 3 or tri.shape[1:] != (3, 3):
             raise ValueError(f"FixedFacets: facets must have shape (F, 3, 3), got {tri.shape}")
@@ -93,6 +108,7 @@ class FixedFacets:
             raise ValueError(f"FixedFacets: facets {np.flatnonzero(area2 <= 1e-14)[:5].tolist()} have zero area")
         tri.setflags(write=False)
         self.triangles = tri
+        self.enclosure_facets = _check_count(enclosure_facets, len(tri), "FixedFacets: enclosure_facets")
         self.normals = facet_normals(tri) if len(tri) else np.zeros((0, 3))
 
     def facets(self, inflate: float) -> np.ndarray:
@@ -149,3 +165,27 @@ def read_source(obstacles: ObstacleSource, inflate: float, count: int | None = N
     if not np.all(np.isfinite(facets)):
         raise ValueError(f"obstacles.facets({inflate:g}) returned non-finite coordinates from {obstacles!r}")
     return facets
+
+
+def _check_count(count: Any, n_facets: int, name: str) -> int:
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 0 <= count <= n_facets:
+        raise ValueError(f"{name} = {count!r} must be an integer in [0, {n_facets}] (the number of facets)")
+    return int(count)
+
+
+def read_enclosure(obstacles: ObstacleSource, count: int) -> int:
+    """How many leading facets of ``obstacles`` bound the room: its ``enclosure_facets`` (0 if it has none).
+
+    Parameters
+    ----------
+    obstacles : ObstacleSource
+        The source.
+    count : int
+        The number of facets it returned on this reset.
+
+    Raises
+    ------
+    ValueError
+        Naming ``obstacles.enclosure_facets``, if it is not an integer in [0, count].
+    """
+    return _check_count(getattr(obstacles, "enclosure_facets", 0), count, f"{obstacles!r}.enclosure_facets")

@@ -9,6 +9,10 @@ is given no other obstacle source, :mod:`aca_gym.shields.obstacles`):
 ``robot_radius``            float             bounding sphere radius r (m)
 ``command_limits``          float64 (3,)      ``(vz_max m/s, tilt_max rad, tilt_max rad)``
 ``vehicle_name``            str               selects ``configs/models/<vehicle_name>.yaml``
+``enclosure_facets``        int (optional)    the first N facets bound the room (a convex
+                                              enclosure: 12 for a box room); absent: 0, no room
+``reset_count``             int (optional)    resets begun so far: lets the shield see a reset
+                                              made beneath it (``Autoreset``, shields/chain.py)
 ==========================  ================  ==================================================
 """
 

@@ -50,6 +50,7 @@ import numpy as np
 from aca_gym.constants import ACTION_TOLERANCE, CONTROL_DT
 from aca_gym.model_registry import resolve_model
 from aca_gym.shields.baselines import filter_class
+from aca_gym.shields.chain import check_inner_chain
 from aca_gym.shields.config import (
     MAX_TAU,
     ModelConfig,
@@ -59,7 +60,7 @@ from aca_gym.shields.config import (
     load_shield_config,
 )
 from aca_gym.shields.model import tilt_half_rise_time
-from aca_gym.shields.obstacles import EnvFacets, ObstacleSource, check_source, read_source
+from aca_gym.shields.obstacles import EnvFacets, ObstacleSource, check_source
 from aca_gym.shields.perception import SensedMap
 from aca_gym.shields.protocol import (
     check_protocol,
@@ -92,14 +93,17 @@ def _model_of(base: Any, structure: str) -> ModelConfig:
         ) from None
 
 
-class ACAShield(gymnasium.Wrapper):
+class ACAShield(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
     """Shield an env's actions with the ACA filter.
 
     Parameters
     ----------
     env : gymnasium.Env
         An env whose ``unwrapped`` provides the protocol (state, robot_radius, command_limits,
-        vehicle_name, and obstacle_facets unless ``obstacles`` is given); any wrappers around it are fine.
+        vehicle_name, and obstacle_facets unless ``obstacles`` is given).  Wrappers between the shield and
+        ``env.unwrapped`` must pass each command unchanged for one control step, or be ``Autoreset`` over an
+        env with ``reset_count``; any other is refused (:mod:`aca_gym.shields.chain`).  Any wrapper may sit
+        outside the shield.
     tau : float, optional
         Time horizon (s), in (0, 10]; default from ``config`` (1.25 s).
     margin : float, optional
@@ -144,9 +148,14 @@ class ACAShield(gymnasium.Wrapper):
     ValueError
         Naming the parameter and its allowed range, for any bad setting; on reset, naming ``obstacles``
         if the source returns anything but finite (F, 3, 3) facets.
+        Naming the wrapper, for an inner wrapper that holds, repeats or changes the command, or resets the
+        env unseen (:mod:`aca_gym.shields.chain`).
     TypeError
         If the env does not provide the protocol, or ``obstacles`` has no ``facets`` method.
     """
+
+    #: A shield beneath another applies only commands it checked itself (:mod:`aca_gym.shields.chain`).
+    shield_transparent = True
 
     def __init__(
         self,
@@ -165,8 +174,27 @@ class ACAShield(gymnasium.Wrapper):
         sensitivities: str | None = None,
         **overrides: Any,
     ) -> None:
-        super().__init__(env)
+        gymnasium.utils.RecordConstructorArgs.__init__(
+            self,
+            tau=tau,
+            margin=margin,
+            R=R,
+            constraint_time=constraint_time,
+            max_constraints=max_constraints,
+            model=model,
+            return_paths=return_paths,
+            intervention_penalty=intervention_penalty,
+            config=config,
+            obstacles=obstacles,
+            perception=perception,
+            sensitivities=sensitivities,
+            **overrides,
+        )
+        gymnasium.Wrapper.__init__(self, env)
         base = env.unwrapped
+        #: Whether an inner wrapper may reset the env unseen (Autoreset): ``reset_count`` is compared each step.
+        self._resets_beneath = check_inner_chain(env, counts_resets=hasattr(base, "reset_count"))
+        self._reset_count: int | None = None
         changes = {
             key: value
             for key, value in dict(
@@ -196,6 +224,14 @@ class ACAShield(gymnasium.Wrapper):
         self.obstacles: ObstacleSource | None = (
             None if self.sensed else (EnvFacets(env) if obstacles is None else check_source(obstacles))
         )
+        declarer = base if obstacles is None else obstacles
+        if self.obstacles is not None and not hasattr(declarer, "enclosure_facets"):
+            warn_user(
+                f"the obstacle source {self.obstacles!r} declares no enclosure_facets: none of its facets is "
+                "treated as the room's boundary (a convex enclosure), so a path that leaves a room beyond a "
+                "wall's triangle is not seen; give it the attribute (the number of leading facets that bound "
+                "the room, docs/api.md)"
+            )
         limits = read_limits(base)
         self.model = load_model_config(model) if model is not None else _model_of(base, self.config.model_structure)
         rise_times = self.config.horizon_per_half_rise
@@ -230,16 +266,25 @@ class ACAShield(gymnasium.Wrapper):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
         """Reset the env (seed and options passed through) and re-read the obstacle source (grown by r, and true)."""
         obs, info = self.env.reset(seed=seed, options=options)
+        self._start_episode(info)
+        return obs, info
+
+    def _start_episode(self, info: Mapping[str, Any]) -> None:
+        """A new filter on the episode's obstacles (or a new map from ``info["sensor"]``), counters at zero."""
         base = self.env.unwrapped
         self.filter = self._make_filter(self.command_limits, read_radius(base))
         if self.sensed:
             self._reset_map(info)
         else:
-            self._read_obstacles()
+            self.filter.set_source(self.obstacles)
         self._facets_ready = True
+        self._reset_count = getattr(base, "reset_count", None)
         self.episode_interventions = 0
         self.episode_fallbacks = 0
-        return obs, info
+
+    def _reset_beneath(self) -> bool:
+        """Whether an inner wrapper reset the env since the shield last read its obstacles."""
+        return self._resets_beneath and self.env.unwrapped.reset_count != self._reset_count
 
     def _make_filter(self, limits: np.ndarray, radius: float):
         period = float(getattr(self.env.unwrapped, "control_dt", CONTROL_DT))
@@ -251,17 +296,6 @@ class ACAShield(gymnasium.Wrapper):
             self._weight,
             sensitivities=self.config.sensitivities,
             control_period=period,
-        )
-
-    def _read_obstacles(self) -> None:
-        """The obstacle source's facets grown by the detection inflation, the true ones and the tolerance's."""
-        detection = read_source(self.obstacles, self.filter.detection_inflate)
-        surface = read_source(self.obstacles, 0.0, count=len(detection))
-        tolerance = self.filter.tolerance_inflate
-        self.filter.set_facets(
-            detection,
-            surface,
-            read_source(self.obstacles, tolerance, count=len(detection)) if tolerance is not None else None,
         )
 
     def _reset_map(self, info: Mapping[str, Any]) -> None:
@@ -284,6 +318,12 @@ class ACAShield(gymnasium.Wrapper):
         """Shield ``action`` (normalised, [-1, 1]^3), step the env with the result, report in info["shield"]."""
         if not self._facets_ready:
             raise RuntimeError("ACAShield.step() called before reset(): the obstacles are read on reset")
+        if self._reset_beneath():
+            if self.sensed:
+                raise RuntimeError(
+                    "the env was reset beneath the sensed shield outside a step: reset it through the shield"
+                )
+            self._start_episode({})
         normalised = self._check_action(action)
         decision = self.filter.decide(read_state(self.env.unwrapped), normalised * self.command_limits)
         if decision.intervened:
@@ -293,6 +333,9 @@ class ACAShield(gymnasium.Wrapper):
         else:
             applied = action
         obs, reward, terminated, truncated, info = self.env.step(applied)
+        restarted = self._reset_beneath()
+        if restarted:  # an inner Autoreset began a new episode: its room, its state (its reading is the map's first)
+            self._start_episode(info)
         if self.config.intervention_penalty > 0.0:
             reward = float(reward) - self.config.intervention_penalty * decision.delta_u_cost
         shield = {
@@ -310,7 +353,7 @@ class ACAShield(gymnasium.Wrapper):
         }
         if self.config.return_paths:
             shield["predicted_path"] = decision.path
-        if self.sensed:
+        if self.sensed and not restarted:
             reading = info.get("sensor")
             if reading is None:
                 raise ValueError("perception='sensed' needs info['sensor'] on every step; this step's info has none")

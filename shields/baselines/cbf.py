@@ -44,12 +44,16 @@ class CBFFilter(BaselineFilter):
     (m), ``cbf_max_constraints`` and ``margin`` (m)."""
 
     def set_facets(
-        self, facets: np.ndarray, surface: np.ndarray | None = None, tolerance: np.ndarray | None = None
+        self,
+        facets: np.ndarray,
+        surface: np.ndarray | None = None,
+        tolerance: np.ndarray | None = None,
+        enclosure_facets: int = 0,
     ) -> None:
         """As :meth:`ACAFilter.set_facets` (``surface``, the true facets, is required here)."""
         if surface is None and len(facets):
             raise ValueError("the cbf baseline needs the true surface facets (set_facets(..., surface=...))")
-        super().set_facets(facets, surface, tolerance)
+        super().set_facets(facets, surface, tolerance, enclosure_facets)
         fs = self.facets
         if len(fs) == 0:
             self._planes = np.zeros((0, 4))

@@ -85,10 +85,14 @@ class CPFilter(BaselineFilter):
     """The ``cp`` baseline (module docstring); settings ``cp_*`` of the config."""
 
     def set_facets(
-        self, facets: np.ndarray, surface: np.ndarray | None = None, tolerance: np.ndarray | None = None
+        self,
+        facets: np.ndarray,
+        surface: np.ndarray | None = None,
+        tolerance: np.ndarray | None = None,
+        enclosure_facets: int = 0,
     ) -> None:
         """As :meth:`ACAFilter.set_facets`; also keeps the grown facets' edges for the range bins."""
-        super().set_facets(facets, surface, tolerance)
+        super().set_facets(facets, surface, tolerance, enclosure_facets)
         self._directions = bin_directions(self.config.cp_bins)
         self._v0 = self.facets.v0
         self._e1 = self.facets.e1

@@ -51,6 +51,10 @@ class StubRoomEnv(gymnasium.Env):
         self.goal = np.zeros(3)
         self.last_action: Any = None
 
+    @property
+    def enclosure_facets(self) -> int:
+        return self.room.enclosure_facets
+
     def obstacle_facets(self, inflate: float = 0.0) -> np.ndarray:
         return self.room.facets(inflate)
 

@@ -47,7 +47,7 @@ def _room_with_boxes(rng, n_boxes):
 
 def test_straight_path_into_a_wall_hits_it_at_the_right_point():
     room = RoomConfig.from_dict({"size": [6, 5, 3]})
-    facets = FacetSet(room.facets(0.3))
+    facets = FacetSet(room.facets(0.3), enclosure_facets=room.enclosure_facets)
     path = np.array([[3.0, 2.5, 1.5], [5.0, 2.5, 1.5], [6.5, 2.5, 1.5]])
     k, s, j = facets.first_hit(path)
     assert k == 1 and np.isclose(s, (5.7 - 5.0) / 1.5)
@@ -59,7 +59,7 @@ def test_back_faces_and_near_misses_are_not_hits():
     room = RoomConfig.from_dict(
         {"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 1], "half_extents": [0.5, 0.5, 0.5]}]}
     )
-    facets = FacetSet(room.facets(0.3))
+    facets = FacetSet(room.facets(0.3), enclosure_facets=room.enclosure_facets)
     # Passes just above the inflated box (top at 1.8): no hit.
     assert facets.first_hit(np.array([[1.0, 2.5, 1.81], [5.0, 2.5, 1.81]]))[2] == -1
     # Leaves the box through its far side (behind its faces): the exit face is a back face.
@@ -72,7 +72,7 @@ def test_back_faces_and_near_misses_are_not_hits():
 
 def test_start_inside_the_inflation_layer_is_a_hit_only_when_going_deeper():
     room = RoomConfig.from_dict({"size": [6, 5, 3]})
-    facets = FacetSet(room.facets(0.3))
+    facets = FacetSet(room.facets(0.3), enclosure_facets=room.enclosure_facets)
     inside = np.array([[5.75, 2.5, 1.5], [5.8, 2.5, 1.5]])  # 5 cm into the layer, moving on toward the wall
     assert facets.first_hit(inside, inside_depth=0.3)[:2] == (0, 0.0)
     leaving = np.array([[5.75, 2.5, 1.5], [5.6, 2.5, 1.5]])
@@ -86,7 +86,7 @@ def test_room_corner_layer_is_seen_though_no_face_lies_under_the_start():
     room = RoomConfig.from_dict(
         {"size": [6, 5, 3], "obstacles": [{"center": [3, 2.5, 1], "half_extents": [0.5, 0.5, 0.5]}]}
     )
-    facets = FacetSet(room.facets(0.35))
+    facets = FacetSet(room.facets(0.35), enclosure_facets=room.enclosure_facets)
     assert facets.enclosure[:12].all() and not facets.enclosure[12:].any()
     corner = np.array([[5.652, 4.652, 0.338], [5.66, 4.66, 0.32]])
     assert facets.first_hit(corner, inside_depth=0.35)[2] >= 0
@@ -101,7 +101,7 @@ def test_culled_search_equals_brute_force_on_random_paths_and_rooms():
     for trial in range(150):
         room = _room_with_boxes(rng, int(rng.integers(0, 8)))
         tri = room.facets(0.2)
-        facets = FacetSet(tri)
+        facets = FacetSet(tri, enclosure_facets=room.enclosure_facets)
         start = rng.uniform([0.5, 0.5, 0.5], [7.5, 7.5, 3.5])
         steps = np.cumsum(rng.normal(size=(30, 3)) * 0.15 + rng.normal(size=3) * 0.1, axis=0)
         path = np.vstack([start, start + steps])
@@ -126,7 +126,7 @@ def test_path_clearance_equals_the_exact_signed_distance_on_random_rooms():
     inside = 0
     for trial in range(150):
         room = _room_with_boxes(rng, int(rng.integers(1, 8)))
-        facets = FacetSet(room.facets(0.2), room.facets(0.0))
+        facets = FacetSet(room.facets(0.2), room.facets(0.0), room.enclosure_facets)
         points = rng.uniform([0.05, 0.05, 0.05], [7.95, 7.95, 3.95], size=(40, 3))
         exact = np.array([room.signed_distance(p) for p in points])
         got = np.array([facets.clearance(p[None], reach=20.0) for p in points])
@@ -142,7 +142,7 @@ def test_path_clearance_in_front_of_a_box_is_positive():
     room = RoomConfig.from_dict(
         {"size": [6, 5, 3], "obstacles": [{"center": [3.6, 1.4, 2.5], "half_extents": [0.4, 0.4, 0.5], "yaw": 0.0}]}
     )
-    facets = FacetSet(room.facets(0.35), room.facets(0.0))
+    facets = FacetSet(room.facets(0.35), room.facets(0.0), room.enclosure_facets)
     path = np.array([[4.5, 1.4, 2.5], [4.3, 1.4, 2.0], [4.1, 1.4, 1.8]])
     assert facets.clearance(path) == pytest.approx(min(room.signed_distance(p) for p in path), abs=1e-12)
     assert facets.clearance(path) > 0.1
@@ -162,7 +162,7 @@ def test_path_clearance_of_touching_boxes_equals_the_exact_signed_distance():
             ],
         }
     )  # beside the first
-    facets = FacetSet(room.facets(0.2), room.facets(0.0))
+    facets = FacetSet(room.facets(0.2), room.facets(0.0), room.enclosure_facets)
     assert facets.component_start.size - 1 == 2  # the room, and the three boxes as one component
     rng = np.random.default_rng(3)
     anywhere = rng.uniform([1.2, 1.7, 0.05], [3.8, 3.3, 2.3], size=(1000, 3))

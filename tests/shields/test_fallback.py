@@ -25,7 +25,7 @@ LIMITS = np.array([1.0, 0.4, 0.4])
 
 def _filter(room: RoomConfig) -> ACAFilter:
     f = ACAFilter(MODEL, ShieldConfig(), LIMITS, 0.3)
-    f.set_facets(room.facets(f.detection_inflate), room.facets(0.0), room.facets(f.tolerance_inflate))
+    f.set_source(room)
     return f
 
 

@@ -15,11 +15,7 @@ ROOM = RoomConfig.from_dict({"size": [6, 5, 3]})
 
 def _filter(sensitivities="forward", **changes):
     f = ACAFilter(MODEL, ShieldConfig().replace(**changes), LIMITS, 0.3, sensitivities=sensitivities)
-    f.set_facets(
-        ROOM.facets(f.detection_inflate),
-        ROOM.facets(0.0),
-        ROOM.facets(f.tolerance_inflate) if f.tolerance_inflate else None,
-    )
+    f.set_source(ROOM)
     return f
 
 
