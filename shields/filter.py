@@ -270,7 +270,9 @@ class ACAFilter:
         and how many leading facets bound the room (``enclosure_facets``, the obstacle source's declaration:
         :class:`~aca_gym.shields.collision.FacetSet`)."""
         self.facets = FacetSet(facets, surface, enclosure_facets)
-        self.tolerance_facets = FacetSet(tolerance, enclosure_facets=enclosure_facets) if tolerance is not None else None
+        self.tolerance_facets = (
+            FacetSet(tolerance, enclosure_facets=enclosure_facets) if tolerance is not None else None
+        )
         self._pack_facets()
 
     def set_source(self, obstacles: ObstacleSource) -> None:
