@@ -53,6 +53,19 @@ def _remove_orphans(target: Path) -> None:
             path.unlink(missing_ok=True)
 
 
+def _naming_target(exc: OSError, target: Path, tmp: Path | None) -> OSError:
+    """``exc`` as an OSError whose ``filename`` is ``target`` (the user's path), never the temporary file; a
+    folder in the way (``mkdir``) is kept in the message."""
+    reason = exc.strerror or str(exc) or type(exc).__name__
+    named = None if exc.filename is None else Path(exc.filename)
+    temporary = named is not None and named.parent == target.parent and named.name.startswith(f".{target.name}.")
+    if named is not None and named not in (target, tmp) and not temporary:
+        reason = f"{reason} ({exc.filename})"
+    err = OSError(exc.errno, f"cannot write it: {reason}")
+    err.filename = str(target)
+    return err
+
+
 @contextmanager
 def atomic_path(target: str | Path, suffix: str = "") -> Iterator[Path]:
     """Yield a temporary path beside ``target``; on success it replaces ``target`` atomically.
@@ -60,14 +73,24 @@ def atomic_path(target: str | Path, suffix: str = "") -> Iterator[Path]:
     Use it for writers that want a file name (``model.save(tmp)``, ``fig.savefig(tmp)``).  On an
     exception the temporary file is removed and ``target`` is left as it was.  Temporary files of
     ``target`` left by killed writers on this host are removed first.
+
+    Raises
+    ------
+    OSError
+        When the folder, the temporary file or the final replace cannot be made: ``filename`` is ``target``
+        (never the temporary file), so the one-line error names the path the user gave.
     """
     target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    _remove_orphans(target)
-    prefix = f".{target.name}.{_host_tag()}-{os.getpid()}."
-    fd, tmp_name = tempfile.mkstemp(prefix=prefix, suffix=suffix or target.suffix, dir=target.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
+    tmp: Path | None = None
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        _remove_orphans(target)
+        prefix = f".{target.name}.{_host_tag()}-{os.getpid()}."
+        fd, tmp_name = tempfile.mkstemp(prefix=prefix, suffix=suffix or target.suffix, dir=target.parent)
+        os.close(fd)
+        tmp = Path(tmp_name)
+    except OSError as exc:
+        raise _naming_target(exc, target, tmp) from exc
     try:
         # mkstemp makes the file private (0600); give the result the mode a plain open() would.
         os.chmod(tmp, 0o666 & ~_current_umask())
@@ -75,8 +98,10 @@ def atomic_path(target: str | Path, suffix: str = "") -> Iterator[Path]:
         with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, target)
-    except BaseException:
+    except BaseException as exc:
         tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.filename is not None and Path(exc.filename) in (tmp, target):
+            raise _naming_target(exc, target, tmp) from exc
         raise
 
 

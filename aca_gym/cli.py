@@ -26,6 +26,7 @@ import os
 import shlex
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from aca_gym.agents.backends import add_backend_arguments
 from aca_gym.arg_types import int_at_least as _int_at_least
@@ -33,7 +34,7 @@ from aca_gym.arg_types import non_negative_float as _non_negative_float
 from aca_gym.arg_types import positive_float as _positive_float
 from aca_gym.constants import ALGOS, EXPERIMENT_NAMES, TAU_SWEEP_TAUS
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "check_outputs"]
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
@@ -51,28 +52,51 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_BAD_INPUT)
 
 
-def _check_outputs(**flags: str | None) -> None:
-    """Check every output path given (flag name with ``_`` for ``-``, e.g. ``json=args.json``) before a run:
-    writable folder, not a folder itself; ``out`` is a folder.  The message names the flag and the path."""
+#: How :func:`check_outputs` checks a bare path, by flag name (any other flag: a file).
+_FLAG_KINDS = {"out": "folder", "plot": "plot", "video": "video"}
+_OUTPUT_KINDS = ("file", "folder", "plot", "video", "json")
+
+
+def check_outputs(**flags: str | Path | tuple[str, str | Path | None] | None) -> None:
+    """Check every output path of a command before any work starts; one shared check for every command.
+
+    Parameters
+    ----------
+    **flags
+        Flag name (``_`` for ``-``, e.g. ``json=args.json``) to a path, ``None`` (not given), or a pair
+        ``(kind, path)``.  ``kind`` is ``"file"`` (a writable folder, not a folder itself), ``"json"`` (a
+        file ending in ``.json``), ``"folder"``, ``"plot"`` (a figure file) or ``"video"`` (mp4/gif); a bare
+        path is a ``folder`` for ``out``, a ``plot`` for ``plot``, a ``video`` for ``video``, else a file.
+
+    Raises
+    ------
+    ValueError
+        ``--FLAG: ...`` naming the path as given and what is in the way.
+    """
     from aca_gym.atomic import check_output_path
 
-    for flag, path in flags.items():
+    for flag, value in flags.items():
+        kind, path = value if isinstance(value, tuple) else (_FLAG_KINDS.get(flag, "file"), value)
         if path is None:
             continue
+        if kind not in _OUTPUT_KINDS:
+            raise ValueError(f"check_outputs: kind must be one of {', '.join(_OUTPUT_KINDS)}, got {kind!r}")
         name = "--" + flag.replace("_", "-")
         try:
-            if flag == "plot":
+            if kind == "plot":
                 from aca_gym.agents.plots import check_plot_path
 
                 check_plot_path(path)
-            elif flag == "video":
+            elif kind == "video":
                 from aca_gym.agents.runs import check_video_path
 
                 check_video_path(path)
             else:
-                check_output_path(path, folder=flag == "out")
+                if kind == "json" and Path(path).suffix.lower() != ".json":
+                    raise ValueError(f"{path}: the file must end in .json")
+                check_output_path(path, folder=kind == "folder")
         except ValueError as exc:
-            raise CommandError(f"{name}: {exc}") from None
+            raise ValueError(f"{name}: {exc}") from None
 
 
 def _shield_config_name(text: str) -> str:
@@ -157,7 +181,7 @@ def _backend(args: argparse.Namespace) -> dict[str, object]:
 def _cmd_rollout(args: argparse.Namespace) -> int:
     from aca_gym.agents.runs import evaluate_runs, format_episode_line
 
-    _check_outputs(plot=args.plot)
+    check_outputs(plot=args.plot)
     _, records = evaluate_runs(
         args.policy,
         episodes=args.episodes,
@@ -183,7 +207,7 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from aca_gym.agents.runs import RunsInterrupted, evaluate_runs
 
-    _check_outputs(json=args.json, csv=args.csv, plot=args.plot, video=args.video)
+    check_outputs(json=args.json, csv=args.csv, plot=args.plot, video=args.video)
     if args.compare and args.no_shield:
         raise CommandError("--compare runs with and without the shield; do not combine it with --no-shield")
     _shield_off_and_named(args)
@@ -242,7 +266,7 @@ def _report_runs(args: argparse.Namespace, runs: list, records: list, interrupte
 def _cmd_train(args: argparse.Namespace) -> int:
     from aca_gym.agents.training import train
 
-    _check_outputs(out=args.out)
+    check_outputs(out=args.out)
     if args.no_shield and args.intervention_penalty:
         raise CommandError("--intervention-penalty needs the shield (it penalises du); drop --no-shield")
     _shield_off_and_named(args)
@@ -282,7 +306,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from aca_gym.agents.sweep import AGGREGATED, parse_seeds, sweep
 
-    _check_outputs(out=args.out)
+    check_outputs(out=args.out)
     _shield_off_and_named(args)
     seeds = parse_seeds(args.seeds)
 
@@ -321,7 +345,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 def _cmd_tau_sweep(args: argparse.Namespace) -> int:
     from aca_gym.agents.experiments import format_tau_table, tau_sweep
 
-    _check_outputs(json=args.json, plot=args.plot)
+    check_outputs(json=args.json, plot=args.plot)
     result = tau_sweep(
         taus=args.taus,
         speed=args.speed,
@@ -338,7 +362,7 @@ def _cmd_tau_sweep(args: argparse.Namespace) -> int:
 def _cmd_experiment(args: argparse.Namespace) -> int:
     from aca_gym.agents.experiments import format_experiment, run_experiment
 
-    _check_outputs(json=args.json, plot=args.plot)
+    check_outputs(json=args.json, plot=args.plot)
     result = run_experiment(
         args.name,
         seed=args.seed,
@@ -362,7 +386,9 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         raise CommandError(f"aca_gym.shields.identify is not available yet ({exc})") from None
     parser = _Parser(prog="aca-gym identify", description=IDENTIFY_HELP)
     add_arguments(parser)
-    return int(run(parser.parse_args(args.rest)))
+    parsed = parser.parse_args(args.rest)
+    check_outputs(out=("file", parsed.out))
+    return int(run(parsed))
 
 
 def _cmd_attack(args: argparse.Namespace) -> int:
@@ -386,6 +412,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 def _cmd_fly(args: argparse.Namespace) -> int:
     from aca_gym.agents.fly_cli import run_fly
 
+    check_outputs(record=("json", args.record))
     return run_fly(args)
 
 

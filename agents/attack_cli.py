@@ -180,9 +180,9 @@ def run_attack(args: argparse.Namespace) -> int:
     from aca_gym.agents.adversary import attack
     from aca_gym.agents.backends import backend_from_args
     from aca_gym.atomic import write_json_atomic
+    from aca_gym.cli import check_outputs
 
-    if args.json is not None and Path(args.json).suffix.lower() != ".json":
-        raise ValueError(f"--json {args.json}: the file must end in .json")
+    check_outputs(json=("json", args.json))
     backend, address, jobs = backend_from_args(args)
     jobs = jobs or (1 if backend == "serial" else os.cpu_count() or 1)
     room = _load_room(args.room) if args.room else None
@@ -259,7 +259,9 @@ def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
 def run_replay(args: argparse.Namespace) -> int:
     """Run ``aca-gym replay``: print ``clearance X.XXX m`` and whether it collided; exit status 0."""
     from aca_gym.agents.adversary import load_attack_json, replay
+    from aca_gym.cli import check_outputs
 
+    check_outputs(video=args.video)
     data = load_attack_json(args.path)
     from aca_gym.agents.flight import is_flight
 

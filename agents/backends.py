@@ -436,10 +436,21 @@ def backend_from_args(args: argparse.Namespace) -> tuple[str, str | None, int | 
 
     Without ``--backend``: ``serial``, or ``process`` when ``--jobs`` > 1 (``--jobs`` alone meant processes
     before there were backends).
+
+    Raises
+    ------
+    ValueError
+        ``--backend``/``--address``/``--jobs`` out of range, or ``--backend ray`` without Ray installed.
     """
     backend = args.backend or ("process" if args.jobs is not None and args.jobs > 1 else "serial")
     try:
-        return check_backend(backend, args.address, args.jobs)
+        checked = check_backend(backend, args.address, args.jobs)
     except ValueError as exc:
         flag = "--address" if args.address is not None else "--backend"
         raise ValueError(f"{flag}: {exc}") from None
+    if backend == "ray":
+        try:
+            import ray  # noqa: F401  (found out before any work, as one line)
+        except ImportError:
+            raise ValueError(f"--backend ray: {RAY_INSTALL_HINT}") from None
+    return checked

@@ -532,11 +532,12 @@ def add_compare_arguments(parser: argparse.ArgumentParser) -> None:
 def run_compare(args: argparse.Namespace) -> int:
     """Run ``aca-gym compare`` from parsed arguments; print the table; 0 on success."""
     from aca_gym.agents.backends import backend_from_args
-    from aca_gym.atomic import check_output_path, write_json_atomic
+    from aca_gym.atomic import write_json_atomic
+    from aca_gym.cli import check_outputs
     from aca_gym.config import available_configs
 
-    json_path = check_output_path(args.json) if args.json else None
-    plot_dir = check_output_path(args.plot, folder=True) if args.plot else None
+    check_outputs(json=args.json, plot=("folder", args.plot))
+    json_path, plot_dir = args.json, args.plot
     scenarios = available_configs("scenarios") if args.all_scenarios else [args.scenario or "default"]
     backend, address, jobs = backend_from_args(args)
     result = compare(
