@@ -238,25 +238,27 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         finished = sum(len(r) for r in records)
         sys.stderr.write(
             f"aca-gym evaluate: interrupted; {finished} finished episodes kept"
-            f"{' and written' if (args.json or args.csv) and runs else ''}\n"
+            f"{' and written' if args.json or args.csv else ''}\n"
         )
         return EXIT_INTERRUPTED
     return 0
 
 
 def _report_runs(args: argparse.Namespace, runs: list, records: list, interrupted: bool) -> None:
-    """The table on stdout, then the --json/--csv/--plot files (``interrupted`` recorded in the JSON)."""
+    """The table on stdout, then the --json/--csv/--plot files (``interrupted`` recorded in the JSON; a run
+    interrupted before any episode finished still writes its JSON, with no runs)."""
     from aca_gym.agents.evaluation import format_table
     from aca_gym.agents.runs import write_runs_csv, write_runs_json
 
-    if not runs:
+    if not runs and not interrupted:
         return
-    print(format_table(runs))
+    if runs:
+        print(format_table(runs))
     if args.json:
         write_runs_json(args.json, runs, interrupted=interrupted)
     if args.csv:
         write_runs_csv(args.csv, runs)
-    if args.plot:
+    if args.plot and runs:
         from aca_gym.agents.plots import plot_episodes
 
         labelled = [(f"shield {'on' if r['shield'] else 'off'}", recs) for r, recs in zip(runs, records, strict=True)]

@@ -65,6 +65,7 @@ __all__ = [
     "SequencePilot",
     "ReactivePilot",
     "attack",
+    "AttackInterrupted",
     "replay",
     "load_attack_json",
     "check_disturbances",
@@ -382,12 +383,30 @@ class RolloutPool:
         self.jobs = _positive_int("jobs", jobs)
         backend = backend or ("serial" if self.jobs == 1 else "process")
         self.executor = Executor(backend, address, None if backend == "serial" else self.jobs)
+        self.serial = Executor("serial")
         self.backend = backend
+        #: the rollouts flown, shielded (True) and unshielded (False), in the order they finished.
+        self.flown: dict[bool, list[Rollout]] = {True: [], False: []}
+        #: called with each rollout flown (a progress bar).
+        self.on_rollout: Callable[[Rollout], None] | None = None
 
     def map(self, tasks: list[tuple]) -> list[Any]:
-        if self.backend == "serial" or len(tasks) <= 1:
-            return [_run_task(t) for t in tasks]
-        return self.executor.map(_run_task, tasks)
+        """The tasks' results in task order; every rollout flown is also kept in :attr:`flown` (per shielded
+        or not) and handed to :attr:`on_rollout`, so that what finished survives a Ctrl-C."""
+        from aca_gym.agents.backends import MapInterrupted
+
+        def arrived(index: int, result: Any) -> None:
+            if tasks[index][0] == "fly":
+                self.flown[bool(tasks[index][2])].append(result)
+                if self.on_rollout is not None:
+                    self.on_rollout(result)
+
+        try:
+            if self.backend == "serial" or len(tasks) <= 1:
+                return self.serial.map(_run_task, tasks, on_result=arrived)
+            return self.executor.map(_run_task, tasks, on_result=arrived)
+        except MapInterrupted as exc:
+            raise KeyboardInterrupt from exc
 
     def close(self) -> None:
         self.executor.close()
@@ -617,6 +636,7 @@ def attack(
     progress: Callable[[str], None] | None = None,
     perception: str | None = None,
     sensor: str | Path | Mapping[str, Any] | None = None,
+    on_rollout: Callable[[Rollout], None] | None = None,
     **options: Any,
 ) -> dict[str, Any]:
     """Search for a collision with one method, shielded and (the baseline) unshielded; the result dict.
@@ -660,6 +680,8 @@ def attack(
         The env's on-board sensor (``"lidar"``, ``"depth"``, a YAML path or a mapping), given to the shielded
         and the unshielded env; with a sensed shield and none given, ``"lidar"``.  Its full config is
         recorded (``sensor_config``), so a replay does not depend on a file.
+    on_rollout : callable, optional
+        Called with each rollout as it finishes (a progress bar; ``ppo``'s rollouts are not reported).
     **options
         Method options: ``cma``: ``segments`` (10), ``segment_steps`` (25 control steps), ``search_start``
         (False), ``start_margin`` (0.6 m), ``restarts`` (1), ``sigma`` (0.7); ``reactive``: ``seconds``
@@ -671,6 +693,8 @@ def attack(
     ValueError
         Naming the argument, for an unknown method or option, a bad count, scenario, room, vehicle, shield
         config or fault.
+    AttackInterrupted
+        On Ctrl-C (deferred to a step boundary), with the result over the rollouts that finished.
     """
     from aca_gym.agents.factory import shield_settings
     from aca_gym.scenario import ScenarioConfig
@@ -716,15 +740,27 @@ def attack(
         check_backend(backend, address, jobs)
     elif address is not None:
         raise ValueError(f"address = {address!r} applies to backend 'ray' only (no backend given)")
-    with RolloutPool(jobs, backend, address) as pool:
-        if progress is not None:
-            progress(f"{method}: {'shielded' if shielded else 'unshielded'} search, budget {budget}")
-        main = search(pool, setup, shielded, budget, seed, opts)
-        baseline = None
-        if shielded and unshielded_baseline:
+    from aca_gym.agents.interrupts import DeferredInterrupt
+
+    main = baseline = None
+    interrupted = False
+    with RolloutPool(jobs, backend, address) as pool, DeferredInterrupt():
+        pool.on_rollout = on_rollout
+        try:
             if progress is not None:
-                progress(f"{method}: unshielded search, budget {budget}")
-            baseline = search(pool, setup, False, budget, seed, opts)
+                progress(f"{method}: {'shielded' if shielded else 'unshielded'} search, budget {budget}")
+            main = search(pool, setup, shielded, budget, seed, opts)
+            if shielded and unshielded_baseline:
+                if progress is not None:
+                    progress(f"{method}: unshielded search, budget {budget}")
+                baseline = search(pool, setup, False, budget, seed, opts)
+        except KeyboardInterrupt:
+            interrupted = True
+            main = main or (summarize_rollouts(pool.flown[shielded]) if pool.flown[shielded] else None)
+            if shielded and unshielded_baseline and pool.flown[False]:
+                baseline = summarize_rollouts(pool.flown[False])
+    if main is None:
+        raise AttackInterrupted(None)
     result: dict[str, Any] = {
         "method": method,
         "scenario": str(scenario),
@@ -754,7 +790,19 @@ def attack(
             "wall_s": round(time.perf_counter() - started, 3),
         }
     )
+    if interrupted:
+        result["interrupted"] = True
+        raise AttackInterrupted(result)
     return result
+
+
+class AttackInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`attack`: ``result`` is the result over the rollouts that finished (with
+    ``"interrupted": True``; the searches cut short), or None if none did."""
+
+    def __init__(self, result: dict[str, Any] | None):
+        super().__init__("interrupted" if result is None else f"interrupted after {result['rollouts']} rollouts")
+        self.result = result
 
 
 # ---------------------------------------------------------------------------------------------- replay

@@ -81,6 +81,7 @@ def add_attack_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--json", default=None, metavar="OUT.json", help="write the result (atomically)")
     parser.add_argument("--no-shield", action="store_true", help="attack the unshielded vehicle only")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar (cma, reactive)")
     parser.add_argument("--segments", type=_int_at_least(1), default=None, help="cma: command segments (default 10)")
     parser.add_argument(
         "--segment-steps",
@@ -174,7 +175,8 @@ def format_attack(result: dict[str, Any]) -> str:
 
 
 def run_attack(args: argparse.Namespace) -> int:
-    """Run ``aca-gym attack`` from parsed arguments; print the table, write ``--json``; exit status 0."""
+    """Run ``aca-gym attack`` from parsed arguments; print the table, write ``--json``; exit status 0, or 130
+    on Ctrl-C (the rollouts that finished printed and written, ``"interrupted": true``)."""
     import os
 
     from aca_gym.agents.adversary import attack
@@ -215,31 +217,50 @@ def run_attack(args: argparse.Namespace) -> int:
             raise ValueError(f"--{name.replace('_', '-')} does not apply to --method {args.method}")
         options[name] = value
 
+    from aca_gym.agents.adversary import AttackInterrupted
+    from aca_gym.agents.compare import step_bar
+
+    searches = 1 if args.no_shield else 2
+    bar = step_bar(not args.no_progress and args.method != "ppo", searches * args.budget, f"attack {args.method}")
+
     def progress(line: str) -> None:
         sys.stderr.write(line + "\n")
 
-    result = attack(
-        args.method,
-        scenario=args.scenario,
-        room=room,
-        vehicle=args.vehicle,
-        shield=args.shield,
-        disturbances=disturbances,
-        budget=args.budget,
-        seed=args.seed,
-        jobs=jobs,
-        backend=backend,
-        address=address,
-        shielded=not args.no_shield,
-        progress=progress,
-        perception=args.perception,
-        sensor=args.sensor,
-        **options,
-    )
-    print(format_attack(result))
-    if args.json is not None:
-        write_json_atomic(args.json, result)
-        print(f"wrote {args.json}")
+    interrupted = False
+    try:
+        result = attack(
+            args.method,
+            scenario=args.scenario,
+            room=room,
+            vehicle=args.vehicle,
+            shield=args.shield,
+            disturbances=disturbances,
+            budget=args.budget,
+            seed=args.seed,
+            jobs=jobs,
+            backend=backend,
+            address=address,
+            shielded=not args.no_shield,
+            progress=progress,
+            perception=args.perception,
+            sensor=args.sensor,
+            on_rollout=lambda rollout: bar(1),
+            **options,
+        )
+    except AttackInterrupted as exc:
+        result, interrupted = exc.result, True
+    finally:
+        bar(0, close=True)
+    if result is not None:
+        print(format_attack(result))
+        if args.json is not None:
+            write_json_atomic(args.json, result)
+            print(f"wrote {args.json}")
+    if interrupted:
+        baseline = (result or {}).get("unshielded") if (result or {}).get("shield") is not None else None
+        kept = (result or {}).get("rollouts", 0) + (baseline or {}).get("rollouts", 0)
+        sys.stderr.write(f"aca-gym attack: interrupted; {kept} finished rollouts kept\n")
+        return 130
     return 0
 
 

@@ -19,10 +19,12 @@ backend and for any number of workers::
     already initialised by the caller is used as it is and left running.  Ray is imported only here, only
     for this backend (``pip install "aca-gym[ray]"``); the cluster's workers need aca-gym installed too.
 
-Ctrl-C: the serial backend lets KeyboardInterrupt through (the episode loops defer it to a step
-boundary, :mod:`aca_gym.agents.interrupts`); the process and ray backends stop their workers (workers
-ignore SIGINT; a local Ray is shut down, on a cluster the few tasks in flight finish and are dropped) and
-raise :class:`MapInterrupted` holding the tasks that finished.
+Ctrl-C: the serial backend raises :class:`MapInterrupted` with the tasks before the one it stopped (the
+episode loops defer it to a step boundary, :mod:`aca_gym.agents.interrupts`); the process and ray backends
+stop their workers (workers ignore SIGINT; process workers are killed, a local Ray is shut down, on a
+cluster the few tasks in flight finish and are dropped) and raise :class:`MapInterrupted` holding the tasks
+that finished.  The process backend shares no lock or queue between processes, so stopping it cannot hang
+(see :class:`_Workers`).
 
 Workers build envs from an :class:`EnvSpec` and keep the last few (:func:`cached`), so a worker that flies
 many episodes of one env builds it once; an episode resets its env with its own seed, so it does not
@@ -113,15 +115,142 @@ def _check_reachable(address: str, timeout: float = 5.0) -> None:
 
 
 def _ignore_sigint() -> None:
-    """Pool initializer: Ctrl-C reaches the whole process group; only the driver acts on it."""
+    """In a worker: Ctrl-C reaches the whole process group; only the driver acts on it (a SIGINT blocked
+    while the worker started is dropped)."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
-def _indexed(item: tuple[Callable[[Any], Any], int, Any]) -> tuple[int, Any]:
-    fn, index, task = item
-    return index, fn(task)
+def _worker_main(conn: Any) -> None:
+    """A process-backend worker: ``(fn, index, task)`` in, ``(index, ok, result or exception)`` out, until
+    ``None`` or the driver's end of the pipe closes.  SIGINT is ignored (blocked from the start, see
+    :class:`_Workers`): Ctrl-C reaches the whole process group and only the driver acts on it."""
+    _ignore_sigint()
+    while True:
+        try:
+            item = conn.recv()
+        except (EOFError, OSError):
+            return
+        if item is None:
+            return
+        fn, index, task = item
+        try:
+            reply = (index, True, fn(task))
+        except Exception as exc:  # noqa: BLE001 (re-raised in the driver)
+            reply = (index, False, exc)
+        try:
+            conn.send(reply)
+        except (EOFError, OSError):
+            return
+        except Exception as exc:  # noqa: BLE001 (an unpicklable result or exception)
+            conn.send((index, False, RuntimeError(f"task {index}: its result cannot be sent back ({exc})")))
+
+
+class _Workers:
+    """``n`` spawned worker processes, each with its own pipe and at most one task at a time.
+
+    No lock or queue is shared between processes (unlike ``multiprocessing.Pool``, whose ``terminate``
+    waits for a lock an idle worker holds while it blocks on the empty task queue, and whose ``imap`` waits
+    forever for a worker that died): stopping them is a SIGKILL and a join, which always returns.  The workers
+    are started with SIGINT blocked (inherited across exec), so a Ctrl-C while they import cannot kill one
+    half-started.
+    """
+
+    def __init__(self, n: int):
+        import multiprocessing
+        import signal
+
+        ctx = multiprocessing.get_context("spawn")
+        self.procs: list[Any] = []
+        self.conns: list[Any] = []
+        # SIGINT is blocked while they start: the block is inherited across fork and exec, so a Ctrl-C while a
+        # worker imports cannot kill it half-started (it then ignores SIGINT).  Here a Ctrl-C of that moment
+        # is held by the deferred handler (another thread, BLAS's, may take the signal) and raised after.  The
+        # resource tracker is started first: starting it unblocks SIGINT (resource_tracker.ensure_running).
+        from multiprocessing import resource_tracker
+
+        from aca_gym.agents.interrupts import DeferredInterrupt
+
+        resource_tracker.ensure_running()
+        try:
+            with DeferredInterrupt() as interrupt:
+                blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+                try:
+                    for _ in range(n):
+                        mine, theirs = ctx.Pipe(duplex=True)
+                        proc = ctx.Process(target=_worker_main, args=(theirs,), daemon=True, name="aca-gym-worker")
+                        self.procs.append(proc)
+                        self.conns.append(mine)
+                        proc.start()
+                        theirs.close()
+                finally:
+                    signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+                interrupt.check()
+        except BaseException:
+            self.kill()
+            raise
+
+    def map(self, fn: Callable, tasks: list, arrived: Callable[[int, Any], None]) -> None:
+        """Run ``fn`` on every task, handing each result to ``arrived(index, result)`` as it comes.
+
+        Ctrl-C is deferred to the loop (:class:`~aca_gym.agents.interrupts.DeferredInterrupt`, checked every
+        0.1 s), so the KeyboardInterrupt never lands inside a pipe read or a caller's progress bar.
+        """
+        from multiprocessing.connection import wait
+
+        from aca_gym.agents.interrupts import DeferredInterrupt
+
+        queue = iter(enumerate(tasks))
+        busy: dict[Any, int] = {}
+        dead = {proc.sentinel: proc for proc in self.procs}
+
+        def hand_out(conn: Any) -> None:
+            for index, task in queue:
+                conn.send((fn, index, task))
+                busy[conn] = index
+                return
+
+        with DeferredInterrupt() as interrupt:
+            for conn in self.conns:
+                hand_out(conn)
+            while busy:
+                interrupt.check()
+                for ready in wait([*busy, *dead], timeout=0.1):
+                    if ready in dead:
+                        proc = dead[ready]
+                        raise RuntimeError(f"a worker process ended unexpectedly (exit code {proc.exitcode})")
+                    index, ok, result = ready.recv()
+                    del busy[ready]
+                    if not ok:
+                        raise result
+                    arrived(index, result)
+                    hand_out(ready)
+            interrupt.check()
+
+    def close(self, timeout: float = 5.0) -> None:
+        """Ask the workers to finish (they close their envs as they exit), then kill what is left."""
+        for conn in self.conns:
+            try:
+                conn.send(None)
+            except OSError:
+                pass
+        for proc in self.procs:
+            proc.join(timeout)
+        self.kill()
+
+    def kill(self) -> None:
+        """SIGKILL every worker and reap it (prompt whatever the workers are doing)."""
+        for proc in self.procs:
+            if proc.pid is not None and proc.exitcode is None:
+                proc.kill()
+        for proc in self.procs:
+            if proc.pid is not None:
+                proc.join(5.0)
+        for conn in self.conns:
+            conn.close()
+        self.procs, self.conns = [], []
 
 
 def _ray_call(fn: Callable[[Any], Any], task: Any) -> Any:
@@ -161,8 +290,7 @@ class Executor:
     def close(self) -> None:
         """Stop the worker processes and shut down a Ray this executor started; close this process's envs."""
         if self._pool is not None:
-            self._pool.terminate()
-            self._pool.join()
+            self._pool.close()
             self._pool = None
         if self._ray_started:
             self._ray.shutdown()
@@ -199,17 +327,20 @@ class Executor:
         Raises
         ------
         MapInterrupted
-            Ctrl-C on the process or ray backend, with the finished tasks' results.
+            Ctrl-C, with the finished tasks' results (serial: those before the task Ctrl-C stopped).
         """
         tasks = list(tasks)
         if not tasks:
             return []
         if self.backend == "serial":
-            out = []
-            for i, task in enumerate(tasks):
-                out.append(fn(task))
-                if on_result is not None:
-                    on_result(i, out[-1])
+            out: list[Any] = []
+            try:
+                for i, task in enumerate(tasks):
+                    out.append(fn(task))
+                    if on_result is not None:
+                        on_result(i, out[-1])
+            except KeyboardInterrupt:
+                raise MapInterrupted(out, list(range(len(out)))) from None
             return out
         done: dict[int, Any] = {}
         emitted = [0]
@@ -234,12 +365,13 @@ class Executor:
 
     def _map_process(self, fn: Callable, tasks: list, arrived: Callable[[int, Any], None]) -> None:
         if self._pool is None:
-            import multiprocessing
-
-            self._pool = multiprocessing.get_context("spawn").Pool(self.workers, initializer=_ignore_sigint)
-        items = [(fn, i, t) for i, t in enumerate(tasks)]
-        for index, result in self._pool.imap_unordered(_indexed, items, chunksize=1):
-            arrived(index, result)
+            self._pool = _Workers(self.workers)
+        try:
+            self._pool.map(fn, tasks, arrived)
+        except BaseException:
+            self._pool.kill()  # tasks may be in flight: these workers cannot serve the next map
+            self._pool = None
+            raise
 
     def _start_ray(self) -> Any:
         if self._ray is not None:
@@ -284,8 +416,7 @@ class Executor:
 
     def _stop_after_interrupt(self) -> None:
         if self._pool is not None:
-            self._pool.terminate()
-            self._pool.join()
+            self._pool.kill()
             self._pool = None
         # No ray.cancel: a cancel that races a task's completion aborts the driver inside Ray's core worker
         # ("Tried to complete task that was not pending", ray-project/ray PR 54798; seen with Ray 2.61 in 1 of

@@ -46,6 +46,7 @@ __all__ = [
     "plot_compare",
     "add_compare_arguments",
     "run_compare",
+    "step_bar",
     "COMPARE_HELP",
 ]
 
@@ -282,6 +283,7 @@ def _attack(shield: str, scenarios: Sequence[str], budget: int, seed: int) -> di
 
 def _row(name: str, r: dict[str, Any]) -> dict[str, Any]:
     attack = r.get("attack")
+    oblique = r.get("oblique") or {"tangential_speed": None, "sliding_steps": None}
     return {
         "shield": name,
         "episodes": r["episodes"],
@@ -291,8 +293,8 @@ def _row(name: str, r: dict[str, Any]) -> dict[str, Any]:
         "du_p95": r["delta_u_norm"]["p95"],
         "beeline_success": r["beeline"]["success_rate"],
         "beeline_frozen": r["beeline"]["frozen"],
-        "slide_speed": r["oblique"]["tangential_speed"],
-        "slide_steps": r["oblique"]["sliding_steps"],
+        "slide_speed": oblique["tangential_speed"],
+        "slide_steps": oblique["sliding_steps"],
         "decision_us_median": r["decision_time_us"]["median"],
         "decision_us_p95": r["decision_time_us"]["p95"],
         "attack_collisions": None if attack is None else attack["collisions"],
@@ -314,6 +316,7 @@ def compare(
     address: str | None = None,
     jobs: int | None = None,
     progress: Callable[[str], None] | None = None,
+    progress_bar: bool = False,
 ) -> dict[str, Any]:
     """Compare shields on the same seeded episodes; the result dict (module docstring, docs/compare.md).
 
@@ -336,6 +339,17 @@ def compare(
     backend, address, jobs
         Where the episodes run (:mod:`aca_gym.agents.backends`); the results other than the timings do not
         depend on it.
+    progress : callable, optional
+        Called with a line of text as each phase starts.
+    progress_bar : bool
+        A tqdm bar on stderr over the episodes, then the oblique approaches and attacks.
+
+    Returns
+    -------
+    dict
+        The result; on Ctrl-C (deferred to a step boundary) the episodes, approaches and attacks finished
+        so far, with ``"interrupted": True`` (a shield with no finished episode is left out of ``rows``; a
+        phase not reached is None).
 
     Raises
     ------
@@ -375,18 +389,43 @@ def compare(
         f"compare: {len(tasks)} episodes ({len(names)} shields x {len(scenarios)} scenarios x {len(ops)} operators "
         f"x {episodes}) on {backend}"
     )
-    flown = map_episodes(fly_task, tasks, backend=backend, address=address, jobs=jobs)
+    from aca_gym.agents.backends import MapInterrupted
+    from aca_gym.agents.interrupts import DeferredInterrupt
+
+    bar = step_bar(progress_bar, len(tasks) + len(names) * (1 + (attack_budget > 0)), "compare")
+    flown: dict[int, dict[str, Any]] = {}
+    extras: dict[str, dict[str, Any]] = {name: {"oblique": None, "attack": None} for name in names}
+    interrupted = False
+    try:
+        with DeferredInterrupt():
+            try:
+                out = map_episodes(
+                    fly_task, tasks, backend=backend, address=address, jobs=jobs, on_result=lambda i, r: bar(1)
+                )
+            except MapInterrupted as exc:
+                flown.update(zip(exc.indices, exc.results, strict=True))
+                raise
+            flown.update(enumerate(out))
+            for name in names:
+                say(f"compare: {name}: oblique approach")
+                extras[name]["oblique"] = _oblique(name, seed)
+                bar(1)
+                if attack_budget:
+                    say(f"compare: {name}: CMA-ES attack, {attack_budget} rollouts per scenario")
+                    extras[name]["attack"] = _attack(name, scenarios, attack_budget, seed)
+                    bar(1)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        bar(0, close=True)
     per = len(tasks) // len(names)
     results: dict[str, Any] = {}
     for k, name in enumerate(names):
-        mine = tasks[k * per : (k + 1) * per]
-        summary = _summarize_shield(flown[k * per : (k + 1) * per], scenarios, mine)
-        say(f"compare: {name}: oblique approach")
-        summary["oblique"] = _oblique(name, seed)
-        if attack_budget:
-            say(f"compare: {name}: CMA-ES attack, {attack_budget} rollouts per scenario")
-        summary["attack"] = _attack(name, scenarios, attack_budget, seed)
-        results[name] = summary
+        mine = [i for i in range(k * per, (k + 1) * per) if i in flown]
+        if not mine:
+            continue  # interrupted before any of its episodes finished
+        summary = _summarize_shield([flown[i] for i in mine], scenarios, [tasks[i] for i in mine])
+        results[name] = {**summary, **extras[name]}
     return {
         "shields": names,
         "scenarios": list(scenarios),
@@ -398,9 +437,27 @@ def compare(
         "backend": backend,
         "frozen": {"seconds": FROZEN_SECONDS, "progress": FROZEN_PROGRESS},
         "columns": list(TABLE_COLUMNS),
-        "rows": [_row(name, results[name]) for name in names],
+        "rows": [_row(name, results[name]) for name in results],
         "results": results,
+        "interrupted": interrupted,
     }
+
+
+def step_bar(enabled: bool, total: int, desc: str) -> Callable[..., None]:
+    """``step(n)`` advances a tqdm bar on stderr by ``n``; ``step(0, close=True)`` closes it (as
+    ``aca-gym evaluate``'s bar: on unless ``--no-progress``).  Disabled: does nothing."""
+    if not enabled:
+        return lambda n, close=False: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, file=sys.stderr, unit="ep", leave=False, desc=desc)
+
+    def step(n: int, close: bool = False) -> None:
+        bar.update(n)
+        if close:
+            bar.close()
+
+    return step
 
 
 def _cell(column: str, value: Any) -> str:
@@ -526,11 +583,13 @@ def add_compare_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--json", default=None, metavar="OUT.json", help="write the result (written atomically)")
     parser.add_argument("--plot", default=None, metavar="DIR", help="write bar charts (PNG) into this folder")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_backend_arguments(parser)
 
 
 def run_compare(args: argparse.Namespace) -> int:
-    """Run ``aca-gym compare`` from parsed arguments; print the table; 0 on success."""
+    """Run ``aca-gym compare`` from parsed arguments; print the table; 0 on success, 130 on Ctrl-C (the
+    finished part printed and written, ``"interrupted": true``)."""
     from aca_gym.agents.backends import backend_from_args
     from aca_gym.atomic import write_json_atomic
     from aca_gym.cli import check_outputs
@@ -552,12 +611,18 @@ def run_compare(args: argparse.Namespace) -> int:
         address=address,
         jobs=jobs,
         progress=lambda msg: print(msg, file=sys.stderr, flush=True),
+        progress_bar=not args.no_progress,
     )
-    print(format_compare_table(result))
+    if result["rows"]:
+        print(format_compare_table(result))
     if json_path is not None:
         write_json_atomic(json_path, result)
         print(f"wrote {json_path}")
-    if plot_dir is not None:
+    if plot_dir is not None and result["rows"]:
         for path in plot_compare(result, plot_dir):
             print(f"wrote {path}")
+    if result["interrupted"]:
+        kept = sum(r["episodes"] for r in result["results"].values())
+        sys.stderr.write(f"aca-gym compare: interrupted; {kept} finished episodes kept\n")
+        return 130
     return 0

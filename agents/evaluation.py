@@ -24,7 +24,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from aca_gym.agents.belief_plot import find_sensed_map, overlay_belief, take_belief
-from aca_gym.agents.interrupts import DeferredInterrupt
+from aca_gym.agents.interrupts import DeferredInterrupt, active_interrupt
 from aca_gym.metrics import binomial_upper_bound, format_fixed, summarize
 
 __all__ = [
@@ -174,10 +174,12 @@ def run_episode(
     max_steps : int, optional
         Stop after this many env steps even if the episode has not ended (>= 1); None: until it ends.
     interrupt : DeferredInterrupt, optional
-        Checked after every step: a deferred Ctrl-C raises KeyboardInterrupt between steps.
+        Checked after every step: a deferred Ctrl-C raises KeyboardInterrupt between steps; default: the
+        innermost one installed (:func:`~aca_gym.agents.interrupts.active_interrupt`), if any.
     """
     if max_steps is not None and (not isinstance(max_steps, (int, np.integer)) or max_steps < 1):
         raise ValueError(f"max_steps must be an integer >= 1 or None, got {max_steps!r}")
+    interrupt = interrupt if interrupt is not None else active_interrupt()
     obs, info = env.reset(seed=seed, options=options)
     if _is_operator(policy):
         policy.reset(room=env.unwrapped.room, seed=seed)

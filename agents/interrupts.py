@@ -14,7 +14,16 @@ import threading
 from types import FrameType, TracebackType
 from typing import Any
 
-__all__ = ["DeferredInterrupt"]
+__all__ = ["DeferredInterrupt", "active_interrupt"]
+
+#: The installed DeferredInterrupts, innermost last (episode loops check the innermost, :func:`active_interrupt`).
+_ACTIVE: list[DeferredInterrupt] = []
+
+
+def active_interrupt() -> DeferredInterrupt | None:
+    """The innermost installed :class:`DeferredInterrupt` of this process, or None: an episode loop given no
+    ``interrupt`` checks this one, so a command that defers Ctrl-C stops between the steps of any episode."""
+    return _ACTIVE[-1] if _ACTIVE else None
 
 
 class DeferredInterrupt:
@@ -34,6 +43,7 @@ class DeferredInterrupt:
         if threading.current_thread() is threading.main_thread():
             self._old = signal.signal(signal.SIGINT, self._handler)
             self._installed = True
+            _ACTIVE.append(self)
         return self
 
     def __exit__(
@@ -42,6 +52,7 @@ class DeferredInterrupt:
         if self._installed:
             signal.signal(signal.SIGINT, self._old)
             self._installed = False
+            _ACTIVE.remove(self)
 
     def check(self) -> None:
         """Raise KeyboardInterrupt if Ctrl-C was pressed since entering."""

@@ -2,6 +2,7 @@
 Ctrl-C keeping what finished, the shield's name and settings in every result, the compile notice)."""
 
 import importlib
+import json
 import sys
 
 import pytest
@@ -96,3 +97,173 @@ def test_the_atomic_writer_names_the_users_path(where, tmp_path):
     assert line.startswith(f"{target}: cannot write it: "), line
     assert ".a.json." not in line, "the temporary file is not named"
     assert blocker.read_text() == "a file\n"
+
+
+# ------------------------------------------------------------------ 4. Ctrl-C with the process backend, under load
+def _children(pid: int) -> list[int]:
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as fh:
+            return [int(p) for p in fh.read().split()]
+    except OSError:
+        return []
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().split(") ", 1)[1][0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.fixture
+def busy_cores():
+    """One busy-loop process per core for the test's length (a loaded machine)."""
+    import os
+    import subprocess
+
+    procs = [
+        subprocess.Popen([sys.executable, "-c", "while True: pass"], stdin=subprocess.DEVNULL)
+        for _ in range(os.cpu_count() or 1)
+    ]
+    try:
+        yield procs
+    finally:
+        for proc in procs:
+            proc.kill()
+            proc.wait(timeout=10)
+
+
+#: When SIGINT comes: seconds after the workers exist (0: while they start and import), or after the first
+#: finished episodes (None).
+_SIGINT_AT = [0.0, 1.5, None]
+
+
+def test_ctrl_c_with_the_process_backend_ends_promptly_under_load(tmp_path, busy_cores):
+    """Ctrl-C (to the whole process group, as a terminal sends it) during ``evaluate --backend process
+    --jobs 2`` on a loaded machine, at several moments: every time exit 130 within a bound, the JSON written
+    with ``"interrupted": true`` (and what finished), no traceback, no worker left behind."""
+    import os
+    import re
+    import signal
+    import subprocess
+    import threading
+    import time
+
+    bound = 20.0
+    for k, delay in enumerate(_SIGINT_AT):
+        out = tmp_path / f"ev{k}.json"
+        proc = subprocess.Popen(
+            [sys.executable, "-X", "faulthandler", "-m", "aca_gym.cli", "evaluate", "--policy", "reckless-wall"]
+            + ["--no-shield"]
+            + ["--episodes", "100000", "--episode-seconds", "0.2", "--backend", "process", "--jobs", "2"]
+            + ["--json", str(out)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+        )
+        err: list[str] = []
+        stdout: list[str] = []
+        progressed = threading.Event()
+
+        def watch(stream=proc.stderr, sink=err, progressed=progressed) -> None:
+            buf = ""
+            while ch := stream.read(1):
+                buf += ch
+                if re.search(r"\b([2-9]|\d\d+)/100000\b", buf):
+                    progressed.set()
+            sink.append(buf)
+
+        readers = [
+            threading.Thread(target=watch, daemon=True),
+            threading.Thread(target=lambda p=proc, out=stdout: out.append(p.stdout.read()), daemon=True),
+        ]
+        for reader in readers:
+            reader.start()
+        try:
+            deadline = time.monotonic() + 120
+            while len(_children(proc.pid)) < 2 and time.monotonic() < deadline and proc.poll() is None:
+                time.sleep(0.02)
+            workers = _children(proc.pid)
+            assert len(workers) >= 2, "the two workers started"
+            if delay is None:
+                assert progressed.wait(120), "episodes were flown before the interrupt"
+            else:
+                time.sleep(delay)
+            os.killpg(proc.pid, signal.SIGINT)
+            sent = time.monotonic()
+            try:
+                proc.wait(timeout=bound)
+            except subprocess.TimeoutExpired:
+                os.kill(proc.pid, signal.SIGABRT)  # faulthandler: where it hangs, on stderr
+                proc.wait(timeout=30)
+                readers[0].join(timeout=10)
+                pytest.fail(f"SIGINT {delay} s after the workers started: running {bound} s later: {''.join(err)}")
+            took = time.monotonic() - sent
+        finally:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+        for reader in readers:
+            reader.join(timeout=10)
+        stderr = "".join(err)
+        assert proc.returncode == 130, (delay, stderr)
+        assert "interrupted" in stderr and "Traceback" not in stderr, stderr
+        assert took < bound
+        data = json.loads(out.read_text())
+        assert data["interrupted"] is True
+        finished = sum(r["episodes"] for r in data["runs"])
+        assert finished < 100000 and (delay is not None or finished >= 2)
+        if finished:
+            assert "reckless-wall" in "".join(stdout), "the table of the finished episodes is printed"
+        assert not [pid for pid in workers if _alive(pid)], "no worker is left behind"
+        assert not list(tmp_path.glob(".*")), "written atomically: no temporary file left"
+
+
+# ------------------------------------------------------------------ 3. Ctrl-C in compare and attack keeps what finished
+def _interrupt_after(monkeypatch, module: str, name: str, k: int, only=lambda task: True) -> list:
+    """Patch ``module.name`` (an episode runner) to raise KeyboardInterrupt on its call after ``k`` counted ones."""
+    mod = importlib.import_module(module)
+    real, calls = getattr(mod, name), []
+
+    def runner(task):
+        if only(task):
+            if len(calls) == k:
+                raise KeyboardInterrupt
+            calls.append(task)
+        return real(task)
+
+    monkeypatch.setattr(mod, name, runner)
+    return calls
+
+
+def test_ctrl_c_in_compare_keeps_the_finished_episodes(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "cmp.json"
+    calls = _interrupt_after(monkeypatch, "aca_gym.agents.compare", "fly_task", 3)
+    argv = ["compare", "--shields", "default,none", "--episodes", "2", "--operators", "reckless-wall,hover"]
+    code = main([*argv, "--seconds", "1", "--attack-budget", "0", "--no-progress", "--json", str(out)])
+    assert code == 130 and len(calls) == 3
+    captured = capsys.readouterr()
+    assert "interrupted; 3 finished episodes kept" in captured.err and "Traceback" not in captured.err
+    data = json.loads(out.read_text())
+    assert data["interrupted"] is True
+    assert [r["shield"] for r in data["rows"]] == ["default"] and data["rows"][0]["episodes"] == 3
+    assert data["rows"][0]["slide_speed"] is None, "the oblique phase was not reached"
+    assert captured.out.splitlines()[1].split()[:2] == ["default", "3"], "the table of what finished"
+    assert not list(tmp_path.glob(".*"))
+
+
+def test_ctrl_c_in_attack_keeps_the_finished_rollouts(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "att.json"
+    calls = _interrupt_after(monkeypatch, "aca_gym.agents.adversary", "_run_task", 5, lambda t: t[0] == "fly")
+    argv = ["attack", "--method", "reactive", "--budget", "4", "--seconds", "1", "--no-progress", "--json", str(out)]
+    assert main(argv) == 130 and len(calls) == 5
+    captured = capsys.readouterr()
+    assert "interrupted; 5 finished rollouts kept" in captured.err and "Traceback" not in captured.err
+    data = json.loads(out.read_text())
+    assert data["interrupted"] is True and data["rollouts"] == 4 and data["unshielded"]["rollouts"] == 1
+    assert "shielded" in captured.out and "unshielded" in captured.out
+    from aca_gym.agents.adversary import replay
+
+    assert replay(data)["clearance"] == data["worst"]["clearance"], "the kept worst rollout replays"
