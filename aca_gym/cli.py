@@ -247,7 +247,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 def _report_runs(args: argparse.Namespace, runs: list, records: list, interrupted: bool) -> None:
     """The table on stdout, then the --json/--csv/--plot files (``interrupted`` recorded in the JSON; a run
     interrupted before any episode finished still writes its JSON, with no runs)."""
-    from aca_gym.agents.evaluation import format_table
+    from aca_gym.agents.evaluation import format_table, shield_label
     from aca_gym.agents.runs import write_runs_csv, write_runs_json
 
     if not runs and not interrupted:
@@ -261,7 +261,7 @@ def _report_runs(args: argparse.Namespace, runs: list, records: list, interrupte
     if args.plot and runs:
         from aca_gym.agents.plots import plot_episodes
 
-        labelled = [(f"shield {'on' if r['shield'] else 'off'}", recs) for r, recs in zip(runs, records, strict=True)]
+        labelled = [(f"shield {shield_label(r)}", recs) for r, recs in zip(runs, records, strict=True)]
         plot_episodes(labelled, args.plot, title=f"{args.policy} on {args.scenario}")
 
 

@@ -741,6 +741,7 @@ def attack(
     elif address is not None:
         raise ValueError(f"address = {address!r} applies to backend 'ray' only (no backend given)")
     from aca_gym.agents.interrupts import DeferredInterrupt
+    from aca_gym.agents.runs import shield_record
 
     main = baseline = None
     interrupted = False
@@ -766,6 +767,7 @@ def attack(
         "scenario": str(scenario),
         "vehicle": vehicle_config.name,
         "shield": (str(shield_name) if shield_name is not None else "default") if shielded else None,
+        "shield_hash": shield_record("x", settings)["shield_hash"] if shielded else None,
         "seed": seed,
         "budget": budget,
         "disturbances": setup.disturbances,

@@ -391,6 +391,8 @@ def compare(
     )
     from aca_gym.agents.backends import MapInterrupted
     from aca_gym.agents.interrupts import DeferredInterrupt
+    from aca_gym.agents.runs import shield_record
+    from aca_gym.shields.config import ShieldConfig
 
     bar = step_bar(progress_bar, len(tasks) + len(names) * (1 + (attack_budget > 0)), "compare")
     flown: dict[int, dict[str, Any]] = {}
@@ -425,7 +427,9 @@ def compare(
         if not mine:
             continue  # interrupted before any of its episodes finished
         summary = _summarize_shield([flown[i] for i in mine], scenarios, [tasks[i] for i in mine])
-        results[name] = {**summary, **extras[name]}
+        which = shield_record(None, None) if name == NO_SHIELD else shield_record(name, ShieldConfig.load(name))
+        results[name] = {**summary, **extras[name], "shield_hash": which["shield_hash"]}
+        results[name]["shield_settings"] = which["shield_settings"]
     return {
         "shields": names,
         "scenarios": list(scenarios),

@@ -38,6 +38,7 @@ __all__ = [
     "format_table",
     "CSV_COLUMNS",
     "csv_row",
+    "shield_label",
 ]
 
 
@@ -282,9 +283,11 @@ def evaluate(
 
 
 def summarize_run(
-    records: list[EpisodeRecord], *, policy: str, scenario: str, shield: bool, seed: int, **extra: Any
+    records: list[EpisodeRecord], *, policy: str, scenario: str, shield: bool | str | None, seed: int, **extra: Any
 ) -> dict[str, Any]:
-    """The ``--json`` row of a run (keys in the module docstring), plus ``extra`` keys (e.g. ``tau``)."""
+    """The ``--json`` row of a run (keys in the module docstring), plus ``extra`` keys (e.g. ``tau``,
+    ``shield_hash``).  ``shield``: the shield's name (``aca-gym evaluate`` records it), None when off, or a
+    bool (on / off, for callers that do not name it)."""
     n = len(records)
     if n == 0:
         raise ValueError("summarize_run needs at least one episode record")
@@ -294,7 +297,7 @@ def summarize_run(
     return {
         "policy": policy,
         "scenario": scenario,
-        "shield": bool(shield),
+        "shield": shield if isinstance(shield, str) or shield is None else bool(shield),
         "episodes": n,
         "seed": int(seed),
         "collision_episodes": int(collisions),
@@ -316,6 +319,7 @@ CSV_COLUMNS = (
     "policy",
     "scenario",
     "shield",
+    "shield_hash",
     "episodes",
     "seed",
     "collision_episodes",
@@ -335,7 +339,7 @@ CSV_COLUMNS = (
 
 def csv_row(run: dict[str, Any]) -> dict[str, Any]:
     """A run flattened to :data:`CSV_COLUMNS`."""
-    flat = {k: run[k] for k in CSV_COLUMNS if k in run}
+    flat = {"shield_hash": None, **{k: run[k] for k in CSV_COLUMNS if k in run}}
     for stat, value in run["delta_u_norm"].items():
         flat[f"delta_u_norm_{stat}"] = value
     return {k: flat[k] for k in CSV_COLUMNS}
@@ -344,7 +348,8 @@ def csv_row(run: dict[str, Any]) -> dict[str, Any]:
 _TABLE = (  # header, width, formatter
     ("policy", 18, lambda r: r["policy"]),
     ("scenario", 22, lambda r: r["scenario"]),
-    ("shield", 6, lambda r: "on" if r["shield"] else "off"),
+    ("shield", 7, lambda r: shield_label(r)),
+    ("shield_hash", 12, lambda r: r.get("shield_hash") or "-"),
     ("eps", 5, lambda r: f"{r['episodes']}"),
     ("coll", 5, lambda r: f"{r['collision_episodes']}"),
     ("rate", 6, lambda r: f"{r['collision_rate']:.3f}"),
@@ -360,11 +365,17 @@ _TABLE = (  # header, width, formatter
 )
 
 
+def shield_label(run: dict[str, Any]) -> str:
+    """A run's shield for a table or a legend: its name, ``on`` for an unnamed one, ``off``."""
+    shield = run["shield"]
+    return shield if isinstance(shield, str) else ("on" if shield else "off")
+
+
 def format_table(runs: list[dict[str, Any]]) -> str:
     """A fixed-width text table, one row per run (columns: see ``aca-gym evaluate --help``)."""
-    lines = [" ".join(f"{h:>{w}}" if i > 2 else f"{h:<{w}}" for i, (h, w, _) in enumerate(_TABLE))]
+    lines = [" ".join(f"{h:>{w}}" if i > 3 else f"{h:<{w}}" for i, (h, w, _) in enumerate(_TABLE))]
     for run in runs:
         lines.append(
-            " ".join(f"{fmt(run):>{w}}" if i > 2 else f"{fmt(run):<{w}}" for i, (_, w, fmt) in enumerate(_TABLE))
+            " ".join(f"{fmt(run):>{w}}" if i > 3 else f"{fmt(run):<{w}}" for i, (_, w, fmt) in enumerate(_TABLE))
         )
     return "\n".join(lines)

@@ -39,6 +39,8 @@ __all__ = [
     "write_video",
     "check_video_path",
     "format_episode_line",
+    "shield_record",
+    "shield_name",
 ]
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
@@ -52,6 +54,29 @@ class RunsInterrupted(KeyboardInterrupt):
         super().__init__(f"interrupted after {sum(len(r) for r in records)} finished episodes")
         self.runs = runs
         self.records = records
+
+
+def shield_name(config: str | Path | Mapping[str, Any] | None) -> str:
+    """The name a result records for a shield config: the bundled name or path given, ``custom`` for a
+    mapping, ``default`` for None."""
+    if config is None:
+        return "default"
+    return str(config) if isinstance(config, (str, Path)) else "custom"
+
+
+def shield_record(name: str | None, settings: Any) -> dict[str, Any]:
+    """Which shield flew, for every result: ``shield`` (its name, None when off), ``shield_hash`` (the first
+    12 hex digits of the SHA-256 of the canonical JSON of ``settings.to_dict()``) and ``shield_settings``
+    (that dict); all None when ``name`` is None."""
+    if name is None or settings is None:
+        return {"shield": None, "shield_hash": None, "shield_settings": None}
+    import hashlib
+    import json
+
+    values = settings.to_dict() if hasattr(settings, "to_dict") else dict(settings)
+    canonical = json.dumps(values, sort_keys=True, separators=(",", ":"))
+    digest = hashlib.sha256(canonical.encode()).hexdigest()[:12]
+    return {"shield": str(name), "shield_hash": digest, "shield_settings": values}
 
 
 def check_video_path(path: str | Path) -> Path:
@@ -318,6 +343,7 @@ def evaluate_runs(
     settings = shield_settings(shield_config, tau=tau, perception=perception) if any(shields) else None
     if sensor is None and settings is not None and settings.perception == "sensed":
         sensor = "lidar"  # the sensed shield needs readings: the bundled lidar unless a sensor is named
+    name = shield_name(shield_config)
     runs: list[dict[str, Any]] = []
     all_records: list[list[EpisodeRecord]] = []
     hook = _Progress(progress, episodes * len(shields), f"{policy} on {scenario}", on_episode)
@@ -342,7 +368,7 @@ def evaluate_runs(
         finally:
             hook.close()
         for shielded, records in zip(shields, per_run, strict=True):
-            _add_run(runs, all_records, records, policy, scenario, shielded, seed, settings)
+            _add_run(runs, all_records, records, policy, scenario, shielded and name, seed, settings)
         return _finish_runs(runs, all_records, video, interrupted)
     try:
         for k, shielded in enumerate(shields):
@@ -362,7 +388,7 @@ def evaluate_runs(
                 )
             except EvaluationInterrupted as exc:
                 records, interrupted = exc.records, True
-            _add_run(runs, all_records, records, policy, scenario, shielded, seed, settings)
+            _add_run(runs, all_records, records, policy, scenario, shielded and name, seed, settings)
             if interrupted:
                 break
     finally:
@@ -376,14 +402,16 @@ def _add_run(
     records: list[EpisodeRecord],
     policy: str,
     scenario: str,
-    shielded: bool,
+    shield: str | bool,
     seed: int,
     settings: Any,
 ) -> None:
-    """Append a run's summary and records (a run with no finished episode is left out)."""
+    """Append a run's summary and records (a run with no finished episode is left out); ``shield`` is the
+    shield's name, or False when off."""
     if records:
-        tau = settings.tau if shielded else None
-        runs.append(summarize_run(records, policy=policy, scenario=scenario, shield=shielded, seed=seed, tau=tau))
+        tau = settings.tau if shield else None
+        which = shield_record(shield or None, settings)
+        runs.append(summarize_run(records, policy=policy, scenario=scenario, seed=seed, tau=tau, **which))
         all_records.append(records)
 
 

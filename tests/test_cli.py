@@ -142,7 +142,7 @@ def test_evaluate_unshielded_json_and_csv_contract(tmp_path, capsys):
     run = runs[0]
     assert RUN_KEYS <= set(run)
     assert set(run["delta_u_norm"]) == {"mean", "p95", "max"}
-    assert run["shield"] is False and run["episodes"] == 2 and run["seed"] == 5
+    assert run["shield"] is None and run["episodes"] == 2 and run["seed"] == 5
     assert run["collision_episodes"] == 2 and run["collision_rate"] == 1.0
     assert run["intervention_rate"] == 0.0 and run["fallbacks"] == 0
     rows = list(csv.DictReader(cs.open()))
@@ -181,7 +181,7 @@ def test_evaluate_compare_same_seeds_with_plot(tmp_path, capsys):
     on, off = json.loads(js.read_text())["runs"]
     for run in (on, off):
         assert RUN_KEYS <= set(run) and run["seed"] == 4 and run["episodes"] == 2
-    assert on["shield"] is True and off["shield"] is False
+    assert on["shield"] == "default" and off["shield"] is None
     assert on["collision_episodes"] == 0 and off["collision_episodes"] == 2
     assert on["intervention_rate"] > 0 and on["delta_u_norm"]["max"] > 0 and on["tau"] == 1.25
     assert (tmp_path / "p.png").stat().st_size > 10_000
@@ -284,7 +284,7 @@ def test_tau_sweep_and_experiment_cli_json(tmp_path, capsys):
     assert "critically damped tau" in capsys.readouterr().out
     assert main(["experiment", "edge", "--json", str(tmp_path / "edge.json")]) == 0
     edge = json.loads((tmp_path / "edge.json").read_text())
-    assert [r["shield"] for r in edge["runs"]] == [True, False]
+    assert [r["shield"] for r in edge["runs"]] == ["default", None]
     assert edge["runs"][0]["collision"] is False and edge["runs"][1]["collision"] is True
 
 
@@ -481,7 +481,7 @@ def test_ctrl_c_during_evaluate_keeps_the_finished_episodes(tmp_path, attempt):
     data = json.loads(js.read_text())
     assert data["interrupted"] is True
     episodes = data["runs"][0]["episodes"]
-    assert 1 <= episodes < 100000 and data["runs"][0]["shield"] is True
+    assert 1 <= episodes < 100000 and data["runs"][0]["shield"] == "default"
     assert "reckless-wall" in stdout and f" {episodes} " in stdout.splitlines()[1]
     assert list(csv.DictReader(cs.open()))[0]["episodes"] == str(episodes)
     assert not list(tmp_path.glob(".*")), "written atomically: no temporary file left"

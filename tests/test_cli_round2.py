@@ -267,3 +267,44 @@ def test_ctrl_c_in_attack_keeps_the_finished_rollouts(tmp_path, monkeypatch, cap
     from aca_gym.agents.adversary import replay
 
     assert replay(data)["clearance"] == data["worst"]["clearance"], "the kept worst rollout replays"
+
+
+# ------------------------------------------------------------------ 5. which shield flew
+def test_evaluate_records_the_shields_name_hash_and_settings(tmp_path, capsys):
+    import csv
+    import hashlib
+
+    from aca_gym.shields.config import ShieldConfig
+
+    js, cs = tmp_path / "ev.json", tmp_path / "ev.csv"
+    argv = ["evaluate", "--policy", "hover", "--episodes", "1", "--episode-seconds", "0.2", "--shield", "cp"]
+    assert main([*argv, "--compare", "--no-progress", "--json", str(js), "--csv", str(cs)]) == 0
+    on, off = json.loads(js.read_text())["runs"]
+    settings = ShieldConfig.load("cp").to_dict()
+    digest = hashlib.sha256(json.dumps(settings, sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:12]
+    assert (on["shield"], on["shield_hash"], on["shield_settings"]) == ("cp", digest, settings)
+    assert (off["shield"], off["shield_hash"], off["shield_settings"]) == (None, None, None)
+    rows = list(csv.DictReader(cs.open()))
+    assert [(r["shield"], r["shield_hash"]) for r in rows] == [("cp", digest), ("", "")]
+    table = capsys.readouterr().out.splitlines()
+    assert table[1].split()[2:4] == ["cp", digest] and table[2].split()[2:4] == ["off", "-"]
+    assert ShieldConfig.load("default").to_dict() != settings, "the hash tells the shields apart"
+
+
+def test_attack_and_compare_record_the_shields_hash(tmp_path, capsys):
+    from aca_gym.agents.runs import shield_record
+    from aca_gym.shields.config import ShieldConfig
+
+    digest = shield_record("cp", ShieldConfig.load("cp"))["shield_hash"]
+    out = tmp_path / "att.json"
+    argv = ["attack", "--method", "reactive", "--shield", "cp", "--budget", "1", "--seconds", "0.5"]
+    assert main([*argv, "--no-progress", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert (
+        data["shield"] == "cp" and data["shield_hash"] == digest and f"shield cp ({digest})" in capsys.readouterr().out
+    )
+    out = tmp_path / "cmp.json"
+    argv = ["compare", "--shields", "cp,none", "--episodes", "1", "--operators", "hover", "--seconds", "0.3"]
+    assert main([*argv, "--attack-budget", "0", "--no-progress", "--json", str(out)]) == 0
+    results = json.loads(out.read_text())["results"]
+    assert results["cp"]["shield_hash"] == digest and results["none"]["shield_hash"] is None

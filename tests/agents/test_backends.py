@@ -48,7 +48,7 @@ def _runs_json(backend: str, jobs: int | None = None) -> str:
 def test_same_runs_on_serial_process_and_ray(local_ray):
     serial = _runs_json("serial")
     data = json.loads(serial)
-    assert [r["shield"] for r in data] == [True, False] and data[0]["steps"] > 0
+    assert [r["shield"] for r in data] == ["default", None] and data[0]["steps"] > 0
     assert data[0]["delta_u_norm"]["max"] > 0.0, "a run the shield works in"
     assert _runs_json("process", 2) == serial
     assert _runs_json("ray", 2) == serial

@@ -148,7 +148,7 @@ def test_evaluate_policy_flight_json(tmp_path) -> None:
             np.testing.assert_array_equal(rec.commands[:n], np.asarray(flown.actions, dtype=np.float32)[:n])
             if rec.steps > 80:
                 assert not rec.commands[80:].any()  # hover after the recording
-    assert runs[0]["shield"] is True and runs[1]["shield"] is False
+    assert runs[0]["shield"] == "default" and runs[1]["shield"] is None
 
 
 def test_cli_replay_of_a_flight(tmp_path, capsys) -> None:
