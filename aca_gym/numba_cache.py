@@ -15,8 +15,9 @@ import hashlib
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
-__all__ = ["use_versioned_cache", "compiled_sources_digest"]
+__all__ = ["use_versioned_cache", "compiled_sources_digest", "cache_is_cold", "announce_cold_cache"]
 
 _ROOT = Path(__file__).resolve().parent.parent
 #: The folders whose modules hold ``@njit(cache=True)`` kernels (installed as aca_gym.shields / aca_gym.envs).
@@ -53,3 +54,33 @@ def use_versioned_cache() -> str | None:
     folder = str(Path(base) / f"{marker}{compiled_sources_digest()}")
     os.environ["NUMBA_CACHE_DIR"] = folder
     return folder
+
+
+def _cache_folder() -> Path | None:
+    folder = os.environ.get("NUMBA_CACHE_DIR")
+    return Path(folder) if folder else None
+
+
+def cache_is_cold() -> bool:
+    """Whether the shield's kernels have no cached machine code yet: no numba index file (``*.nbi``) of a
+    ``shields`` module in this version's cache folder (a directory listing, no numba import)."""
+    folder = _cache_folder()
+    if folder is None or not folder.is_dir():
+        return True
+    return not any(folder.glob("shields_*/*.nbi"))
+
+
+def announce_cold_cache(stream: Any = None) -> bool:
+    """Print once, on ``stream`` (stderr), that the shield's kernels compile now, if the cache is cold;
+    return whether it printed."""
+    global _ANNOUNCED
+    if _ANNOUNCED or not cache_is_cold():
+        return False
+    _ANNOUNCED = True
+    (stream or sys.stderr).write(
+        f"compiling the shield's kernels once (about a minute; cached afterwards in {_cache_folder()})\n"
+    )
+    return True
+
+
+_ANNOUNCED = False

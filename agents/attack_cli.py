@@ -227,6 +227,9 @@ def run_attack(args: argparse.Namespace) -> int:
     def progress(line: str) -> None:
         sys.stderr.write(line + "\n")
 
+    from aca_gym.numba_cache import announce_cold_cache
+
+    announce_cold_cache()
     interrupted = False
     try:
         result = attack(

@@ -394,6 +394,10 @@ def compare(
     from aca_gym.agents.runs import shield_record
     from aca_gym.shields.config import ShieldConfig
 
+    if any(name != NO_SHIELD for name in names):
+        from aca_gym.numba_cache import announce_cold_cache
+
+        announce_cold_cache()
     bar = step_bar(progress_bar, len(tasks) + len(names) * (1 + (attack_budget > 0)), "compare")
     flown: dict[int, dict[str, Any]] = {}
     extras: dict[str, dict[str, Any]] = {name: {"oblique": None, "attack": None} for name in names}

@@ -341,6 +341,10 @@ def evaluate_runs(
     _check_run_inputs(policy, episodes, seed, scenario, algo, video)
     check_backend(backend, address, jobs)
     settings = shield_settings(shield_config, tau=tau, perception=perception) if any(shields) else None
+    if settings is not None:
+        from aca_gym.numba_cache import announce_cold_cache
+
+        announce_cold_cache()  # the inputs are good: say why the first episode takes a minute
     if sensor is None and settings is not None and settings.perception == "sensed":
         sensor = "lidar"  # the sensed shield needs readings: the bundled lidar unless a sensor is named
     name = shield_name(shield_config)

@@ -284,7 +284,7 @@ def test_tau_sweep_and_experiment_cli_json(tmp_path, capsys):
     assert "critically damped tau" in capsys.readouterr().out
     assert main(["experiment", "edge", "--json", str(tmp_path / "edge.json")]) == 0
     edge = json.loads((tmp_path / "edge.json").read_text())
-    assert [r["shield"] for r in edge["runs"]] == ["default", None]
+    assert [r["shield"] for r in edge["runs"]] == [True, False]
     assert edge["runs"][0]["collision"] is False and edge["runs"][1]["collision"] is True
 
 

@@ -308,3 +308,19 @@ def test_attack_and_compare_record_the_shields_hash(tmp_path, capsys):
     assert main([*argv, "--attack-budget", "0", "--no-progress", "--json", str(out)]) == 0
     results = json.loads(out.read_text())["results"]
     assert results["cp"]["shield_hash"] == digest and results["none"]["shield_hash"] is None
+
+
+# ------------------------------------------------------------------ 6. the compile notice
+def test_a_cold_kernel_cache_is_announced_once(tmp_path, monkeypatch, capsys):
+    from aca_gym import numba_cache
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "aca_gym-x"))
+    monkeypatch.setattr(numba_cache, "_ANNOUNCED", False)
+    assert numba_cache.cache_is_cold()
+    assert numba_cache.announce_cold_cache() and not numba_cache.announce_cold_cache()
+    err = capsys.readouterr().err
+    assert err.count("compiling the shield's kernels once") == 1 and str(tmp_path / "aca_gym-x") in err
+    (tmp_path / "aca_gym-x" / "shields_abc").mkdir(parents=True)
+    (tmp_path / "aca_gym-x" / "shields_abc" / "filter.decide-1.py311.nbi").write_bytes(b"")
+    monkeypatch.setattr(numba_cache, "_ANNOUNCED", False)
+    assert not numba_cache.cache_is_cold() and not numba_cache.announce_cold_cache()
