@@ -153,9 +153,9 @@ def format_attack(result: dict[str, Any]) -> str:
     """The short table of ``aca-gym attack``: rollouts, collisions and least clearance per run."""
     head = (
         f"attack {result['method']} on {result['scenario']}{' (room given)' if 'room' in result else ''}, "
-        f"vehicle {result['vehicle']}, shield {result['shield'] or 'off'}"
-        f"{' (' + result['shield_hash'] + ')' if result.get('shield_hash') else ''}"
-        f"{_perception_label(result)}, seed {result['seed']}, budget {result['budget']}"
+        f"vehicle {result['vehicle']}, shield {result['shield'] or 'off'}{_perception_label(result)}"
+        f"{', settings ' + result['shield_hash'] if result.get('shield_hash') else ''}"
+        f", seed {result['seed']}, budget {result['budget']}"
     )
     lines = [head, f"{'run':12s} {'rollouts':>9s} {'collisions':>11s} {'min_clearance':>14s}"]
     rows = []

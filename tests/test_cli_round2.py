@@ -57,7 +57,7 @@ _OUTPUTS = [
     (["compare", "--plot", "OUT"], ("aca_gym.agents.compare", "compare")),
     (["identify", "--out", "OUT.yaml"], ("aca_gym.shields.identify", "run")),
     (["train", "--algo", "ppo", "--timesteps", "10", "--out", "OUT"], ("aca_gym.agents.training", "train")),
-    (["sweep", "--algo", "a2c", "--seeds", "0", "--timesteps", "9", "--out", "OUT"], ("aca_gym.agents.sweep", "sweep")),
+    (["sweep", "--algo", "sac", "--seeds", "0", "--timesteps", "9", "--out", "OUT"], ("aca_gym.agents.sweep", "sweep")),
     (["tau-sweep", "--json", "OUT.json"], ("aca_gym.agents.experiments", "tau_sweep")),
     (["experiment", "oblique", "--plot", "OUT.png"], ("aca_gym.agents.experiments", "run_experiment")),
     (["fly", "--record", "OUT.json"], ("aca_gym.agents.fly", "fly")),
@@ -301,7 +301,9 @@ def test_attack_and_compare_record_the_shields_hash(tmp_path, capsys):
     assert main([*argv, "--no-progress", "--json", str(out)]) == 0
     data = json.loads(out.read_text())
     assert (
-        data["shield"] == "cp" and data["shield_hash"] == digest and f"shield cp ({digest})" in capsys.readouterr().out
+        data["shield"] == "cp"
+        and data["shield_hash"] == digest
+        and f"shield cp, settings {digest}," in capsys.readouterr().out
     )
     out = tmp_path / "cmp.json"
     argv = ["compare", "--shields", "cp,none", "--episodes", "1", "--operators", "hover", "--seconds", "0.3"]

@@ -35,7 +35,7 @@ def test_shield_stops_the_crashes_3_episodes(name):
         name, episodes=3, seed=7, scenario="paper_boundary", shields=(True, False), episode_seconds=6.0
     )
     shielded, unshielded = runs
-    assert shielded["shield"] is True and unshielded["shield"] is False
+    assert shielded["shield"] == "default" and unshielded["shield"] is None
     assert shielded["collision_episodes"] == 0
     assert unshielded["collision_episodes"] >= 2
     assert shielded["intervention_rate"] > 0 and shielded["delta_u_norm"]["max"] > 0
