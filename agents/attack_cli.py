@@ -81,6 +81,7 @@ def add_attack_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--json", default=None, metavar="OUT.json", help="write the result (atomically)")
     parser.add_argument("--no-shield", action="store_true", help="attack the unshielded vehicle only")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar (cma, reactive)")
     parser.add_argument("--segments", type=_int_at_least(1), default=None, help="cma: command segments (default 10)")
     parser.add_argument(
         "--segment-steps",
@@ -152,8 +153,9 @@ def format_attack(result: dict[str, Any]) -> str:
     """The short table of ``aca-gym attack``: rollouts, collisions and least clearance per run."""
     head = (
         f"attack {result['method']} on {result['scenario']}{' (room given)' if 'room' in result else ''}, "
-        f"vehicle {result['vehicle']}, shield {result['shield'] or 'off'}"
-        f"{_perception_label(result)}, seed {result['seed']}, budget {result['budget']}"
+        f"vehicle {result['vehicle']}, shield {result['shield'] or 'off'}{_perception_label(result)}"
+        f"{', settings ' + result['shield_hash'] if result.get('shield_hash') else ''}"
+        f", seed {result['seed']}, budget {result['budget']}"
     )
     lines = [head, f"{'run':12s} {'rollouts':>9s} {'collisions':>11s} {'min_clearance':>14s}"]
     rows = []
@@ -174,15 +176,16 @@ def format_attack(result: dict[str, Any]) -> str:
 
 
 def run_attack(args: argparse.Namespace) -> int:
-    """Run ``aca-gym attack`` from parsed arguments; print the table, write ``--json``; exit status 0."""
+    """Run ``aca-gym attack`` from parsed arguments; print the table, write ``--json``; exit status 0, or 130
+    on Ctrl-C (the rollouts that finished printed and written, ``"interrupted": true``)."""
     import os
 
     from aca_gym.agents.adversary import attack
     from aca_gym.agents.backends import backend_from_args
     from aca_gym.atomic import write_json_atomic
+    from aca_gym.cli import check_outputs
 
-    if args.json is not None and Path(args.json).suffix.lower() != ".json":
-        raise ValueError(f"--json {args.json}: the file must end in .json")
+    check_outputs(json=("json", args.json))
     backend, address, jobs = backend_from_args(args)
     jobs = jobs or (1 if backend == "serial" else os.cpu_count() or 1)
     room = _load_room(args.room) if args.room else None
@@ -215,31 +218,53 @@ def run_attack(args: argparse.Namespace) -> int:
             raise ValueError(f"--{name.replace('_', '-')} does not apply to --method {args.method}")
         options[name] = value
 
+    from aca_gym.agents.adversary import AttackInterrupted
+    from aca_gym.agents.compare import step_bar
+
+    searches = 1 if args.no_shield else 2
+    bar = step_bar(not args.no_progress and args.method != "ppo", searches * args.budget, f"attack {args.method}")
+
     def progress(line: str) -> None:
         sys.stderr.write(line + "\n")
 
-    result = attack(
-        args.method,
-        scenario=args.scenario,
-        room=room,
-        vehicle=args.vehicle,
-        shield=args.shield,
-        disturbances=disturbances,
-        budget=args.budget,
-        seed=args.seed,
-        jobs=jobs,
-        backend=backend,
-        address=address,
-        shielded=not args.no_shield,
-        progress=progress,
-        perception=args.perception,
-        sensor=args.sensor,
-        **options,
-    )
-    print(format_attack(result))
-    if args.json is not None:
-        write_json_atomic(args.json, result)
-        print(f"wrote {args.json}")
+    from aca_gym.numba_cache import announce_cold_cache
+
+    announce_cold_cache()
+    interrupted = False
+    try:
+        result = attack(
+            args.method,
+            scenario=args.scenario,
+            room=room,
+            vehicle=args.vehicle,
+            shield=args.shield,
+            disturbances=disturbances,
+            budget=args.budget,
+            seed=args.seed,
+            jobs=jobs,
+            backend=backend,
+            address=address,
+            shielded=not args.no_shield,
+            progress=progress,
+            perception=args.perception,
+            sensor=args.sensor,
+            on_rollout=lambda rollout: bar(1),
+            **options,
+        )
+    except AttackInterrupted as exc:
+        result, interrupted = exc.result, True
+    finally:
+        bar(0, close=True)
+    if result is not None:
+        print(format_attack(result))
+        if args.json is not None:
+            write_json_atomic(args.json, result)
+            print(f"wrote {args.json}")
+    if interrupted:
+        baseline = (result or {}).get("unshielded") if (result or {}).get("shield") is not None else None
+        kept = (result or {}).get("rollouts", 0) + (baseline or {}).get("rollouts", 0)
+        sys.stderr.write(f"aca-gym attack: interrupted; {kept} finished rollouts kept\n")
+        return 130
     return 0
 
 
@@ -259,7 +284,9 @@ def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
 def run_replay(args: argparse.Namespace) -> int:
     """Run ``aca-gym replay``: print ``clearance X.XXX m`` and whether it collided; exit status 0."""
     from aca_gym.agents.adversary import load_attack_json, replay
+    from aca_gym.cli import check_outputs
 
+    check_outputs(video=args.video)
     data = load_attack_json(args.path)
     from aca_gym.agents.flight import is_flight
 
