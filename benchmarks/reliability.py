@@ -42,6 +42,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 from aca_gym.agents.adversary import attack  # noqa: E402
 from aca_gym.agents.backends import Executor, add_backend_arguments, backend_from_args  # noqa: E402
+from aca_gym.agents.critical_rooms import fly_critical  # noqa: E402
 from aca_gym.agents.evaluation import evaluate  # noqa: E402
 from aca_gym.agents.factory import make_env  # noqa: E402
 from aca_gym.agents.operators import make_operator, operator_names  # noqa: E402
@@ -54,6 +55,8 @@ from aca_gym.vehicle import VehicleConfig  # noqa: E402
 VEHICLES = ("ardrone2", "crazyflie")
 #: Shield margins (m) tried, in order, to bring a fault size back to 0 collisions.
 MARGINS = (0.05, 0.1, 0.15, 0.2, 0.3)
+#: Shield margins (m) of the geometry part.
+GEOMETRY_MARGINS = (0.02, 0.05, 0.1)
 #: Operators flown under faults (the aggressive combinations).
 FAULT_OPERATORS = ("reckless-climb-diagonal", "reckless-descent-diagonal", "reckless-wall", "reckless-random")
 
@@ -177,13 +180,17 @@ class Checkpoint:
 
 # ---------------------------------------------------------------------------------------------- cells
 def fly_cell(cell: dict[str, Any]) -> dict[str, Any]:
-    """Fly one operator in one scenario with one vehicle, shielded and unshielded, on the same seeds."""
+    """Fly one operator in one scenario with one vehicle, shielded and unshielded, on the same seeds (shielded
+    only with ``"unshielded": False``; ``"shield"``: shield fields, e.g. ``{"tau": 0.75}``)."""
     out = dict(cell)
-    for shielded in (True, False):
+    for shielded in (True, False) if cell.get("unshielded", True) else (True,):
         kwargs: dict[str, Any] = {"vehicle": cell["vehicle"]}
         if cell.get("disturbances"):
             kwargs["disturbances"] = cell["disturbances"]
-        shield_config = {"margin": cell["margin"]} if cell.get("margin") is not None else None
+        shield_config = dict(cell.get("shield") or {})
+        if cell.get("margin") is not None:
+            shield_config["margin"] = cell["margin"]
+        shield_config = shield_config or None
         env = make_env(
             cell["scenario"], shield=shielded, shield_config=shield_config, episode_seconds=cell["seconds"], **kwargs
         )
@@ -470,6 +477,107 @@ def plot_fault_sweeps(rows: list[dict[str, Any]], path: str | Path) -> None:
     tmp.replace(path)
 
 
+def geometry(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str], list[dict[str, Any]]]:
+    """Generated rooms whose boxes stand at the critical gaps (:mod:`aca_gym.agents.critical_rooms`): both
+    vehicles x :data:`GEOMETRY_MARGINS`, every reckless operator, the mild faults' corners and none, three in
+    four episodes starting inside a margin layer."""
+    operators = operator_names(reckless_only=True)
+    cells = []
+    for v in VEHICLES:
+        faults_v = [{}] + [f for _, f in mild_faults(v)[-4:]]
+        for margin in GEOMETRY_MARGINS:
+            for block in range(args.geometry_blocks):
+                cells.append(
+                    {
+                        "vehicle": v,
+                        "margin": margin,
+                        "seed": args.seed + 1000 * block,
+                        "episodes": args.geometry_episodes,
+                        "seconds": args.seconds,
+                        "operators": operators,
+                        "faults": faults_v,
+                    }
+                )
+    rows = _map(fly_critical, cells, args)
+    lines = [
+        "### Geometry: rooms with boxes at the critical gaps",
+        "",
+        f"{len(cells) * args.geometry_episodes} episodes of {args.seconds:g} s, each in its own room "
+        "(`agents/critical_rooms.py`: boxes at 2 (r + margin), r + margin and 0 from the walls, the ceiling and "
+        "each other; half with one gap to two walls and the ceiling, where the grown corners coincide); every "
+        "reckless operator in turn; no faults and the four corners of the mild set in turn; three in four "
+        "starts inside a margin layer. Shielded and unshielded on the same rooms and seeds.",
+        "",
+        "| vehicle | margin (m) | episodes | shielded collisions | 95% bound | least clearance (m) | "
+        "unshielded collisions |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for v in VEHICLES:
+        for margin in GEOMETRY_MARGINS:
+            group = [r for r in rows if r["vehicle"] == v and r["margin"] == margin]
+            eps, coll, least = _sum(group, "shielded")
+            _, ucoll, _ = _sum(group, "unshielded")
+            lines.append(f"| {v} | {margin:g} | {eps} | {coll} | {_ucb(coll, eps)} | {least:.3f} | {ucoll} |")
+    eps, coll, least = _sum(rows, "shielded")
+    ueps, ucoll, _ = _sum(rows, "unshielded")
+    lines += [f"| **all** | | {eps} | {coll} | {_ucb(coll, eps)} | {least:.3f} | {ucoll} of {ueps} |", ""]
+    return lines, rows
+
+
+def _refusal(vehicle: str, shield: dict[str, Any]) -> str | None:
+    """The shield's ValueError for these settings on ``vehicle`` (None: accepted)."""
+    try:
+        make_env("default", shield=True, shield_config=shield, vehicle=vehicle).close()
+    except ValueError as exc:
+        return str(exc)
+    return None
+
+
+def settings(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str], list[dict[str, Any]]]:
+    """The default method's tau and margin swept one at a time (the other at its default), shielded, on the
+    reckless battery: which values keep 0 collisions (the safe ranges that validation enforces)."""
+    values = [("tau", t) for t in args.settings_taus] + [("margin", m) for m in args.settings_margins]
+    refused = {(field, value, v): _refusal(v, {field: value}) for field, value in values for v in VEHICLES}
+    cells = [
+        {
+            "operator": op,
+            "scenario": sc,
+            "vehicle": v,
+            "seed": args.seed,
+            "episodes": args.episodes,
+            "seconds": args.seconds,
+            "shield": {field: value},
+            "unshielded": False,
+        }
+        for field, value in values
+        for v in VEHICLES
+        if refused[field, value, v] is None
+        for op in operator_names(reckless_only=True)
+        for sc in scenarios
+    ]
+    rows = _map(fly_cell, cells, args)
+    lines = [
+        "### Settings: tau and margin of the default method",
+        "",
+        f"Each value on the reckless battery ({len(operator_names(reckless_only=True))} operators x "
+        f"{len(scenarios)} scenarios, {args.episodes} episode(s) of {args.seconds:g} s per cell), the other field "
+        "at its default, shielded; a value the shield refuses (shields/safe_settings.py) is not flown.",
+        "",
+        "| field | value | vehicle | episodes | shielded collisions | least clearance (m) |",
+        "|---|---:|---|---:|---:|---:|",
+    ]
+    for field, value in values:
+        for v in VEHICLES:
+            if refused[field, value, v] is not None:
+                lines.append(f"| {field} | {value:g} | {v} | refused | | |")
+                continue
+            group = [r for r in rows if r["vehicle"] == v and r["shield"].get(field) == value]
+            eps, coll, least = _sum(group, "shielded")
+            lines.append(f"| {field} | {value:g} | {v} | {eps} | {coll} | {least:.3f} |")
+    lines.append("")
+    return lines, rows
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", required=True, help="markdown file for the reliability section (written atomically)")
@@ -486,12 +594,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--parts", default="battery,attacks,faults", help="comma-separated parts to run")
     p.add_argument("--fault-sets", default="mild,sweeps", help="faults part: the mild set, the sweeps, or both")
     p.add_argument("--attack-methods", default="cma,ppo", help="attacks part: cma, ppo, or both (comma-separated)")
+    p.add_argument("--settings-taus", default="0.5,0.75,1.0,2.0,3.0", help="settings part: tau values (s)")
+    p.add_argument("--settings-margins", default="0.0,0.01,0.02,0.03", help="settings part: margin values (m)")
     for flag, kind, what in (
         ("--episodes", int, "battery episodes per cell"),
         ("--seconds", float, "episode length (s)"),
         ("--cma-budget", int, "CMA-ES rollouts per stress scenario and vehicle"),
         ("--ppo-budget", int, "PPO adversary env steps per stress scenario"),
         ("--fault-episodes", int, "episodes per fault cell"),
+        ("--geometry-episodes", int, "geometry part: episodes per cell (vehicle x margin x block)"),
+        ("--geometry-blocks", int, "geometry part: cells per vehicle and margin"),
     ):
         p.add_argument(flag, type=kind, default=None, help=f"{what} (overrides the full or --quick size)")
     add_backend_arguments(p)
@@ -516,6 +628,8 @@ def main(argv: list[str] | None = None) -> int:
         sweep_sizes=None,
         stress_limit=None,
         battery_scenarios=all_scenarios(),
+        geometry_episodes=44,
+        geometry_blocks=8,
     )
     quick = dict(
         episodes=1,
@@ -533,14 +647,19 @@ def main(argv: list[str] | None = None) -> int:
         sweep_sizes=2,
         stress_limit=2,
         battery_scenarios=all_scenarios(),
+        geometry_episodes=2,
+        geometry_blocks=1,
     )
     for key, value in (quick if args.quick else full).items():
         if getattr(args, key, None) is None:
             setattr(args, key, value)
     parts_asked = [part for part in args.parts.split(",") if part]
-    unknown = sorted(set(parts_asked) - {"battery", "attacks", "faults"})
+    known_parts = ("battery", "attacks", "faults", "geometry", "settings")
+    unknown = sorted(set(parts_asked) - set(known_parts))
     if unknown:
-        p.error(f"--parts: unknown part {unknown[0]!r}; known: battery, attacks, faults")
+        p.error(f"--parts: unknown part {unknown[0]!r}; known: {', '.join(known_parts)}")
+    args.settings_taus = [float(t) for t in args.settings_taus.split(",") if t]
+    args.settings_margins = [float(m) for m in args.settings_margins.split(",") if m]
     args.attack_methods = [m for m in args.attack_methods.split(",") if m]
     unknown = sorted(set(args.attack_methods) - {"cma", "ppo"})
     if unknown:
@@ -559,6 +678,8 @@ def main(argv: list[str] | None = None) -> int:
             ("battery", battery, args.battery_scenarios),
             ("attacks", attacks, stress),
             ("faults", faults, stress),
+            ("geometry", geometry, []),
+            ("settings", settings, args.battery_scenarios),
         ):
             if name not in parts_asked:
                 continue

@@ -201,8 +201,9 @@ class ShieldConfig(Config):
         low=0.0,
         high=10.0,
         doc="the least tau, in half-rise times of the model's tilt (shields.model.tilt_half_rise_time): a shorter "
-        "tau is raised to it with a UserWarning, so that the horizon sees a brake act (docs/shield.md, class (u); "
-        "the bundled vehicles' floors are 0.30 s and 0.22 s). 0 takes tau as given (the paper's filter)",
+        "tau is refused (ValueError), since the horizon would not see a brake act (docs/shield.md, class (u); "
+        "the bundled vehicles' floors are 0.30 s and 0.22 s, below the default method's measured 0.75 s: "
+        "shields/safe_settings.py). 0 takes tau as given (the paper's filter)",
     )
     return_paths: bool = param(False, doc="put the predicted path (N, 3) into info['shield']")
     disturbance_observer: bool = param(

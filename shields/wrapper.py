@@ -52,14 +52,12 @@ from aca_gym.model_registry import resolve_model
 from aca_gym.shields.baselines import filter_class
 from aca_gym.shields.chain import check_inner_chain
 from aca_gym.shields.config import (
-    MAX_TAU,
     ModelConfig,
     ShieldConfig,
     bundled_model,
     load_model_config,
     load_shield_config,
 )
-from aca_gym.shields.model import tilt_half_rise_time
 from aca_gym.shields.obstacles import EnvFacets, ObstacleSource, check_source
 from aca_gym.shields.perception import SensedMap
 from aca_gym.shields.protocol import (
@@ -69,6 +67,7 @@ from aca_gym.shields.protocol import (
     read_state,
     read_vehicle_name,
 )
+from aca_gym.shields.safe_settings import check_settings
 from aca_gym.user_warnings import warn_user
 
 __all__ = ["ACAShield"]
@@ -105,10 +104,12 @@ class ACAShield(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         env with ``reset_count``; any other is refused (:mod:`aca_gym.shields.chain`).  Any wrapper may sit
         outside the shield.
     tau : float, optional
-        Time horizon (s), in (0, 10]; default from ``config`` (1.25 s).
+        Time horizon (s); default from ``config`` (1.25 s).  The default method accepts [0.75, 5] s (at least
+        ``horizon_per_half_rise`` half-rise times of the vehicle's tilt), the horizons measured safe; other
+        methods (0, 10] s (:mod:`aca_gym.shields.safe_settings`).
     margin : float, optional
-        Safety margin (m), in [0, 1]: a layer beyond r that no predicted path may enter (or, with
-        ``margin_mode="offset"``, the paper's increase of c).
+        Safety margin (m): a layer beyond r that no predicted path may enter (or, with ``margin_mode="offset"``,
+        the paper's increase of c); the default method accepts [0.01, 1] m, others [0, 1] m.
     R : array_like, optional
         Weight of du^T R du: a positive diagonal (3,) or an SPD (3, 3) matrix in physical units;
         default diag(1/vz_max^2, 1/tilt_max^2, 1/tilt_max^2).
@@ -234,23 +235,7 @@ class ACAShield(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
             )
         limits = read_limits(base)
         self.model = load_model_config(model) if model is not None else _model_of(base, self.config.model_structure)
-        rise_times = self.config.horizon_per_half_rise
-        shortest = rise_times * tilt_half_rise_time(self.model.k_p2, self.model.k_d)
-        if self.config.tau < shortest:
-            tau = math.ceil(shortest * 100.0) / 100.0
-            if tau > MAX_TAU:
-                raise ValueError(
-                    f"horizon_per_half_rise = {rise_times:g} x the half-rise time of the tilt of vehicle "
-                    f"{self.model.vehicle!r} ({shortest / rise_times:.2f} s) asks for tau = {tau} s, beyond tau's "
-                    f"range (0, {MAX_TAU:g}] s: lower horizon_per_half_rise (0 takes tau as given)"
-                )
-            warn_user(
-                f"tau = {self.config.tau} s is shorter than {rise_times:g} x the half-rise time of the "
-                f"tilt of vehicle {self.model.vehicle!r} ({shortest / rise_times:.2f} s, from the model's "
-                f"k_p2 and k_d): its brakes act later than the shield could see; tau is raised to {tau} s "
-                "(horizon_per_half_rise = 0 takes tau as given)",
-            )
-            self.config = self.config.replace(tau=tau)
+        check_settings(self.config, self.model)
         self._weight = R if R is not None else self.config.R
         #: The filter class the config's ``method`` selects (``aca``: ACAFilter; baselines: shields.baselines).
         self.filter_class = filter_class(self.config.method)
@@ -276,7 +261,14 @@ class ACAShield(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         if self.sensed:
             self._reset_map(info)
         else:
-            self.filter.set_source(self.obstacles)
+            try:
+                self.filter.set_source(self.obstacles)
+            except ValueError as exc:
+                grow = self.filter.detection_inflate
+                raise ValueError(
+                    f"the obstacle source cannot grow its surfaces as the shield needs ({grow:g} m: robot_radius "
+                    f"{self.filter.robot_radius:g} m, margin {self.config.margin:g} m): {exc}"
+                ) from exc
         self._facets_ready = True
         self._reset_count = getattr(base, "reset_count", None)
         self.episode_interventions = 0

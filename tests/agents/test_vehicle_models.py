@@ -175,7 +175,7 @@ def _touches(path: Path, shield_config: Any = None) -> list[bool]:
     return touched
 
 
-def test_a_slow_attitude_loop_gets_a_horizon_that_sees_its_brakes_act(tmp_path):
+def test_a_slow_attitude_loop_needs_a_horizon_that_sees_its_brakes_act(tmp_path):
     from aca_gym.shields import model as shield_model_module
 
     path = _own_vehicle(tmp_path, "overdamped", base="ardrone2", attitude_gain=20.0, rate_damping=60.0)
@@ -184,9 +184,11 @@ def test_a_slow_attitude_loop_gets_a_horizon_that_sees_its_brakes_act(tmp_path):
         identified = shield_model(VehicleConfig.load(str(path)))
     half = shield_model_module.tilt_half_rise_time(identified.k_p2, identified.k_d)
     assert 1.9 < half < 2.3
-    with pytest.warns(UserWarning, match="tau is raised to 4.1"):
-        env = make_env("default", shield=True, vehicle=str(path))
-    assert env.config.tau >= 2.0 * half and env.filter.n_steps * env.filter.dt >= 2.0 * half
+    with pytest.raises(ValueError, match=r"tau = 1.25 s lies outside \[4.17, 5\] s.*'overdamped'"):
+        make_env("default", shield=True, vehicle=str(path))  # refused, not raised behind the user's back
+    floor = {"tau": 4.17}
+    env = make_env("default", shield=True, shield_config=floor, vehicle=str(path))
+    assert env.filter.n_steps * env.filter.dt >= 2.0 * half
     env.close()
     for name in ("ardrone2", "crazyflie"):  # the bundled vehicles keep the configured horizon
         with warnings.catch_warnings():
@@ -195,14 +197,13 @@ def test_a_slow_attitude_loop_gets_a_horizon_that_sees_its_brakes_act(tmp_path):
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        assert not any(_touches(path)), "with the horizon floor: 0 of 6"
+        assert not any(_touches(path, floor)), "at the least accepted horizon: 0 of 6"
         no_floor = ShieldConfig.load(None).replace(horizon_per_half_rise=0.0)  # tau as configured: 1.25 s
         assert sum(_touches(path, no_floor)) >= 4, "without it these episodes touch (red team 11)"
-    with warnings.catch_warnings(record=True) as caught:  # the paper's filter takes tau as given
+    with warnings.catch_warnings(record=True):  # the paper's filter takes tau as given
         warnings.simplefilter("always")
         assert make_env("default", shield=True, shield_config="paper", vehicle=str(path)).config.tau == 1.25
-    assert not [w for w in caught if "tau is raised" in str(w.message)]
-    with pytest.raises(ValueError, match="horizon_per_half_rise = 5 .* beyond tau's range"):
+    with pytest.raises(ValueError, match="horizon_per_half_rise = 5 .* beyond the accepted range"):
         make_env("default", shield=True, shield_config={"horizon_per_half_rise": 5.0}, vehicle=str(path))
 
 

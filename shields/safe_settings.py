@@ -1,0 +1,90 @@
+"""The settings the default method accepts: each one measured safe, every other one refused with the range.
+
+The default method is the ACA filter with the verified braking fallback (``method: aca``, ``fallback: brake``).
+Its horizon tau and margin were swept on the reckless battery (``python benchmarks/reliability.py --parts
+settings``; docs/shield.md, "Safe settings"): within the ranges below no episode collided and the margin layer
+held; outside them some collided (tau 0.5 s: 13 / 143 AR.Drone and 20 / 143 Crazyflie episodes; tau 0.6 s: 1 /
+143 Crazyflie), the flight entered the margin layer (tau 0.65 s) or grazed the surface (margin 0: least clearance
+0.000 m).  The ends carry one step of slack: tau 0.7 s and margin 0.005 m flew clean too.  Above 0.3 m of margin
+a low room has no free space left (margin 1 m: none in the 2 m high stress rooms).  A setting outside the ranges
+is refused with this reason, never raised or clipped.
+
+Two rules make the least horizon of a vehicle:
+
+* the measured one, :data:`SAFE_TAU` (the same on both bundled vehicles), for every vehicle;
+* ``horizon_per_half_rise`` x the half-rise time of the model's tilt: a brake acts only as its tilt builds up,
+  so a slower attitude loop than the bundled vehicles' needs a longer horizon (docs/shield.md, "A vehicle of
+  one's own").
+
+Other methods (the paper's literal filter, ``fallback: last``, and the baselines) promise no such thing; they
+keep only the second rule, which ``horizon_per_half_rise: 0`` switches off (the paper's tau sweep of Fig. 4).
+"""
+
+from __future__ import annotations
+
+import math
+
+from aca_gym.shields.config import MAX_TAU, ModelConfig, ShieldConfig
+from aca_gym.shields.model import tilt_half_rise_time
+
+__all__ = ["SAFE_TAU", "SAFE_MARGIN", "is_guaranteed", "least_tau", "check_settings"]
+
+#: s: the horizons measured safe for the default method on both bundled vehicles (lower and upper end).
+SAFE_TAU = (0.75, 5.0)
+#: m: the margins measured safe for the default method on both bundled vehicles (lower and upper end).
+SAFE_MARGIN = (0.01, 0.3)
+
+
+def is_guaranteed(config: ShieldConfig) -> bool:
+    """Whether ``config`` is the default method (the ACA filter with the verified braking fallback), whose
+    accepted settings are each measured safe."""
+    return config.method == "aca" and config.fallback == "brake"
+
+
+def least_tau(config: ShieldConfig, model: ModelConfig) -> float:
+    """The least tau (s, rounded up to 0.01 s) that ``config`` accepts for a vehicle of ``model``."""
+    floor = config.horizon_per_half_rise * tilt_half_rise_time(model.k_p2, model.k_d)
+    if is_guaranteed(config):
+        floor = max(floor, SAFE_TAU[0])
+    return math.ceil(floor * 100.0 - 1e-9) / 100.0
+
+
+def check_settings(config: ShieldConfig, model: ModelConfig) -> None:
+    """Refuse a tau or margin outside the range that ``config``'s method keeps safe for ``model``'s vehicle.
+
+    Raises
+    ------
+    ValueError
+        Naming the field, its value, the vehicle and the accepted range (and what to use instead).
+    """
+    vehicle = model.vehicle
+    lowest = least_tau(config, model)
+    highest = SAFE_TAU[1] if is_guaranteed(config) else MAX_TAU
+    if lowest > highest:
+        raise ValueError(
+            f"horizon_per_half_rise = {config.horizon_per_half_rise:g} x the half-rise time of the tilt of vehicle "
+            f"{vehicle!r} asks for tau >= {lowest:g} s, beyond the accepted range (0, {highest:g}] s: lower "
+            "horizon_per_half_rise (0 takes tau as given, with no guarantee)"
+        )
+    if not lowest <= config.tau <= highest:
+        if is_guaranteed(config):
+            why = (
+                "the horizons that the default method keeps safe (shorter ones see a brake too late, longer ones "
+                "are not measured safe; docs/shield.md, 'Safe settings'); config='paper' flies the paper's "
+                "literal filter at any tau, with no guarantee"
+            )
+        else:
+            why = (
+                f"the horizons that the {config.method} method accepts: at least horizon_per_half_rise = "
+                f"{config.horizon_per_half_rise:g} half-rise times of the vehicle's tilt (a shorter horizon sees a "
+                "brake too late; 0 takes tau as given)"
+            )
+        raise ValueError(
+            f"tau = {config.tau:g} s lies outside [{lowest:g}, {highest:g}] s for vehicle {vehicle!r}, {why}"
+        )
+    if is_guaranteed(config) and not SAFE_MARGIN[0] <= config.margin <= SAFE_MARGIN[1]:
+        raise ValueError(
+            f"margin = {config.margin:g} m lies outside [{SAFE_MARGIN[0]:g}, {SAFE_MARGIN[1]:g}] m, the margins "
+            "that the default method keeps safe: with none the flight grazes the surface (least clearance 0.000 m "
+            "on the reckless battery; docs/shield.md, 'Safe settings')"
+        )
