@@ -28,7 +28,7 @@ from .onboard_sensors import OnboardSensor
 from .render import Camera, add_goal_marker, available_render_modes, gui_problem
 from .room_builder import ROOM_GROUP, RoomBuilder
 from .sensors import ExactRaySensor, RaySensor, cube_ray_directions
-from .spawn import draw_free_point, region_has_free_point, spawn_box
+from .spawn import clearest_point, draw_free_point, spawn_box
 from .substep import disturbed_substep, nominal_substep, pack_vehicle
 from .vehicle import Quadrotor, write_state
 
@@ -354,16 +354,18 @@ class ACARoomEnv(gym.Env, EzPickle):
         self._needs_reset = True
 
     def _check_spawn_regions(self) -> None:
-        """With a fixed room, each spawn region must contain free points (checked on a grid)."""
+        """With a fixed room, each spawn region must contain a free point (decided by :func:`clearest_point`)."""
         if self._redrawn:
             return
         geometry = RoomGeometry(self.scenario.room)
         for (low, high), label in zip(self._spawn_boxes, ("start_region", "goal_region"), strict=True):
-            if not region_has_free_point(low, high, geometry, self._spawn_clearance):
+            witness, bound = clearest_point(low, high, geometry, self._spawn_clearance)
+            if witness is None:
                 raise ValueError(
                     f"ScenarioConfig.{label} (searched [{low.tolist()}, {high.tolist()}] m) has no point "
-                    f"clear of every surface by more than r + spawn_margin = {self._spawn_clearance:g} m: "
-                    f"it lies inside or against an obstacle"
+                    f"clear of every surface by more than r + spawn_margin = {self._spawn_clearance:g} m "
+                    f"(no point of it is more than {bound:.3f} m from a surface): it lies inside or against "
+                    f"an obstacle"
                 )
 
     def _observation_space(self) -> spaces.Box:
