@@ -34,6 +34,7 @@ from aca_gym.constants import CONTROL_DT
 
 __all__ = [
     "RTF_WARN",
+    "PHASE_TEXT",
     "HudStatus",
     "hud_lines",
     "hud_text_position",
@@ -79,6 +80,17 @@ class HudStatus:
     real_time_factor: float | None = None
     message: str = ""
     help_lines: Sequence[str] = field(default_factory=tuple)
+    #: ``"waiting"`` (the window is up, the flight has not started: keys pressed now are kept for its first
+    #: step), ``"live"`` (flying) or ``"ended"`` (collision, goal or time up).
+    phase: str = "live"
+
+
+#: The first part of the HUD's time line in each phase.
+PHASE_TEXT = {
+    "waiting": "WAITING: the flight starts in a moment (keys pressed now are kept)",
+    "live": "LIVE",
+    "ended": "ENDED",
+}
 
 
 def _seconds(value: float) -> str:
@@ -101,13 +113,18 @@ def hud_lines(status: HudStatus) -> list[tuple[str, tuple[float, float, float]]]
         state = ("intervened -   fallback -", _TEXT_DARK)
         numbers = f"|du| -   ttc -   clearance {s.clearance:.3f} m"
     rtf = "" if s.real_time_factor is None else f"   real time x{s.real_time_factor:.2f}"
+    if s.phase not in PHASE_TEXT:
+        raise ValueError(f"HudStatus.phase = {s.phase!r}: must be one of {sorted(PHASE_TEXT)}")
+    slow = s.real_time_factor is not None and s.real_time_factor < RTF_WARN
+    time_colour = _GREEN if s.phase == "live" and not slow else _RED if slow else _GREY
+    clock = PHASE_TEXT[s.phase] if s.phase == "waiting" else f"{PHASE_TEXT[s.phase]}   t {s.time:.2f} s{rtf}"
     lines = [
         head,
         state,
         (numbers, _TEXT_DARK),
         (f"operator {format_command(s.operator)}", _BLUE),
         (f"applied  {format_command(s.applied)}", _ORANGE if s.intervened else _GREEN),
-        (f"t {s.time:.2f} s{rtf}", _RED if s.real_time_factor is not None and s.real_time_factor < RTF_WARN else _GREY),
+        (clock, time_colour),
     ]
     if s.message:
         lines.append((s.message, _RED))
@@ -164,6 +181,7 @@ class FlyResult:
     late_steps: int
     wall_seconds: float
     resets: int = 0
+    terminated: bool = False
 
 
 def fly(
@@ -181,7 +199,11 @@ def fly(
     out: Callable[[str], None] = print,
     ready: Callable[[], None] | None = None,
 ) -> FlyResult:
-    """Fly in the PyBullet GUI until ``q``/Esc/the window is closed, or ``seconds`` of flight time.
+    """Fly in the PyBullet GUI until ``q``/Esc/the window is closed, SIGTERM, or ``seconds`` of session time.
+
+    The window shows the start marked WAITING while the flight code warms up, then LIVE; keys pressed
+    while it waits are kept for the first step.  SIGTERM ends the loop between two steps and returns the
+    flight so far (``FlyResult.terminated``); a second SIGTERM, or Ctrl-C, ends it at once with the same.
 
     The window is a process of its own (``multiprocessing`` spawn), so a script that calls this at import
     level needs the usual ``if __name__ == "__main__":`` guard.
@@ -203,7 +225,8 @@ def fly(
     input_config : str, optional
         Input config name or YAML (``configs/input/<device>.yaml`` by default).
     seconds : float, optional
-        End after this much flight time (s); None: until quit (at most one hour).
+        End the session after this much time (s) of the 50 Hz schedule, also when the flight ended before
+        (collision, goal; ``r`` flies again in the time left); None: until quit (flights of at most one hour).
     seed : int
         Seed of the reset (room draw, start, goal); ``r`` resets to the same start.
     disturbances : mapping, optional
@@ -361,75 +384,44 @@ def _loop(
     out: Callable[[str], None],
     ready: Callable[[], None] | None,
 ) -> FlyResult:
+    """Fly until quit, the window closes, SIGTERM, or ``seconds`` (s) of session time; see :func:`fly`."""
+    import signal
+
+    from aca_gym.agents.interrupts import DeferredInterrupt
+
     base = env.unwrapped
-    # One hands-off step before the flight (while the window comes up) loads the compiled step and shield
-    # code; the flight then starts from a fresh reset (as after r), so the warm-up leaves no trace.
-    flight_cls(env, seed).step(np.zeros(3, dtype=np.float32), True)
-    flight = flight_cls(env, seed)
-    room = base.room.to_dict()
-    status = HudStatus(shield_on=shield_on, clearance=float(flight.info["clearance"]), help_lines=help_lines)
-    shield_info: dict[str, Any] = {}
-    chase = True
+    status = HudStatus(shield_on=shield_on, help_lines=help_lines, phase="waiting")
+    view: dict[str, Any] = {"path": None, "chase": True, "room": None}
 
-    def show() -> None:
-        path = shield_info.get("predicted_path")
-        viewer.show(scene_state(flight.info["true_state"], base.goal, room, status, path, chase))
+    def show(flight: Any) -> None:
+        view["room"] = view["room"] or base.room.to_dict()
+        viewer.show(
+            scene_state(flight.info["true_state"], base.goal, view["room"], status, view["path"], view["chase"])
+        )
 
-    show()
-    viewer.wait_ready()
-    if ready is not None:
-        ready()
-    flown_steps = late = resets = 0
-    flying_wall = 0.0
-    finished = False
-    tick = time.perf_counter()
-    try:
-        while True:
-            begun = time.perf_counter()
-            command = device.poll()
-            if device.name != "keyboard":
-                viewer.key_batches()  # the keyboard device drains the window's channel itself
-            if viewer.closed or "quit" in command.requests:
-                break
-            if "shield" in command.requests:
-                status.shield_on = not status.shield_on
-            if "camera" in command.requests:
-                chase = not chase
-            if "reset" in command.requests:
-                flight, resets = flight_cls(env, seed), resets + 1
-                room = base.room.to_dict()
-                status.message, status.clearance = "", float(flight.info["clearance"])
-                shield_info = {}
-            stepped = not flight.done
-            if stepped:
-                info = flight.step(command.action, status.shield_on)
-                shield_info = info.get("shield") or {}
-                flown_steps += 1
-                _update_status(status, flight, info, command.action, shield_info)
-                if flight.done:
-                    finished = seconds is not None and flight.time >= seconds - 1e-9
-                    status.message = "" if finished else _end_message(flight, info)
-            show()
-            tick += CONTROL_DT
-            now = time.perf_counter()
-            if now > tick:
-                late += int(stepped)
-                if now - tick > CONTROL_DT:
-                    tick = now  # behind by more than a step: do not try to catch up
-            remaining = tick - time.perf_counter()
-            if remaining > 0:
-                time.sleep(remaining)
-            if stepped:
-                flying_wall += time.perf_counter() - begun
-                status.real_time_factor = flown_steps * CONTROL_DT / flying_wall
-            if finished:
-                break  # after the last step's tick, so that S s of flight take S s
-    except KeyboardInterrupt:
-        out("aca-gym fly: interrupted; the flight so far is kept")
+    with DeferredInterrupt(signal.SIGTERM) as termination:
+        # One hands-off step before the flight (while the window comes up) loads the compiled step and shield
+        # code; the flight then starts from a fresh reset (as after r), so the warm-up leaves no trace.  The
+        # window shows the start meanwhile, marked WAITING; the keys it reads are kept for the first step.
+        warm_up = flight_cls(env, seed)
+        status.clearance = float(warm_up.info["clearance"])
+        show(warm_up)
+        warm_up.step(np.zeros(3, dtype=np.float32), True)
+        flight = flight_cls(env, seed)
+        show(flight)
+        viewer.wait_ready(cancelled=lambda: termination.requested)
+        status.phase = "live"
+        if ready is not None:
+            ready()
+        result = _fly_session(env, viewer, device, flight_cls, seed, seconds, status, flight, termination, show, view)
+    flight, flown_steps, late, resets, flying_wall, interrupted = result
     rtf = flown_steps * CONTROL_DT / flying_wall if flying_wall > 0 else math.nan
     record = flight.to_json(
         **header, real_time_factor=None if math.isnan(rtf) else rtf, late_steps=late, wall_seconds=flying_wall
     )
+    if interrupted or termination.requested:
+        why = "terminated (SIGTERM)" if termination.requested else "interrupted"
+        out(f"aca-gym fly: {why}; the flight so far is kept")
     out(
         f"flew {flown_steps} steps ({flown_steps * CONTROL_DT:.2f} s) in {flying_wall:.2f} s of wall time: "
         f"real-time factor {rtf:.2f}; {late} steps finished late; {resets} resets"
@@ -443,7 +435,80 @@ def _loop(
             f"aca-gym fly: warning: this machine could not keep up with 50 Hz (real-time factor {rtf:.2f} < "
             f"{RTF_WARN}); the flight is still exact (it replays bit for bit), only slower than real time"
         )
-    return FlyResult(record, rtf, flown_steps, late, flying_wall, resets)
+    return FlyResult(record, rtf, flown_steps, late, flying_wall, resets, termination.requested)
+
+
+def _fly_session(
+    env: Any,
+    viewer: Any,
+    device: Any,
+    flight_cls: Any,
+    seed: int,
+    seconds: float | None,
+    status: HudStatus,
+    flight: Any,
+    termination: Any,
+    show: Callable[[Any], None],
+    view: dict[str, Any],
+) -> tuple[Any, int, int, int, float, bool]:
+    """The 50 Hz loop: the last flight, steps flown, steps late, resets, the wall time (s) spent flying, and
+    whether Ctrl-C (or a second SIGTERM) ended it.
+
+    With ``seconds``, the session ends after that many 0.02 s ticks of the schedule, flown or not: a
+    flight that ended early (collision, goal) keeps the window up with its message until then (``r``
+    flies again within the time left).
+    """
+    ticks = round(seconds / CONTROL_DT) if seconds is not None else None
+    flown_steps = late = resets = ticked = 0
+    flying_wall = 0.0
+    interrupted = False
+    tick = time.perf_counter()
+    try:
+        while not termination.requested:
+            begun = time.perf_counter()
+            command = device.poll()
+            if device.name != "keyboard":
+                viewer.key_batches()  # the keyboard device drains the window's channel itself
+            if viewer.closed or "quit" in command.requests:
+                break
+            if "shield" in command.requests:
+                status.shield_on = not status.shield_on
+            if "camera" in command.requests:
+                view["chase"] = not view["chase"]
+            if "reset" in command.requests:
+                flight, resets = flight_cls(env, seed), resets + 1
+                view["room"], view["path"] = None, None
+                status.message, status.clearance, status.phase = "", float(flight.info["clearance"]), "live"
+            stepped = not flight.done
+            if stepped:
+                info = flight.step(command.action, status.shield_on)
+                flown_steps += 1
+                shield_info = info.get("shield") or {}
+                view["path"] = shield_info.get("predicted_path")
+                _update_status(status, flight, info, command.action, shield_info)
+                if flight.done:
+                    status.phase = "ended"
+                    timed_out = seconds is not None and flight.time >= seconds - 1e-9
+                    status.message = "" if timed_out else _end_message(flight, info)
+            show(flight)
+            tick += CONTROL_DT
+            now = time.perf_counter()
+            if now > tick:
+                late += int(stepped)
+                if now - tick > CONTROL_DT:
+                    tick = now  # behind by more than a step: do not try to catch up
+            remaining = tick - time.perf_counter()
+            if remaining > 0:
+                time.sleep(remaining)
+            if stepped:
+                flying_wall += time.perf_counter() - begun
+                status.real_time_factor = flown_steps * CONTROL_DT / flying_wall
+            ticked += 1
+            if ticks is not None and ticked >= ticks:
+                break  # after the last tick, so that S s of session take S s
+    except KeyboardInterrupt:
+        interrupted = True  # Ctrl-C or a second SIGTERM: the flight so far is kept
+    return flight, flown_steps, late, resets, flying_wall, interrupted
 
 
 def _update_status(status: HudStatus, flight: Any, info: dict[str, Any], operator: np.ndarray, shield: dict) -> None:

@@ -23,6 +23,7 @@ from aca_gym.arg_types import positive_float as _positive_float
 
 __all__ = [
     "FLY_HELP",
+    "SIGTERM_STATUS",
     "add_fly_arguments",
     "run_fly",
     "add_flight_replay_arguments",
@@ -55,7 +56,10 @@ def add_fly_arguments(parser: argparse.ArgumentParser) -> None:
         help="input mapping (default: configs/input/keyboard.yaml or gamepad.yaml)",
     )
     parser.add_argument(
-        "--seconds", type=_positive_float, default=None, help="end after S s of flight time (default: until q)"
+        "--seconds",
+        type=_positive_float,
+        default=None,
+        help="end the session after S s, also after a collision or the goal (default: until q)",
     )
     parser.add_argument("--record", default=None, metavar="FLIGHT.json", help="write the flight (atomically)")
     parser.add_argument("--seed", type=_seed, default=0, help="seed of the room, start and goal (default 0)")
@@ -63,8 +67,19 @@ def add_fly_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ready-file", default=None, help=argparse.SUPPRESS)
 
 
+#: The exit status after SIGTERM (128 + the signal's number, as a shell reports it), once ``--record`` is written.
+SIGTERM_STATUS = 128 + 15
+
+
 def run_fly(args: argparse.Namespace, ready: Any = None) -> int:
-    """Run ``aca-gym fly`` from parsed arguments; write ``--record``; exit status 0."""
+    """Run ``aca-gym fly`` from parsed arguments; write ``--record`` (atomically).
+
+    Returns
+    -------
+    int
+        Exit status: 0, or :data:`SIGTERM_STATUS` when SIGTERM ended the flight (the record is written
+        first).
+    """
     from aca_gym.atomic import check_output_path, write_json_atomic
 
     if args.record is not None:
@@ -98,8 +113,8 @@ def run_fly(args: argparse.Namespace, ready: Any = None) -> int:
     )
     if args.record is not None:
         write_json_atomic(args.record, result.record)
-        print(f"wrote {args.record}")
-    return 0
+        print(f"wrote {args.record}", flush=True)
+    return SIGTERM_STATUS if result.terminated else 0
 
 
 def add_flight_replay_arguments(parser: argparse.ArgumentParser) -> None:

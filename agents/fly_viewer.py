@@ -24,7 +24,7 @@ from __future__ import annotations
 import os
 import queue
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -129,13 +129,24 @@ class Viewer:
         self._keys = ctx.Queue()
         self._stop = ctx.Event()
         self.closed = False
+        self._early_keys: list[dict[int, int]] = []
         self._process = ctx.Process(
             target=run_viewer, args=(dict(scene), self._states, self._keys, self._stop), daemon=True
         )
         self._process.start()
 
-    def wait_ready(self, timeout: float = 120.0) -> None:
+    def wait_ready(self, timeout: float = 120.0, cancelled: Callable[[], bool] | None = None) -> None:
         """Wait until the window has drawn the first state given to :meth:`show` in full.
+
+        Keyboard readings the window sends meanwhile are kept: :meth:`key_batches` returns them first, so
+        a key pressed (or held) before the flight starts counts for its first step.
+
+        Parameters
+        ----------
+        timeout : float
+            Seconds to wait at most.
+        cancelled : callable, optional
+            Polled every 0.2 s; returning True stops the wait (SIGTERM during start-up).
 
         Raises
         ------
@@ -144,6 +155,8 @@ class Viewer:
         """
         deadline = time.monotonic() + timeout
         while True:
+            if cancelled is not None and cancelled():
+                return
             try:
                 message = self._keys.get(timeout=0.2)
             except queue.Empty:
@@ -156,6 +169,8 @@ class Viewer:
                 continue
             if message == "ready":
                 return
+            if isinstance(message, dict):
+                self._early_keys.append(message)
 
     def show(self, state: Mapping[str, Any]) -> None:
         """Hand the window the newest scene state (dropped if the window is :data:`STATE_BACKLOG` behind)."""
@@ -166,7 +181,7 @@ class Viewer:
 
     def key_batches(self) -> list[dict[int, int]]:
         """The keyboard readings the window sent since the last call (oldest first); notes a closed window."""
-        batches: list[dict[int, int]] = []
+        batches, self._early_keys = self._early_keys, []
         while True:
             try:
                 message = self._keys.get_nowait()

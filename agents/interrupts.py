@@ -18,9 +18,16 @@ __all__ = ["DeferredInterrupt"]
 
 
 class DeferredInterrupt:
-    """Context manager deferring SIGINT to the next :meth:`check` (see the module docstring)."""
+    """Context manager deferring SIGINT to the next :meth:`check` (see the module docstring).
 
-    def __init__(self) -> None:
+    Parameters
+    ----------
+    signum : int
+        The signal deferred (``signal.SIGINT``; ``aca-gym fly`` also defers ``signal.SIGTERM``).
+    """
+
+    def __init__(self, signum: int = signal.SIGINT) -> None:
+        self.signum = signum
         self.requested = False
         self._old: Any = None
         self._installed = False
@@ -32,7 +39,7 @@ class DeferredInterrupt:
 
     def __enter__(self) -> DeferredInterrupt:
         if threading.current_thread() is threading.main_thread():
-            self._old = signal.signal(signal.SIGINT, self._handler)
+            self._old = signal.signal(self.signum, self._handler)
             self._installed = True
         return self
 
@@ -40,7 +47,7 @@ class DeferredInterrupt:
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         if self._installed:
-            signal.signal(signal.SIGINT, self._old)
+            signal.signal(self.signum, self._old)
             self._installed = False
 
     def check(self) -> None:

@@ -139,3 +139,59 @@ def test_screenshot_shows_the_hud(gui_flight: dict) -> None:
 def test_docs_screenshot_is_small() -> None:
     png = Path(__file__).resolve().parents[1] / "docs" / "img" / "fly.png"
     assert png.is_file() and png.stat().st_size < 200_000
+
+
+def _run_under_xvfb(driver: str, tmp: Path) -> tuple[object, str]:
+    try:
+        run = subprocess.run(
+            ["xvfb-run", "-a", "-s", "-screen 0 1280x800x24", "bash", "-c", driver],
+            capture_output=True,
+            text=True,
+            timeout=2 * FLY_TIMEOUT + 8 * STEP_TIMEOUT,
+        )
+        return run.returncode, run.stdout + run.stderr
+    except subprocess.TimeoutExpired as stuck:
+        return "timeout", str(stuck.stderr)
+
+
+def test_seconds_end_a_crashed_flight_and_sigterm_writes_the_record(tmp_path: Path) -> None:
+    # 1. Unshielded, Up held: the vehicle hits the wall x = Lx after about 1.2 s, and --seconds 2.5 still
+    #    ends the session (it used to wait for q).  2. No --seconds: SIGTERM after the window is up ends the
+    #    flight, writes --record and exits with 143.
+    _tools()
+    (tmp_path / "room.yaml").write_text(ROOM)
+    crash, term = tmp_path / "crash.json", tmp_path / "term.json"
+    fly = f'timeout -s ABRT {FLY_TIMEOUT} "{sys.executable}" -X faulthandler -m aca_gym.agents.fly_cli'
+    driver = textwrap.dedent(
+        f"""
+        set -e
+        {fly} --room "{tmp_path / "room.yaml"}" --no-shield --seconds 2.5 --seed 2 --record "{crash}" \\
+            --ready-file "{tmp_path / "ready1"}" > "{tmp_path / "out1.txt"}" 2>&1 &
+        pid=$!
+        win=$(timeout {FLY_TIMEOUT} xdotool search --sync --name "Bullet" | head -1)
+        timeout {STEP_TIMEOUT} xdotool windowfocus --sync "$win"
+        xdotool keydown Up
+        wait $pid
+        xdotool keyup Up || true
+        {fly} --room "{tmp_path / "room.yaml"}" --seed 2 --record "{term}" --ready-file "{tmp_path / "ready2"}" \\
+            > "{tmp_path / "out2.txt"}" 2>&1 &
+        pid=$!
+        for i in $(seq 600); do [ -f "{tmp_path / "ready2"}" ] && break; sleep 0.2; done
+        sleep 0.5
+        kill -TERM $pid
+        status=0
+        wait $pid || status=$?
+        echo "sigterm status $status"
+        """
+    )
+    returncode, output = _run_under_xvfb(driver, tmp_path)
+    logs = "".join(p.read_text() for p in sorted(tmp_path.glob("out*.txt")))
+    assert returncode == 0, f"fly under xvfb failed ({returncode}): {output[-2000:]}\n{logs[-4000:]}"
+    crashed = json.loads(crash.read_text())
+    assert crashed["collision"] is True and crashed["steps"] < round(2.5 / crashed["control_dt"])
+    assert np.asarray(crashed["actions"])[-1, 2] == 1.0  # the Up arrow held while the window came up counted
+    assert "sigterm status 143" in output
+    terminated = json.loads(term.read_text())
+    assert terminated["format"] == "aca-gym flight" and terminated["steps"] > 0
+    assert "terminated (SIGTERM)" in logs and f"wrote {term}" in logs
+    assert not list(tmp_path.glob(".term.json*")), "a temporary file of the atomic write was left behind"

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from aca_gym.agents import fly as fly_module
 from aca_gym.agents.fly import HudStatus, hud_lines, scene_state
 from aca_gym.agents.fly_viewer import KeyEvents, Viewer, arrow_points, merge_key_events, path_points
 from aca_gym.agents.teleop import (
@@ -13,6 +14,7 @@ from aca_gym.agents.teleop import (
     KEY_IS_DOWN,
     KEY_WAS_RELEASED,
     KEY_WAS_TRIGGERED,
+    Command,
     KeyboardConfig,
     KeyboardInput,
 )
@@ -98,3 +100,97 @@ def test_a_window_process_that_dies_is_a_value_error_not_a_hang() -> None:
             viewer.wait_ready(timeout=120.0)
     finally:
         viewer.close()
+
+
+class _Window:
+    """A window that shows nothing: records the HUD's time line of every state and is ready at once."""
+
+    closed = False
+
+    def __init__(self) -> None:
+        self.clocks: list[str] = []
+
+    def show(self, state: dict) -> None:
+        self.clocks.append(state["lines"][5][0])
+
+    def wait_ready(self, cancelled=None) -> None:
+        self.clocks.append("ready")
+
+    def key_batches(self) -> list:
+        return []
+
+
+class _Stick:
+    """Full pitch every poll; ``on_poll(k)`` runs at poll k (1-based); quits at ``give_up`` polls."""
+
+    name = "keyboard"
+
+    def __init__(self, on_poll=None, give_up: int = 400) -> None:
+        self.polls, self.on_poll, self.give_up = 0, on_poll, give_up
+
+    def poll(self) -> Command:
+        self.polls += 1
+        if self.on_poll is not None:
+            self.on_poll(self.polls)
+        requests = frozenset({"quit"}) if self.polls >= self.give_up else frozenset()
+        return Command(np.array([0.0, 0.0, 1.0], dtype=np.float32), requests)
+
+
+def _session(device: _Stick, seconds: float | None) -> tuple[object, _Window]:
+    from aca_gym.agents.flight import Flight, FlightSetup
+    from aca_gym.shield_config import ShieldConfig
+
+    setup = FlightSetup(room=ROOM, shield_config=ShieldConfig.load("default").to_dict(), steps=200)
+    env, window = setup.make_env(True), _Window()
+    try:
+        result = fly_module._loop(env, window, device, Flight, 1, False, seconds, (), {}, lambda line: None, None)
+    finally:
+        env.close()
+    return result, window
+
+
+def test_seconds_end_the_session_after_a_collision() -> None:
+    # Unshielded full pitch in a 2 m room hits the wall x = Lx in about a second; the session still ends at 2 s.
+    device = _Stick()
+    result, window = _session(device, seconds=2.0)
+    assert result.record["collision"] is True and result.steps < 100
+    assert device.polls == 100, "the session did not end after --seconds once the flight had ended"
+    assert window.clocks[0].startswith("WAITING") and window.clocks[2] == "ready"
+    assert window.clocks[3].startswith("LIVE") and window.clocks[-1].startswith("ENDED")
+
+
+def test_sigterm_ends_the_loop_between_steps_and_keeps_the_flight() -> None:
+    import os
+    import signal
+
+    def terminate(k: int) -> None:
+        if k == 10:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    before = signal.getsignal(signal.SIGTERM)
+    result, _ = _session(_Stick(terminate), seconds=None)
+    assert result.terminated and result.steps == 10 and result.record["steps"] == 10
+    assert signal.getsignal(signal.SIGTERM) is before  # the handler is restored
+
+
+def test_keys_sent_while_the_window_comes_up_are_kept_for_the_first_poll() -> None:
+    import queue
+
+    viewer = Viewer.__new__(Viewer)  # the channel only: no window process
+
+    class _Alive:
+        @staticmethod
+        def is_alive() -> bool:
+            return True
+
+    viewer._keys, viewer._process, viewer.closed, viewer._early_keys = queue.Queue(), _Alive(), False, []
+    for message in ({UP: PRESSED}, {UP: KEY_IS_DOWN}, "ready"):
+        viewer._keys.put(message)
+    viewer.wait_ready(timeout=5.0)
+    device = KeyboardInput(client=-1, config=KeyboardConfig.load(None), dt=0.02, events=KeyEvents(viewer))
+    assert float(device.poll().action[2]) == 1.0  # Up, pressed before the flight started, is held
+    assert viewer.key_batches() == []
+    viewer._keys.put({UP: PRESSED})
+    waited: list[int] = []
+    viewer.wait_ready(timeout=5.0, cancelled=lambda: waited.append(1) is None)  # cancelled at once
+    assert waited == [1] and viewer.key_batches() == [{UP: PRESSED}]

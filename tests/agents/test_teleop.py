@@ -214,11 +214,23 @@ def test_hud_lines_shielded() -> None:
     assert texts[2] == "|du| 0.123   ttc 0.84 s   clearance 0.532 m"
     assert texts[3] == "operator vz +0.00 roll +0.00 pitch +1.00"
     assert texts[4] == "applied  vz +0.00 roll +0.00 pitch -0.35"
-    assert texts[5] == "t 3.12 s   real time x0.50"
+    assert texts[5] == "LIVE   t 3.12 s   real time x0.50"
     assert texts[-1] == "help"
     assert lines[5][1][0] > 0.8  # below the warning factor: red
     for _, colour in lines:
         assert len(colour) == 3 and all(0.0 <= c <= 1.0 for c in colour)
+
+
+def test_hud_says_when_the_flight_is_live() -> None:
+    def clock(phase: str) -> tuple[str, tuple[float, float, float]]:
+        return hud_lines(HudStatus(shield_on=True, time=1.5, phase=phase))[5]
+
+    waiting, live, ended = clock("waiting"), clock("live"), clock("ended")
+    assert waiting[0].startswith("WAITING") and "keys pressed now are kept" in waiting[0]
+    assert live[0] == "LIVE   t 1.50 s" and live[1][1] > 0.7  # green
+    assert ended[0] == "ENDED   t 1.50 s" and ended[1] != live[1]
+    with pytest.raises(ValueError, match="HudStatus.phase = 'flying': must be one of"):
+        hud_lines(HudStatus(shield_on=True, phase="flying"))
 
 
 def test_hud_lines_unshielded_and_no_prediction() -> None:
