@@ -13,7 +13,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-__all__ = ["binomial_upper_bound", "summarize", "format_fixed"]
+__all__ = ["binomial_upper_bound", "clopper_pearson_interval", "summarize", "format_fixed"]
 
 
 def _binom_cdf(k: int, n: int, p: float) -> float:
@@ -67,6 +67,34 @@ def binomial_upper_bound(successes: int, trials: int, confidence: float = 0.95) 
         else:
             hi = mid
     return hi
+
+
+def clopper_pearson_interval(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Two-sided Clopper-Pearson confidence interval on a binomial probability.
+
+    Each end is a one-sided bound at ``(1 + confidence) / 2`` (:func:`binomial_upper_bound`); the lower
+    end is 0 when ``successes == 0`` and the upper end 1 when ``successes == trials``.
+
+    Parameters
+    ----------
+    successes : int
+        Observed count ``k``, ``0 <= k <= trials``.
+    trials : int
+        Number of trials ``n``, ``n >= 1``.
+    confidence : float
+        Confidence level in (0, 1).
+
+    Returns
+    -------
+    tuple of float
+        ``(lower, upper)``, probabilities in [0, 1].
+    """
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must lie in (0, 1), got {confidence!r}")
+    one_sided = 0.5 * (1.0 + confidence)
+    upper = binomial_upper_bound(successes, trials, one_sided)
+    lower = 1.0 - binomial_upper_bound(trials - successes, trials, one_sided)
+    return max(0.0, lower), upper
 
 
 def summarize(values: Iterable[float]) -> dict[str, float]:

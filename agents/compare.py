@@ -452,48 +452,13 @@ def format_compare_table(result: dict[str, Any]) -> str:
     )
 
 
-#: The bar charts :func:`plot_compare` writes: file stem -> (title, [(row column, label)]).
-_PLOTS = {
-    "collisions": ("collision rate, 95% upper bound", [("collision_ucb95", "ucb95")]),
-    "delta_u": ("|du| per control step", [("du_mean", "mean"), ("du_p95", "p95")]),
-    "beeline": ("reckless-beeline", [("beeline_success", "goal success rate")]),
-    "slide": ("oblique approach: tangential speed while sliding (m/s)", [("slide_speed", "m/s")]),
-    "decision_time": ("decision time (us)", [("decision_us_median", "median"), ("decision_us_p95", "p95")]),
-}
-
-
 def plot_compare(result: dict[str, Any], folder: str | Path) -> list[Path]:
-    """Bar charts (PNG) of ``result`` into ``folder`` (created), one per :data:`_PLOTS` entry; the paths."""
-    import matplotlib
+    """The charts (PNG) of ``result`` into ``folder`` (created); the paths
+    (:func:`aca_gym.agents.plots.plot_compare_charts`: rates with Clopper-Pearson intervals, units on every
+    axis, decision time on a log scale)."""
+    from aca_gym.agents.plots import plot_compare_charts
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    from aca_gym.atomic import atomic_path
-
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    names = [row["shield"] for row in result["rows"]]
-    x = np.arange(len(names))
-    written = []
-    for stem, (title, series) in _PLOTS.items():
-        fig, ax = plt.subplots(figsize=(6.0, 3.2))
-        width = 0.8 / len(series)
-        for i, (column, label) in enumerate(series):
-            values = [row[column] if row[column] is not None else 0.0 for row in result["rows"]]
-            ax.bar(x + (i - (len(series) - 1) / 2) * width, values, width, label=label)
-        ax.set_xticks(x, names)
-        ax.set_title(title)
-        if len(series) > 1:
-            ax.legend()
-        fig.tight_layout()
-        path = folder / f"compare_{stem}.png"
-        with atomic_path(path, suffix=".png") as tmp:
-            fig.savefig(tmp, dpi=100)
-        plt.close(fig)
-        written.append(path)
-    return written
+    return plot_compare_charts(result, folder)
 
 
 # ---------------------------------------------------------------------------------------------- CLI

@@ -18,7 +18,16 @@ import numpy as np
 from aca_gym.atomic import atomic_path, check_output_path
 from aca_gym.constants import CONTROL_DT
 
-__all__ = ["plot_episodes", "plot_commands", "plot_tau_sweep", "check_plot_path", "obstacle_footprint"]
+__all__ = [
+    "plot_episodes",
+    "plot_commands",
+    "plot_tau_sweep",
+    "plot_compare_charts",
+    "compare_chart",
+    "COMPARE_CHARTS",
+    "check_plot_path",
+    "obstacle_footprint",
+]
 
 PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 
@@ -178,3 +187,107 @@ def plot_tau_sweep(results: Sequence[dict[str, Any]], path: str | Path, *, wall_
     ax.set_title("Head-on into a virtual wall (Fig. 4)")
     ax.legend(fontsize=8)
     return _save(fig, path)
+
+
+#: The charts of :func:`plot_compare_charts`: file stem -> title.
+COMPARE_CHARTS = {
+    "collisions": "collisions over the battery's episodes",
+    "delta_u": "shield correction |du| per control step",
+    "beeline": "reckless-beeline: goal reached",
+    "slide": "oblique approach (Fig. 5): sliding along the wall",
+    "decision_time": "filter decision time per control step (this host, its load)",
+}
+_DU_LABEL = "|du| (m/s and rad in one norm:\n|(dvz m/s, droll rad, dpitch rad)|)"
+
+
+def _rate_bars(ax: Any, x: np.ndarray, counts: Sequence[tuple[int, int]], colour: str) -> None:
+    """Bars of ``k / n`` with two-sided 95 % Clopper-Pearson intervals as error bars, ``k/n`` written above."""
+    from aca_gym.metrics import clopper_pearson_interval
+
+    rates, low, high = [], [], []
+    for k, n in counts:
+        lo, hi = clopper_pearson_interval(int(k), int(n))
+        rates.append(k / n)
+        low.append(k / n - lo)
+        high.append(hi - k / n)
+    ax.bar(x, rates, 0.6, color=colour, yerr=[low, high], capsize=4, ecolor="black", label="k / n")
+    for xi, (k, n), top in zip(x, counts, np.add(rates, high), strict=True):
+        ax.annotate(f"{k}/{n}", (xi, top), textcoords="offset points", xytext=(0, 3), ha="center", fontsize=8)
+    ax.set_ylim(0.0, min(1.15, max(np.add(rates, high)) * 1.25) or 1.0)
+
+
+def plot_compare_charts(result: dict[str, Any], folder: str | Path) -> list[Path]:
+    """The charts of an ``aca-gym compare`` result (PNG, written atomically) in ``folder``; their paths.
+
+    ``compare_collisions.png``: collision episodes as a rate ``k / n`` with the two-sided 95 %
+    Clopper-Pearson interval as error bars (a shield with 0 collisions shows no bar, only the interval's
+    upper end); ``compare_delta_u.png``: mean and 95th percentile of |du|, the Euclidean norm of the
+    correction in the shield's physical units (dvz in m/s, droll and dpitch in rad, in one norm: compare
+    records only the norm); ``compare_beeline.png``: goal successes of reckless-beeline, with intervals as
+    for collisions; ``compare_slide.png``: the tangential speed while sliding (m/s); and
+    ``compare_decision_time.png``: median and 95th percentile of the filter's decision time (us, markers on
+    a log scale; none for ``none``).  Every axis is labelled with its unit.
+
+    Parameters
+    ----------
+    result : dict
+        :func:`aca_gym.agents.compare.compare`'s result (``rows`` and ``results``).
+    folder : str or Path
+        Created if missing.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    return [_save(compare_chart(result, stem), folder / f"compare_{stem}.png") for stem in COMPARE_CHARTS]
+
+
+def compare_chart(result: dict[str, Any], stem: str) -> Any:
+    """One chart of :func:`plot_compare_charts` (``stem`` a key of :data:`COMPARE_CHARTS`): the Figure."""
+    if stem not in COMPARE_CHARTS:
+        raise ValueError(f"stem = {stem!r}: must be one of {sorted(COMPARE_CHARTS)}")
+    rows = result["rows"]
+    names = [row["shield"] for row in rows]
+    x = np.arange(len(names))
+    interval = "bar: k / n; error bar: 95 % Clopper-Pearson interval"
+    title = COMPARE_CHARTS[stem]
+    fig, axes = _figure(1, 1, (6.4, 3.6))
+    ax = axes[0, 0]
+    if stem == "collisions":
+        _rate_bars(ax, x, [(row["collisions"], row["episodes"]) for row in rows], "tab:red")
+        ax.set_ylabel("collision rate (episodes with\na collision / episodes)")
+        title = f"{title}\n{interval}"
+    elif stem == "beeline":
+        beeline = [result["results"][name]["beeline"] for name in names]
+        if all(b["episodes"] for b in beeline):
+            _rate_bars(ax, x, [(b["successes"], b["episodes"]) for b in beeline], "tab:green")
+        ax.set_ylabel("goal success rate\n(successes / episodes)")
+        title = f"{title}\n{interval}"
+    elif stem == "slide":
+        ax.bar(x, [row["slide_speed"] for row in rows], 0.6, color="tab:blue")
+        ax.set_ylabel("tangential speed while\nsliding (m/s)")
+    elif stem == "delta_u":
+        _paired_bars(ax, x, rows, (("du_mean", "mean"), ("du_p95", "p95")))
+        ax.set_ylabel(_DU_LABEL)
+    else:
+        for column, label, marker in (("decision_us_median", "median", "o"), ("decision_us_p95", "p95", "^")):
+            values = [np.nan if row[column] is None else row[column] for row in rows]
+            ax.plot(x, values, marker, markersize=8, linestyle="none", label=label)
+        for xi in x[[row["decision_us_median"] is None for row in rows]]:
+            ax.annotate("no filter", (xi, 0.5), xycoords=("data", "axes fraction"), ha="center", fontsize=8)
+        ax.set_yscale("log")
+        ax.set_xlim(-0.5, len(names) - 0.5)
+        ax.grid(True, which="both", axis="y", alpha=0.3)
+        ax.legend(fontsize=8)
+        ax.set_ylabel("decision time (us, log scale)")
+    ax.set_title(title, fontsize=10)
+    ax.set_xticks(x, names)
+    ax.set_xlabel("shield")
+    return fig
+
+
+def _paired_bars(ax: Any, x: np.ndarray, rows: Sequence[dict[str, Any]], series: Sequence[tuple[str, str]]) -> None:
+    """Side-by-side bars of ``(row column, legend label)`` pairs; a None value (no shield) draws no bar."""
+    width = 0.8 / len(series)
+    for i, (column, label) in enumerate(series):
+        values = [np.nan if row[column] is None else row[column] for row in rows]
+        ax.bar(x + (i - (len(series) - 1) / 2) * width, values, width, label=label)
+    ax.legend(fontsize=8)
