@@ -18,6 +18,7 @@ from aca_gym.disturbances import DisturbanceConfig
 from aca_gym.room import RoomConfig
 from aca_gym.scenario import ScenarioConfig
 from aca_gym.sensor_config import SensorConfig
+from aca_gym.torch_threads import check_torch_threads
 from aca_gym.vehicle import VehicleConfig
 
 from ._pybullet import connect_quietly
@@ -446,6 +447,7 @@ class ACARoomEnv(gym.Env, EzPickle):
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
+        check_torch_threads()  # once per process: torch with > 1 thread trains slowly beside the env
         options = self._check_options(options)
         position, goal = self._draw_episode(options)
         velocity = options.get("velocity", np.zeros(3))

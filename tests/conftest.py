@@ -13,3 +13,9 @@ def pytest_configure(config):
     """
     if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
         signal.signal(signal.SIGINT, signal.default_int_handler)
+    # The suite is not a user's training script: torch's thread warning (aca_gym/torch_threads.py) would fire
+    # at whichever test first resets an env after torch is imported, and break the tests that turn warnings
+    # into errors depending on the order.  tests/test_torch_threads.py checks the warning in subprocesses.
+    import aca_gym.torch_threads
+
+    aca_gym.torch_threads._looked = True
