@@ -139,10 +139,9 @@ def _shield_off_and_named(args: argparse.Namespace) -> None:
 
 # ---------------------------------------------------------------------------------------------- handlers
 def _cmd_policies(args: argparse.Namespace) -> int:
-    from aca_gym.agents.policies import policy_catalog
+    from aca_gym.agents.policies import format_policy_catalog
 
-    for name, summary in policy_catalog():
-        print(f"{name:18s} {summary}")
+    print(format_policy_catalog())
     return 0
 
 

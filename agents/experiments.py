@@ -468,7 +468,8 @@ _SPECS: dict[str, dict[str, Any]] = {
         "goal": [1.0, 0.5, 2.5],
         "legs": [{"seconds": 5.0, "direction": [1.0, 0.0], "vz": -0.4}],
         "measure": _measure_floor_protrusion,
-        "about": "full tilt +x while descending toward a long low box on the floor",
+        "about": "full tilt +x while descending toward a long low box on the floor (unshielded the vehicle "
+        "clears the box and hits the far wall x = 6 m)",
     },
     "edge": {
         "scenario": "paper_edge",
@@ -550,6 +551,7 @@ def run_experiment(
                 "shield": shielded,
                 "steps": rec.steps,
                 "collision": rec.collision,
+                **_collision_place(rec),
                 "min_clearance": rec.min_clearance,
                 "intervention_rate": rec.intervened_steps / max(rec.steps, 1),
                 "fallbacks": rec.fallback_steps,
@@ -575,15 +577,39 @@ def run_experiment(
     return result
 
 
+def _collision_place(rec: EpisodeRecord) -> dict[str, Any]:
+    """``collision_with`` (the surface nearest the vehicle at the end, None without a collision) and
+    ``collision_time`` (s): what a run hit, and when (an episode ends on its first contact)."""
+    if not rec.collision:
+        return {"collision_with": None, "collision_time": None}
+    from aca_gym.envs.collision import RoomGeometry
+
+    return {
+        "collision_with": RoomGeometry(rec.room).nearest_surface(rec.positions[-1]),
+        "collision_time": rec.steps * CONTROL_DT,
+    }
+
+
 def format_experiment(result: dict[str, Any]) -> str:
-    """One block per run: the common numbers, then the experiment's own."""
+    """One block per run: the common numbers (a collision with what it hit and when), then the experiment's own."""
     lines = [f"{result['experiment']} ({result['scenario']}): {result['about']}; tau = {result['tau']:g} s"]
-    common = ("steps", "collision", "min_clearance", "intervention_rate", "fallbacks", "delta_u_norm", "shield")
+    common = (
+        "steps",
+        "collision",
+        "collision_with",
+        "collision_time",
+        "min_clearance",
+        "intervention_rate",
+        "fallbacks",
+        "delta_u_norm",
+        "shield",
+    )
     for run in result["runs"]:
         du = run["delta_u_norm"]
+        hit = f"yes ({run['collision_with']} at {run['collision_time']:.2f} s)" if run["collision"] else "no"
         lines.append(
             f"  shield {'on ' if run['shield'] else 'off'}: steps {run['steps']}, collision "
-            f"{'yes' if run['collision'] else 'no'}, min clearance {format_fixed(run['min_clearance'])} m, "
+            f"{hit}, min clearance {format_fixed(run['min_clearance'])} m, "
             f"intervention rate {run['intervention_rate']:.3f}, |du| mean {du['mean']:.3f} "
             f"p95 {du['p95']:.3f} max {du['max']:.3f}, fallbacks {run['fallbacks']}"
         )

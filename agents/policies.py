@@ -20,6 +20,7 @@ __all__ = [
     "ALGOS",
     "PRETRAINED",
     "policy_catalog",
+    "format_policy_catalog",
     "pretrained_path",
     "load_policy",
     "detect_algo",
@@ -48,6 +49,19 @@ def policy_catalog() -> list[tuple[str, str]]:
     rows.append(("PATH.zip", "an SB3 model saved by aca-gym train (algorithm read from the file, or --algo)"))
     rows.append(("FLIGHT.json", "a flight recorded by aca-gym fly --record, its commands replayed open loop"))
     return rows
+
+
+def format_policy_catalog(rows: list[tuple[str, str]] | None = None) -> str:
+    """The lines ``aca-gym policies`` prints: each name padded to the longest, so the descriptions align.
+
+    Parameters
+    ----------
+    rows : list of (str, str), optional
+        ``(name, description)`` pairs; :func:`policy_catalog` by default.
+    """
+    rows = policy_catalog() if rows is None else rows
+    width = max((len(name) for name, _ in rows), default=0)
+    return "\n".join(f"{name.ljust(width)}  {summary}" for name, summary in rows)
 
 
 def detect_algo(path: str | Path) -> str:

@@ -57,15 +57,29 @@ def _identified(vehicle_json: str, structure: str) -> Any:
         )
     finally:
         env.close()
-    fit = model.fit
-    _check_fit(vehicle.name, fit, STRUCTURES[structure])
-    warn_user(
-        f"vehicle {vehicle.name!r} is not a bundled vehicle: the shield's model was identified from flights "
-        f"(aca-gym identify defaults; held-out p(1.25 s) error mean {fit.p_tau_error_mean:.3f} m, "
-        f"max {fit.p_tau_error_max:.3f} m). To skip this, save it once with "
-        "`aca-gym identify --vehicle FILE.yaml --out MODEL.yaml` and pass ACAShield(env, model='MODEL.yaml').",
-    )
+    _check_fit(vehicle.name, model.fit, STRUCTURES[structure])
     return model
+
+
+#: The (vehicle, structure) pairs whose identification this process has warned about.
+_warned: set[tuple[str, str]] = set()
+
+
+def _not_bundled(vehicle: VehicleConfig, source: str | None) -> str:
+    """Why ``vehicle`` (read from the file ``source``, if known) has no bundled model, naming the file."""
+    from aca_gym.config import available_configs
+
+    where = f" (read from {source})" if source else ""
+    if vehicle.name not in available_configs("vehicles"):
+        return f"vehicle {vehicle.name!r} is not a bundled vehicle{where}"
+    bundled, mine = _bundled_vehicle(vehicle.name).to_dict(), vehicle.to_dict()
+    changed = [f"{key} {mine[key]!r} (bundled {bundled[key]!r})" for key in mine if mine[key] != bundled.get(key)]
+    shown = ", ".join(changed[:4]) + (f" and {len(changed) - 4} more" if len(changed) > 4 else "")
+    return (
+        f"vehicle {vehicle.name!r} is not the bundled vehicle {vehicle.name!r}{where}: it keeps the bundled name "
+        f"but differs in {shown}; give {source or 'its YAML'} a name of its own (`name:`) so the two are not "
+        f"confused"
+    )
 
 
 #: The least R^2 an identified model must reach on the horizontal and attitude rows (and, for the
@@ -123,9 +137,21 @@ def shield_model(vehicle: VehicleConfig, structure: str = "tilt-compensated") ->
     return _identified_for(vehicle, structure)
 
 
-def _identified_for(vehicle: VehicleConfig, structure: str) -> Any:
-    """The identified model of a vehicle of one's own (cached per process by its fields, see :func:`_identified`)."""
-    return _identified(json.dumps(vehicle.to_dict(), sort_keys=True), structure)
+def _identified_for(vehicle: VehicleConfig, structure: str, source: str | None = None) -> Any:
+    """The identified model of a vehicle of one's own (cached per process by its fields, see :func:`_identified`);
+    the first time per process, a warning naming the vehicle, ``source`` (its file, if known) and the fit."""
+    key = (json.dumps(vehicle.to_dict(), sort_keys=True), structure)
+    model = _identified(*key)
+    if key not in _warned:
+        _warned.add(key)
+        fit = model.fit
+        warn_user(
+            f"{_not_bundled(vehicle, source)}: the shield's model was identified from flights "
+            f"(aca-gym identify defaults; held-out p(1.25 s) error mean {fit.p_tau_error_mean:.3f} m, "
+            f"max {fit.p_tau_error_max:.3f} m). To skip this, save it once with "
+            "`aca-gym identify --vehicle FILE.yaml --out MODEL.yaml` and pass ACAShield(env, model='MODEL.yaml').",
+        )
+    return model
 
 
 def _check_structure(structure: str) -> None:
@@ -143,4 +169,4 @@ def model_for_env(base: Any, structure: str) -> Any | None:
     if not isinstance(vehicle, VehicleConfig) or is_bundled_vehicle(vehicle):
         return None
     _check_structure(structure)  # the bundled-vehicle test is made once, above
-    return _identified_for(vehicle, structure)
+    return _identified_for(vehicle, structure, getattr(base, "vehicle_source", None))

@@ -258,6 +258,7 @@ def main(argv: list[str] | None = None) -> int:
                     "shield",
                     "steps",
                     "collision",
+                    "collision_time",
                     "min_clearance",
                     "intervention_rate",
                     "fallbacks",

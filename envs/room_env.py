@@ -199,7 +199,14 @@ class ACARoomEnv(gym.Env, EzPickle):
         self.render_mode = render_mode
         self.terminate_on_collision = bool(terminate_on_collision)
         self.scenario = self._resolve_scenario(scenario, room, ray_range, disturbances)
-        self.vehicle = VehicleConfig.load(vehicle if vehicle is not None else self.scenario.vehicle)
+        vehicle_source = vehicle if vehicle is not None else self.scenario.vehicle
+        self.vehicle = VehicleConfig.load(vehicle_source)
+        #: The YAML file the vehicle was read from (None for a bundled name, a mapping or an instance).
+        self.vehicle_source = (
+            str(vehicle_source)
+            if isinstance(vehicle_source, (str, Path)) and Path(vehicle_source).suffix in (".yaml", ".yml")
+            else None
+        )
         #: The faults applied (the scenario's ``disturbances`` block, or the constructor's argument).
         self.disturbances = self.scenario.disturbances
         self._faults = Disturbances(self.disturbances, self.vehicle, CONTROL_DT)

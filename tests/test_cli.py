@@ -46,6 +46,11 @@ def test_policies_lists_operators_and_pretrained(capsys):
     out = capsys.readouterr().out
     for name in ("reckless-wall", "reckless-beeline", "random", "hover", "pretrained"):
         assert name in out
+    # The descriptions start in one column, past the longest name (reckless-descent-diagonal).
+    lines = out.splitlines()
+    starts = {len(line) - len(line[line.index(" ") :].lstrip()) for line in lines}
+    assert len(starts) == 1 and starts.pop() >= len("reckless-descent-diagonal") + 2
+    assert any(line.startswith("reckless-descent-diagonal  full descent") for line in lines)
 
 
 def test_rollout_prints_one_line_per_episode(capsys):

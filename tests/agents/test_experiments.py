@@ -8,6 +8,7 @@ from aca_gym.agents.evaluation import EpisodeRecord
 from aca_gym.agents.experiments import (
     EXPERIMENTS,
     experiment_legs,
+    format_experiment,
     halfspace_facets,
     response_metrics,
     run_experiment,
@@ -57,8 +58,11 @@ def test_experiment_shield_prevents_the_crash(name, tmp_path):
     if name == "oblique":  # Fig. 5: the tangential part of the command survives
         assert on["tangential_speed_while_sliding"] > 1.0
         assert abs(on["normal_speed_while_sliding"]) < on["tangential_speed_while_sliding"] / 3
-    else:  # Fig. 1: flown over the low box
+    else:  # Fig. 1: flown over the low box; unshielded it clears the box too and hits the far wall
         assert on["flew_over"] and on["z_min_over_box"] > 0.8
+        assert off["flew_over"] and off["collision_with"] == "the wall x = Lx" and off["collision_time"] < 3.0
+        assert "collision yes (the wall x = Lx at " in format_experiment(result)
+    assert on["collision_with"] is None and on["collision_time"] is None
 
 
 def test_unknown_experiment_names_the_known_ones():

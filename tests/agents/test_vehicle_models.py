@@ -43,7 +43,7 @@ def _own_vehicle(tmp_path: Path, name: str, base: str = "crazyflie", **changes: 
 
 def test_a_vehicle_of_ones_own_gets_an_identified_model_and_flies_shielded_without_collision(tmp_path):
     path = _own_vehicle(tmp_path, "heavier_nano", mass=0.034, max_rotor_thrust=0.2, drag_coefficient=0.45)
-    with pytest.warns(UserWarning, match="'heavier_nano' is not a bundled vehicle"):
+    with pytest.warns(UserWarning, match=rf"'heavier_nano' is not a bundled vehicle \(read from {path}\)"):
         shielded = make_env("stress_slabs", shield=True, episode_seconds=6.0, vehicle=str(path))
     model = shielded.model
     assert model.vehicle == "heavier_nano" and "vehicle_models" in model.command
@@ -84,7 +84,9 @@ def test_a_bundled_name_with_a_changed_field_is_not_the_bundled_vehicle(tmp_path
     assert not is_bundled_vehicle(changed)
     assert is_bundled_vehicle(VehicleConfig.load("crazyflie"))
     assert is_bundled_vehicle(VehicleConfig.load(str(BUNDLED / "crazyflie.yaml"))), "the same file by path"
-    with pytest.warns(UserWarning, match="not a bundled vehicle"):
+    with pytest.warns(
+        UserWarning, match="'crazyflie' is not the bundled vehicle 'crazyflie': .* differs in drag_coeff"
+    ):
         model = shield_model(changed)
     assert model.k_drag == pytest.approx(0.9, rel=0.05) and model != bundled_model("crazyflie")
 
@@ -224,3 +226,18 @@ def test_a_vehicle_the_model_cannot_predict_is_refused_with_a_clear_error(tmp_pa
     unshielded.reset(seed=0)
     assert np.isfinite(unshielded.step(np.zeros(3, dtype=np.float32))[0]).all()
     unshielded.close()
+
+
+def test_a_copied_vehicle_that_keeps_the_bundled_name_is_named_by_its_file(tmp_path):
+    path = _own_vehicle(tmp_path, "ardrone2", base="ardrone2", mass=0.45)
+    copy = tmp_path / "my_drone.yaml"
+    path.rename(copy)
+    message = (
+        rf"vehicle 'ardrone2' is not the bundled vehicle 'ardrone2' \(read from {copy}\): it keeps the bundled name "
+        rf"but differs in mass 0.45 \(bundled 0.42\); give {copy} a name of its own"
+    )
+    with pytest.warns(UserWarning, match=message):
+        env = ACAShield(gymnasium.make("ACARoom-v0", vehicle=str(copy)))
+    assert env.unwrapped.vehicle_source == str(copy) and env.model.vehicle == "ardrone2"
+    env.close()
+    assert gymnasium.make("ACARoom-v0", vehicle="ardrone2").unwrapped.vehicle_source is None
