@@ -249,3 +249,16 @@ def test_diagonal_operators_are_listed_as_policies():
     names = [name for name, _ in policy_catalog()]
     for name in ("reckless-climb-diagonal", "reckless-descent-diagonal", "reckless-bob-diagonal"):
         assert name in names
+
+
+def test_docs_policy_table_lists_every_policy_name():
+    from pathlib import Path
+
+    from aca_gym.agents.policies import policy_catalog
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "agents.md").read_text(encoding="utf-8")
+    table = doc[doc.index("## Policies") : doc.index("## Choosing the shield")]
+    rows = [line for line in table.splitlines() if line.startswith("| `")]
+    named = {name.strip("` ") for row in rows for name in row.split("|")[1].split(",")}
+    missing = [name for name, _ in policy_catalog() if name not in named]
+    assert not missing, f"docs/agents.md's policy table lacks {missing}"
