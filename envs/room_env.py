@@ -37,6 +37,8 @@ __all__ = ["ACARoomEnv"]
 
 _OPTION_KEYS = ("position", "velocity", "goal")
 _SPAWN_TRIES = 500
+#: A spawn region is refused when no point of it is proved clear by more than r + spawn_margin + this (m).
+_SPAWN_TOLERANCE = 1e-3
 _ROOM_DRAWS = 50
 _RAY_CASTERS = ("exact", "pybullet")
 
@@ -367,10 +369,11 @@ class ACARoomEnv(gym.Env, EzPickle):
             return
         geometry = RoomGeometry(self.scenario.room)
         for (low, high), label in zip(self._spawn_boxes, ("start_region", "goal_region"), strict=True):
-            witness, bound = clearest_point(low, high, geometry, self._spawn_clearance)
+            witness, bound = clearest_point(low, high, geometry, self._spawn_clearance, _SPAWN_TOLERANCE)
             if witness is None:
+                found = "has no point" if bound <= self._spawn_clearance + _SPAWN_TOLERANCE else "showed no point"
                 raise ValueError(
-                    f"ScenarioConfig.{label} (searched [{low.tolist()}, {high.tolist()}] m) has no point "
+                    f"ScenarioConfig.{label} (searched [{low.tolist()}, {high.tolist()}] m) {found} "
                     f"clear of every surface by more than r + spawn_margin = {self._spawn_clearance:g} m "
                     f"(no point of it is more than {bound:.3f} m from a surface): it lies inside or against "
                     f"an obstacle"

@@ -79,6 +79,16 @@ def test_an_exact_tie_is_refused_quickly_with_a_proved_bound():
     assert witness is None and c <= bound <= c + 0.05
 
 
+def test_a_room_whose_only_candidates_are_ties_is_refused_saying_what_was_proved(tmp_path):
+    # The strip x in [0, 0.8] m is exactly 2 (r + spawn_margin) wide for the ardrone2: its middle is exactly
+    # 0.4 m from both sides, not more.  The search runs out of cells before its bound falls to 0.401 m, and
+    # the message says so ("showed no point") with the bound it proved.
+    room = {"size": [10, 10, 3], "obstacles": [{"center": [5.4, 5, 1.5], "half_extents": [4.6, 5, 1.5]}]}
+    message = r"start_region .* showed no point clear .* 0.4 m \(no point of it is more than 0\.4[01]\d m from"
+    with pytest.raises(ValueError, match=message):
+        ACARoomEnv(_write(tmp_path, room))
+
+
 @pytest.mark.parametrize("change, message", [({"tolerance": 0.0}, "tolerance"), ({"max_cells": 0}, "max_cells")])
 def test_bad_search_settings_name_the_field(change, message):
     geometry = RoomGeometry(RoomConfig.coerce({"size": [4, 4, 3], "obstacles": []}))
