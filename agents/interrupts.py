@@ -27,9 +27,16 @@ def active_interrupt() -> DeferredInterrupt | None:
 
 
 class DeferredInterrupt:
-    """Context manager deferring SIGINT to the next :meth:`check` (see the module docstring)."""
+    """Context manager deferring SIGINT to the next :meth:`check` (see the module docstring).
 
-    def __init__(self) -> None:
+    Parameters
+    ----------
+    signum : int
+        The signal deferred (``signal.SIGINT``; ``aca-gym fly`` also defers ``signal.SIGTERM``).
+    """
+
+    def __init__(self, signum: int = signal.SIGINT) -> None:
+        self.signum = signum
         self.requested = False
         self._old: Any = None
         self._installed = False
@@ -41,7 +48,7 @@ class DeferredInterrupt:
 
     def __enter__(self) -> DeferredInterrupt:
         if threading.current_thread() is threading.main_thread():
-            self._old = signal.signal(signal.SIGINT, self._handler)
+            self._old = signal.signal(self.signum, self._handler)
             self._installed = True
             _ACTIVE.append(self)
         return self
@@ -50,7 +57,7 @@ class DeferredInterrupt:
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         if self._installed:
-            signal.signal(signal.SIGINT, self._old)
+            signal.signal(self.signum, self._old)
             self._installed = False
             _ACTIVE.remove(self)
 

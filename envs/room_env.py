@@ -18,6 +18,7 @@ from aca_gym.disturbances import DisturbanceConfig
 from aca_gym.room import RoomConfig
 from aca_gym.scenario import ScenarioConfig
 from aca_gym.sensor_config import SensorConfig
+from aca_gym.torch_threads import check_torch_threads
 from aca_gym.vehicle import VehicleConfig
 
 from ._pybullet import connect_quietly
@@ -28,7 +29,7 @@ from .onboard_sensors import OnboardSensor
 from .render import Camera, add_goal_marker, available_render_modes, gui_problem
 from .room_builder import ROOM_GROUP, RoomBuilder
 from .sensors import ExactRaySensor, RaySensor, cube_ray_directions
-from .spawn import draw_free_point, region_has_free_point, spawn_box
+from .spawn import clearest_point, draw_free_point, spawn_box
 from .substep import disturbed_substep, nominal_substep, pack_vehicle
 from .vehicle import Quadrotor, write_state
 
@@ -36,6 +37,8 @@ __all__ = ["ACARoomEnv"]
 
 _OPTION_KEYS = ("position", "velocity", "goal")
 _SPAWN_TRIES = 500
+#: A spawn region is refused when no point of it is proved clear by more than r + spawn_margin + this (m).
+_SPAWN_TOLERANCE = 1e-3
 _ROOM_DRAWS = 50
 _RAY_CASTERS = ("exact", "pybullet")
 
@@ -198,7 +201,14 @@ class ACARoomEnv(gym.Env, EzPickle):
         self.render_mode = render_mode
         self.terminate_on_collision = bool(terminate_on_collision)
         self.scenario = self._resolve_scenario(scenario, room, ray_range, disturbances)
-        self.vehicle = VehicleConfig.load(vehicle if vehicle is not None else self.scenario.vehicle)
+        vehicle_source = vehicle if vehicle is not None else self.scenario.vehicle
+        self.vehicle = VehicleConfig.load(vehicle_source)
+        #: The YAML file the vehicle was read from (None for a bundled name, a mapping or an instance).
+        self.vehicle_source = (
+            str(vehicle_source)
+            if isinstance(vehicle_source, (str, Path)) and Path(vehicle_source).suffix in (".yaml", ".yml")
+            else None
+        )
         #: The faults applied (the scenario's ``disturbances`` block, or the constructor's argument).
         self.disturbances = self.scenario.disturbances
         self._faults = Disturbances(self.disturbances, self.vehicle, CONTROL_DT)
@@ -356,16 +366,19 @@ class ACARoomEnv(gym.Env, EzPickle):
         self.reset_count = 0
 
     def _check_spawn_regions(self) -> None:
-        """With a fixed room, each spawn region must contain free points (checked on a grid)."""
+        """With a fixed room, each spawn region must contain a free point (decided by :func:`clearest_point`)."""
         if self._redrawn:
             return
         geometry = RoomGeometry(self.scenario.room)
         for (low, high), label in zip(self._spawn_boxes, ("start_region", "goal_region"), strict=True):
-            if not region_has_free_point(low, high, geometry, self._spawn_clearance):
+            witness, bound = clearest_point(low, high, geometry, self._spawn_clearance, _SPAWN_TOLERANCE)
+            if witness is None:
+                found = "has no point" if bound <= self._spawn_clearance + _SPAWN_TOLERANCE else "showed no point"
                 raise ValueError(
-                    f"ScenarioConfig.{label} (searched [{low.tolist()}, {high.tolist()}] m) has no point "
-                    f"clear of every surface by more than r + spawn_margin = {self._spawn_clearance:g} m: "
-                    f"it lies inside or against an obstacle"
+                    f"ScenarioConfig.{label} (searched [{low.tolist()}, {high.tolist()}] m) {found} "
+                    f"clear of every surface by more than r + spawn_margin = {self._spawn_clearance:g} m "
+                    f"(no point of it is more than {bound:.3f} m from a surface): it lies inside or against "
+                    f"an obstacle"
                 )
 
     def _observation_space(self) -> spaces.Box:
@@ -451,6 +464,7 @@ class ACARoomEnv(gym.Env, EzPickle):
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
+        check_torch_threads()  # once per process: torch with > 1 thread trains slowly beside the env
         options = self._check_options(options)
         self.reset_count += 1
         position, goal = self._draw_episode(options)
