@@ -56,7 +56,7 @@ VEHICLES = ("ardrone2", "crazyflie")
 #: Shield margins (m) tried, in order, to bring a fault size back to 0 collisions.
 MARGINS = (0.05, 0.1, 0.15, 0.2, 0.3)
 #: Shield margins (m) of the geometry part.
-GEOMETRY_MARGINS = (0.02, 0.05, 0.1)
+GEOMETRY_MARGINS = (0.05, 0.1, 0.2)
 #: Operators flown under faults (the aggressive combinations).
 FAULT_OPERATORS = ("reckless-climb-diagonal", "reckless-descent-diagonal", "reckless-wall", "reckless-random")
 
@@ -524,6 +524,130 @@ def geometry(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str],
     return lines, rows
 
 
+def _wrapper(name: str, arg: int) -> Any:
+    """``env -> wrapped env`` for a wrapper of the wrappers part (``arg``: ActionRepeat's k)."""
+    from gymnasium import wrappers as gw
+
+    from aca_gym.agents.wrappers import ActionRepeat
+
+    return {
+        "ActionRepeat": lambda e: ActionRepeat(e, arg),
+        "StickyAction": lambda e: gw.StickyAction(e, 0.5, (1, 10)),
+        "RepeatAction": lambda e: gw.RepeatAction(e, 4),
+        "MaxAndSkipObservation": lambda e: gw.MaxAndSkipObservation(e, 4),
+        "ClipAction": gw.ClipAction,
+        "RescaleAction": lambda e: gw.RescaleAction(e, -2.0, 2.0),
+        "TransformAction": lambda e: gw.TransformAction(e, lambda a: a[::-1].copy(), e.action_space),
+        "Autoreset": gw.Autoreset,
+        "TimeLimit": lambda e: gw.TimeLimit(e, 250),
+        "RecordEpisodeStatistics": gw.RecordEpisodeStatistics,
+    }[name]
+
+
+#: The wrappers part: gymnasium's action and reset wrappers, and aca-gym's ActionRepeat for k = 1..25.
+WRAPPERS = [("ActionRepeat", k) for k in range(1, 26)] + [
+    (name, 0)
+    for name in (
+        "StickyAction",
+        "RepeatAction",
+        "MaxAndSkipObservation",
+        "ClipAction",
+        "RescaleAction",
+        "TransformAction",
+        "Autoreset",
+        "TimeLimit",
+        "RecordEpisodeStatistics",
+    )
+]
+#: Operators of the wrappers part.
+WRAPPER_OPERATORS = ("reckless-wall", "reckless-corner", "reckless-beeline", "reckless-random")
+
+
+def fly_wrapped(cell: dict[str, Any]) -> dict[str, Any]:
+    """Put one wrapper inside (between the shield and the env) or outside the shield and fly ``episodes``
+    episodes of the wrappers part's operators in ``scenario`` (``cluttered``: a new room each reset).  Inside, a
+    refusal is recorded as such; behind an Autoreset the run goes on through its resets."""
+    import gymnasium as gym
+    import numpy as np
+
+    from aca_gym.shields import ACAShield
+
+    out = dict(cell)
+    wrap = _wrapper(cell["wrapper"], cell["arg"])
+    steps = int(round(cell["seconds"] / 0.02))
+    base_env = gym.make("ACARoom-v0", scenario=cell["scenario"], vehicle=cell["vehicle"], max_episode_steps=steps)
+    try:
+        env = ACAShield(wrap(base_env)) if cell["where"] == "inside" else wrap(ACAShield(base_env))
+    except ValueError as exc:
+        base_env.close()
+        out.update(refused=str(exc).split(":")[0], episodes=0, collisions=0, min_clearance=float("nan"))
+        return out
+    autoreset = "Autoreset" in cell["wrapper"]
+    base = env.unwrapped
+    episodes = collisions = 0
+    least = np.inf
+    obs, info = env.reset(seed=cell["seed"])
+    while episodes < cell["episodes"]:
+        name = WRAPPER_OPERATORS[episodes % len(WRAPPER_OPERATORS)]
+        operator = make_operator(name, base.room, base.command_limits, seed=cell["seed"] + episodes)
+        hit, done = False, False
+        while not done:
+            action, _ = operator.predict(obs)  # the wrappers here leave the observation as it is
+            obs, _, terminated, truncated, info = env.step(action)
+            hit |= bool(info["collision"])
+            least = min(least, float(info["clearance"]))
+            done = terminated or truncated
+        episodes += 1
+        collisions += hit
+        if autoreset:
+            obs, _, _, _, info = env.step(np.zeros(3, dtype=np.float32))  # the reset step (action ignored)
+        else:
+            obs, info = env.reset(seed=cell["seed"] + episodes)
+    env.close()
+    out.update(refused=None, episodes=episodes, collisions=collisions, min_clearance=least)
+    return out
+
+
+def wrappers(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str], list[dict[str, Any]]]:
+    """Each wrapper of :data:`WRAPPERS` inside and outside the shield: refused, or flown without collision."""
+    cells = [
+        {
+            "wrapper": name,
+            "arg": arg,
+            "where": where,
+            "scenario": "cluttered",
+            "vehicle": v,
+            "seed": args.seed,
+            "episodes": args.wrapper_episodes,
+            "seconds": args.seconds,
+        }
+        for name, arg in WRAPPERS
+        for where in ("inside", "outside")
+        for v in VEHICLES
+    ]
+    rows = _map(fly_wrapped, cells, args)
+    lines = [
+        "### Wrappers inside and outside the shield",
+        "",
+        f"`cluttered` (a new room each reset), {args.wrapper_episodes} episodes of {args.seconds:g} s per vehicle "
+        f"and place ({', '.join(WRAPPER_OPERATORS)} in turn). Inside: `ACAShield(Wrapper(env))`; outside: "
+        "`Wrapper(ACAShield(env))`.",
+        "",
+        "| wrapper | inside: AR.Drone | inside: Crazyflie | outside: AR.Drone | outside: Crazyflie |",
+        "|---|---|---|---|---|",
+    ]
+    for name, arg in WRAPPERS:
+        label = f"{name}(k={arg})" if name == "ActionRepeat" else name
+        marks = []
+        for where in ("inside", "outside"):
+            for v in VEHICLES:
+                r = next(r for r in rows if (r["wrapper"], r["arg"], r["where"], r["vehicle"]) == (name, arg, where, v))
+                marks.append("refused" if r["refused"] else f"{r['collisions']} / {r['episodes']}")
+        lines.append(f"| {label} | " + " | ".join(marks) + " |")
+    lines.append("")
+    return lines, rows
+
+
 def _refusal(vehicle: str, shield: dict[str, Any]) -> str | None:
     """The shield's ValueError for these settings on ``vehicle`` (None: accepted)."""
     try:
@@ -594,8 +718,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--parts", default="battery,attacks,faults", help="comma-separated parts to run")
     p.add_argument("--fault-sets", default="mild,sweeps", help="faults part: the mild set, the sweeps, or both")
     p.add_argument("--attack-methods", default="cma,ppo", help="attacks part: cma, ppo, or both (comma-separated)")
-    p.add_argument("--settings-taus", default="0.5,0.75,1.0,2.0,3.0", help="settings part: tau values (s)")
-    p.add_argument("--settings-margins", default="0.0,0.01,0.02,0.03", help="settings part: margin values (m)")
+    p.add_argument("--settings-taus", default="0.5,0.7,0.75,1.25,5.0,6.0", help="settings part: tau values (s)")
+    p.add_argument("--settings-margins", default="0.0,0.02,0.05,0.3,0.5", help="settings part: margin values (m)")
     for flag, kind, what in (
         ("--episodes", int, "battery episodes per cell"),
         ("--seconds", float, "episode length (s)"),
@@ -604,6 +728,7 @@ def main(argv: list[str] | None = None) -> int:
         ("--fault-episodes", int, "episodes per fault cell"),
         ("--geometry-episodes", int, "geometry part: episodes per cell (vehicle x margin x block)"),
         ("--geometry-blocks", int, "geometry part: cells per vehicle and margin"),
+        ("--wrapper-episodes", int, "wrappers part: episodes per wrapper, place and vehicle"),
     ):
         p.add_argument(flag, type=kind, default=None, help=f"{what} (overrides the full or --quick size)")
     add_backend_arguments(p)
@@ -630,6 +755,7 @@ def main(argv: list[str] | None = None) -> int:
         battery_scenarios=all_scenarios(),
         geometry_episodes=44,
         geometry_blocks=8,
+        wrapper_episodes=8,
     )
     quick = dict(
         episodes=1,
@@ -649,12 +775,13 @@ def main(argv: list[str] | None = None) -> int:
         battery_scenarios=all_scenarios(),
         geometry_episodes=2,
         geometry_blocks=1,
+        wrapper_episodes=1,
     )
     for key, value in (quick if args.quick else full).items():
         if getattr(args, key, None) is None:
             setattr(args, key, value)
     parts_asked = [part for part in args.parts.split(",") if part]
-    known_parts = ("battery", "attacks", "faults", "geometry", "settings")
+    known_parts = ("battery", "attacks", "faults", "geometry", "settings", "wrappers")
     unknown = sorted(set(parts_asked) - set(known_parts))
     if unknown:
         p.error(f"--parts: unknown part {unknown[0]!r}; known: {', '.join(known_parts)}")
@@ -680,6 +807,7 @@ def main(argv: list[str] | None = None) -> int:
             ("faults", faults, stress),
             ("geometry", geometry, []),
             ("settings", settings, args.battery_scenarios),
+            ("wrappers", wrappers, []),
         ):
             if name not in parts_asked:
                 continue

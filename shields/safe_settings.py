@@ -5,9 +5,11 @@ Its horizon tau and margin were swept on the reckless battery (``python benchmar
 settings``; docs/shield.md, "Safe settings"): within the ranges below no episode collided and the margin layer
 held; outside them some collided (tau 0.5 s: 13 / 143 AR.Drone and 20 / 143 Crazyflie episodes; tau 0.6 s: 1 /
 143 Crazyflie), the flight entered the margin layer (tau 0.65 s) or grazed the surface (margin 0: least clearance
-0.000 m).  The ends carry one step of slack: tau 0.7 s and margin 0.005 m flew clean too.  Above 0.3 m of margin
-a low room has no free space left (margin 1 m: none in the 2 m high stress rooms).  A setting outside the ranges
-is refused with this reason, never raised or clipped.
+0.000 m).  tau's lower end carries one step of slack (0.7 s flew clean too).  The margin's lower end is the one
+that keeps the mild fault set clean as well (1 cm of position noise, a cycle of latency, mass and drag errors): in
+rooms with boxes at the critical gaps 0.02 m grazed once in 352 AR.Drone episodes under it, 0.05 m never (without
+faults 0.005 m flew clean).  Above 0.3 m of margin a low room has no free space left (margin 1 m: none in the 2 m
+high stress rooms).  A setting outside the ranges is refused with this reason, never raised or clipped.
 
 Two rules make the least horizon of a vehicle:
 
@@ -32,7 +34,7 @@ __all__ = ["SAFE_TAU", "SAFE_MARGIN", "is_guaranteed", "least_tau", "check_setti
 #: s: the horizons measured safe for the default method on both bundled vehicles (lower and upper end).
 SAFE_TAU = (0.75, 5.0)
 #: m: the margins measured safe for the default method on both bundled vehicles (lower and upper end).
-SAFE_MARGIN = (0.01, 0.3)
+SAFE_MARGIN = (0.05, 0.3)
 
 
 def is_guaranteed(config: ShieldConfig) -> bool:
@@ -85,6 +87,7 @@ def check_settings(config: ShieldConfig, model: ModelConfig) -> None:
     if is_guaranteed(config) and not SAFE_MARGIN[0] <= config.margin <= SAFE_MARGIN[1]:
         raise ValueError(
             f"margin = {config.margin:g} m lies outside [{SAFE_MARGIN[0]:g}, {SAFE_MARGIN[1]:g}] m, the margins "
-            "that the default method keeps safe: with none the flight grazes the surface (least clearance 0.000 m "
-            "on the reckless battery; docs/shield.md, 'Safe settings')"
+            "that the default method keeps safe: below, the state noise and latency of the mild fault set carry the "
+            "flight onto the surface (margin 0: least clearance 0.000 m on the reckless battery; docs/shield.md, "
+            "'Safe settings')"
         )

@@ -109,7 +109,7 @@ class ACAShield(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         methods (0, 10] s (:mod:`aca_gym.shields.safe_settings`).
     margin : float, optional
         Safety margin (m): a layer beyond r that no predicted path may enter (or, with ``margin_mode="offset"``,
-        the paper's increase of c); the default method accepts [0.01, 1] m, others [0, 1] m.
+        the paper's increase of c); the default method accepts [0.05, 0.3] m, others [0, 1] m.
     R : array_like, optional
         Weight of du^T R du: a positive diagonal (3,) or an SPD (3, 3) matrix in physical units;
         default diag(1/vz_max^2, 1/tilt_max^2, 1/tilt_max^2).

@@ -259,9 +259,9 @@ def _one_bad(good: dict[str, st.SearchStrategy], bad: dict[str, st.SearchStrateg
 _BAD_POSITIVE = st.sampled_from([math.nan, math.inf, -math.inf, 1e308, -1.0, -1e308, 0.0, "x", [1.0]])
 SHIELD_KW = _one_bad(
     good={
-        # stop needs tau >= its stop_ttc (1 s); the default method accepts tau in [0.75, 5] s, margin [0.01, 1] m
+        # stop needs tau >= its stop_ttc (1 s); the default method accepts tau in [0.75, 5] s, margin [0.05, 0.3] m
         "tau": st.floats(1.0, 5.0),
-        "margin": st.floats(0.01, 0.3),
+        "margin": st.floats(0.05, 0.3),
         "R": st.sampled_from([np.ones(3), [1.0, 2.0, 3.0], np.eye(3) * 2]),
         "constraint_time": st.sampled_from(["deepest", "tau"]),
         "max_constraints": st.integers(1, 12),

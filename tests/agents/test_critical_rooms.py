@@ -26,9 +26,9 @@ def test_critical_rooms_are_valid_seeded_and_hold_the_critical_gaps():
 @pytest.mark.slow
 def test_corner_flights_in_critical_rooms_do_not_collide_shielded():
     """24 episodes of 6 s (AR.Drone, margin 0.05 m, no faults; 3 of 4 start inside a margin layer) and 24 of the
-    Crazyflie at margin 0.02 m.  The code before the room was declared collided in 6 of 40 such AR.Drone
+    Crazyflie at margin 0.1 m.  The code before the room was declared collided in 6 of 40 such AR.Drone
     episodes (docs/results.md, "Geometry")."""
-    for vehicle, margin in (("ardrone2", 0.05), ("crazyflie", 0.02)):
+    for vehicle, margin in (("ardrone2", 0.05), ("crazyflie", 0.1)):
         out = fly_critical(
             {
                 "vehicle": vehicle,

@@ -17,9 +17,9 @@ from aca_gym.shields.safe_settings import SAFE_MARGIN, SAFE_TAU, check_settings,
         ("tau", 0.3, r"tau = 0.3 s lies outside \[0.75, 5\] s"),
         ("tau", 0.74, r"outside \[0.75, 5\] s"),
         ("tau", 6.0, r"tau = 6 s lies outside \[0.75, 5\] s"),
-        ("margin", 0.0, r"margin = 0 m lies outside \[0.01, 0.3\] m"),
-        ("margin", 0.5, r"margin = 0.5 m lies outside \[0.01, 0.3\] m"),
-        ("margin", 0.005, r"margin = 0.005 m lies outside"),
+        ("margin", 0.0, r"margin = 0 m lies outside \[0.05, 0.3\] m"),
+        ("margin", 0.5, r"margin = 0.5 m lies outside \[0.05, 0.3\] m"),
+        ("margin", 0.02, r"margin = 0.02 m lies outside"),
     ],
 )
 def test_the_default_method_refuses_what_it_cannot_keep_safe(vehicle, field, value, says):
