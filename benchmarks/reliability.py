@@ -38,6 +38,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 
 from aca_gym.agents.adversary import attack  # noqa: E402
@@ -648,6 +650,51 @@ def wrappers(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str],
     return lines, rows
 
 
+#: The dash: diagonal and straight full stick from a corner of a 40 x 40 x 12 m hall (m), where the vehicle
+#: reaches its top speed (8-11 m/s) before the far walls: a short horizon sees the brake from there too late.
+DASH_ROOM = {"size": [40.0, 40.0, 12.0]}
+DASH_COMMANDS = ([0.0, -1.0, 1.0], [1.0, -1.0, 1.0], [-1.0, -1.0, 1.0], [0.0, 0.0, 1.0])
+
+
+class _Constant:
+    """A pilot that holds one normalised command (SB3 ``predict``)."""
+
+    def __init__(self, command: list[float]) -> None:
+        self.command = np.asarray(command, dtype=np.float32)
+
+    def predict(self, observation: Any, **_: Any) -> tuple[Any, None]:
+        return self.command, None
+
+
+def fly_dash(cell: dict[str, Any]) -> dict[str, Any]:
+    """The dash (:data:`DASH_ROOM`, each of :data:`DASH_COMMANDS`) under ``cell["disturbances"]``, shielded."""
+    from aca_gym.agents.evaluation import run_episode
+
+    out = dict(cell)
+    records = []
+    for command in DASH_COMMANDS:
+        env = make_env(
+            "default",
+            shield=True,
+            shield_config=cell["shield"],
+            episode_seconds=cell["seconds"],
+            room=DASH_ROOM,
+            vehicle=cell["vehicle"],
+            disturbances=cell["disturbances"],
+        )
+        try:
+            start = {"position": [1.0, 1.0, 6.0], "goal": [38.0, 38.0, 6.0]}
+            records.append(run_episode(env, _Constant(command), cell["seed"], options=start))
+        finally:
+            env.close()
+    out["shielded"] = {
+        "episodes": len(records),
+        "collisions": sum(bool(r.collision) for r in records),
+        "min_clearance": min(float(r.min_clearance) for r in records),
+    }
+    return out
+
+
 def _refusal(vehicle: str, shield: dict[str, Any]) -> str | None:
     """The shield's ValueError for these settings on ``vehicle`` (None: accepted)."""
     try:
@@ -679,25 +726,49 @@ def settings(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str],
         for op in operator_names(reckless_only=True)
         for sc in scenarios
     ]
+    dashes = [
+        {
+            "vehicle": v,
+            "seed": args.seed + k,
+            "seconds": 12.0,
+            "shield": {field: value},
+            "disturbances": faults,
+            "dash": True,
+        }
+        for field, value in values
+        for v in VEHICLES
+        if refused[field, value, v] is None
+        for k in range(args.dash_seeds)
+        for faults in [{}, {"drag_scale": 0.75}] + [f for _, f in mild_faults(v)[-4:]]
+    ]
     rows = _map(fly_cell, cells, args)
+    dash_rows = _map(fly_dash, dashes, args)
     lines = [
         "### Settings: tau and margin of the default method",
         "",
         f"Each value on the reckless battery ({len(operator_names(reckless_only=True))} operators x "
         f"{len(scenarios)} scenarios, {args.episodes} episode(s) of {args.seconds:g} s per cell), the other field "
-        "at its default, shielded; a value the shield refuses (shields/safe_settings.py) is not flown.",
+        "at its default, shielded; and the dash: full stick from a corner of a 40 x 40 x 12 m hall "
+        f"({len(DASH_COMMANDS)} commands x {args.dash_seeds} seed(s) x no faults, drag -25 % and the four corners "
+        "of the mild set), where the vehicle reaches top speed. A value the shield refuses "
+        "(shields/safe_settings.py) is not flown.",
         "",
-        "| field | value | vehicle | episodes | shielded collisions | least clearance (m) |",
-        "|---|---:|---|---:|---:|---:|",
+        "| field | value | vehicle | battery episodes | collisions | least clearance (m) | dashes | collisions | "
+        "least clearance (m) |",
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|",
     ]
     for field, value in values:
         for v in VEHICLES:
             if refused[field, value, v] is not None:
-                lines.append(f"| {field} | {value:g} | {v} | refused | | |")
+                lines.append(f"| {field} | {value:g} | {v} | refused | | | | | |")
                 continue
             group = [r for r in rows if r["vehicle"] == v and r["shield"].get(field) == value]
             eps, coll, least = _sum(group, "shielded")
-            lines.append(f"| {field} | {value:g} | {v} | {eps} | {coll} | {least:.3f} |")
+            dash = [r for r in dash_rows if r["vehicle"] == v and r["shield"].get(field) == value]
+            deps, dcoll, dleast = _sum(dash, "shielded")
+            lines.append(
+                f"| {field} | {value:g} | {v} | {eps} | {coll} | {least:.3f} | {deps} | {dcoll} | {dleast:.3f} |"
+            )
     lines.append("")
     return lines, rows
 
@@ -718,7 +789,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--parts", default="battery,attacks,faults", help="comma-separated parts to run")
     p.add_argument("--fault-sets", default="mild,sweeps", help="faults part: the mild set, the sweeps, or both")
     p.add_argument("--attack-methods", default="cma,ppo", help="attacks part: cma, ppo, or both (comma-separated)")
-    p.add_argument("--settings-taus", default="0.5,0.7,0.75,1.25,5.0,6.0", help="settings part: tau values (s)")
+    p.add_argument("--settings-taus", default="0.5,1.0,1.25,5.0,6.0", help="settings part: tau values (s)")
     p.add_argument("--settings-margins", default="0.0,0.02,0.05,0.3,0.5", help="settings part: margin values (m)")
     for flag, kind, what in (
         ("--episodes", int, "battery episodes per cell"),
@@ -729,6 +800,7 @@ def main(argv: list[str] | None = None) -> int:
         ("--geometry-episodes", int, "geometry part: episodes per cell (vehicle x margin x block)"),
         ("--geometry-blocks", int, "geometry part: cells per vehicle and margin"),
         ("--wrapper-episodes", int, "wrappers part: episodes per wrapper, place and vehicle"),
+        ("--dash-seeds", int, "settings part: seeds of the dash per value, vehicle and fault"),
     ):
         p.add_argument(flag, type=kind, default=None, help=f"{what} (overrides the full or --quick size)")
     add_backend_arguments(p)
@@ -756,6 +828,7 @@ def main(argv: list[str] | None = None) -> int:
         geometry_episodes=44,
         geometry_blocks=8,
         wrapper_episodes=8,
+        dash_seeds=2,
     )
     quick = dict(
         episodes=1,
@@ -776,6 +849,7 @@ def main(argv: list[str] | None = None) -> int:
         geometry_episodes=2,
         geometry_blocks=1,
         wrapper_episodes=1,
+        dash_seeds=1,
     )
     for key, value in (quick if args.quick else full).items():
         if getattr(args, key, None) is None:

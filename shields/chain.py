@@ -14,17 +14,23 @@ Every inner wrapper is therefore one of:
 
 ==============  ==========================================================================================
 transparent     passes each action unchanged to the env below, one env step per step, and resets the env
-                below only when it is reset: observation and reward wrappers, ``TimeLimit``,
+                below only when it is reset: gymnasium's observation and reward wrappers, ``TimeLimit``,
                 ``OrderEnforcing``, ``PassiveEnvChecker``, ``RecordEpisodeStatistics``, ``RecordVideo``,
-                rendering wrappers, ``ClipAction`` (the shield's commands lie in the action space), SB3's
-                ``Monitor``, and any wrapper whose class sets ``shield_transparent = True`` (its author's
-                declaration of the three properties above; ``ACAShield`` does: a shield beneath another
-                applies only commands it checked itself)
-protected       ``Autoreset``: the shield sees the reset by the env's ``reset_count`` (the number of resets
-                so far, docs/api.md) and re-reads its obstacles and restarts its filter, as on its own reset
-refused         everything else: ``ValueError`` at construction naming the wrapper; put it outside the shield
+                rendering wrappers, ``NormalizeReward``, ``FrameStackObservation``, ``ClipAction`` (the
+                shield's commands lie in the action space), SB3's ``Monitor``; any other wrapper whose
+                ``step`` is gymnasium's own (one that changes only ``reset``, or only the observation or
+                reward through gymnasium's hooks) and is no ``ActionWrapper``; and any class that declares
+                ``shield_transparent = True`` no lower than its ``step`` (its author's promise of the three
+                properties above; ``ACAShield`` does: a shield beneath another applies only commands it
+                checked itself)
+protected       ``Autoreset`` (its own ``step``): the env counts its resets (``reset_count``) and the
+                shield, comparing the count on every step, re-reads its obstacles and restarts its filter as
+                on its own reset; the same protects against a call of ``env.unwrapped.reset()`` between steps
+refused         everything else, a subclass of a listed wrapper that overrides ``step`` included:
+                ``ValueError`` at construction naming the wrapper; put it outside the shield
                 (``Wrapper(ACAShield(env))``), where what it does is the operator's command, shielded each
-                control step
+                control step.  So is a layer between the shield and ``env.unwrapped`` that is no
+                ``gymnasium.Wrapper`` (the shield cannot see what it does)
 ==============  ==========================================================================================
 
 Outside the shield any wrapper is fine: the shield sees what reaches it as the operator's command.
@@ -80,20 +86,31 @@ def inner_wrappers(env: Any) -> list[Any]:
 
 def _is_transparent(wrapper: Any) -> bool:
     cls = type(wrapper)
-    if getattr(cls, "shield_transparent", False) is True or (cls.__module__, cls.__name__) in _TRANSPARENT_BY_NAME:
+    if _declared_transparent(cls) or (cls.__module__, cls.__name__) in _TRANSPARENT_BY_NAME or cls in _TRANSPARENT:
         return True
-    if isinstance(wrapper, _HOLDING):
+    if isinstance(wrapper, (_HOLDING, gymnasium.ActionWrapper)):
         return False
-    if isinstance(wrapper, _TRANSPARENT):
-        return True
-    if isinstance(wrapper, (gymnasium.ObservationWrapper, gymnasium.RewardWrapper)):
-        # Gymnasium's own transform only what they name; another's that overrides step() or reset() may do more.
-        return cls.__module__.startswith("gymnasium.") or not any(_overrides(cls, name) for name in ("step", "reset"))
+    if cls.__module__.startswith("gymnasium.") and isinstance(
+        wrapper, (gymnasium.ObservationWrapper, gymnasium.RewardWrapper)
+    ):
+        return True  # gymnasium's own transform only what they name
+    # Anyone else's: transparent while its step() is one of gymnasium's (a subclass of a listed wrapper, an
+    # observation or reward wrapper, a wrapper that changes only reset()); an overridden step() may do more.
+    return not _overrides(cls, "step")
+
+
+def _declared_transparent(cls: type) -> bool:
+    """Whether ``shield_transparent = True`` is declared by ``cls`` or a base, no lower than its step()."""
+    for klass in cls.__mro__:
+        if "shield_transparent" in klass.__dict__:
+            return klass.__dict__["shield_transparent"] is True
+        if "step" in klass.__dict__:
+            return False  # a step() below the declaration is not covered by it
     return False
 
 
 def _overrides(cls: type, name: str) -> bool:
-    """Whether ``cls`` defines ``name`` below gymnasium's observation, reward and plain wrapper classes."""
+    """Whether ``cls`` defines ``name`` below gymnasium's own classes."""
     for klass in cls.__mro__:
         if klass.__module__.startswith("gymnasium."):
             return False
@@ -110,7 +127,7 @@ def _reason(wrapper: Any) -> str:
     return _WHERE["unknown"]
 
 
-def check_inner_chain(env: Any, counts_resets: bool) -> bool:
+def check_inner_chain(env: Any, counts_resets: bool) -> None:
     """Check the wrappers between the shield and ``env.unwrapped`` (module docstring).
 
     Parameters
@@ -120,32 +137,32 @@ def check_inner_chain(env: Any, counts_resets: bool) -> bool:
     counts_resets : bool
         Whether ``env.unwrapped`` has ``reset_count``, by which the shield sees a reset beneath it.
 
-    Returns
-    -------
-    bool
-        Whether some inner wrapper may reset the env on its own (``Autoreset``): the shield then compares the
-        env's ``reset_count`` on every step.
-
     Raises
     ------
     ValueError
-        Naming the first wrapper that the shield can neither pass nor protect, and where to put it instead.
+        Naming the first wrapper that the shield can neither pass nor protect, and where to put it instead; or
+        if a layer that is no ``gymnasium.Wrapper`` stands between the shield and ``env.unwrapped``.
     """
-    resets_beneath = False
-    for wrapper in inner_wrappers(env):
+    chain = inner_wrappers(env)
+    innermost = chain[-1].env if chain else env
+    if innermost is not env.unwrapped:
+        raise ValueError(
+            f"ACAShield cannot see through {type(innermost).__name__}: it stands between the shield and "
+            f"env.unwrapped ({type(env.unwrapped).__name__}) but is no gymnasium.Wrapper, so what it does to the "
+            "commands is unknown; make it a gymnasium.Wrapper or put it outside the shield"
+        )
+    for wrapper in chain:
         name = type(wrapper).__name__
-        if isinstance(wrapper, gw.Autoreset):
+        if isinstance(wrapper, gw.Autoreset) and not _overrides(type(wrapper), "step"):
             if not counts_resets:
                 raise ValueError(
                     f"ACAShield cannot sit outside {name}: the env below has no reset_count, so the shield "
                     f"would not see the resets {name} makes and would keep the old room; put {name} outside "
                     f"the shield ({name}(ACAShield(env)))"
                 )
-            resets_beneath = True
         elif not _is_transparent(wrapper):
             raise ValueError(
                 f"ACAShield cannot sit outside {name}: {_reason(wrapper)}; put {name} outside the shield "
                 f"({name}(ACAShield(env), ...)), where what it does is the operator's command, shielded each "
                 "control step (docs/api.md, 'Wrappers inside and outside the shield')"
             )
-    return resets_beneath

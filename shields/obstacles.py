@@ -29,6 +29,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from aca_gym.geometry import facet_normals
+from aca_gym.user_warnings import warn_user
 
 __all__ = ["ObstacleSource", "EnvFacets", "FixedFacets", "check_source", "read_source", "read_enclosure"]
 
@@ -82,22 +83,24 @@ class FixedFacets:
     Moving a triangle along its normal is the exact growth of a plane or of a surface whose facets' extent
     does not matter (a large virtual wall).  The faces of a closed solid moved this way no longer meet at
     its edges: give a box-shaped world as a :class:`~aca_gym.room.RoomConfig` instead, which grows exactly.
+    It declares no room (``enclosure_facets`` 0): moved this way, a room's faces no longer bound it.  Triangles
+    that meet at an edge at an angle (the faces of a solid) draw a warning, since growing them opens the edge.
 
     Parameters
     ----------
     facets : array_like, shape (F, 3, 3)
         Triangles (m), normals ``(v1 - v0) x (v2 - v0)`` into free space, none degenerate.
-    enclosure_facets : int, optional
-        How many leading facets bound a convex enclosure of free space (a room); default 0.
 
     Raises
     ------
     ValueError
-        If ``facets`` is not a finite (F, 3, 3) array of triangles with non-zero area, or ``enclosure_facets``
-        is not an integer in [0, F].
+        If ``facets`` is not a finite (F, 3, 3) array of triangles with non-zero area.
     """
 
-    def __init__(self, facets: Any, enclosure_facets: int = 0) -> None:
+    #: A fixed set of triangles bounds no room (see the class docstring).
+    enclosure_facets = 0
+
+    def __init__(self, facets: Any) -> None:
         tri = np.array(facets, dtype=np.float64)  # a copy: the source does not change under the caller's edits
         if tri.ndim != 3 or tri.shape[1:] != (3, 3):
             raise ValueError(f"FixedFacets: facets must have shape (F, 3, 3), got {tri.shape}")
@@ -108,8 +111,14 @@ class FixedFacets:
             raise ValueError(f"FixedFacets: facets {np.flatnonzero(area2 <= 1e-14)[:5].tolist()} have zero area")
         tri.setflags(write=False)
         self.triangles = tri
-        self.enclosure_facets = _check_count(enclosure_facets, len(tri), "FixedFacets: enclosure_facets")
         self.normals = facet_normals(tri) if len(tri) else np.zeros((0, 3))
+        folded = _folded_edge(tri, self.normals)
+        if folded is not None:
+            warn_user(
+                f"FixedFacets: triangles {folded[0]} and {folded[1]} meet at an edge at an angle (the faces of a "
+                "solid); each is grown along its own normal, which opens a gap at that edge that a path can pass "
+                "through: give a box as a RoomConfig (grown exactly) or as the env's own obstacle"
+            )
 
     def facets(self, inflate: float) -> np.ndarray:
         """The triangles moved by ``inflate`` (m) along their normals (the stored ones if ``inflate == 0``)."""
@@ -167,10 +176,17 @@ def read_source(obstacles: ObstacleSource, inflate: float, count: int | None = N
     return facets
 
 
-def _check_count(count: Any, n_facets: int, name: str) -> int:
-    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 0 <= count <= n_facets:
-        raise ValueError(f"{name} = {count!r} must be an integer in [0, {n_facets}] (the number of facets)")
-    return int(count)
+def _folded_edge(triangles: np.ndarray, normals: np.ndarray) -> tuple[int, int] | None:
+    """Two triangles (indices) that share an edge and are not coplanar, or None."""
+    seen: dict[tuple, int] = {}
+    keys = np.round(triangles, 9)
+    for f in range(len(triangles)):
+        for a, b in ((0, 1), (1, 2), (2, 0)):
+            edge = tuple(sorted((tuple(keys[f, a]), tuple(keys[f, b]))))
+            other = seen.setdefault(edge, f)
+            if other != f and float(normals[f] @ normals[other]) < 1.0 - 1e-9:
+                return other, f
+    return None
 
 
 def read_enclosure(obstacles: ObstacleSource, count: int) -> int:
@@ -188,4 +204,9 @@ def read_enclosure(obstacles: ObstacleSource, count: int) -> int:
     ValueError
         Naming ``obstacles.enclosure_facets``, if it is not an integer in [0, count].
     """
-    return _check_count(getattr(obstacles, "enclosure_facets", 0), count, f"{obstacles!r}.enclosure_facets")
+    value = getattr(obstacles, "enclosure_facets", 0)
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= value <= count:
+        raise ValueError(
+            f"{obstacles!r}.enclosure_facets = {value!r} must be an integer in [0, {count}] (the number of facets)"
+        )
+    return int(value)

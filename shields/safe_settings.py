@@ -2,14 +2,16 @@
 
 The default method is the ACA filter with the verified braking fallback (``method: aca``, ``fallback: brake``).
 Its horizon tau and margin were swept on the reckless battery (``python benchmarks/reliability.py --parts
-settings``; docs/shield.md, "Safe settings"): within the ranges below no episode collided and the margin layer
-held; outside them some collided (tau 0.5 s: 13 / 143 AR.Drone and 20 / 143 Crazyflie episodes; tau 0.6 s: 1 /
-143 Crazyflie), the flight entered the margin layer (tau 0.65 s) or grazed the surface (margin 0: least clearance
-0.000 m).  tau's lower end carries one step of slack (0.7 s flew clean too).  The margin's lower end is the one
-that keeps the mild fault set clean as well (1 cm of position noise, a cycle of latency, mass and drag errors): in
-rooms with boxes at the critical gaps 0.02 m grazed once in 352 AR.Drone episodes under it, 0.05 m never (without
-faults 0.005 m flew clean).  Above 0.3 m of margin a low room has no free space left (margin 1 m: none in the 2 m
-high stress rooms).  A setting outside the ranges is refused with this reason, never raised or clipped.
+settings``; docs/shield.md, "Safe settings") and in a 40 m hall where the vehicle reaches its top speed before the
+far wall (the ``dash`` cells of that part), with the mild faults.  Within the ranges below no flight collided.
+Outside them some did: tau 0.5 s 13 / 143 AR.Drone and 20 / 143 Crazyflie battery episodes; tau 0.6 s 1 / 143;
+tau 1.0 s 7 / 48 Crazyflie dashes at 8-11 m/s (shorter horizons see a brake from top speed too late).  The
+margin's lower end keeps the mild fault set clean too (1 cm of position noise, a cycle of latency, mass and drag
+errors): in rooms with boxes at the critical gaps 0.02 m grazed once in 352 AR.Drone episodes under it, 0.05 m
+never; margin 0 grazes without faults (least clearance 0.000 m).  Above 0.3 m a low room has no free space left.
+The disturbance observer (on, all three axes) is part of the method: without it, or on z alone, the mild faults
+carry a dash into the wall (6 / 6 and 2 / 6).  A setting outside the ranges is refused with this reason, never
+raised or clipped.
 
 Two rules make the least horizon of a vehicle:
 
@@ -32,7 +34,7 @@ from aca_gym.shields.model import tilt_half_rise_time
 __all__ = ["SAFE_TAU", "SAFE_MARGIN", "is_guaranteed", "least_tau", "check_settings"]
 
 #: s: the horizons measured safe for the default method on both bundled vehicles (lower and upper end).
-SAFE_TAU = (0.75, 5.0)
+SAFE_TAU = (1.25, 5.0)
 #: m: the margins measured safe for the default method on both bundled vehicles (lower and upper end).
 SAFE_MARGIN = (0.05, 0.3)
 
@@ -83,6 +85,18 @@ def check_settings(config: ShieldConfig, model: ModelConfig) -> None:
             )
         raise ValueError(
             f"tau = {config.tau:g} s lies outside [{lowest:g}, {highest:g}] s for vehicle {vehicle!r}, {why}"
+        )
+    if is_guaranteed(config) and not (config.disturbance_observer and config.observer_axes == "xyz"):
+        field, value = (
+            ("disturbance_observer", config.disturbance_observer)
+            if not config.disturbance_observer
+            else ("observer_axes", config.observer_axes)
+        )
+        raise ValueError(
+            f"{field} = {value!r}: the default method keeps its flights safe only with the disturbance observer "
+            "on all three axes (disturbance_observer: true, observer_axes: xyz): without it the mild faults carry "
+            "a dash at top speed into the wall (docs/shield.md, 'Safe settings'); fallback: last flies the filter "
+            "without this guarantee"
         )
     if is_guaranteed(config) and not SAFE_MARGIN[0] <= config.margin <= SAFE_MARGIN[1]:
         raise ValueError(

@@ -193,8 +193,10 @@ class ACAShield(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         )
         gymnasium.Wrapper.__init__(self, env)
         base = env.unwrapped
-        #: Whether an inner wrapper may reset the env unseen (Autoreset): ``reset_count`` is compared each step.
-        self._resets_beneath = check_inner_chain(env, counts_resets=hasattr(base, "reset_count"))
+        check_inner_chain(env, counts_resets=hasattr(base, "reset_count"))
+        #: Whether the env counts its resets: compared each step, so a reset beneath the shield (an inner
+        #: Autoreset, a call of env.unwrapped.reset()) makes it re-read the room.
+        self._resets_beneath = hasattr(base, "reset_count")
         self._reset_count: int | None = None
         changes = {
             key: value

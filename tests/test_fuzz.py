@@ -259,14 +259,14 @@ def _one_bad(good: dict[str, st.SearchStrategy], bad: dict[str, st.SearchStrateg
 _BAD_POSITIVE = st.sampled_from([math.nan, math.inf, -math.inf, 1e308, -1.0, -1e308, 0.0, "x", [1.0]])
 SHIELD_KW = _one_bad(
     good={
-        # stop needs tau >= its stop_ttc (1 s); the default method accepts tau in [0.75, 5] s, margin [0.05, 0.3] m
-        "tau": st.floats(1.0, 5.0),
+        # stop needs tau >= its stop_ttc (1 s); the default method accepts tau in [1.25, 5] s, margin [0.05, 0.3] m
+        "tau": st.floats(1.25, 5.0),
         "margin": st.floats(0.05, 0.3),
         "R": st.sampled_from([np.ones(3), [1.0, 2.0, 3.0], np.eye(3) * 2]),
         "constraint_time": st.sampled_from(["deepest", "tau"]),
         "max_constraints": st.integers(1, 12),
         "return_paths": st.booleans(),
-        "horizon_per_half_rise": st.floats(0, 5),  # x 0.15 s (the tilt's half rise) <= the least tau drawn
+        "horizon_per_half_rise": st.floats(0, 8),  # x 0.15 s (the tilt's half rise) <= the least tau drawn
         "intervention_penalty": st.floats(0, 10),
         "config": st.sampled_from(["default", "paper", "stop"]),
         "sensitivities": st.sampled_from(["forward", "central"]),
@@ -456,7 +456,7 @@ _CLI_GOOD = {
     "--episodes": st.just("1"),
     "--episode-seconds": st.sampled_from(["0.02", "0.1"]),
     "--seed": st.sampled_from(["0", "7", "2147483647"]),
-    "--tau": st.sampled_from(["0.75", "1.25"]),
+    "--tau": st.sampled_from(["1.25", "2"]),
     "--config": st.sampled_from(["default", "paper"]),
     "--scenario": st.sampled_from(["default", "cluttered", "paper_edge"]),
 }

@@ -170,3 +170,61 @@ def test_make_vec_with_the_shield_as_a_wrapper_shields_every_sub_env(vectorizati
         assert "shield" in infos
     finally:
         vec.close()
+
+
+class _ClipThenReplace(ClipAction):
+    """A subclass of a transparent wrapper that changes the command: no longer transparent."""
+
+    def action(self, action):
+        return np.array([0.0, 0.0, 1.0], dtype=np.float32)
+
+
+class _HoldingTimeLimit(gym.wrappers.TimeLimit):
+    def step(self, action):
+        for _ in range(5):
+            out = super().step(action)
+        return out
+
+
+class _ResetOnly(gym.Wrapper):
+    def reset(self, *, seed=None, options=None):
+        return self.env.reset(seed=seed, options={"position": [1.0, 2.5, 1.5]})
+
+
+class _Forwarder(gym.Env):
+    """No gymnasium.Wrapper, but it forwards unwrapped: the shield cannot see what it does."""
+
+    def __init__(self, env):
+        self.inner = env
+        self.action_space, self.observation_space = env.action_space, env.observation_space
+
+    @property
+    def unwrapped(self):
+        return self.inner.unwrapped
+
+
+def test_subclasses_that_override_step_or_action_are_refused_and_reset_only_wrappers_pass():
+    with pytest.raises(ValueError, match="_ClipThenReplace.*changes the command"):
+        ACAShield(_ClipThenReplace(_env()))
+    with pytest.raises(ValueError, match="_HoldingTimeLimit"):
+        ACAShield(_HoldingTimeLimit(_env(), 100))
+    env = ACAShield(_ResetOnly(_env()))
+    env.reset(seed=0)
+    np.testing.assert_allclose(env.unwrapped.state[:3], [1.0, 2.5, 1.5])
+
+
+def test_a_layer_that_is_no_wrapper_is_refused():
+    with pytest.raises(ValueError, match="cannot see through _Forwarder"):
+        ACAShield(_Forwarder(_env()))
+
+
+def test_a_reset_of_the_env_beneath_the_shield_makes_it_read_the_new_room():
+    env = ACAShield(_env(scenario="cluttered"))
+    env.reset(seed=1)
+    env.step(np.zeros(3, dtype=np.float32))
+    first = env.filter.facets.surface.copy()
+    env.unwrapped.reset(seed=2)  # behind the shield's back
+    env.step(np.zeros(3, dtype=np.float32))
+    now = env.unwrapped.obstacle_facets(0.0)
+    assert now.shape != first.shape or not np.array_equal(now, first)
+    np.testing.assert_array_equal(env.filter.facets.surface, now)

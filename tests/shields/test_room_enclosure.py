@@ -1,5 +1,7 @@
 """The room is a closed box by construction: obstacles beside it, at any distance, never change how it is treated."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -64,10 +66,21 @@ def test_a_declared_enclosure_that_is_not_convex_or_out_of_range_is_refused():
 def test_sources_declare_their_room():
     room = RoomConfig.from_dict(CABINET_ROOM)
     assert room.enclosure_facets == 12
-    assert read_enclosure(FixedFacets(room.facets(0.0)), 24) == 0
-    assert read_enclosure(FixedFacets(room.facets(0.0), enclosure_facets=12), 24) == 12
-    with pytest.raises(ValueError, match="enclosure_facets"):
-        FixedFacets(room.facets(0.0), enclosure_facets=30)
+    with pytest.warns(UserWarning, match="meet at an edge at an angle"):  # the room's and the box's faces
+        assert read_enclosure(FixedFacets(room.facets(0.0)), 24) == 0
+    wall = room.facets(0.0)[:2]  # one wall's two coplanar triangles: a virtual wall, no warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        FixedFacets(wall)
+
+    class _BadCount:
+        enclosure_facets = 30
+
+        def facets(self, inflate):
+            return room.facets(inflate)
+
+    with pytest.raises(ValueError, match="enclosure_facets = 30 must be an integer in \\[0, 24\\]"):
+        read_enclosure(_BadCount(), 24)
 
     class _NoRoom:
         def obstacle_facets(self, inflate):

@@ -13,10 +13,12 @@ from aca_gym.shields.safe_settings import SAFE_MARGIN, SAFE_TAU, check_settings,
 @pytest.mark.parametrize(
     "field, value, says",
     [
-        ("tau", 0.5, r"tau = 0.5 s lies outside \[0.75, 5\] s"),
-        ("tau", 0.3, r"tau = 0.3 s lies outside \[0.75, 5\] s"),
-        ("tau", 0.74, r"outside \[0.75, 5\] s"),
-        ("tau", 6.0, r"tau = 6 s lies outside \[0.75, 5\] s"),
+        ("tau", 0.5, r"tau = 0.5 s lies outside \[1.25, 5\] s"),
+        ("tau", 1.0, r"tau = 1 s lies outside \[1.25, 5\] s"),
+        ("tau", 1.24, r"outside \[1.25, 5\] s"),
+        ("tau", 6.0, r"tau = 6 s lies outside \[1.25, 5\] s"),
+        ("disturbance_observer", False, r"disturbance_observer = False.*observer on all three axes"),
+        ("observer_axes", "z", r"observer_axes = 'z'"),
         ("margin", 0.0, r"margin = 0 m lies outside \[0.05, 0.3\] m"),
         ("margin", 0.5, r"margin = 0.5 m lies outside \[0.05, 0.3\] m"),
         ("margin", 0.02, r"margin = 0.02 m lies outside"),
@@ -48,10 +50,12 @@ def test_the_least_tau_follows_the_slower_of_the_two_rules():
     default = ShieldConfig.load("default")
     assert is_guaranteed(default) and not is_guaranteed(ShieldConfig.load("paper"))
     assert least_tau(default, model) == SAFE_TAU[0]
-    slow = default.replace(horizon_per_half_rise=10.0)  # 10 x 0.15 s
+    slow = default.replace(horizon_per_half_rise=10.0)
+    slower = default.replace(horizon_per_half_rise=10.0, tau=1.5)  # 10 x 0.15 s = 1.5 s
     assert least_tau(slow, model) == pytest.approx(1.5, abs=0.02)
     with pytest.raises(ValueError, match="tau = 1.25 s lies outside"):
         check_settings(slow, model)
+    check_settings(slower.replace(tau=1.55), model)
     sluggish = model.replace(k_p2=4.0, k_d=4.0)  # a tilt that takes about 0.6 s to rise halfway
     with pytest.raises(ValueError, match="horizon_per_half_rise = 10 .* beyond the accepted range"):
         check_settings(slow.replace(tau=5.0), sluggish)
