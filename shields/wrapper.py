@@ -104,7 +104,7 @@ class ACAShield(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         env with ``reset_count``; any other is refused (:mod:`aca_gym.shields.chain`).  Any wrapper may sit
         outside the shield.
     tau : float, optional
-        Time horizon (s); default from ``config`` (1.25 s).  The default method accepts [0.75, 5] s (at least
+        Time horizon (s); default from ``config`` (1.25 s).  The default method accepts [1.25, 5] s (at least
         ``horizon_per_half_rise`` half-rise times of the vehicle's tilt), the horizons measured safe; other
         methods (0, 10] s (:mod:`aca_gym.shields.safe_settings`).
     margin : float, optional
