@@ -25,21 +25,27 @@ def test_critical_rooms_are_valid_seeded_and_hold_the_critical_gaps():
 
 @pytest.mark.slow
 def test_corner_flights_in_critical_rooms_do_not_collide_shielded():
-    """24 episodes of 6 s (AR.Drone, margin 0.05 m, no faults; 3 of 4 start inside a margin layer) and 24 of the
-    Crazyflie at margin 0.1 m.  The code before the room was declared collided in 6 of 40 such AR.Drone
-    episodes (docs/results.md, "Geometry")."""
+    """16 episodes of 5 s (AR.Drone, margin 0.05 m; 3 of 4 start inside a margin layer; no faults and the mild
+    set's four corners in turn) and 16 of the Crazyflie at margin 0.1 m.  The code before the room was declared
+    collided in 6 of 40 such AR.Drone episodes without faults (docs/history.md, issue 23)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    from reliability import mild_faults
+
     for vehicle, margin in (("ardrone2", 0.05), ("crazyflie", 0.1)):
         out = fly_critical(
             {
                 "vehicle": vehicle,
                 "margin": margin,
                 "seed": 100,
-                "episodes": 24,
-                "seconds": 6.0,
+                "episodes": 16,
+                "seconds": 5.0,
                 "operators": CORNER_OPERATORS,
-                "faults": [{}],
+                "faults": [{}] + [faults for _, faults in mild_faults(vehicle)[-4:]],
             }
         )
         assert out["shielded"]["collisions"] == 0, out["shielded"]["rooms"]
         assert out["shielded"]["min_clearance"] > 0.0
-        assert out["unshielded"]["collisions"] >= 20  # the operators really fly into the surfaces
+        assert out["unshielded"]["collisions"] >= 12  # the operators really fly into the surfaces
