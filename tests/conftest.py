@@ -1,5 +1,6 @@
 """Test-session set-up shared by every test folder."""
 
+import os
 import signal
 
 
@@ -19,3 +20,14 @@ def pytest_configure(config):
     import aca_gym.torch_threads
 
     aca_gym.torch_threads._looked = True
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """On CI (``CI=true``, where .ci/run installs every extra) a skipped test fails the run: a skip there means
+    an extra or a system package is missing, and what it hides would land untested."""
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    skipped = len(reporter.stats.get("skipped", [])) if reporter is not None else 0
+    if os.environ.get("CI") == "true" and skipped and session.exitstatus == 0:
+        if reporter is not None:
+            reporter.write_line(f"CI: {skipped} test(s) skipped; every extra is installed here, so that is a failure")
+        session.exitstatus = 1

@@ -12,14 +12,15 @@ import threading
 import time
 
 import pytest
-import ray
 
 from aca_gym.agents.backends import Executor, MapInterrupted, check_backend, map_episodes
 
 
 @pytest.fixture(scope="module")
 def local_ray():
-    """One local Ray with 2 workers for the module (starting Ray costs seconds); the executors reuse it."""
+    """One local Ray with 2 workers for the module (starting Ray costs seconds); the executors reuse it.  Without
+    the ``ray`` extra the Ray tests are skipped (CI, which installs every extra, fails on a skip: conftest.py)."""
+    ray = pytest.importorskip("ray")
     started = not ray.is_initialized()
     if started:
         ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR", log_to_driver=False)
