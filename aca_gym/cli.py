@@ -17,6 +17,7 @@ Subcommands::
 
 Bad input exits with status 2 and one line on stderr (``aca-gym CMD: error: ...``), no traceback
 (set ``ACA_GYM_DEBUG=1`` to see it).
+A stdout closed by its reader (``aca-gym policies | head -1``) ends the command quietly, status 141.
 """
 
 from __future__ import annotations
@@ -38,6 +39,8 @@ __all__ = ["main", "build_parser", "check_outputs"]
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
+#: stdout was closed by its reader (128 + SIGPIPE).
+EXIT_BROKEN_PIPE = 141
 
 
 class CommandError(Exception):
@@ -612,7 +615,31 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``aca-gym``; returns the exit status (0 ok, 2 bad input, 130 interrupted)."""
+    """Run ``aca-gym``; returns the exit status (0 ok, 2 bad input, 130 interrupted, 141 stdout closed).
+
+    A reader that closes stdout early (``aca-gym policies | head -1``) ends the command quietly: no message,
+    status 141 (128 + SIGPIPE, what a shell reports for a command killed by the closed pipe)."""
+    try:
+        status = _run(argv)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's flush at exit
+        return status
+    except BrokenPipeError:
+        _discard_stdout()
+        return EXIT_BROKEN_PIPE
+
+
+def _discard_stdout() -> None:
+    """Point stdout's file descriptor at the null device, so that the interpreter's final flush of what is
+    still buffered does not raise (and print) a second BrokenPipeError."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # no real file descriptor (a captured stdout): nothing to flush
+        pass
+
+
+def _run(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
@@ -630,6 +657,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write(f"aca-gym {args.command}: interrupted\n")
         return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        raise  # stdout closed by its reader: main ends quietly
     except (CommandError, ValueError, TypeError, OSError) as exc:
         if os.environ.get("ACA_GYM_DEBUG"):
             raise

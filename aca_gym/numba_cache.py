@@ -72,9 +72,12 @@ def cache_is_cold() -> bool:
 
 def announce_cold_cache(stream: Any = None) -> bool:
     """Print once, on ``stream`` (stderr), that the shield's kernels compile now, if the cache is cold;
-    return whether it printed."""
+    return whether it printed.  Silent in child processes (backend and vector-env workers): the command's
+    own process says it once."""
     global _ANNOUNCED
-    if _ANNOUNCED or not cache_is_cold():
+    import multiprocessing
+
+    if _ANNOUNCED or multiprocessing.parent_process() is not None or not cache_is_cold():
         return False
     _ANNOUNCED = True
     (stream or sys.stderr).write(

@@ -719,7 +719,6 @@ def attack(
             raise ValueError(
                 f"start_margin = {opts['start_margin']} m leaves no start in a room of size {list(size)} m"
             )
-    shield_name = shield if isinstance(shield, (str, Path)) or shield is None else "custom"
     vehicle_config = VehicleConfig.load(vehicle if vehicle is not None else scenario_config.vehicle)
     settings = shield_settings(shield, perception=perception)
     sensor_name, sensor_config = _attack_sensor(sensor, settings.perception)
@@ -741,7 +740,7 @@ def attack(
     elif address is not None:
         raise ValueError(f"address = {address!r} applies to backend 'ray' only (no backend given)")
     from aca_gym.agents.interrupts import DeferredInterrupt
-    from aca_gym.agents.runs import shield_record
+    from aca_gym.agents.runs import shield_name, shield_record
 
     main = baseline = None
     interrupted = False
@@ -762,12 +761,13 @@ def attack(
                 baseline = summarize_rollouts(pool.flown[False])
     if main is None:
         raise AttackInterrupted(None)
+    which = shield_record(shield_name(shield) if shielded else None, settings)
     result: dict[str, Any] = {
         "method": method,
         "scenario": str(scenario),
         "vehicle": vehicle_config.name,
-        "shield": (str(shield_name) if shield_name is not None else "default") if shielded else None,
-        "shield_hash": shield_record("x", settings)["shield_hash"] if shielded else None,
+        "shield": which["shield"],
+        "shield_hash": which["shield_hash"],
         "seed": seed,
         "budget": budget,
         "disturbances": setup.disturbances,
@@ -858,8 +858,10 @@ def replay(data: Mapping[str, Any], *, shielded: bool | None = None, video: str 
     Returns
     -------
     dict
-        ``clearance`` (m, least over the replay), ``collision``, ``steps``, ``shielded``, and ``recorded``
-        (the recorded clearance; equal to ``clearance`` when replayed as recorded).
+        ``clearance`` (m, least over the replay), ``collision``, ``steps``, ``shielded``, ``recorded``
+        (the recorded clearance; equal to ``clearance`` when replayed as recorded), and which shield flew
+        (:func:`aca_gym.agents.runs.shield_record`: ``shield``, the recorded name or ``recorded`` for a record
+        without one, None when off; ``shield_hash``, ``shield_settings``: the settings replayed).
     """
     worst = data.get("worst", data)
     if not isinstance(worst, Mapping):
@@ -909,10 +911,16 @@ def replay(data: Mapping[str, Any], *, shielded: bool | None = None, video: str 
 
         write_video(video, rec.frames)
     recorded = worst.get("clearance")
+    from aca_gym.agents.runs import shield_record
+    from aca_gym.shields.config import ShieldConfig
+
+    name = (data.get("shield") or "recorded") if shielded else None
+    which = shield_record(name, ShieldConfig.load(setup.shield_config or None) if shielded else None)
     return {
         "clearance": float(rec.min_clearance),
         "collision": bool(rec.collision),
         "steps": int(rec.steps),
         "shielded": bool(shielded),
         "recorded": None if recorded is None else float(recorded),
+        **which,
     }

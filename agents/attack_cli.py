@@ -25,7 +25,14 @@ from aca_gym.arg_types import int_at_least as _int_at_least
 from aca_gym.arg_types import positive_float as _positive_float
 from aca_gym.metrics import format_fixed
 
-__all__ = ["add_attack_arguments", "run_attack", "add_replay_arguments", "run_replay", "ATTACK_HELP", "REPLAY_HELP"]
+__all__ = [
+    "add_attack_arguments",
+    "run_attack",
+    "add_replay_arguments",
+    "run_replay",
+    "ATTACK_HELP",
+    "REPLAY_HELP",
+]
 
 ATTACK_HELP = "search for a collision (CMA-ES, PPO adversary or reactive pilot), with and without the shield"
 REPLAY_HELP = "replay an attack's worst rollout or a recorded flight (FLIGHT.json) bit for bit; print its clearance"
@@ -282,8 +289,10 @@ def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run_replay(args: argparse.Namespace) -> int:
-    """Run ``aca-gym replay``: print ``clearance X.XXX m`` and whether it collided; exit status 0."""
+    """Run ``aca-gym replay``: print ``clearance X.XXX m``, whether it collided and which shield flew (name
+    and settings hash); exit status 0."""
     from aca_gym.agents.adversary import load_attack_json, replay
+    from aca_gym.agents.runs import format_shield_flown
     from aca_gym.cli import check_outputs
 
     check_outputs(video=args.video)
@@ -300,7 +309,7 @@ def run_replay(args: argparse.Namespace) -> int:
     recorded = "" if out["recorded"] is None else f", recorded {format_fixed(out['recorded'])} m"
     print(
         f"clearance {format_fixed(out['clearance'])} m  collision {'yes' if out['collision'] else 'no'}  "
-        f"(shield {'on' if out['shielded'] else 'off'}, {out['steps']} steps{recorded})"
+        f"({format_shield_flown(out)}, {out['steps']} steps{recorded})"
     )
     if args.video is not None:
         print(f"wrote {args.video}")

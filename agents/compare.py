@@ -7,7 +7,8 @@ episodes in each scenario, with seeds ``seed, seed + 1, ...`` (the same episodes
 Per shield the result holds:
 
 * collisions: episodes with a collision, the rate and its one-sided 95% upper bound (Clopper-Pearson);
-* ``|du|`` over every control step (0 on pass-through): mean and 95th percentile (physical units);
+* ``|du|`` over every control step (0 on pass-through): mean and 95th percentile (physical units), and per
+  component (``delta_u_abs``: |du_vz| in m/s, |du_roll| and |du_pitch| in rad), which the charts plot;
 * reckless-beeline: goal successes and *frozen* episodes: not at the goal, and some window of
   :data:`FROZEN_SECONDS` (5 s) in which the distance to the goal shrank by less than
   :data:`FROZEN_PROGRESS` (0.1 m) -- the pilot pushes for the goal and the filter holds the vehicle;
@@ -38,6 +39,8 @@ __all__ = [
     "FROZEN_SECONDS",
     "FROZEN_PROGRESS",
     "TABLE_COLUMNS",
+    "ROW_COLUMNS",
+    "DU_COMPONENTS",
     "CompareTask",
     "fly_task",
     "frozen",
@@ -79,6 +82,12 @@ TABLE_COLUMNS = (
     "attack_rollouts",
     "attack_min_clearance",
 )
+#: The correction's components, as ``delta_u_abs`` names them, and their units.
+DU_COMPONENTS = (("vz", "m/s"), ("roll", "rad"), ("pitch", "rad"))
+#: Columns of ``rows`` in the JSON beyond the printed ones: mean and p95 of |du| per component.
+DU_COMPONENT_COLUMNS = tuple(f"du_{c}_{stat}" for c, _ in DU_COMPONENTS for stat in ("mean", "p95"))
+#: Every key of a row of ``rows`` (the JSON's ``columns``): the printed columns, then the per component |du|.
+ROW_COLUMNS = TABLE_COLUMNS + DU_COMPONENT_COLUMNS
 
 
 @dataclass(frozen=True)
@@ -143,7 +152,8 @@ def fly_task(task: CompareTask) -> dict[str, Any]:
     -------
     dict
         ``collision``, ``success``, ``min_clearance`` (m), ``steps``, ``intervened``, ``fallbacks``,
-        ``du`` (|du| per control step), ``decide_s`` (s per decision), ``frozen`` (beeline only, else None).
+        ``du`` (|du| per control step), ``du_abs`` (per control step ``[|du_vz| m/s, |du_roll| rad,
+        |du_pitch| rad]``), ``decide_s`` (s per decision), ``frozen`` (beeline only, else None).
     """
     import numpy as np
 
@@ -167,6 +177,7 @@ def fly_task(task: CompareTask) -> dict[str, Any]:
         "intervened": int(rec.intervened_steps),
         "fallbacks": int(rec.fallback_steps),
         "du": rec.delta_u_norms.astype(float).tolist(),
+        "du_abs": rec.delta_u_abs.astype(float).tolist(),
         "decide_s": list(decide),
         "frozen": is_frozen,
     }
@@ -208,6 +219,7 @@ def _summarize_shield(episodes: list[dict[str, Any]], scenarios: Sequence[str], 
     collisions = sum(e["collision"] for e in episodes)
     steps = sum(e["steps"] for e in episodes)
     du = np.concatenate([np.asarray(e["du"], dtype=np.float64) for e in episodes]) if episodes else np.zeros(0)
+    du_abs = np.concatenate([np.asarray(e["du_abs"], dtype=np.float64).reshape(-1, 3) for e in episodes])
     decide = np.concatenate([np.asarray(e["decide_s"], dtype=np.float64) for e in episodes]) * 1e6
     beeline = [e for e in episodes if e["frozen"] is not None]
     per_scenario = {
@@ -232,6 +244,7 @@ def _summarize_shield(episodes: list[dict[str, Any]], scenarios: Sequence[str], 
         "intervention_rate": sum(e["intervened"] for e in episodes) / max(steps, 1),
         "fallbacks": int(sum(e["fallbacks"] for e in episodes)),
         "delta_u_norm": summarize(du),
+        "delta_u_abs": {c: summarize(du_abs[:, j]) for j, (c, _) in enumerate(DU_COMPONENTS)},
         "beeline": {
             "episodes": len(beeline),
             "successes": int(sum(e["success"] for e in beeline)),
@@ -300,6 +313,7 @@ def _row(name: str, r: dict[str, Any]) -> dict[str, Any]:
         "attack_collisions": None if attack is None else attack["collisions"],
         "attack_rollouts": None if attack is None else attack["rollouts"],
         "attack_min_clearance": None if attack is None else attack["min_clearance"],
+        **{f"du_{c}_{stat}": r["delta_u_abs"][c][stat] for c, _ in DU_COMPONENTS for stat in ("mean", "p95")},
     }
 
 
@@ -432,8 +446,7 @@ def compare(
             continue  # interrupted before any of its episodes finished
         summary = _summarize_shield([flown[i] for i in mine], scenarios, [tasks[i] for i in mine])
         which = shield_record(None, None) if name == NO_SHIELD else shield_record(name, ShieldConfig.load(name))
-        results[name] = {**summary, **extras[name], "shield_hash": which["shield_hash"]}
-        results[name]["shield_settings"] = which["shield_settings"]
+        results[name] = {**summary, **extras[name], **which}
     return {
         "shields": names,
         "scenarios": list(scenarios),
@@ -444,7 +457,7 @@ def compare(
         "attack_budget": attack_budget,
         "backend": backend,
         "frozen": {"seconds": FROZEN_SECONDS, "progress": FROZEN_PROGRESS},
-        "columns": list(TABLE_COLUMNS),
+        "columns": list(ROW_COLUMNS),
         "rows": [_row(name, results[name]) for name in results],
         "results": results,
         "interrupted": interrupted,
@@ -504,17 +517,23 @@ _HEADERS = {
 
 
 def format_compare_table(result: dict[str, Any]) -> str:
-    """The fixed-width table of ``result["rows"]`` (decision times in us, speeds in m/s, clearance in m)."""
+    """The fixed-width table of ``result["rows"]`` (decision times in us, speeds in m/s, clearance in m),
+    then one line per shield naming its settings: ``settings NAME HASH`` (``-`` for ``none``; the hash of
+    :func:`aca_gym.agents.runs.shield_record`, ``results[NAME]["shield_hash"]``)."""
     cells = [[_HEADERS[c] for c in TABLE_COLUMNS]]
     for row in result["rows"]:
         cells.append([_cell(c, row[c]) for c in TABLE_COLUMNS])
     widths = [max(len(line[i]) for line in cells) for i in range(len(TABLE_COLUMNS))]
-    return "\n".join(
+    lines = [
         " ".join(
             cell.ljust(w) if i == 0 else cell.rjust(w) for i, (cell, w) in enumerate(zip(line, widths, strict=True))
         )
         for line in cells
-    )
+    ]
+    for row in result["rows"]:
+        digest = result["results"].get(row["shield"], {}).get("shield_hash")
+        lines.append(f"settings {row['shield'].ljust(widths[0])} {digest or '-'}")
+    return "\n".join(lines)
 
 
 def plot_compare(result: dict[str, Any], folder: str | Path) -> list[Path]:

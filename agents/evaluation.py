@@ -64,6 +64,10 @@ class StepTally:
     collision: bool = False
     success: bool = False
     min_clearance: float = float("inf")
+    #: per component |du_vz| (m/s), |du_roll|, |du_pitch| (rad), summed over the control steps.
+    delta_u_abs_sum: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    #: the last :meth:`add`'s per component |du| (m/s, rad, rad; summed over its substeps).
+    last_delta_u_abs: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     def add(self, info: dict[str, Any]) -> float:
         """Count one env step's ``info`` (several control steps behind ``ActionRepeat``).
@@ -71,16 +75,19 @@ class StepTally:
         Returns
         -------
         float
-            The step's |du| (physical units; summed over the substeps; 0 without a shield).
+            The step's |du| (physical units; summed over the substeps; 0 without a shield).  Its per component
+            magnitudes are in :attr:`last_delta_u_abs`.
         """
         self.collision |= bool(info.get("collision", False))
         self.success |= bool(info.get("is_success", False))
         if "clearance" in info:
             self.min_clearance = min(self.min_clearance, float(info["clearance"]))
         sub = info.get("substeps")
+        du_abs = np.zeros(3)
         if sub is not None:
             steps, intervened, fallback = int(sub["steps"]), int(sub["intervened"]), int(sub["fallback"])
             du = float(sub["delta_u_norm_sum"])
+            du_abs = np.asarray(sub.get("delta_u_abs_sum", du_abs), dtype=np.float64)
         else:
             shield = info.get("shield")
             steps = 1
@@ -89,19 +96,25 @@ class StepTally:
             else:
                 intervened, fallback = int(bool(shield["intervened"])), int(bool(shield["fallback"]))
                 du = float(shield["delta_u_norm"])
+                if "delta_u" in shield:
+                    du_abs = np.abs(np.asarray(shield["delta_u"], dtype=np.float64).reshape(3))
         self.steps += steps
         self.intervened += intervened
         self.fallback += fallback
         self.delta_u_norm_sum += du
+        self.last_delta_u_abs = du_abs
+        self.delta_u_abs_sum = self.delta_u_abs_sum + du_abs
         return du
 
     def substeps(self) -> dict[str, Any]:
-        """The counts as ``ActionRepeat``'s ``info["substeps"]``: steps, intervened, fallback, delta_u_norm_sum."""
+        """The counts as ``ActionRepeat``'s ``info["substeps"]``: steps, intervened, fallback, delta_u_norm_sum,
+        delta_u_abs_sum (per component, m/s, rad, rad)."""
         return {
             "steps": self.steps,
             "intervened": self.intervened,
             "fallback": self.fallback,
             "delta_u_norm_sum": self.delta_u_norm_sum,
+            "delta_u_abs_sum": self.delta_u_abs_sum.copy(),
         }
 
 
@@ -126,6 +139,8 @@ class EpisodeRecord:
     applied: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     #: |du| per step (steps,), physical units; zeros without a shield.
     delta_u_norms: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: |du| per step and component (steps, 3): |du_vz| (m/s), |du_roll|, |du_pitch| (rad); zeros without a shield.
+    delta_u_abs: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     #: video frames of the episode (only when recorded; behind a sensed shield with its map as an inset).
     frames: list = field(default_factory=list)
     #: behind a sensed shield: its map at the episode's end, the layer at the path's median altitude
@@ -187,7 +202,7 @@ def run_episode(
     rec = EpisodeRecord(seed=seed, room=env.unwrapped.room)
     tally = StepTally(min_clearance=float(info["clearance"]))
     positions = [np.asarray(info["state"][:3], dtype=np.float64)]
-    commands, applied, du_norms = [], [], []
+    commands, applied, du_norms, du_abs = [], [], [], []
     state, episode_start = None, np.ones((1,), dtype=bool)
     sensed = find_sensed_map(env) is not None
     if record_frames:
@@ -202,6 +217,7 @@ def run_episode(
         rec.steps += 1
         rec.episode_return += float(reward)
         du_norms.append(tally.add(info))
+        du_abs.append(tally.last_delta_u_abs)
         positions.append(np.asarray(info["state"][:3], dtype=np.float64))
         commands.append(action)
         shield = info.get("shield")
@@ -216,6 +232,7 @@ def run_episode(
     rec.commands = np.asarray(commands, dtype=np.float32).reshape(-1, 3)
     rec.applied = np.asarray(applied, dtype=np.float32).reshape(-1, 3)
     rec.delta_u_norms = np.asarray(du_norms, dtype=np.float64)
+    rec.delta_u_abs = np.asarray(du_abs, dtype=np.float64).reshape(-1, 3)
     if sensed:
         rec.belief = take_belief(env, float(np.median(rec.positions[:, 2])))
     return rec

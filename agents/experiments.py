@@ -288,6 +288,7 @@ def tau_sweep(
     """
     horizons, pitch, plot_path, json_file = _check_sweep(taus, speed, distance, seconds, plot, json_path)
     base = shield_settings(shield_config)
+    _announce_cold_cache()
     probe = make_env(scenario, shield=False)
     radius = float(probe.unwrapped.robot_radius)
     probe.close()
@@ -493,6 +494,13 @@ def experiment_legs(name: str, room: RoomConfig | None = None) -> list[dict[str,
     return [dict(leg) for leg in legs]
 
 
+def _announce_cold_cache() -> None:
+    """The inputs are good: say (once, on stderr) that the shield's kernels compile now if their cache is cold."""
+    from aca_gym.numba_cache import announce_cold_cache
+
+    announce_cold_cache()
+
+
 def run_experiment(
     name: str,
     *,
@@ -534,6 +542,7 @@ def run_experiment(
     if not total > 0:
         raise ValueError(f"seconds = {seconds} must be > 0")
     settings = shield_settings(shield_config, tau=tau)
+    _announce_cold_cache()
     runs, records = [], {}
     for shielded in (True, False):
         env = make_env(spec["scenario"], shield=shielded, shield_config=settings, episode_seconds=total)

@@ -273,12 +273,23 @@ def flight_setup(data: Mapping[str, Any], shield_config: Any = None) -> FlightSe
 @dataclass
 class FlightReplay:
     """A replayed flight: ``mode`` (``recorded``, ``no-shield`` or ``shield``), the :class:`Flight` flown,
-    and whether its clearances equal the recording's bit for bit (``identical``)."""
+    whether its clearances equal the recording's bit for bit (``identical``), and which shield flew its
+    shielded steps (``shield_name``, ``shield_settings``; :attr:`shield` is their record with the hash)."""
 
     mode: str
     flight: Flight
     identical: bool
     shield_name: str | None = None
+    #: the shield's settings on its steps (:meth:`ShieldConfig.to_dict`), None when no step was shielded.
+    shield_settings: dict[str, Any] | None = None
+
+    @property
+    def shield(self) -> dict[str, Any]:
+        """Which shield flew (:func:`aca_gym.agents.runs.shield_record`): ``shield`` (None when no step was
+        shielded), ``shield_hash``, ``shield_settings``."""
+        from aca_gym.agents.runs import shield_record
+
+        return shield_record(self.shield_name, self.shield_settings)
 
     @property
     def collision(self) -> bool:
@@ -342,7 +353,7 @@ def replay_flight(
     name = None
     if any(switches):
         name = str(shield_config) if shield_config is not None else str(data.get("shield") or "recorded")
-    return FlightReplay(mode, flight, identical, name)
+    return FlightReplay(mode, flight, identical, name, setup.shield_config if name is not None else None)
 
 
 def _when(time: float | None) -> str:
@@ -360,10 +371,13 @@ def describe_replay(data: Mapping[str, Any], result: FlightReplay) -> str:
 
     E.g. ``without the shield you would have hit the wall x = Lx at 3.1 s``.
     """
+    from aca_gym.agents.runs import format_shield_flown
+
     fl = result.flight
     head = (
         f"clearance {_clearance_text(result.min_clearance)}  collision {'yes' if result.collision else 'no'}  "
-        f"({result.mode}, {fl.steps} of {len(data['actions'])} steps, {fl.tally.intervened} interventions)"
+        f"({result.mode}, {fl.steps} of {len(data['actions'])} steps, {fl.tally.intervened} interventions, "
+        f"{format_shield_flown(result.shield)})"
     )
     if result.mode == "recorded":
         same = (

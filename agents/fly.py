@@ -264,6 +264,9 @@ def fly(
         raise ValueError(f"aca-gym fly opens the PyBullet GUI, which needs a display: {problem} (try xvfb-run)")
     config_source = shield_config if shield_config is not None else (shield or "default")
     shield_settings = ShieldConfig.load(config_source).replace(return_paths=True)
+    from aca_gym.numba_cache import announce_cold_cache
+
+    announce_cold_cache()  # the window opens only once the shield's kernels are compiled
     steps = int(round((seconds if seconds is not None else 3600.0) / CONTROL_DT))
     vehicle_dict = VehicleConfig.load(vehicle).to_dict() if vehicle is not None else None
     setup = FlightSetup(

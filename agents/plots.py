@@ -192,12 +192,13 @@ def plot_tau_sweep(results: Sequence[dict[str, Any]], path: str | Path, *, wall_
 #: The charts of :func:`plot_compare_charts`: file stem -> title.
 COMPARE_CHARTS = {
     "collisions": "collisions over the battery's episodes",
-    "delta_u": "shield correction |du| per control step",
+    "delta_u": "shield correction |du| per control step, per component",
     "beeline": "reckless-beeline: goal reached",
     "slide": "oblique approach (Fig. 5): sliding along the wall",
     "decision_time": "filter decision time per control step (this host, its load)",
 }
-_DU_LABEL = "|du| (m/s and rad in one norm:\n|(dvz m/s, droll rad, dpitch rad)|)"
+#: The components of |du| (``du_<name>_mean`` / ``du_<name>_p95`` in compare's rows) and their axis labels.
+_DU_AXES = (("vz", "|du_vz| (m/s)"), ("roll", "|du_roll| (rad)"), ("pitch", "|du_pitch| (rad)"))
 
 
 def _rate_bars(ax: Any, x: np.ndarray, counts: Sequence[tuple[int, int]], colour: str) -> None:
@@ -221,9 +222,9 @@ def plot_compare_charts(result: dict[str, Any], folder: str | Path) -> list[Path
 
     ``compare_collisions.png``: collision episodes as a rate ``k / n`` with the two-sided 95 %
     Clopper-Pearson interval as error bars (a shield with 0 collisions shows no bar, only the interval's
-    upper end); ``compare_delta_u.png``: mean and 95th percentile of |du|, the Euclidean norm of the
-    correction in the shield's physical units (dvz in m/s, droll and dpitch in rad, in one norm: compare
-    records only the norm); ``compare_beeline.png``: goal successes of reckless-beeline, with intervals as
+    upper end); ``compare_delta_u.png``: mean and 95th percentile of the correction's magnitude per
+    component, one panel each with its own unit: |du_vz| (m/s), |du_roll| and |du_pitch| (rad), over every
+    control step (0 on pass-through); ``compare_beeline.png``: goal successes of reckless-beeline, with intervals as
     for collisions; ``compare_slide.png``: the tangential speed while sliding (m/s); and
     ``compare_decision_time.png``: median and 95th percentile of the filter's decision time (us, markers on
     a log scale; none for ``none``).  Every axis is labelled with its unit.
@@ -249,6 +250,8 @@ def compare_chart(result: dict[str, Any], stem: str) -> Any:
     x = np.arange(len(names))
     interval = "bar: k / n; error bar: 95 % Clopper-Pearson interval"
     title = COMPARE_CHARTS[stem]
+    if stem == "delta_u":
+        return _delta_u_chart(rows, x, names, title)
     fig, axes = _figure(1, 1, (6.4, 3.6))
     ax = axes[0, 0]
     if stem == "collisions":
@@ -264,9 +267,6 @@ def compare_chart(result: dict[str, Any], stem: str) -> Any:
     elif stem == "slide":
         ax.bar(x, [row["slide_speed"] for row in rows], 0.6, color="tab:blue")
         ax.set_ylabel("tangential speed while\nsliding (m/s)")
-    elif stem == "delta_u":
-        _paired_bars(ax, x, rows, (("du_mean", "mean"), ("du_p95", "p95")))
-        ax.set_ylabel(_DU_LABEL)
     else:
         for column, label, marker in (("decision_us_median", "median", "o"), ("decision_us_p95", "p95", "^")):
             values = [np.nan if row[column] is None else row[column] for row in rows]
@@ -281,6 +281,18 @@ def compare_chart(result: dict[str, Any], stem: str) -> Any:
     ax.set_title(title, fontsize=10)
     ax.set_xticks(x, names)
     ax.set_xlabel("shield")
+    return fig
+
+
+def _delta_u_chart(rows: Sequence[dict[str, Any]], x: np.ndarray, names: Sequence[str], title: str) -> Any:
+    """Mean and p95 of |du| per component, one panel per component (m/s for vz, rad for roll and pitch)."""
+    fig, axes = _figure(1, len(_DU_AXES), (12.8, 3.6))
+    for ax, (component, label) in zip(axes[0], _DU_AXES, strict=True):
+        _paired_bars(ax, x, rows, ((f"du_{component}_mean", "mean"), (f"du_{component}_p95", "p95")))
+        ax.set_ylabel(label)
+        ax.set_xticks(x, names)
+        ax.set_xlabel("shield")
+    fig.suptitle(title, fontsize=10)
     return fig
 
 

@@ -40,6 +40,7 @@ __all__ = [
     "check_video_path",
     "format_episode_line",
     "shield_record",
+    "format_shield_flown",
     "shield_name",
 ]
 
@@ -77,6 +78,14 @@ def shield_record(name: str | None, settings: Any) -> dict[str, Any]:
     canonical = json.dumps(values, sort_keys=True, separators=(",", ":"))
     digest = hashlib.sha256(canonical.encode()).hexdigest()[:12]
     return {"shield": str(name), "shield_hash": digest, "shield_settings": values}
+
+
+def format_shield_flown(record: dict[str, Any]) -> str:
+    """``shield on: NAME, settings HASH`` for a record of :func:`aca_gym.agents.runs.shield_record`, or
+    ``shield off`` (the replays' wording)."""
+    if record.get("shield") is None:
+        return "shield off"
+    return f"shield on: {record['shield']}, settings {record['shield_hash']}"
 
 
 def check_video_path(path: str | Path) -> Path:

@@ -172,6 +172,10 @@ def sweep(
         raise ValueError(f"timesteps must be an integer >= 1, got {timesteps!r}")
     check_backend(backend, address, jobs)
     out = check_output_path(out, folder=True)
+    if shield:
+        from aca_gym.numba_cache import announce_cold_cache
+
+        announce_cold_cache()  # the inputs are good: say why the first run takes a minute longer
     tasks = [
         SweepTask(
             algo,

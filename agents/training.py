@@ -301,6 +301,10 @@ def train(
             "train with the shield or set end_on_intervention: false"
         )
     settings = shield_settings(shield_config, tau=tau, intervention_penalty=intervention_penalty) if shield else None
+    if settings is not None:
+        from aca_gym.numba_cache import announce_cold_cache
+
+        announce_cold_cache()  # the inputs are good: say why the first rollout takes a minute
     env = _vec_env(cfg, scenario, shield, settings, n_envs, seed)
     try:
         metrics, callbacks = _callbacks(cfg, out)

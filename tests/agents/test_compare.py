@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from aca_gym.agents.compare import (
+    ROW_COLUMNS,
     TABLE_COLUMNS,
     add_compare_arguments,
     compare,
@@ -29,9 +30,9 @@ def tiny():
 
 def test_every_row_has_every_column(tiny):
     assert [row["shield"] for row in tiny["rows"]] == ["none", "default", "stop", "cp", "cbf"]
-    assert tiny["columns"] == list(TABLE_COLUMNS)
+    assert tiny["columns"] == list(ROW_COLUMNS) and set(TABLE_COLUMNS) < set(ROW_COLUMNS)
     for row in tiny["rows"]:
-        assert set(row) == set(TABLE_COLUMNS)
+        assert set(row) == set(ROW_COLUMNS)
         assert row["episodes"] == 2
         assert 0.0 <= row["collision_ucb95"] <= 1.0
         assert row["attack_rollouts"] >= 1
@@ -93,9 +94,30 @@ def test_same_seeds_give_the_same_numbers(tiny):
 
 
 def test_table_prints_one_line_per_shield(tiny):
+    """The table's rows, then one line per shield naming its settings hash (``-`` for none)."""
     lines = format_compare_table(tiny).splitlines()
-    assert len(lines) == 1 + len(tiny["rows"])
+    n = len(tiny["rows"])
+    assert len(lines) == 1 + 2 * n
     assert lines[1].startswith("none") and "-" in lines[1]
+    for row, line in zip(tiny["rows"], lines[1 + n :], strict=True):
+        digest = tiny["results"][row["shield"]]["shield_hash"]
+        assert line.split() == ["settings", row["shield"], digest or "-"]
+    assert lines[1 + n].split()[-1] == "-" and len(set(lines[2 + n :])) == n - 1
+
+
+def test_du_per_component_adds_up_to_the_norm(tiny):
+    """|du| per component: each component's mean is at most the norm's, and together they bound it
+    (|du| <= |du_vz| + |du_roll| + |du_pitch| step by step, so for the means too)."""
+    for row in tiny["rows"]:
+        r = tiny["results"][row["shield"]]
+        assert set(r["delta_u_abs"]) == {"vz", "roll", "pitch"}
+        parts = [r["delta_u_abs"][c]["mean"] for c in ("vz", "roll", "pitch")]
+        assert all(0.0 <= p <= r["delta_u_norm"]["mean"] + 1e-12 for p in parts)
+        assert r["delta_u_norm"]["mean"] <= sum(parts) + 1e-12
+        assert [row[f"du_{c}_mean"] for c in ("vz", "roll", "pitch")] == parts
+    default = tiny["results"]["default"]["delta_u_abs"]
+    assert default["pitch"]["p95"] > 0, "the wall pilot's full pitch is corrected in pitch"
+    assert tiny["results"]["none"]["shield"] is None and tiny["results"]["default"]["shield"] == "default"
 
 
 def test_frozen_rule():

@@ -6,6 +6,8 @@ import pytest
 from aca_gym.agents.plots import COMPARE_CHARTS, compare_chart, plot_compare_charts
 from aca_gym.metrics import binomial_upper_bound, clopper_pearson_interval
 
+_DU = {"vz": 0.2, "roll": 0.03, "pitch": 0.05}
+
 
 def _result():
     rows, results = [], {}
@@ -17,6 +19,7 @@ def _result():
                 "collisions": k,
                 "du_mean": 0.0 if p95 is None else 0.05,
                 "du_p95": 0.0 if p95 is None else 0.3,
+                **{f"du_{c}_{s}": 0.0 if p95 is None else v for c, v in _DU.items() for s in ("mean", "p95")},
                 "slide_speed": 0.4,
                 "decision_us_median": None if p95 is None else 120.0,
                 "decision_us_p95": p95,
@@ -72,3 +75,18 @@ def test_plot_compare_charts_writes_one_png_each(tmp_path):
     with pytest.raises(ValueError, match="stem = 'pie'"):
         compare_chart(_result(), "pie")
     assert np.isfinite(clopper_pearson_interval(1, 3)).all()
+
+
+def test_the_du_chart_plots_each_component_in_its_own_unit():
+    """|du| mixes m/s and rad in one norm; the chart shows |du_vz| (m/s), |du_roll| and |du_pitch| (rad)
+    apart, each panel from its own row columns (mean and p95 bars per shield)."""
+    import matplotlib.pyplot as plt
+
+    fig = compare_chart(_result(), "delta_u")
+    assert [ax.get_ylabel() for ax in fig.axes] == ["|du_vz| (m/s)", "|du_roll| (rad)", "|du_pitch| (rad)"]
+    for ax, value in zip(fig.axes, _DU.values(), strict=True):
+        heights = [bar.get_height() for bar in ax.patches]
+        assert heights == pytest.approx([0.0, value, value, 0.0, value, value]), "mean bars, then p95 bars"
+        assert ax.get_xlabel() == "shield"
+        assert [t.get_text() for t in ax.get_xticklabels()] == ["none", "default", "cp"]
+    plt.close(fig)
