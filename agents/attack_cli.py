@@ -226,7 +226,7 @@ def run_attack(args: argparse.Namespace) -> int:
         options[name] = value
 
     from aca_gym.agents.adversary import AttackInterrupted
-    from aca_gym.agents.compare import step_bar
+    from aca_gym.agents.progress import step_bar
 
     searches = 1 if args.no_shield else 2
     bar = step_bar(not args.no_progress and args.method != "ppo", searches * args.budget, f"attack {args.method}")

@@ -8,6 +8,7 @@ smaller count.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -194,6 +195,7 @@ def run_battery(
     backend: str = "serial",
     address: str | None = None,
     jobs: int | None = None,
+    on_episode: Callable[[EpisodeRecord], None] | None = None,
 ) -> BatteryResult:
     """Every operator x scenario pair, ``episodes_per_pair`` seeded episodes each (seeds seed, seed + 1, ...).
 
@@ -210,6 +212,8 @@ def run_battery(
     backend, address, jobs
         Where the episodes fly (:func:`aca_gym.agents.backends.map_episodes`); the result is the same on
         every backend.  ``serial`` flies them in this process, one env per scenario.
+    on_episode : callable, optional
+        Called with each finished episode's record (a progress bar), in task order.
     """
     if not isinstance(episodes_per_pair, (int, np.integer)) or episodes_per_pair < 1:
         raise ValueError(f"episodes_per_pair must be an integer >= 1, got {episodes_per_pair!r}")
@@ -225,7 +229,8 @@ def run_battery(
             for name in operators
             for i in range(int(episodes_per_pair))
         ]
-        for task, rec in zip(tasks, map_episodes(fly_task, tasks, backend, address, jobs), strict=True):
+        hook = None if on_episode is None else (lambda _index, rec: on_episode(rec))
+        for task, rec in zip(tasks, map_episodes(fly_task, tasks, backend, address, jobs, hook), strict=True):
             result.add(task.scenario, task.operator, rec)
         return result
     for scenario in scenarios:
@@ -233,7 +238,10 @@ def run_battery(
         try:
             for name in operators:
                 for i in range(int(episodes_per_pair)):
-                    result.add(scenario, name, fly_operator(env, name, seed + i, seconds))
+                    rec = fly_operator(env, name, seed + i, seconds)
+                    result.add(scenario, name, rec)
+                    if on_episode is not None:
+                        on_episode(rec)
         finally:
             env.close()
     return result

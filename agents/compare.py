@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from aca_gym.agents.progress import step_bar
 from aca_gym.arg_types import int_at_least
 
 __all__ = [
@@ -462,23 +463,6 @@ def compare(
         "results": results,
         "interrupted": interrupted,
     }
-
-
-def step_bar(enabled: bool, total: int, desc: str) -> Callable[..., None]:
-    """``step(n)`` advances a tqdm bar on stderr by ``n``; ``step(0, close=True)`` closes it (as
-    ``aca-gym evaluate``'s bar: on unless ``--no-progress``).  Disabled: does nothing."""
-    if not enabled:
-        return lambda n, close=False: None
-    from tqdm import tqdm
-
-    bar = tqdm(total=total, file=sys.stderr, unit="ep", leave=False, desc=desc)
-
-    def step(n: int, close: bool = False) -> None:
-        bar.update(n)
-        if close:
-            bar.close()
-
-    return step
 
 
 def _cell(column: str, value: Any) -> str:

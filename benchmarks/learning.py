@@ -317,6 +317,8 @@ def _decisions(timesteps: dict[str, int] | int | None, algo: str) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from aca_gym.agents.progress import add_progress_argument, step_bar
+
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algos", default="ppo,sac")
     parser.add_argument("--scenarios", default="default,cluttered")
@@ -343,6 +345,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "results.md")
     parser.add_argument("--plots", type=Path, default=None, help="folder for the learning curves (beside --out)")
     parser.add_argument("--json", type=Path, default=None)
+    add_progress_argument(parser)
     parser.add_argument("--workdir", type=Path, default=None, help="where the models go (a temporary folder)")
     args = parser.parse_args(argv)
     if args.tiny:
@@ -385,11 +388,20 @@ def main(argv: list[str] | None = None) -> int:
     ]
     started = time.perf_counter()
     print(f"learning: {len(runs)} training runs in {work}, {args.jobs} at a time", file=sys.stderr, flush=True)
-    if args.jobs > 1:
-        with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-            results = list(pool.map(train_and_evaluate, runs))
-    else:
-        results = [train_and_evaluate(r) for r in runs]
+    bar = step_bar(not args.no_progress, len(runs), "learning", unit="run")
+    results = []
+    try:
+        if args.jobs > 1:
+            with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+                for result in pool.map(train_and_evaluate, runs):
+                    results.append(result)
+                    bar(1)
+        else:
+            for run in runs:
+                results.append(train_and_evaluate(run))
+                bar(1)
+    finally:
+        bar(0, close=True)
     for r in results:
         r["arm"] = r["run"]["arm"]
     results += [{**r, "arm": "train-only"} for r in results if r["arm"] == "shielded"]

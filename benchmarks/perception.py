@@ -26,6 +26,7 @@ import gymnasium
 import numpy as np
 
 import aca_gym  # noqa: F401  (registers ACARoom-v0)
+from aca_gym.agents.progress import add_progress_argument, step_bar
 from aca_gym.shields.perception import SensedMap
 from aca_gym.shields.wrapper import ACAShield
 
@@ -109,12 +110,13 @@ def bench_map(resolution: float) -> None:
     )
 
 
-def bench_decision(episodes: int, seconds: float, operators: list[str] | None = None) -> None:
+def bench_decision(episodes: int, seconds: float, operators: list[str] | None = None, progress: bool = False) -> None:
     """Decision time of the filter (oracle and sensed, the same seeds): the beeline flights by default, or the
     scripted ``operators`` (``--decision-workload reckless``: the battery's reckless operators, one timed
     ``decide`` per control step inside the shield's own ``step``)."""
     from aca_gym.agents.operators import make_operator
 
+    bar = step_bar(progress, 2 * len(operators or [None]) * episodes, "decision")
     for perception in ("oracle", "sensed"):
         times = []
         for name in operators or [None]:
@@ -148,8 +150,10 @@ def bench_decision(episodes: int, seconds: float, operators: list[str] | None = 
                     if term or trunc:
                         break
                 env.close()
+                bar(1, postfix=perception)
         label = "beeline" if operators is None else f"{len(operators)} operators"
         print(f"decision time {perception:>6} ({label} x {episodes} seeds): {summary(times)}")
+    bar(0, close=True)
 
 
 class _Timed:
@@ -362,7 +366,12 @@ def _call_overhead() -> float:
 
 
 def bench_battery(
-    scenarios: list[str], operators: list[str], seeds: int, seconds: float, perceptions: tuple[str, ...]
+    scenarios: list[str],
+    operators: list[str],
+    seeds: int,
+    seconds: float,
+    perceptions: tuple[str, ...],
+    progress: bool = False,
 ) -> None:
     from aca_gym.agents.battery import fly_operator
     from aca_gym.agents.compare import frozen
@@ -371,6 +380,7 @@ def bench_battery(
         p: {"episodes": 0, "collisions": 0, "beeline": 0, "goals": 0, "frozen": 0, "du": [], "wall": 0.0}
         for p in perceptions
     }
+    bar = step_bar(progress, len(scenarios) * len(perceptions) * len(operators) * seeds, "battery")
     for scenario in scenarios:
         for perception in perceptions:
             env = ACAShield(
@@ -383,6 +393,7 @@ def bench_battery(
                     t0 = time.perf_counter()
                     rec = fly_operator(env, operator, seed, seconds)
                     row["wall"] += time.perf_counter() - t0
+                    bar(1, postfix=f"{scenario} {perception}")
                     row["episodes"] += 1
                     row["collisions"] += int(rec.collision)
                     row["du"].append(float(np.mean(rec.delta_u_norms)) if rec.steps else 0.0)
@@ -395,6 +406,7 @@ def bench_battery(
                         distances = np.linalg.norm(rec.positions - goal, axis=1)
                         row["frozen"] += int(frozen(distances, env.unwrapped.control_dt, rec.success))
             env.close()
+    bar(0, close=True)
     for perception, row in rows.items():
         print(
             f"{perception:>6}: {row['episodes']} episodes  collisions {row['collisions']}  beeline goals "
@@ -424,7 +436,9 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=3, help="decision: episodes per perception")
     parser.add_argument("--seeds", type=int, default=1, help="battery: seeds per scenario and operator")
     parser.add_argument("--seconds", type=float, default=None, help="episode length (s); decision 5, battery 20")
+    add_progress_argument(parser)
     args = parser.parse_args()
+    progress = not args.no_progress
     from aca_gym.agents.battery import OPERATORS
 
     operators = args.operators.split(",") if args.operators else list(OPERATORS)
@@ -432,16 +446,16 @@ def main() -> None:
         bench_map(args.resolution)
     elif args.part == "decision":
         if args.decision_workload == "reckless":
-            bench_decision(args.episodes, args.seconds or 20.0, operators)
+            bench_decision(args.episodes, args.seconds or 20.0, operators, progress=progress)
         else:
-            bench_decision(args.episodes, args.seconds or 5.0)
+            bench_decision(args.episodes, args.seconds or 5.0, progress=progress)
     elif args.part == "breakdown":
         bench_breakdown(args.episodes, args.seconds or 5.0, args.scenarios.split(",")[0])
     else:
         perceptions = tuple(p.strip() for p in args.perceptions.split(","))
         if not perceptions or any(p not in ("oracle", "sensed") for p in perceptions):
             parser.error(f"--perceptions: a comma-separated subset of oracle,sensed, got {args.perceptions!r}")
-        bench_battery(args.scenarios.split(","), operators, args.seeds, args.seconds or 20.0, perceptions)
+        bench_battery(args.scenarios.split(","), operators, args.seeds, args.seconds or 20.0, perceptions, progress)
 
 
 if __name__ == "__main__":

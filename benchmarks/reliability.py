@@ -46,6 +46,7 @@ from aca_gym.agents.critical_rooms import fly_critical  # noqa: E402
 from aca_gym.agents.evaluation import evaluate  # noqa: E402
 from aca_gym.agents.factory import make_env  # noqa: E402
 from aca_gym.agents.operators import make_operator, operator_names  # noqa: E402
+from aca_gym.agents.progress import add_progress_argument, step_bar  # noqa: E402
 from aca_gym.atomic import read_json_object, write_json_atomic, write_text_atomic  # noqa: E402
 from aca_gym.config import available_configs  # noqa: E402
 from aca_gym.constants import GRAVITY  # noqa: E402
@@ -220,16 +221,20 @@ def _map(fn, items, args):
     results = [args.checkpoint.get("cell", item) for item in items]
     todo = [i for i, r in enumerate(results) if r is None]
     tally = [0, 0]  # shielded collisions, episodes among the cells flown
+    bar = step_bar(len(todo) > 1 and not getattr(args, "no_progress", False), len(todo), "cells", unit="cell")
 
     def keep(index: int, result: Any) -> None:
         args.checkpoint.put("cell", items[todo[index]], result)
-        if len(todo) > 1 and "shielded" in result:  # progress of a long map, on stderr
+        if "shielded" in result:
             tally[0] += result["shielded"]["collisions"]
             tally[1] += result["shielded"]["episodes"]
-            print(f"  {index + 1}/{len(todo)} cells: {tally[0]} / {tally[1]} shielded", file=sys.stderr, flush=True)
+        bar(1, postfix=f"{tally[0]} / {tally[1]} shielded collided")
 
-    for i, result in zip(todo, args.executor.map(fn, [items[i] for i in todo], on_result=keep), strict=True):
-        results[i] = result
+    try:
+        for i, result in zip(todo, args.executor.map(fn, [items[i] for i in todo], on_result=keep), strict=True):
+            results[i] = result
+    finally:
+        bar(0, close=True)
     return results
 
 
@@ -714,6 +719,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--plot", default=None, help="write the fault sweeps' plot (PNG) here (with the sweeps)")
     p.add_argument("--quick", action="store_true", help="every part at tiny counts (about 2 minutes)")
+    add_progress_argument(p)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--parts", default="battery,attacks,faults", help="comma-separated parts to run")
     p.add_argument("--fault-sets", default="mild,sweeps", help="faults part: the mild set, the sweeps, or both")

@@ -21,7 +21,8 @@ import time
 from typing import Any
 
 from aca_gym.agents.backends import add_backend_arguments, backend_from_args
-from aca_gym.agents.battery import VARIANTS, run_battery
+from aca_gym.agents.battery import OPERATORS, SCENARIOS, VARIANTS, run_battery
+from aca_gym.agents.progress import add_progress_argument, step_bar
 
 
 def main() -> None:
@@ -38,6 +39,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1000)
     parser.add_argument("--clearances", action="store_true", help="print the pairs with the least clearance")
     add_backend_arguments(parser)
+    add_progress_argument(parser)
     args = parser.parse_args()
     try:
         backend, address, jobs = backend_from_args(args)
@@ -49,7 +51,19 @@ def main() -> None:
         runs.append(("none", None))
     for label, shield in runs:
         t0 = time.perf_counter()
-        result = run_battery(shield, args.episodes, seed=args.seed, backend=backend, address=address, jobs=jobs)
+        bar = step_bar(not args.no_progress, len(SCENARIOS) * len(OPERATORS) * args.episodes, label)
+        collided = [0]
+
+        def arrived(rec: Any, bar=bar, collided=collided) -> None:
+            collided[0] += int(rec.collision)
+            bar(1, postfix=f"{collided[0]} collided")
+
+        try:
+            result = run_battery(
+                shield, args.episodes, seed=args.seed, backend=backend, address=address, jobs=jobs, on_episode=arrived
+            )
+        finally:
+            bar(0, close=True)
         print(result.line(label), f" ({time.perf_counter() - t0:.0f} s)", flush=True)
         bad = {k: v for k, v in result.per_pair.items() if v[0] and shield is not None}
         if bad:
