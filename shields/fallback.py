@@ -50,6 +50,10 @@ EXTRA_DIRECTIONS = np.array([np.pi / 4, -np.pi / 4, np.pi / 2, -np.pi / 2])
 SIDEWAYS = np.array([np.pi / 2, -np.pi / 2])
 #: No turned directions.
 NO_TURNS = np.zeros(0)
+#: One step, as an int64: a literal 1 in a call made numba compile the callee a second time for the type
+#: ``Literal[int](1)`` (rollout_states, _integrate_into, candidate_states and the brakes under it: about 6 s of
+#: the first run's compile, docs/shield.md "First-run compile"); every decision is unchanged bit for bit.
+_ONE = np.int64(1)
 #: The :class:`~aca_gym.shields.filter.ACAFilter` fallback switches that give the fallback as it was before the
 #: failure classes (f), (h), (i), (k), (l), (m), (n) and (o): no tilt-square corners or sideways turns, a climb
 #: beside a brake held for all of tau, a released brake levelled and a released vertical brake at hold altitude,
@@ -367,7 +371,7 @@ def gentle_brake_states(
             u[0] = released_vz
             vertical = False
         u[1], u[2] = gentle_brake_tilt(states[i], coef, tilt_max, brake_time, normal_time, nx, ny)
-        _integrate_into(states[i], u, coef, dt, 1, step)
+        _integrate_into(states[i], u, coef, dt, _ONE, step)
         states[i + 1] = step[1]
     return states
 
@@ -633,7 +637,7 @@ def verified(
     (the filter applies it to the iteration's result too): a command after which no brake is known to exist
     is not applied.
     """
-    later = rollout_states(state, command, coef, dt, 1)[1]
+    later = rollout_states(state, command, coef, dt, _ONE)[1]
     path = np.empty((n_steps + 1, 3))
     switches = (turns, corners, tied, trim, vtrim, brake_times, gentle_vtrim, replanned)
     return _brake_exists(later, away, escape, limits, *switches, coef, dt, n_steps, facets, kind, sensed, inflate, path)
@@ -715,7 +719,7 @@ def rate(
             first_verified = c
         for m in range(1, n_models):
             later = candidate_states(
-                state, cands[c], plans[c], away, limits, tied, trim, vtrim, replanned, coefs[m], dt, 1
+                state, cands[c], plans[c], away, limits, tied, trim, vtrim, replanned, coefs[m], dt, _ONE
             )[1]
             if not _brake_exists(
                 later, away, escape, limits, *switches, coefs[m], dt, n_steps, facets, kind, sensed, inflate, path
