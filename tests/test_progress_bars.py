@@ -67,3 +67,23 @@ def test_every_long_benchmark_takes_no_progress(script):
         [sys.executable, str(BENCHMARKS / script), "--help"], capture_output=True, text=True, timeout=300, check=False
     )
     assert proc.returncode == 0 and "--no-progress" in proc.stdout, proc.stderr
+
+
+@pytest.mark.parametrize("backend", ["serial", "process"])
+def test_run_battery_reports_each_episode(backend):
+    """The battery's on_episode hook (safety_battery.py's bar) sees every episode, on every backend."""
+    from aca_gym.agents.battery import run_battery
+
+    seen = []
+    result = run_battery(
+        None,
+        2,
+        operators=["hover"],
+        scenarios=("default",),
+        seconds=0.2,
+        backend=backend,
+        jobs=2,
+        on_episode=seen.append,
+    )
+    assert len(seen) == 2 == sum(v[1] for v in result.per_pair.values())
+    assert [rec.seed for rec in seen] == [0, 1]
