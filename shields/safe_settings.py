@@ -10,8 +10,9 @@ margin's lower end keeps the mild fault set clean too (1 cm of position noise, a
 errors): in rooms with boxes at the critical gaps 0.02 m grazed once in 352 AR.Drone episodes under it, 0.05 m
 never; margin 0 grazes without faults (least clearance 0.000 m).  Above 0.3 m a low room has no free space left.
 The disturbance observer (on, all three axes) is part of the method: without it, or on z alone, the mild faults
-carry a dash into the wall (6 / 6 and 2 / 6).  A setting outside the ranges is refused with this reason, never
-raised or clipped.
+carry a dash into the wall (6 / 6 and 2 / 6).  Such a variant (an ablation) is flown with a warning that it is no
+longer the default method and carries no guarantee.  A setting of the default method outside the ranges is
+refused with this reason, never raised or clipped.
 
 Two rules make the least horizon of a vehicle:
 
@@ -30,6 +31,7 @@ import math
 
 from aca_gym.shields.config import MAX_TAU, ModelConfig, ShieldConfig
 from aca_gym.shields.model import tilt_half_rise_time
+from aca_gym.user_warnings import warn_user
 
 __all__ = ["SAFE_TAU", "SAFE_MARGIN", "is_guaranteed", "least_tau", "check_settings"]
 
@@ -40,9 +42,14 @@ SAFE_MARGIN = (0.05, 0.3)
 
 
 def is_guaranteed(config: ShieldConfig) -> bool:
-    """Whether ``config`` is the default method (the ACA filter with the verified braking fallback), whose
-    accepted settings are each measured safe."""
-    return config.method == "aca" and config.fallback == "brake"
+    """Whether ``config`` is the default method (the ACA filter with the verified braking fallback and the
+    disturbance observer on all three axes), whose accepted settings are each measured safe."""
+    return (
+        config.method == "aca"
+        and config.fallback == "brake"
+        and config.disturbance_observer
+        and config.observer_axes == "xyz"
+    )
 
 
 def least_tau(config: ShieldConfig, model: ModelConfig) -> float:
@@ -62,6 +69,17 @@ def check_settings(config: ShieldConfig, model: ModelConfig) -> None:
         Naming the field, its value, the vehicle and the accepted range (and what to use instead).
     """
     vehicle = model.vehicle
+    if config.method == "aca" and config.fallback == "brake" and not is_guaranteed(config):
+        field, value = (
+            ("disturbance_observer", config.disturbance_observer)
+            if not config.disturbance_observer
+            else ("observer_axes", config.observer_axes)
+        )
+        warn_user(
+            f"{field} = {value!r} leaves the default method, which needs the disturbance observer on all three "
+            "axes: no setting of this variant is measured safe (under the mild faults a dash at top speed reaches "
+            "the wall; docs/shield.md, 'Safe settings'), and its tau and margin are not held to the safe ranges"
+        )
     lowest = least_tau(config, model)
     highest = SAFE_TAU[1] if is_guaranteed(config) else MAX_TAU
     if lowest > highest:
@@ -85,18 +103,6 @@ def check_settings(config: ShieldConfig, model: ModelConfig) -> None:
             )
         raise ValueError(
             f"tau = {config.tau:g} s lies outside [{lowest:g}, {highest:g}] s for vehicle {vehicle!r}, {why}"
-        )
-    if is_guaranteed(config) and not (config.disturbance_observer and config.observer_axes == "xyz"):
-        field, value = (
-            ("disturbance_observer", config.disturbance_observer)
-            if not config.disturbance_observer
-            else ("observer_axes", config.observer_axes)
-        )
-        raise ValueError(
-            f"{field} = {value!r}: the default method keeps its flights safe only with the disturbance observer "
-            "on all three axes (disturbance_observer: true, observer_axes: xyz): without it the mild faults carry "
-            "a dash at top speed into the wall (docs/shield.md, 'Safe settings'); fallback: last flies the filter "
-            "without this guarantee"
         )
     if is_guaranteed(config) and not SAFE_MARGIN[0] <= config.margin <= SAFE_MARGIN[1]:
         raise ValueError(

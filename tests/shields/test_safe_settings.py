@@ -17,8 +17,6 @@ from aca_gym.shields.safe_settings import SAFE_MARGIN, SAFE_TAU, check_settings,
         ("tau", 1.0, r"tau = 1 s lies outside \[1.25, 5\] s"),
         ("tau", 1.24, r"outside \[1.25, 5\] s"),
         ("tau", 6.0, r"tau = 6 s lies outside \[1.25, 5\] s"),
-        ("disturbance_observer", False, r"disturbance_observer = False.*observer on all three axes"),
-        ("observer_axes", "z", r"observer_axes = 'z'"),
         ("margin", 0.0, r"margin = 0 m lies outside \[0.05, 0.3\] m"),
         ("margin", 0.5, r"margin = 0.5 m lies outside \[0.05, 0.3\] m"),
         ("margin", 0.02, r"margin = 0.02 m lies outside"),
@@ -65,3 +63,10 @@ def test_a_room_too_small_for_the_grown_vehicle_is_an_error_naming_the_margin():
     env = ACAShield(gym.make("ACARoom-v0", room={"size": [3.0, 3.0, 0.85]}), margin=0.15)
     with pytest.raises(ValueError, match=r"robot_radius 0.3 m, margin 0.15 m.*room of size"):
         env.reset(seed=0, options={"position": [0.5, 1.5, 0.425], "goal": [2.5, 1.5, 0.425]})
+
+
+@pytest.mark.parametrize("field, value", [("disturbance_observer", False), ("observer_axes", "z")])
+def test_an_ablation_of_the_observer_is_flown_with_a_warning_that_it_carries_no_guarantee(field, value):
+    with pytest.warns(UserWarning, match=f"{field} = {value!r} leaves the default method.*no setting"):
+        shield = ACAShield(gym.make("ACARoom-v0"), **{field: value})
+    assert not is_guaranteed(shield.config) and is_guaranteed(ShieldConfig.load("default"))
