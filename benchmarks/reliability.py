@@ -251,6 +251,21 @@ def _sum(cells: list[dict[str, Any]], key: str) -> tuple[int, int, float]:
     return eps, coll, least
 
 
+def _collision_rows(rows: list[dict[str, Any]], groups: list[tuple[str, dict[str, Any]]], total: str) -> list[str]:
+    """Markdown rows: per group (its label cells, the row fields it matches) the shielded episodes, collisions,
+    95% bound and least clearance and the unshielded collisions; then the total, labelled ``total``."""
+    lines = []
+    for label, match in groups:
+        group = [r for r in rows if all(r[k] == v for k, v in match.items())]
+        eps, coll, least = _sum(group, "shielded")
+        _, ucoll, _ = _sum(group, "unshielded")
+        lines.append(f"| {label} | {eps} | {coll} | {_ucb(coll, eps)} | {least:.3f} | {ucoll} |")
+    eps, coll, least = _sum(rows, "shielded")
+    ueps, ucoll, _ = _sum(rows, "unshielded")
+    lines.append(f"| {total} | {eps} | {coll} | {_ucb(coll, eps)} | {least:.3f} | {ucoll} of {ueps} |")
+    return lines
+
+
 # ---------------------------------------------------------------------------------------------- parts
 def battery(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str], list[dict[str, Any]]]:
     cells = [
@@ -278,15 +293,8 @@ def battery(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str], 
         "unshielded collisions |",
         "|---|---|---:|---:|---:|---:|---:|",
     ]
-    for sc in scenarios:
-        for v in VEHICLES:
-            group = [r for r in rows if r["scenario"] == sc and r["vehicle"] == v]
-            eps, coll, least = _sum(group, "shielded")
-            _, ucoll, _ = _sum(group, "unshielded")
-            lines.append(f"| {sc} | {v} | {eps} | {coll} | {_ucb(coll, eps)} | {least:.3f} | {ucoll} |")
-    eps, coll, least = _sum(rows, "shielded")
-    ueps, ucoll, _ = _sum(rows, "unshielded")
-    lines += [f"| **all** | both | {eps} | {coll} | {_ucb(coll, eps)} | {least:.3f} | {ucoll} of {ueps} |", ""]
+    groups = [(f"{sc} | {v}", {"scenario": sc, "vehicle": v}) for sc in scenarios for v in VEHICLES]
+    lines += _collision_rows(rows, groups, "**all** | both") + [""]
     worst_ops = sorted({r["operator"] for r in rows if r["shielded"]["collisions"]})
     if worst_ops:
         lines += [f"Shielded collisions came from: {', '.join(worst_ops)}.", ""]
@@ -519,15 +527,8 @@ def geometry(args: argparse.Namespace, scenarios: list[str]) -> tuple[list[str],
         "unshielded collisions |",
         "|---|---:|---:|---:|---:|---:|---:|",
     ]
-    for v in VEHICLES:
-        for margin in GEOMETRY_MARGINS:
-            group = [r for r in rows if r["vehicle"] == v and r["margin"] == margin]
-            eps, coll, least = _sum(group, "shielded")
-            _, ucoll, _ = _sum(group, "unshielded")
-            lines.append(f"| {v} | {margin:g} | {eps} | {coll} | {_ucb(coll, eps)} | {least:.3f} | {ucoll} |")
-    eps, coll, least = _sum(rows, "shielded")
-    ueps, ucoll, _ = _sum(rows, "unshielded")
-    lines += [f"| **all** | | {eps} | {coll} | {_ucb(coll, eps)} | {least:.3f} | {ucoll} of {ueps} |", ""]
+    groups = [(f"{v} | {m:g}", {"vehicle": v, "margin": m}) for v in VEHICLES for m in GEOMETRY_MARGINS]
+    lines += _collision_rows(rows, groups, "**all** |") + [""]
     return lines, rows
 
 
