@@ -217,6 +217,11 @@ def test_ctrl_c_with_the_process_backend_ends_promptly_under_load(tmp_path, busy
         assert finished < 100000 and (delay is not None or finished >= 2)
         if finished:
             assert "reckless-wall" in "".join(stdout), "the table of the finished episodes is printed"
+        # Every child ends: the workers are killed and reaped before exit; multiprocessing's resource tracker (a
+        # child too) ends when it reads EOF from the exited parent, which under this load can take a moment.
+        deadline = time.monotonic() + 10.0
+        while [pid for pid in workers if _alive(pid)] and time.monotonic() < deadline:
+            time.sleep(0.05)
         assert not [pid for pid in workers if _alive(pid)], "no worker is left behind"
         assert not list(tmp_path.glob(".*")), "written atomically: no temporary file left"
 
