@@ -45,6 +45,7 @@ __all__ = [
     "surface_normal",
     "connected_components",
     "enclosure_flags",
+    "check_enclosure_count",
     "obstacle_labels",
     "path_clearance",
     "NO_HIT",
@@ -340,8 +341,7 @@ def enclosure_flags(facets: np.ndarray, normals: np.ndarray, offsets: np.ndarray
         vertex centroid must lie in front of every one of them, and every vertex on or in front of every plane.
     """
     n = facets.shape[0]
-    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 0 <= count <= n:
-        raise ValueError(f"enclosure_facets = {count!r} must be an integer in [0, {n}] (the number of facets)")
+    check_enclosure_count(count, n)
     flags = np.zeros(n, dtype=np.bool_)
     if count == 0:
         return flags
@@ -355,6 +355,13 @@ def enclosure_flags(facets: np.ndarray, normals: np.ndarray, offsets: np.ndarray
         )
     flags[:count] = True
     return flags
+
+
+def check_enclosure_count(count: object, n_facets: int, name: str = "enclosure_facets") -> int:
+    """``count`` as an int if it is an integer in [0, ``n_facets``], else a ValueError naming ``name``."""
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 0 <= count <= n_facets:
+        raise ValueError(f"{name} = {count!r} must be an integer in [0, {n_facets}] (the number of facets)")
+    return int(count)
 
 
 def obstacle_labels(facets: np.ndarray, enclosure_facets: int = 0) -> np.ndarray:

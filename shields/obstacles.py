@@ -29,6 +29,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from aca_gym.geometry import facet_normals
+from aca_gym.shields.collision import check_enclosure_count
 from aca_gym.user_warnings import warn_user
 
 __all__ = ["ObstacleSource", "EnvFacets", "FixedFacets", "check_source", "read_source", "read_enclosure"]
@@ -204,9 +205,4 @@ def read_enclosure(obstacles: ObstacleSource, count: int) -> int:
     ValueError
         Naming ``obstacles.enclosure_facets``, if it is not an integer in [0, count].
     """
-    value = getattr(obstacles, "enclosure_facets", 0)
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= value <= count:
-        raise ValueError(
-            f"{obstacles!r}.enclosure_facets = {value!r} must be an integer in [0, {count}] (the number of facets)"
-        )
-    return int(value)
+    return check_enclosure_count(getattr(obstacles, "enclosure_facets", 0), count, f"{obstacles!r}.enclosure_facets")

@@ -194,9 +194,9 @@ class ACAShield(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         gymnasium.Wrapper.__init__(self, env)
         base = env.unwrapped
         check_inner_chain(env, counts_resets=hasattr(base, "reset_count"))
-        #: Whether the env counts its resets: compared each step, so a reset beneath the shield (an inner
-        #: Autoreset, a call of env.unwrapped.reset()) makes it re-read the room.
-        self._resets_beneath = hasattr(base, "reset_count")
+        #: The env's ``reset_count`` when the shield last read its obstacles (None: the env counts no resets);
+        #: compared each step, so a reset beneath the shield (an inner Autoreset, a call of
+        #: env.unwrapped.reset()) makes it re-read the room.
         self._reset_count: int | None = None
         changes = {
             key: value
@@ -268,8 +268,8 @@ class ACAShield(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
             except ValueError as exc:
                 grow = self.filter.detection_inflate
                 raise ValueError(
-                    f"the obstacle source cannot grow its surfaces as the shield needs ({grow:g} m: robot_radius "
-                    f"{self.filter.robot_radius:g} m, margin {self.config.margin:g} m): {exc}"
+                    f"the obstacle source's facets for the shield (grown by {grow:g} m: robot_radius "
+                    f"{self.filter.robot_radius:g} m, margin {self.config.margin:g} m) are refused: {exc}"
                 ) from exc
         self._facets_ready = True
         self._reset_count = getattr(base, "reset_count", None)
@@ -278,7 +278,7 @@ class ACAShield(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
 
     def _reset_beneath(self) -> bool:
         """Whether an inner wrapper reset the env since the shield last read its obstacles."""
-        return self._resets_beneath and self.env.unwrapped.reset_count != self._reset_count
+        return self._reset_count is not None and self.env.unwrapped.reset_count != self._reset_count
 
     def _make_filter(self, limits: np.ndarray, radius: float):
         period = float(getattr(self.env.unwrapped, "control_dt", CONTROL_DT))
