@@ -576,7 +576,6 @@ def fly_wrapped(cell: dict[str, Any]) -> dict[str, Any]:
     episodes of the wrappers part's operators in ``scenario`` (``cluttered``: a new room each reset).  Inside, a
     refusal is recorded as such; behind an Autoreset the run goes on through its resets."""
     import gymnasium as gym
-    import numpy as np
 
     from aca_gym.shields import ACAShield
 
